@@ -1,0 +1,318 @@
+//! Sampled-data simulation of any plant under any controller (DESIGN.md §7, §10).
+//!
+//! The controller is evaluated at each sample t_k = k·T and its output held (zero-order hold)
+//! over [t_k, t_k + T); the plant is integrated between samples by fixed-step RK4 or adaptive
+//! Dormand-Prince 5(4). This is the realistic pattern for discontinuous (sgn) sliding laws,
+//! which no adaptive solver can integrate as a continuous right-hand side.
+//!
+//! Optional *integral states* ∫g(x, u)dt are carried as extra states of the same integration
+//! (used for the exact RADP data of DESIGN.md §5).
+
+mod dopri;
+mod rk4;
+
+use crate::error::{ModelError, positive};
+use crate::model::check_len;
+use serde::{Deserialize, Serialize};
+
+pub use dopri::DopriStats;
+
+/// A continuous-time plant ẋ = f(t, x, u). Implementors must not allocate in `derivative`.
+pub trait Plant {
+    /// Dimension of x.
+    fn n_states(&self) -> usize;
+    /// Dimension of u.
+    fn n_inputs(&self) -> usize;
+    /// Writes f(t, x, u) into `dx`. Slices have the lengths given by `n_states`/`n_inputs`.
+    fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
+}
+
+/// A sampled-data controller: called once per sample, output held until the next sample.
+pub trait Controller {
+    /// Writes the control u(t_k) for the measured state `x` into `u`.
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]);
+}
+
+impl<F: FnMut(f64, &[f64], &mut [f64])> Controller for F {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        self(t, x, u)
+    }
+}
+
+/// Integrands g(t, x, u) whose time integrals are carried as extra states.
+pub trait Integrand {
+    /// Number of integrals.
+    fn n_integrals(&self) -> usize;
+    /// Writes g(t, x, u) into `out`.
+    fn eval(&self, t: f64, x: &[f64], u: &[f64], out: &mut [f64]);
+}
+
+/// How the plant is integrated between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Integrator {
+    /// Classical 4th-order Runge-Kutta with `substeps` equal steps per sample.
+    Rk4 {
+        /// Steps per sample (≥ 1).
+        substeps: usize,
+    },
+    /// Adaptive Dormand-Prince 5(4) with error control inside each sample interval.
+    DormandPrince {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+}
+
+/// Options of [`simulate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimOptions {
+    /// Sample (and hold) time T \[s\].
+    pub sample_time_s: f64,
+    /// Horizon \[s\]; the run has round(horizon/T) samples.
+    pub horizon_s: f64,
+    /// Integrator between samples.
+    pub integrator: Integrator,
+    /// Record every k-th sample (1 = all). The last sample is always recorded.
+    pub record_every: usize,
+    /// The run stops with [`ModelError::Diverged`] when any |x_i| exceeds this.
+    pub divergence_limit: f64,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            sample_time_s: 1e-4,
+            horizon_s: 10.0,
+            integrator: Integrator::Rk4 { substeps: 1 },
+            record_every: 1,
+            divergence_limit: 1e6,
+        }
+    }
+}
+
+impl SimOptions {
+    fn validate(&self) -> Result<usize, ModelError> {
+        positive("sample_time_s", self.sample_time_s)?;
+        positive("horizon_s", self.horizon_s)?;
+        positive("divergence_limit", self.divergence_limit)?;
+        if self.record_every == 0 {
+            return Err(ModelError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
+        }
+        match self.integrator {
+            Integrator::Rk4 { substeps } if substeps == 0 => {
+                return Err(ModelError::InvalidParameter { name: "substeps", value: 0.0, expected: "an integer >= 1" });
+            }
+            Integrator::DormandPrince { rtol, atol } => {
+                positive("rtol", rtol)?;
+                positive("atol", atol)?;
+            }
+            _ => {}
+        }
+        let n = (self.horizon_s / self.sample_time_s).round();
+        if !(1.0..=1e10).contains(&n) {
+            return Err(ModelError::InvalidParameter {
+                name: "horizon_s",
+                value: self.horizon_s,
+                expected: "between one and 1e10 sample times",
+            });
+        }
+        Ok(n as usize)
+    }
+}
+
+/// A simulated trajectory, recorded at sample times.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Sample times \[s\].
+    pub times: Vec<f64>,
+    /// States, row-major: `states[k * n_states + i]`.
+    pub states: Vec<f64>,
+    /// Inputs held from each recorded time, row-major (the last row repeats the final input).
+    pub inputs: Vec<f64>,
+    /// Integral states at each recorded time, row-major (empty without integrands).
+    pub integrals: Vec<f64>,
+    /// Dimension of x.
+    pub n_states: usize,
+    /// Dimension of u.
+    pub n_inputs: usize,
+    /// Number of integrals.
+    pub n_integrals: usize,
+}
+
+impl Trajectory {
+    /// Number of recorded samples.
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+    /// True if nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+    /// State at recorded sample `k`.
+    pub fn state(&self, k: usize) -> &[f64] {
+        &self.states[k * self.n_states..(k + 1) * self.n_states]
+    }
+    /// Input at recorded sample `k`.
+    pub fn input(&self, k: usize) -> &[f64] {
+        &self.inputs[k * self.n_inputs..(k + 1) * self.n_inputs]
+    }
+    /// Integrals at recorded sample `k`.
+    pub fn integral(&self, k: usize) -> &[f64] {
+        &self.integrals[k * self.n_integrals..(k + 1) * self.n_integrals]
+    }
+    /// Time series of state component `i`.
+    pub fn state_series(&self, i: usize) -> Vec<f64> {
+        (0..self.len()).map(|k| self.state(k)[i]).collect()
+    }
+    /// Time series of input component `j`.
+    pub fn input_series(&self, j: usize) -> Vec<f64> {
+        (0..self.len()).map(|k| self.input(k)[j]).collect()
+    }
+    /// The final state.
+    pub fn final_state(&self) -> &[f64] {
+        self.state(self.len() - 1)
+    }
+}
+
+/// The plant with its integrands appended as extra states.
+struct Augmented<'a, P: ?Sized> {
+    plant: &'a P,
+    integrand: Option<&'a dyn Integrand>,
+    nx: usize,
+}
+
+impl<P: Plant + ?Sized> Plant for Augmented<'_, P> {
+    fn n_states(&self) -> usize {
+        self.nx + self.integrand.map_or(0, |g| g.n_integrals())
+    }
+    fn n_inputs(&self) -> usize {
+        self.plant.n_inputs()
+    }
+    fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let (xs, _) = x.split_at(self.nx);
+        let (dxs, dint) = dx.split_at_mut(self.nx);
+        self.plant.derivative(t, xs, u, dxs);
+        if let Some(g) = self.integrand {
+            g.eval(t, xs, u, dint);
+        }
+    }
+}
+
+/// Simulates `plant` from `x0` under `controller` (see the module docs).
+pub fn simulate<P: Plant + ?Sized, C: Controller + ?Sized>(
+    plant: &P,
+    controller: &mut C,
+    x0: &[f64],
+    options: &SimOptions,
+) -> Result<Trajectory, ModelError> {
+    simulate_with_integrals(plant, controller, None, x0, options)
+}
+
+/// [`simulate`], carrying the integrals of `integrand` (from zero at t = 0) as extra states.
+pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
+    plant: &P,
+    controller: &mut C,
+    integrand: Option<&dyn Integrand>,
+    x0: &[f64],
+    options: &SimOptions,
+) -> Result<Trajectory, ModelError> {
+    let n_samples = options.validate()?;
+    let nx = plant.n_states();
+    let nu = plant.n_inputs();
+    check_len("x0", x0.len(), nx)?;
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        return Err(ModelError::InvalidParameter { name: "x0", value: x0[i], expected: "finite initial state entries" });
+    }
+    let aug = Augmented { plant, integrand, nx };
+    let ni = aug.n_states() - nx;
+    let mut z = x0.to_vec();
+    z.resize(nx + ni, 0.0);
+    let mut u = vec![0.0; nu];
+    let capacity = n_samples / options.record_every + 2;
+    let mut traj = Trajectory {
+        times: Vec::with_capacity(capacity),
+        states: Vec::with_capacity(capacity * nx),
+        inputs: Vec::with_capacity(capacity * nu),
+        integrals: Vec::with_capacity(capacity * ni),
+        n_states: nx,
+        n_inputs: nu,
+        n_integrals: ni,
+    };
+    let dt = options.sample_time_s;
+    let mut rk = rk4::Rk4::new(nx + ni);
+    let mut dp = dopri::Dopri::new(nx + ni, dt);
+    for k in 0..=n_samples {
+        let t = k as f64 * dt;
+        if k < n_samples {
+            controller.control(t, &z[..nx], &mut u);
+            if u.iter().any(|v| !v.is_finite()) {
+                return Err(ModelError::NonFiniteInput { time_s: t, input: u.clone() });
+            }
+        }
+        if k % options.record_every == 0 || k == n_samples {
+            traj.times.push(t);
+            traj.states.extend_from_slice(&z[..nx]);
+            traj.inputs.extend_from_slice(&u);
+            traj.integrals.extend_from_slice(&z[nx..]);
+        }
+        if k == n_samples {
+            break;
+        }
+        match options.integrator {
+            Integrator::Rk4 { substeps } => rk.advance(&aug, t, dt, substeps, &mut z, &u),
+            Integrator::DormandPrince { rtol, atol } => dp.advance(&aug, t, dt, rtol, atol, &mut z, &u)?,
+        }
+        let max_abs = z[..nx].iter().fold(0.0f64, |m, v| if v.is_nan() { f64::NAN } else { m.max(v.abs()) });
+        if !(max_abs <= options.divergence_limit) {
+            return Err(ModelError::Diverged {
+                time_s: t + dt,
+                max_abs_state: max_abs,
+                limit: options.divergence_limit,
+                state: z[..nx].to_vec(),
+            });
+        }
+    }
+    Ok(traj)
+}
+
+/// A linear time-invariant plant ẋ = Ax + Bu (matrices row-major), for tests and for the
+/// textbook examples of `adp` and `smc`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearPlant {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    n: usize,
+    m: usize,
+}
+
+impl LinearPlant {
+    /// Builds the plant from row-major A (n×n) and B (n×m).
+    pub fn new(a: &[f64], b: &[f64], n: usize, m: usize) -> Result<Self, ModelError> {
+        check_len("A", a.len(), n * n)?;
+        check_len("B", b.len(), n * m)?;
+        if let Some(v) = a.iter().chain(b).find(|v| !v.is_finite()) {
+            return Err(ModelError::InvalidParameter { name: "A/B", value: *v, expected: "finite entries" });
+        }
+        Ok(Self { a: a.to_vec(), b: b.to_vec(), n, m })
+    }
+}
+
+impl Plant for LinearPlant {
+    fn n_states(&self) -> usize {
+        self.n
+    }
+    fn n_inputs(&self) -> usize {
+        self.m
+    }
+    fn derivative(&self, _t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        for i in 0..self.n {
+            let ai = &self.a[i * self.n..(i + 1) * self.n];
+            let bi = &self.b[i * self.m..(i + 1) * self.m];
+            dx[i] = ai.iter().zip(x).map(|(a, x)| a * x).sum::<f64>() + bi.iter().zip(u).map(|(b, u)| b * u).sum::<f64>();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
