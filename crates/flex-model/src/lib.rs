@@ -15,11 +15,12 @@
 //!
 //! ## Energy and the paper's truncation
 //! With τ = 0 and no damping, [`Nonlinearity::SmallDeflection`] and [`Nonlinearity::Full`]
-//! conserve the total energy (relative drift ~1e-13 over 10 s at a 1e-4 s RK4 step). The paper's
-//! mixed truncation [`Nonlinearity::Paper`] (S1 = 0, S2 = −θ̇²Nq with a constant M11) is not the
-//! Euler-Lagrange system of any energy: spinning the default arm at 1 rad/s with q_1 = 1e-3 its
-//! energy drifts by a relative ~1e-7 over 10 s (measured in the crate tests); the
-//! terms it drops are of the same order as the one it keeps.
+//! conserve the total energy: relative drift 8.2e-13 (small deflection) and 9.2e-13 (full) over
+//! 10 s at a 1e-4 s RK4 step, from x0 = [0, 2e-3, −3e-4, 1 rad/s, 0.05, 0] on the default arm with
+//! m_p = 0.1 kg. The paper's mixed truncation [`Nonlinearity::Paper`] (S1 = 0, S2 = −θ̇²Nq with a
+//! constant M11) is not the Euler-Lagrange system of any energy: from the same state its energy
+//! drifts by 3.9e-6 relative, ~4e6 times more (measured by `tests/flex_model.rs`); the terms it
+//! drops (qᵀNq in M11, S1) are of the same order as the one it keeps.
 
 #![allow(non_snake_case)]
 

@@ -1,0 +1,77 @@
+//! Input validation shared by the solvers.
+
+use crate::AdpError;
+use faer::{Mat, MatRef};
+
+pub(crate) fn shape(name: &'static str, m: MatRef<'_, f64>, rows: usize, cols: usize) -> Result<(), AdpError> {
+    if m.nrows() == rows && m.ncols() == cols {
+        Ok(())
+    } else {
+        Err(AdpError::Shape { name, expected_rows: rows, expected_cols: cols, found_rows: m.nrows(), found_cols: m.ncols() })
+    }
+}
+
+pub(crate) fn finite(name: &'static str, m: MatRef<'_, f64>) -> Result<(), AdpError> {
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            let v = m[(i, j)];
+            if !v.is_finite() {
+                return Err(AdpError::NonFinite { name, row: i, col: j, value: v });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Square, finite matrix of size n.
+pub(crate) fn square(name: &'static str, m: MatRef<'_, f64>) -> Result<usize, AdpError> {
+    let n = m.nrows();
+    shape(name, m, n, n)?;
+    finite(name, m)?;
+    Ok(n)
+}
+
+fn symmetry_tolerance(m: MatRef<'_, f64>) -> f64 {
+    100.0 * f64::EPSILON * m.norm_max().max(f64::MIN_POSITIVE) * m.nrows() as f64
+}
+
+/// Symmetric to 100·n·ε·max|M_ij|.
+pub(crate) fn symmetric(name: &'static str, m: MatRef<'_, f64>) -> Result<(), AdpError> {
+    let n = m.nrows();
+    let tol = symmetry_tolerance(m);
+    let mut asym: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..i {
+            asym = asym.max((m[(i, j)] - m[(j, i)]).abs());
+        }
+    }
+    if asym > tol {
+        return Err(AdpError::NotSymmetric { name, asymmetry: asym, tolerance: tol });
+    }
+    Ok(())
+}
+
+/// Symmetric and positive (semi-)definite, both to 100·n·ε·max|M_ij|.
+pub(crate) fn symmetric_definite(name: &'static str, m: MatRef<'_, f64>, strict: bool) -> Result<(), AdpError> {
+    symmetric(name, m)?;
+    let tol = symmetry_tolerance(m);
+    let sym = symmetrize(m);
+    let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
+    let min = ev.iter().copied().fold(f64::INFINITY, f64::min);
+    let ok = if strict { min > tol } else { min >= -tol };
+    if ok {
+        Ok(())
+    } else {
+        Err(AdpError::NotDefinite { name, kind: if strict { "definite" } else { "semi-definite" }, min_eigenvalue: min })
+    }
+}
+
+pub(crate) fn symmetrize(m: MatRef<'_, f64>) -> Mat<f64> {
+    Mat::from_fn(m.nrows(), m.ncols(), |i, j| 0.5 * (m[(i, j)] + m[(j, i)]))
+}
+
+/// Max real part of the eigenvalues of a square matrix.
+pub(crate) fn max_real_eig(m: MatRef<'_, f64>) -> Result<f64, AdpError> {
+    let ev = m.eigenvalues().map_err(|_| AdpError::Decomposition { what: "eigenvalues" })?;
+    Ok(ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max))
+}

@@ -1,0 +1,135 @@
+//! The error type of `adp`.
+
+/// Everything that can go wrong in `lyap`, `care`, `kleinman` and the RADP solver.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum AdpError {
+    /// A matrix has the wrong shape.
+    #[error("`{name}` is {found_rows}×{found_cols}, expected {expected_rows}×{expected_cols}")]
+    Shape {
+        /// Which matrix.
+        name: &'static str,
+        /// Expected rows.
+        expected_rows: usize,
+        /// Expected columns.
+        expected_cols: usize,
+        /// Rows found.
+        found_rows: usize,
+        /// Columns found.
+        found_cols: usize,
+    },
+    /// A matrix has a NaN or infinite entry.
+    #[error("`{name}` has a non-finite entry {value} at ({row}, {col})")]
+    NonFinite {
+        /// Which matrix.
+        name: &'static str,
+        /// Row.
+        row: usize,
+        /// Column.
+        col: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A matrix that must be symmetric is not.
+    #[error("`{name}` is not symmetric: max |M − Mᵀ| = {asymmetry:e} (tolerance {tolerance:e})")]
+    NotSymmetric {
+        /// Which matrix.
+        name: &'static str,
+        /// max |M_ij − M_ji|.
+        asymmetry: f64,
+        /// Allowed asymmetry.
+        tolerance: f64,
+    },
+    /// Q must be positive semi-definite (R positive definite).
+    #[error("`{name}` is not positive {kind}: smallest eigenvalue {min_eigenvalue:e}")]
+    NotDefinite {
+        /// Which matrix.
+        name: &'static str,
+        /// "definite" or "semi-definite".
+        kind: &'static str,
+        /// Its smallest eigenvalue.
+        min_eigenvalue: f64,
+    },
+    /// (A, B) has an uncontrollable eigenvalue in the closed right half-plane.
+    #[error("(A, B) is not stabilisable: eigenvalue {re} + {im}i is uncontrollable (PBH σ_min = {sigma_min:e})")]
+    NotStabilisable {
+        /// Real part.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+        /// Smallest singular value of [A − λI, B], relative.
+        sigma_min: f64,
+    },
+    /// A gain that must stabilise A − BK does not.
+    #[error("`{name}` does not stabilise A − BK: closed-loop max Re λ = {max_real}")]
+    NotStabilising {
+        /// Which gain.
+        name: &'static str,
+        /// Max real part of the closed-loop eigenvalues.
+        max_real: f64,
+    },
+    /// The Lyapunov equation with this A has no unique solution by the methods offered.
+    #[error("lyap: A is not Hurwitz (max Re λ = {max_real}) and n = {n} is too large for the Kronecker solve (≤ {max_kron})")]
+    LyapUnsupported {
+        /// Max real part of eig(A).
+        max_real: f64,
+        /// Dimension.
+        n: usize,
+        /// Largest n solved by the Kronecker method.
+        max_kron: usize,
+    },
+    /// A linear system was singular (e.g. λ_i + λ_j = 0 in a Lyapunov equation).
+    #[error("{what} is singular to working precision (reciprocal condition {rcond:e})")]
+    Singular {
+        /// What was being solved.
+        what: &'static str,
+        /// Reciprocal condition estimate.
+        rcond: f64,
+    },
+    /// The Hamiltonian has eigenvalues on (or numerically at) the imaginary axis.
+    #[error("the Hamiltonian has eigenvalues on the imaginary axis: no stabilising solution (sign iteration: {iterations} iterations, last change {change:e})")]
+    ImaginaryAxisEigenvalues {
+        /// Iterations run.
+        iterations: usize,
+        /// Last relative change of the iterate.
+        change: f64,
+    },
+    /// The data do not satisfy the rank condition (23) of the paper.
+    #[error("insufficient excitation: rank [I_xx, I_xu] = {rank}, {required} required (relative tolerance {tolerance:e}); add exploration noise")]
+    InsufficientExcitation {
+        /// Numerical rank found.
+        rank: usize,
+        /// n(n+1)/2 + mn.
+        required: usize,
+        /// Relative tolerance used.
+        tolerance: f64,
+    },
+    /// An iteration hit its cap before meeting its stopping rule.
+    #[error("{method} did not converge in {iterations} iterations: last ‖P_k − P_(k−1)‖ = {residual:e} (tolerance {tolerance:e})")]
+    NotConverged {
+        /// Which method.
+        method: &'static str,
+        /// Iterations run.
+        iterations: usize,
+        /// Last change.
+        residual: f64,
+        /// Tolerance asked for.
+        tolerance: f64,
+    },
+    /// An option is out of range.
+    #[error("invalid option `{name}` = {value}: expected {expected}")]
+    InvalidParameter {
+        /// Option name.
+        name: &'static str,
+        /// Value.
+        value: f64,
+        /// What is accepted.
+        expected: &'static str,
+    },
+    /// An eigenvalue or SVD computation failed to converge.
+    #[error("{what}: the dense eigen/singular value solver did not converge")]
+    Decomposition {
+        /// What was being decomposed.
+        what: &'static str,
+    },
+}

@@ -1,0 +1,115 @@
+//! Kleinman's iteration (the paper's eqs. (19)-(20); DESIGN.md §5).
+
+use crate::AdpError;
+use crate::check::{finite, max_real_eig, shape, square, symmetric_definite, symmetrize};
+use crate::lyap::lyap;
+use faer::linalg::solvers::DenseSolveCore;
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+/// Stopping rule of Kleinman's iteration and of RADP.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KleinmanOptions {
+    /// Stop when ‖P_k − P_{k−1}‖_F ≤ `tolerance` (the α of Step 4).
+    pub tolerance: f64,
+    /// Iteration cap; reaching it is [`AdpError::NotConverged`].
+    pub max_iterations: usize,
+}
+
+impl Default for KleinmanOptions {
+    fn default() -> Self {
+        Self { tolerance: 1e-10, max_iterations: 50 }
+    }
+}
+
+impl KleinmanOptions {
+    pub(crate) fn validate(&self) -> Result<(), AdpError> {
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(AdpError::InvalidParameter { name: "tolerance", value: self.tolerance, expected: "a finite value > 0" });
+        }
+        if self.max_iterations == 0 {
+            return Err(AdpError::InvalidParameter { name: "max_iterations", value: 0.0, expected: "an integer >= 1" });
+        }
+        Ok(())
+    }
+}
+
+/// Every iterate of a Kleinman (or RADP) run.
+#[derive(Debug, Clone)]
+pub struct KleinmanResult {
+    /// K_0, K_1, …, K_{k+1}: the gain sequence (the last is the result).
+    pub gains: Vec<Mat<f64>>,
+    /// P_0, …, P_k: the value matrices (P_j evaluates K_j).
+    pub values: Vec<Mat<f64>>,
+    /// ‖P_j − P_{j−1}‖_F for j ≥ 1.
+    pub changes: Vec<f64>,
+}
+
+impl KleinmanResult {
+    /// The final gain.
+    pub fn K(&self) -> &Mat<f64> {
+        self.gains.last().expect("at least K_0")
+    }
+    /// The final value matrix.
+    pub fn P(&self) -> &Mat<f64> {
+        self.values.last().expect("at least P_0")
+    }
+    /// Number of policy evaluations done.
+    pub fn iterations(&self) -> usize {
+        self.values.len()
+    }
+}
+
+/// Kleinman's iteration: from a stabilising K_0, solve
+/// (A − BK_k)ᵀP_k + P_k(A − BK_k) + Q + K_kᵀRK_k = 0 and set K_{k+1} = R⁻¹BᵀP_k.
+///
+/// P_k decreases monotonically to the stabilising CARE solution and every K_k stabilises.
+pub fn kleinman(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    K0: MatRef<'_, f64>,
+    options: &KleinmanOptions,
+) -> Result<KleinmanResult, AdpError> {
+    options.validate()?;
+    let n = square("A", A)?;
+    let m = B.ncols();
+    shape("B", B, n, m)?;
+    finite("B", B)?;
+    shape("Q", Q, n, n)?;
+    shape("R", R, m, m)?;
+    shape("K0", K0, m, n)?;
+    finite("Q", Q)?;
+    finite("R", R)?;
+    finite("K0", K0)?;
+    symmetric_definite("Q", Q, false)?;
+    symmetric_definite("R", R, true)?;
+    let max_real = max_real_eig((A - B * K0).as_ref())?;
+    if !(max_real < 0.0) {
+        return Err(AdpError::NotStabilising { name: "K0", max_real });
+    }
+    let rinv = R.partial_piv_lu().inverse();
+    let mut result = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
+    for _ in 0..options.max_iterations {
+        let k = result.K().clone();
+        let acl = A - B * &k;
+        let qk = Q + k.transpose() * R * &k;
+        let p = symmetrize(lyap(acl.as_ref(), qk.as_ref())?.P.as_ref());
+        let change = result.values.last().map(|prev| (&p - prev).norm_l2());
+        result.gains.push(&rinv * B.transpose() * &p);
+        result.values.push(p);
+        if let Some(c) = change {
+            result.changes.push(c);
+            if c <= options.tolerance {
+                return Ok(result);
+            }
+        }
+    }
+    Err(AdpError::NotConverged {
+        method: "Kleinman iteration",
+        iterations: options.max_iterations,
+        residual: result.changes.last().copied().unwrap_or(f64::NAN),
+        tolerance: options.tolerance,
+    })
+}

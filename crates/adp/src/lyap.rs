@@ -1,0 +1,114 @@
+//! The continuous Lyapunov equation AᵀP + PA + Q = 0.
+
+use crate::AdpError;
+use crate::check::{max_real_eig, shape, square, symmetrize};
+use faer::linalg::solvers::DenseSolveCore;
+use faer::prelude::*;
+use faer::{Mat, MatRef};
+
+/// Largest n solved by the Kronecker (n² × n²) method when A is not Hurwitz.
+pub const MAX_KRONECKER_N: usize = 30;
+const MAX_SIGN_ITERATIONS: usize = 100;
+
+/// Solution of a Lyapunov equation.
+#[derive(Debug, Clone)]
+pub struct LyapSolution {
+    /// P, symmetric when Q is.
+    pub P: Mat<f64>,
+    /// ‖AᵀP + PA + Q‖_F / (2‖A‖_F‖P‖_F + ‖Q‖_F).
+    pub normalised_residual: f64,
+    /// Iterations of the sign method (0 for the Kronecker solve).
+    pub iterations: usize,
+}
+
+/// Solves AᵀP + PA + Q = 0.
+///
+/// For Hurwitz A, by the matrix-sign-function iteration with determinant scaling (Roberts 1980;
+/// Byers 1987): A_{k+1} = (A_k/c + cA_k⁻¹)/2, Q_{k+1} = (Q_k/c + cA_k⁻ᵀQ_kA_k⁻¹)/2, which keeps
+/// A_kᵀP + PA_k + Q_k = 0 invariant while A_k → −I, so P = Q_∞/2. Cost: one LU per iteration.
+/// For non-Hurwitz A with n ≤ [`MAX_KRONECKER_N`], by the Kronecker form (I⊗Aᵀ + Aᵀ⊗I)vec P = −vec Q
+/// (singular when λ_i + λ_j = 0, reported as [`AdpError::Singular`]).
+pub fn lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<LyapSolution, AdpError> {
+    let n = square("A", A)?;
+    shape("Q", Q, n, n)?;
+    crate::check::finite("Q", Q)?;
+    let max_real = max_real_eig(A)?;
+    let (P, iterations) = if max_real < 0.0 {
+        sign_lyap(A, Q)?
+    } else if n <= MAX_KRONECKER_N {
+        (kron_lyap(A, Q)?, 0)
+    } else {
+        return Err(AdpError::LyapUnsupported { max_real, n, max_kron: MAX_KRONECKER_N });
+    };
+    let normalised_residual = lyap_residual(A, Q, P.as_ref());
+    Ok(LyapSolution { P, normalised_residual, iterations })
+}
+
+/// ‖AᵀP + PA + Q‖_F / (2‖A‖_F‖P‖_F + ‖Q‖_F).
+pub fn lyap_residual(A: MatRef<'_, f64>, Q: MatRef<'_, f64>, P: MatRef<'_, f64>) -> f64 {
+    let r = A.transpose() * P + P * A + Q;
+    let den = 2.0 * A.norm_l2() * P.norm_l2() + Q.norm_l2();
+    if den == 0.0 { 0.0 } else { r.norm_l2() / den }
+}
+
+fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
+    let n = A.nrows();
+    let mut a = A.to_owned();
+    let mut q = symmetrize(Q);
+    let sym_q = Q.to_owned() == q;
+    if !sym_q {
+        q = Q.to_owned();
+    }
+    for it in 1..=MAX_SIGN_ITERATIONS {
+        let lu = a.partial_piv_lu();
+        let u = lu.U();
+        let log_det: f64 = (0..n).map(|i| u[(i, i)].abs().ln()).sum();
+        if !log_det.is_finite() {
+            return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });
+        }
+        let c = (log_det / n as f64).exp();
+        let ainv = lu.inverse();
+        let qa = &q * &ainv;
+        let q_next = (&q * (1.0 / c) + ainv.transpose() * &qa * c) * 0.5;
+        let a_next = (&a * (1.0 / c) + &ainv * c) * 0.5;
+        let change = (&a_next - &a).norm_l2() / a_next.norm_l2();
+        a = a_next;
+        q = if sym_q { symmetrize(q_next.as_ref()) } else { q_next };
+        if change < 1e-13 || (&a + Mat::<f64>::identity(n, n)).norm_l2() < 1e-14 * (n as f64).sqrt() {
+            // One more unscaled step would only polish; the invariant makes P exact up to round-off.
+            return Ok((q * 0.5, it));
+        }
+    }
+    Err(AdpError::NotConverged { method: "lyap sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: f64::NAN, tolerance: 1e-13 })
+}
+
+fn kron_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<Mat<f64>, AdpError> {
+    let n = A.nrows();
+    let nn = n * n;
+    // vec(AᵀP + PA) = (I ⊗ Aᵀ + Aᵀ ⊗ I) vec P with column-major vec: index (i, j) → i + j n.
+    let mut k = Mat::<f64>::zeros(nn, nn);
+    for j in 0..n {
+        for i in 0..n {
+            let row = i + j * n;
+            for l in 0..n {
+                // (AᵀP)_ij = Σ_l A_li P_lj ; (PA)_ij = Σ_l P_il A_lj
+                k[(row, l + j * n)] += A[(l, i)];
+                k[(row, i + l * n)] += A[(l, j)];
+            }
+        }
+    }
+    let rhs = Mat::from_fn(nn, 1, |r, _| -Q[(r % n, r / n)]);
+    let lu = k.partial_piv_lu();
+    let u = lu.U();
+    let (mut umax, mut umin) = (0.0f64, f64::INFINITY);
+    for i in 0..nn {
+        umax = umax.max(u[(i, i)].abs());
+        umin = umin.min(u[(i, i)].abs());
+    }
+    let rcond = if umax == 0.0 { 0.0 } else { umin / umax };
+    if rcond < 1e3 * f64::EPSILON {
+        return Err(AdpError::Singular { what: "the Kronecker Lyapunov operator (λ_i + λ_j ≈ 0)", rcond });
+    }
+    let x = lu.solve(&rhs);
+    Ok(Mat::from_fn(n, n, |i, j| x[(i + j * n, 0)]))
+}

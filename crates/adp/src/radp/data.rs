@@ -1,0 +1,180 @@
+//! The RADP data matrices δ_xx, I_xx, I_xu (eqs. (24)-(26), corrected).
+
+use super::n_quadratic;
+use crate::AdpError;
+use faer::Mat;
+
+/// Length of the integrand vector carried by a simulation: [x̄ (n(n+1)/2), x⊗u (nm)].
+pub fn integrand_len(n: usize, m: usize) -> usize {
+    n_quadratic(n) + n * m
+}
+
+/// Writes the integrand [x̄, x⊗u] for one (x, u) into `out`; carrying its time integral as
+/// extra simulation states makes I_xx and I_xu exact (as in Jiang's own code).
+///
+/// # Panics
+/// If `out.len() != integrand_len(x.len(), u.len())` (internal invariant of the caller).
+#[track_caller]
+pub fn write_integrand(x: &[f64], u: &[f64], out: &mut [f64]) {
+    let (n, m) = (x.len(), u.len());
+    assert_eq!(out.len(), integrand_len(n, m), "integrand length");
+    let mut k = 0;
+    for i in 0..n {
+        for j in i..n {
+            out[k] = x[i] * x[j];
+            k += 1;
+        }
+    }
+    for i in 0..n {
+        for j in 0..m {
+            out[k] = x[i] * u[j];
+            k += 1;
+        }
+    }
+}
+
+/// The data of l intervals: δ_xx (l × n(n+1)/2), Ī_xx (l × n(n+1)/2, the distinct columns of
+/// I_xx in x̄ order) and I_xu (l × nm, Kronecker order x⊗u).
+#[derive(Debug, Clone)]
+pub struct RadpData {
+    pub(crate) n: usize,
+    pub(crate) m: usize,
+    pub(crate) delta_xx: Mat<f64>,
+    pub(crate) i_xx: Mat<f64>,
+    pub(crate) i_xu: Mat<f64>,
+}
+
+fn xbar(x: &[f64], out: &mut [f64]) {
+    let n = x.len();
+    let mut k = 0;
+    for i in 0..n {
+        for j in i..n {
+            out[k] = x[i] * x[j];
+            k += 1;
+        }
+    }
+}
+
+impl RadpData {
+    /// From exact integrals: `states` holds x(t_0..t_l) row-major ((l+1) × n) and `integrals`
+    /// the running integrals ∫_0^{t_j}[x̄, x⊗u] dt row-major ((l+1) × [`integrand_len`]).
+    pub fn from_integrals(n: usize, m: usize, states: &[f64], integrals: &[f64]) -> Result<Self, AdpError> {
+        let s = n_quadratic(n);
+        let w = integrand_len(n, m);
+        if n == 0 || m == 0 || states.len() % n != 0 || states.len() / n < 2 {
+            return Err(AdpError::InvalidParameter {
+                name: "states",
+                value: states.len() as f64,
+                expected: "a multiple of n with at least two samples (n, m ≥ 1)",
+            });
+        }
+        let rows = states.len() / n;
+        if integrals.len() != rows * w {
+            return Err(AdpError::Shape { name: "integrals", expected_rows: rows, expected_cols: w, found_rows: integrals.len() / w.max(1), found_cols: w });
+        }
+        if let Some(v) = states.iter().chain(integrals).find(|v| !v.is_finite()) {
+            return Err(AdpError::NonFinite { name: "states/integrals", row: 0, col: 0, value: *v });
+        }
+        let l = rows - 1;
+        let mut a = vec![0.0; s];
+        let mut b = vec![0.0; s];
+        let mut d = Mat::zeros(l, s);
+        let mut ixx = Mat::zeros(l, s);
+        let mut ixu = Mat::zeros(l, n * m);
+        for r in 0..l {
+            xbar(&states[r * n..(r + 1) * n], &mut a);
+            xbar(&states[(r + 1) * n..(r + 2) * n], &mut b);
+            let (i0, i1) = (&integrals[r * w..(r + 1) * w], &integrals[(r + 1) * w..(r + 2) * w]);
+            for c in 0..s {
+                d[(r, c)] = b[c] - a[c];
+                ixx[(r, c)] = i1[c] - i0[c];
+            }
+            for c in 0..n * m {
+                ixu[(r, c)] = i1[s + c] - i0[s + c];
+            }
+        }
+        Ok(Self { n, m, delta_xx: d, i_xx: ixx, i_xu: ixu })
+    }
+
+    /// From sampled data by the trapezoidal rule (the fallback for recorded data; error O(h²)
+    /// per interval, h the sampling step): `times` (N), `states` (N × n), `inputs` (N × m,
+    /// the total applied input), `boundaries` the sample indices t_0 < t_1 < … < t_l.
+    pub fn from_samples(
+        n: usize,
+        m: usize,
+        times: &[f64],
+        states: &[f64],
+        inputs: &[f64],
+        boundaries: &[usize],
+    ) -> Result<Self, AdpError> {
+        let len = times.len();
+        if states.len() != len * n {
+            return Err(AdpError::Shape { name: "states", expected_rows: len, expected_cols: n, found_rows: states.len() / n.max(1), found_cols: n });
+        }
+        if inputs.len() != len * m {
+            return Err(AdpError::Shape { name: "inputs", expected_rows: len, expected_cols: m, found_rows: inputs.len() / m.max(1), found_cols: m });
+        }
+        if boundaries.len() < 2 || boundaries.windows(2).any(|w| w[1] <= w[0]) || *boundaries.last().unwrap() >= len {
+            return Err(AdpError::InvalidParameter {
+                name: "boundaries",
+                value: boundaries.len() as f64,
+                expected: "at least two strictly increasing sample indices within the data",
+            });
+        }
+        let w = integrand_len(n, m);
+        let mut running = vec![0.0; w];
+        let mut g0 = vec![0.0; w];
+        let mut g1 = vec![0.0; w];
+        let mut cumulative = Vec::with_capacity(boundaries.len() * w);
+        let mut sampled_states = Vec::with_capacity(boundaries.len() * n);
+        let mut next = 0;
+        for k in 0..len {
+            if k > 0 {
+                let h = times[k] - times[k - 1];
+                write_integrand(&states[(k - 1) * n..k * n], &inputs[(k - 1) * m..k * m], &mut g0);
+                write_integrand(&states[k * n..(k + 1) * n], &inputs[k * m..(k + 1) * m], &mut g1);
+                for c in 0..w {
+                    running[c] += 0.5 * h * (g0[c] + g1[c]);
+                }
+            }
+            if next < boundaries.len() && boundaries[next] == k {
+                cumulative.extend_from_slice(&running);
+                sampled_states.extend_from_slice(&states[k * n..(k + 1) * n]);
+                next += 1;
+            }
+        }
+        Self::from_integrals(n, m, &sampled_states, &cumulative)
+    }
+
+    /// Number of intervals l.
+    pub fn n_rows(&self) -> usize {
+        self.delta_xx.nrows()
+    }
+    /// State dimension n.
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+    /// Input dimension m.
+    pub fn n_inputs(&self) -> usize {
+        self.m
+    }
+    /// δ_xx (l × n(n+1)/2).
+    pub fn delta_xx(&self) -> &Mat<f64> {
+        &self.delta_xx
+    }
+    /// I_xu (l × nm).
+    pub fn i_xu(&self) -> &Mat<f64> {
+        &self.i_xu
+    }
+    /// The full I_xx (l × n², rows ∫x⊗x), expanded from its distinct columns.
+    pub fn i_xx(&self) -> Mat<f64> {
+        let n = self.n;
+        Mat::from_fn(self.n_rows(), n * n, |r, c| self.i_xx[(r, sym_index(n, c / n, c % n))])
+    }
+}
+
+/// Position of x_i x_j (any order) in x̄.
+pub(crate) fn sym_index(n: usize, i: usize, j: usize) -> usize {
+    let (a, b) = if i <= j { (i, j) } else { (j, i) };
+    a * n - a * (a + 1) / 2 + b
+}

@@ -1,0 +1,234 @@
+//! The RADP policy iteration on data (Steps 2-5 of the paper, corrected).
+
+use super::data::{RadpData, sym_index};
+use super::n_quadratic;
+use crate::AdpError;
+use crate::check::{finite, shape, symmetric_definite};
+use crate::kleinman::{KleinmanOptions, KleinmanResult};
+use faer::prelude::*;
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+/// Options of [`radp`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RadpOptions {
+    /// Stopping rule ‖P_k − P_{k−1}‖_F ≤ α and iteration cap.
+    pub stop: KleinmanOptions,
+    /// Relative tolerance of the rank test of [I_xx, I_xu]: after scaling every column to unit
+    /// norm, a pivot |R_ii| ≤ `rank_tolerance`·|R_00| of the column-pivoted QR counts as zero.
+    pub rank_tolerance: f64,
+}
+
+impl Default for RadpOptions {
+    fn default() -> Self {
+        Self { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 50 }, rank_tolerance: 1e-10 }
+    }
+}
+
+/// Everything a RADP run measured.
+#[derive(Debug, Clone)]
+pub struct RadpResult {
+    /// K_0 … K_{k+1}, P_0 … P_k and the changes, as for [`crate::kleinman`].
+    pub iterates: KleinmanResult,
+    /// Numerical rank of [I_xx, I_xu].
+    pub rank: usize,
+    /// Required rank n(n+1)/2 + mn.
+    pub required_rank: usize,
+    /// 2-norm condition number of the last Θ_k.
+    pub condition: f64,
+    /// 2-norm condition number of the last Θ_k after unit-column scaling (what the solve sees).
+    pub scaled_condition: f64,
+    /// ‖Θ_k y − Ξ_k‖_2 of each iteration.
+    pub residuals: Vec<f64>,
+    /// Number of data rows l.
+    pub n_rows: usize,
+}
+
+impl RadpResult {
+    /// The learned gain.
+    pub fn K(&self) -> &Mat<f64> {
+        self.iterates.K()
+    }
+    /// The learned value matrix.
+    pub fn P(&self) -> &Mat<f64> {
+        self.iterates.P()
+    }
+}
+
+/// Learns the optimal gain from `data` by off-policy Kleinman iteration (module docs of
+/// [`crate::radp`]). Uses only the data, Q, R and K_0: never A or B.
+pub fn radp(
+    data: &RadpData,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    K0: MatRef<'_, f64>,
+    options: &RadpOptions,
+) -> Result<RadpResult, AdpError> {
+    options.stop.validate()?;
+    if !(options.rank_tolerance > 0.0 && options.rank_tolerance < 1.0) {
+        return Err(AdpError::InvalidParameter { name: "rank_tolerance", value: options.rank_tolerance, expected: "a value in (0, 1)" });
+    }
+    let (n, m) = (data.n, data.m);
+    shape("Q", Q, n, n)?;
+    shape("R", R, m, m)?;
+    shape("K0", K0, m, n)?;
+    finite("Q", Q)?;
+    finite("R", R)?;
+    finite("K0", K0)?;
+    symmetric_definite("Q", Q, false)?;
+    symmetric_definite("R", R, true)?;
+    let s = n_quadratic(n);
+    let nm = n * m;
+    let unknowns = s + nm;
+    let l = data.n_rows();
+
+    // Rank condition (23) on the unit-column-scaled [Ī_xx, I_xu].
+    let mut rank_mat = Mat::<f64>::zeros(l, unknowns);
+    for c in 0..unknowns {
+        let col = |r: usize| if c < s { data.i_xx[(r, c)] } else { data.i_xu[(r, c - s)] };
+        let norm = (0..l).map(|r| col(r).powi(2)).sum::<f64>().sqrt();
+        let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+        for r in 0..l {
+            rank_mat[(r, c)] = col(r) * inv;
+        }
+    }
+    let rank = numerical_rank(rank_mat.as_ref(), options.rank_tolerance);
+    if rank < unknowns {
+        return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
+    }
+
+    // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor.
+    let cd = 2 * s + nm;
+    let mut d = Mat::<f64>::zeros(l, cd);
+    for r in 0..l {
+        for c in 0..s {
+            d[(r, c)] = data.delta_xx[(r, c)];
+            d[(r, s + c)] = data.i_xx[(r, c)];
+        }
+        for c in 0..nm {
+            d[(r, 2 * s + c)] = data.i_xu[(r, c)];
+        }
+    }
+    let rd = d.qr().thin_R().to_owned();
+
+    let mut t = Mat::<f64>::zeros(cd, unknowns);
+    for c in 0..s {
+        t[(c, c)] = 1.0;
+    }
+    // The I_xu block of T is −2(I_n ⊗ R), independent of k.
+    for j in 0..n {
+        for r in 0..m {
+            for c in 0..m {
+                t[(2 * s + j * m + r, s + c + j * m)] = -2.0 * R[(r, c)];
+            }
+        }
+    }
+    let mut ck = Mat::<f64>::zeros(cd, 1);
+    let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
+    let mut residuals = vec![];
+    let mut last_small = Mat::<f64>::zeros(0, 0);
+    for _ in 0..options.stop.max_iterations {
+        let k = iterates.K().clone();
+        let kr = k.transpose() * R; // n × m
+        for c in 0..s {
+            for u in 0..nm {
+                t[(s + c, s + u)] = 0.0;
+            }
+        }
+        for j in 0..n {
+            for r in 0..n {
+                for cc in 0..m {
+                    t[(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[(r, cc)];
+                }
+            }
+        }
+        let qk = Q + k.transpose() * R * &k;
+        for a in 0..n {
+            for b in a..n {
+                ck[(s + sym_index(n, a, b), 0)] = if a == b { -qk[(a, a)] } else { -(qk[(a, b)] + qk[(b, a)]) };
+            }
+        }
+        let small = &rd * &t;
+        let rhs = &rd * &ck;
+        let (y, residual) = scaled_lstsq(small.as_ref(), rhs.as_ref())?;
+        residuals.push(residual);
+        let mut p = Mat::<f64>::zeros(n, n);
+        for a in 0..n {
+            for b in a..n {
+                let v = y[(sym_index(n, a, b), 0)];
+                let v = if a == b { v } else { 0.5 * v };
+                p[(a, b)] = v;
+                p[(b, a)] = v;
+            }
+        }
+        let k_next = Mat::from_fn(m, n, |c, j| y[(s + c + j * m, 0)]);
+        let change = iterates.values.last().map(|prev| (&p - prev).norm_l2());
+        iterates.gains.push(k_next);
+        iterates.values.push(p);
+        last_small = small;
+        tracing::trace!(iteration = iterates.values.len(), ?change, residual, "RADP iteration");
+        if let Some(c) = change {
+            iterates.changes.push(c);
+            if c <= options.stop.tolerance {
+                let (condition, scaled_condition) = conditions(last_small.as_ref())?;
+                return Ok(RadpResult { iterates, rank, required_rank: unknowns, condition, scaled_condition, residuals, n_rows: l });
+            }
+        }
+    }
+    let _ = last_small;
+    Err(AdpError::NotConverged {
+        method: "RADP",
+        iterations: options.stop.max_iterations,
+        residual: iterates.changes.last().copied().unwrap_or(f64::NAN),
+        tolerance: options.stop.tolerance,
+    })
+}
+
+/// Rank from the pivots of a column-pivoted QR: |R_ii| > tol·|R_00|.
+fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> usize {
+    let qr = a.col_piv_qr();
+    let r = qr.thin_R();
+    let k = r.nrows().min(r.ncols());
+    if k == 0 {
+        return 0;
+    }
+    let r0 = r[(0, 0)].abs();
+    (0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count()
+}
+
+/// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling; returns y and the residual.
+fn scaled_lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<(Mat<f64>, f64), AdpError> {
+    let c = a.ncols();
+    let scale: Vec<f64> = (0..c)
+        .map(|j| {
+            let nrm = (0..a.nrows()).map(|i| a[(i, j)].powi(2)).sum::<f64>().sqrt();
+            if nrm > 0.0 { 1.0 / nrm } else { 1.0 }
+        })
+        .collect();
+    let scaled = Mat::from_fn(a.nrows(), c, |i, j| a[(i, j)] * scale[j]);
+    let qr = scaled.col_piv_qr();
+    let r = qr.thin_R();
+    let r0 = r[(0, 0)].abs();
+    let rmin = (0..c).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min);
+    if !(rmin > r0 * 1e2 * f64::EPSILON) {
+        return Err(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: rmin / r0 });
+    }
+    let z = qr.solve_lstsq(b);
+    let y = Mat::from_fn(c, 1, |j, _| z[(j, 0)] * scale[j]);
+    let residual = (a * &y - b).norm_l2();
+    Ok((y, residual))
+}
+
+fn conditions(a: MatRef<'_, f64>) -> Result<(f64, f64), AdpError> {
+    let cond = |m: MatRef<'_, f64>| -> Result<f64, AdpError> {
+        let sv = m.singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?;
+        let max = sv.iter().copied().fold(0.0, f64::max);
+        let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
+        Ok(if min > 0.0 { max / min } else { f64::INFINITY })
+    };
+    let scaled = Mat::from_fn(a.nrows(), a.ncols(), |i, j| {
+        let nrm = (0..a.nrows()).map(|r| a[(r, j)].powi(2)).sum::<f64>().sqrt();
+        if nrm > 0.0 { a[(i, j)] / nrm } else { 0.0 }
+    });
+    Ok((cond(a)?, cond(scaled.as_ref())?))
+}

@@ -1,0 +1,249 @@
+//! adp against CAREX (multiprecision references), closed forms, Jiang & Jiang's published
+//! iterates, and a second method (model-based Kleinman vs data-driven RADP).
+
+use crate::common::{load, mat_f64};
+use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
+use adp::{AdpError, KleinmanOptions, care, kleinman, lyap, lyap_residual, mat_from_row_major};
+use faer::Mat;
+use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
+
+fn mat(v: &serde_json::Value) -> Mat<f64> {
+    let (d, r, c) = mat_f64(v);
+    mat_from_row_major(&d, r, c)
+}
+
+fn rel(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+    (a - b).norm_l2() / b.norm_l2()
+}
+
+#[test]
+fn carex_cases_match_their_references() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
+    let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    names.sort();
+    assert_eq!(names.len(), 13);
+    for name in names {
+        let case = load(&format!("care/{name}"));
+        let (a, b, q, r, x_ref) = (mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"]), mat(&case["X_ref"]));
+        // The case file's own tolerance: max(100·κ·ε, 10× the best double-precision solver's error).
+        let tol = case["suggested_tol_X_rel"].as_f64().unwrap();
+        let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let err = rel(&sol.X, &x_ref);
+        eprintln!("CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, cond {:.2e}", sol.sign_iterations, sol.newton_steps, sol.subspace_condition);
+        assert!(err <= tol, "{name}: relative error {err:e} > {tol:e}");
+        assert!(sol.closed_loop_max_real < 0.0, "{name}");
+    }
+}
+
+#[test]
+fn lyap_by_residual_and_against_care() {
+    // At the CARE solution X, the closed-loop Lyapunov equation with Q + KᵀRK returns X.
+    for name in ["carex_1_3.json", "carex_1_5.json", "rand_n10_seed10.json", "carex_3_1.json"] {
+        let case = load(&format!("care/{name}"));
+        let (a, b, q, r) = (mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"]));
+        let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap();
+        let acl = &a - &b * &sol.K;
+        let qk = &q + sol.K.transpose() * &r * &sol.K;
+        let p = lyap(acl.as_ref(), qk.as_ref()).unwrap();
+        // Both are backward stable: agreement to 1e-10 relative (κ of these cases ≲ 1e2).
+        assert!(rel(&p.P, &sol.X) < 1e-10, "{name}: {}", rel(&p.P, &sol.X));
+        assert!(p.normalised_residual < 1e-14, "{name}: {}", p.normalised_residual);
+    }
+    // Non-Hurwitz A: the Kronecker path, checked by residual.
+    let a = mat_from_row_major(&[1.0, 2.0, 0.0, -3.0], 2, 2);
+    let q = mat_from_row_major(&[1.0, 0.0, 0.0, 1.0], 2, 2);
+    let p = lyap(a.as_ref(), q.as_ref()).unwrap();
+    assert!(lyap_residual(a.as_ref(), q.as_ref(), p.P.as_ref()) < 1e-15);
+    // λ_i + λ_j = 0: singular.
+    let a = mat_from_row_major(&[1.0, 0.0, 0.0, -1.0], 2, 2);
+    assert!(matches!(lyap(a.as_ref(), q.as_ref()), Err(AdpError::Singular { .. })));
+}
+
+fn slow_problem(b: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
+    (
+        mat_from_row_major(&[0.0, 1.0, 0.0, 0.0], 2, 2),
+        mat_from_row_major(&[0.0, b], 2, 1),
+        mat_from_row_major(&[1.0, 0.0, 0.0, 0.1], 2, 2),
+        mat_from_row_major(&[1.0], 1, 1),
+        mat_from_row_major(&[3.0, 5.0], 1, 2),
+    )
+}
+
+#[test]
+fn kleinman_on_the_default_slow_problem_is_newton_for_sqrt_one() {
+    // For B = [0; b], K_1 follows Newton's iteration for √(q1/r) = 1 from 3:
+    // k ← (k + 1/k)/2 = 3, 1.6667, 1.1333, 1.00784, 1.0000305 (closed form, DESIGN.md §5).
+    for b in [1.0 / 2.2411, 1.0 / 2.3411, 1.0 / 2.4411] {
+        let (a, bm, q, r, k0) = slow_problem(b);
+        let res = kleinman(a.as_ref(), bm.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()).unwrap();
+        let mut k = 3.0;
+        for g in res.gains.iter().take(6) {
+            assert!((g[(0, 0)] - k).abs() < 1e-12, "{} vs {k}", g[(0, 0)]);
+            k = 0.5 * (k + 1.0 / k);
+        }
+        let k2 = (0.1f64 + 2.0 / b).sqrt();
+        assert!((res.K()[(0, 0)] - 1.0).abs() < 1e-12 && (res.K()[(0, 1)] - k2).abs() < 1e-12);
+        let c = care(a.as_ref(), bm.as_ref(), q.as_ref(), r.as_ref()).unwrap();
+        assert!(rel(res.P(), &c.X) < 1e-12);
+    }
+}
+
+/// Seeded random stabilisable systems: Kleinman's P_k decrease monotonically (P_k − P_{k+1} ⪰ 0)
+/// and every K_k stabilises; the limit equals `care`.
+#[test]
+fn kleinman_is_monotone_on_random_systems() {
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let mut runner = TestRunner::new_with_rng(Config { cases: 1000, max_global_rejects: 100_000, ..Config::default() }, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let strategy = (2usize..=5, 1usize..=2, prop::collection::vec(-2.0f64..2.0, 25 + 10 + 25));
+    runner
+        .run(&strategy, |(n, m, v)| {
+            let a = Mat::from_fn(n, n, |i, j| v[i * 5 + j]);
+            let b = Mat::from_fn(n, m, |i, j| v[25 + i * 2 + j]);
+            let q = Mat::<f64>::identity(n, n);
+            let r = Mat::<f64>::identity(m, m);
+            // A stabilising K_0 from the CARE with a large Q (a different problem).
+            let Ok(c0) = care(a.as_ref(), b.as_ref(), (&q * 100.0).as_ref(), r.as_ref()) else { return Ok(()) };
+            let c = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            // Nearly unstabilisable draws (‖X‖ > 1e4) put the Lyapunov solves at their round-off
+            // floor; they are rejected (proptest then draws more, so 1000 cases are accepted).
+            prop_assume!(c.X.norm_l2() < 1e4);
+            // The stopping rule is absolute: scale it to the solution (1e-10·‖X‖).
+            let tolerance = 1e-10 * c.X.norm_l2();
+            let res = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), c0.K.as_ref(), &KleinmanOptions { tolerance, max_iterations: 200 })
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            for w in res.values.windows(2) {
+                let d = &w[0] - &w[1];
+                let ev = d.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+                let scale = w[0].norm_l2();
+                // Monotone up to round-off of the Lyapunov solves (1e-9 relative).
+                prop_assert!(ev.iter().all(|&e| e >= -1e-9 * scale), "not monotone: {:?}", ev);
+            }
+            for g in &res.gains {
+                let acl = &a - &b * g;
+                let max = acl.eigenvalues().unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                prop_assert!(max < 0.0);
+            }
+            prop_assert!(rel(res.P(), &c.X) < 1e-7, "limit {}", rel(res.P(), &c.X));
+            Ok(())
+        })
+        .unwrap();
+}
+
+/// The RADP integrand as simulation integral states.
+struct RadpIntegrand {
+    n: usize,
+    m: usize,
+}
+impl Integrand for RadpIntegrand {
+    fn n_integrals(&self) -> usize {
+        integrand_len(self.n, self.m)
+    }
+    fn eval(&self, _t: f64, x: &[f64], u: &[f64], out: &mut [f64]) {
+        write_integrand(x, u, out)
+    }
+}
+
+/// Simulates ẋ = Ax + Bu under u = −K_0x + e with exact integrals and returns the RADP data.
+#[allow(clippy::too_many_arguments)]
+fn collect(a: &Mat<f64>, b: &Mat<f64>, k0: &Mat<f64>, x0: &[f64], e: &SumOfSines, interval: f64, count: usize, dt: f64) -> RadpData {
+    let (n, m) = (a.nrows(), b.ncols());
+    let ar: Vec<f64> = (0..n * n).map(|i| a[(i / n, i % n)]).collect();
+    let br: Vec<f64> = (0..n * m).map(|i| b[(i / m, i % m)]).collect();
+    let plant = LinearPlant::new(&ar, &br, n, m).unwrap();
+    let mut ev = vec![0.0; m];
+    let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
+        e.eval(t, &mut ev);
+        for j in 0..m {
+            u[j] = ev[j] - (0..n).map(|i| k0[(j, i)] * x[i]).sum::<f64>();
+        }
+    };
+    let per = (interval / dt).round() as usize;
+    let opts = SimOptions { sample_time_s: dt, horizon_s: interval * count as f64, record_every: per, divergence_limit: 1e12, ..Default::default() };
+    let traj = simulate_with_integrals(&plant, &mut ctrl, Some(&RadpIntegrand { n, m }), x0, &opts).unwrap();
+    RadpData::from_integrals(n, m, &traj.states, &traj.integrals).unwrap()
+}
+
+#[test]
+fn radp_on_exact_data_reproduces_kleinman() {
+    // Exact integrals of a linear plant: each RADP step solves a consistent system whose
+    // solution is the Kleinman step, so the iterates agree to the LS round-off (cond ~1e3-1e4).
+    let (a, b, q, r, k0) = slow_problem(1.0 / 2.3411);
+    let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
+    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, 0.05, 200, 1e-3);
+    let learned = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
+    let model = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-8, max_iterations: 50 }).unwrap();
+    assert_eq!(learned.iterates.gains.len(), model.gains.len());
+    for (gl, gm) in learned.iterates.gains.iter().zip(&model.gains) {
+        assert!((gl - gm).norm_l2() < 1e-10 * gm.norm_l2(), "{gl:?} vs {gm:?}");
+    }
+    assert_eq!(learned.rank, 5);
+}
+
+#[test]
+fn jiang_book_example_2_2() {
+    let ex = load("jiang_book_example_2_2.json");
+    let (a, b, q, r, k0) = (mat(&ex["A"]), mat(&ex["B"]), mat(&ex["Q"]), mat(&ex["R"]), mat(&ex["K0"]));
+    let x0: Vec<f64> = ex["x0"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let ec = &ex["exploration"];
+    let f = |k: &str| ec[k].as_f64().unwrap();
+    let e = SumOfSines::seeded(2, ec["terms_per_channel"].as_u64().unwrap() as usize, f("amplitude_per_term"), f("freq_min_rad_s"), f("freq_max_rad_s"), ec["seed"].as_u64().unwrap());
+    let data = collect(&a, &b, &k0, &x0, &e, ex["interval_s"].as_f64().unwrap(), ex["n_intervals"].as_u64().unwrap() as usize, 1e-4);
+    let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 10 }, ..Default::default() };
+    let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts).unwrap();
+    let published = &ex["published_iterates"];
+    // Published to 4 decimals for one MATLAB draw of the exploration; iterates are determined
+    // by the (exact) data up to the LS round-off at cond ~5e13: 1e-3 relative per DESIGN.md.
+    for k in 1..=4 {
+        let p = mat(&published[format!("K_{k}")]);
+        let err = rel(&res.iterates.gains[k], &p);
+        assert!(err < 1e-3, "K_{k}: relative error {err:e}");
+    }
+    let kopt = mat(&ex["K_opt_scipy"]);
+    let err = rel(res.K(), &kopt);
+    eprintln!("JIANG final rel err {err:e}, cond {:e}, scaled {:e}, rank {}", res.condition, res.scaled_condition, res.rank);
+    assert!(err < 1e-4, "final K: {err:e}");
+}
+
+#[test]
+fn bad_inputs_are_typed_errors() {
+    let (a, b, q, r, k0) = slow_problem(0.5);
+    let a3 = Mat::<f64>::zeros(2, 3);
+    assert!(matches!(care(a3.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::Shape { name: "A", .. })));
+    let b3 = Mat::<f64>::zeros(3, 1);
+    assert!(matches!(care(a.as_ref(), b3.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::Shape { name: "B", .. })));
+    let mut an = a.clone();
+    an[(0, 1)] = f64::NAN;
+    assert!(matches!(care(an.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::NonFinite { name: "A", .. })));
+    let qa = mat_from_row_major(&[1.0, 0.5, 0.0, 1.0], 2, 2);
+    assert!(matches!(care(a.as_ref(), b.as_ref(), qa.as_ref(), r.as_ref()), Err(AdpError::NotSymmetric { name: "Q", .. })));
+    // Kleinman and RADP need Q ⪰ 0 (care accepts a symmetric indefinite Q, see its docs).
+    let qi = mat_from_row_major(&[1.0, 0.0, 0.0, -1.0], 2, 2);
+    assert!(matches!(kleinman(a.as_ref(), b.as_ref(), qi.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()), Err(AdpError::NotDefinite { name: "Q", .. })));
+    let r0 = mat_from_row_major(&[0.0], 1, 1);
+    assert!(matches!(care(a.as_ref(), b.as_ref(), q.as_ref(), r0.as_ref()), Err(AdpError::NotDefinite { name: "R", .. })));
+    // Unstabilisable: an unstable mode that B does not reach.
+    let au = mat_from_row_major(&[1.0, 0.0, 0.0, -1.0], 2, 2);
+    let bu = mat_from_row_major(&[0.0, 1.0], 2, 1);
+    assert!(matches!(care(au.as_ref(), bu.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::NotStabilisable { re, .. }) if (re - 1.0).abs() < 1e-12));
+    // Non-stabilising K_0.
+    let kbad = mat_from_row_major(&[-1.0, 0.0], 1, 2);
+    assert!(matches!(kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), kbad.as_ref(), &KleinmanOptions::default()), Err(AdpError::NotStabilising { name: "K0", .. })));
+    // Iteration cap.
+    let capped = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-12, max_iterations: 2 });
+    assert!(matches!(capped, Err(AdpError::NotConverged { iterations: 2, .. })));
+    // No exploration: u = −K_0x, the rank condition fails (DESIGN.md §9 item 4).
+    let silent = SumOfSines::multisine(1, 0.0, 1.0, 1.0);
+    let data = collect(&a, &b, &k0, &[0.5, 0.1], &silent, 0.05, 200, 1e-3);
+    match radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()) {
+        Err(AdpError::InsufficientExcitation { rank, required: 5, .. }) => assert!(rank <= 3, "rank {rank}"),
+        other => panic!("{other:?}"),
+    }
+    // RADP cap.
+    let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
+    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, 0.05, 200, 1e-3);
+    let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-14, max_iterations: 3 }, ..Default::default() };
+    assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts), Err(AdpError::NotConverged { method: "RADP", .. })));
+    let k_wrong = Mat::<f64>::zeros(2, 2);
+    assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k_wrong.as_ref(), &RadpOptions::default()), Err(AdpError::Shape { name: "K0", .. })));
+}
