@@ -1,0 +1,198 @@
+//! ε, the slow and fast subsystems and the state maps.
+
+use crate::DecomposeError;
+use flex_model::ArmModel;
+use nalgebra::{DMatrix, DVector};
+
+/// The slow (rigid) subsystem of eq. (11): ẋ^s = A^s x^s + B^s τ^s, x^s = [e_1, e_2].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlowSubsystem {
+    /// A^s = [[0, 1], [0, 0]].
+    pub A: DMatrix<f64>,
+    /// B^s = [0; G], G = H11 − H12H22⁻¹H21 = 1/J_t.
+    pub B: DMatrix<f64>,
+}
+
+/// The fast (boundary-layer) subsystem of eqs. (8)/(30) in fast time ξ = t/√ε:
+/// dx^f/dξ = A^f x^f + B^f τ^f, x^f = [z_1^f; z_2^f] = [z − z^s; √ε ż], 2N states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FastSubsystem {
+    /// A^f = [[0, I], [−H22D̃, 0]].
+    pub A: DMatrix<f64>,
+    /// B^f = [0; H21].
+    pub B: DMatrix<f64>,
+}
+
+/// The singular-perturbation decomposition of one arm (DESIGN.md §4).
+#[derive(Debug, Clone)]
+pub struct Decomposition {
+    epsilon: f64,
+    n_modes: usize,
+    h: DMatrix<f64>,
+    d: DVector<f64>,
+    centrifugal: DMatrix<f64>,
+    slow_gain: f64,
+    /// H22⁻¹H21 (N).
+    h22_inv_h21: DVector<f64>,
+    slow: SlowSubsystem,
+    fast: FastSubsystem,
+}
+
+impl Decomposition {
+    /// Decomposes an arm model (M at q = 0, D = diag(ω²), N for the quasi-static S2 term).
+    pub fn new(model: &ArmModel) -> Result<Self, DecomposeError> {
+        let n = model.n_modes();
+        let mass = model.mass_matrix(&vec![0.0; n])?;
+        let d = model.modal_stiffness().diagonal();
+        let nl = model.params().nonlinearity();
+        let centrifugal = if nl == flex_model::Nonlinearity::SmallDeflection { DMatrix::zeros(n, n) } else { model.centrifugal_matrix() };
+        Self::from_matrices(&mass, &d, &centrifugal)
+    }
+
+    /// Decomposes from the matrices of model (1): `mass` (1+N)², the modal stiffnesses
+    /// `stiffness` (N, diagonal of D), and the centrifugal matrix N (N×N; zeros for S = 0).
+    pub fn from_matrices(mass: &DMatrix<f64>, stiffness: &DVector<f64>, centrifugal: &DMatrix<f64>) -> Result<Self, DecomposeError> {
+        let n = stiffness.len();
+        if n == 0 {
+            return Err(DecomposeError::NoModes);
+        }
+        let shape = |name, m: &DMatrix<f64>, r, c| {
+            if m.nrows() == r && m.ncols() == c {
+                Ok(())
+            } else {
+                Err(DecomposeError::Shape { name, expected_rows: r, expected_cols: c, found_rows: m.nrows(), found_cols: m.ncols() })
+            }
+        };
+        shape("mass", mass, n + 1, n + 1)?;
+        shape("centrifugal", centrifugal, n, n)?;
+        let min_stiffness = stiffness.iter().copied().fold(f64::INFINITY, f64::min);
+        let epsilon = 1.0 / min_stiffness;
+        if !(epsilon.is_finite() && epsilon > 0.0) || stiffness.iter().any(|v| !v.is_finite()) {
+            return Err(DecomposeError::InvalidEpsilon { epsilon, min_stiffness });
+        }
+        let lu = mass.clone().lu();
+        let h = lu.try_inverse().ok_or(DecomposeError::Singular { name: "M", pivot: 0.0 })?;
+        if h.iter().any(|v| !v.is_finite()) {
+            return Err(DecomposeError::Singular { name: "M", pivot: 0.0 });
+        }
+        let h22 = h.view((1, 1), (n, n)).into_owned();
+        let h21 = h.view((1, 0), (n, 1)).column(0).into_owned();
+        let h22_lu = h22.clone().lu();
+        let pivot = min_abs_pivot(&h22_lu);
+        if !(pivot > 1e-13 * h22.norm()) {
+            return Err(DecomposeError::Singular { name: "H22", pivot });
+        }
+        let h22_inv_h21 = h22_lu.solve(&h21).ok_or(DecomposeError::Singular { name: "H22", pivot })?;
+        let h12 = h.view((0, 1), (1, n)).into_owned();
+        let slow_gain = h[(0, 0)] - (h12 * &h22_inv_h21)[(0, 0)];
+        let slow = SlowSubsystem {
+            A: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]),
+            B: DMatrix::from_row_slice(2, 1, &[0.0, slow_gain]),
+        };
+        let d_tilde = DMatrix::from_diagonal(&(stiffness * epsilon));
+        let mut af = DMatrix::zeros(2 * n, 2 * n);
+        af.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+        af.view_mut((n, 0), (n, n)).copy_from(&(-(&h22 * &d_tilde)));
+        let mut bf = DMatrix::zeros(2 * n, 1);
+        bf.view_mut((n, 0), (n, 1)).copy_from(&h21);
+        Ok(Self {
+            epsilon,
+            n_modes: n,
+            h,
+            d: stiffness.clone(),
+            centrifugal: centrifugal.clone(),
+            slow_gain,
+            h22_inv_h21,
+            slow,
+            fast: FastSubsystem { A: af, B: bf },
+        })
+    }
+
+    /// ε = 1/min eig(D) \[s²\].
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+    /// N.
+    pub fn n_modes(&self) -> usize {
+        self.n_modes
+    }
+    /// H = M⁻¹ at q = 0.
+    pub fn H(&self) -> &DMatrix<f64> {
+        &self.h
+    }
+    /// D̃ = εD (diagonal).
+    pub fn d_tilde(&self) -> DVector<f64> {
+        &self.d * self.epsilon
+    }
+    /// G = H11 − H12H22⁻¹H21 (equals 1/J_t).
+    pub fn slow_gain(&self) -> f64 {
+        self.slow_gain
+    }
+    /// The slow subsystem (11).
+    pub fn slow(&self) -> &SlowSubsystem {
+        &self.slow
+    }
+    /// The fast subsystem (30).
+    pub fn fast(&self) -> &FastSubsystem {
+        &self.fast
+    }
+
+    /// Quasi-steady z^s of eq. (4) for slow torque τ^s and hub rate θ̇ (which enters through
+    /// S2 = −θ̇²Nq; S1 vanishes on the slow manifold because q̇ = 0 there):
+    /// (D̃ − εθ̇²N) z^s = H22⁻¹H21 τ^s.
+    pub fn quasi_steady_z(&self, slow_torque: f64, theta_dot: f64) -> Result<DVector<f64>, DecomposeError> {
+        let rhs = &self.h22_inv_h21 * slow_torque;
+        if theta_dot == 0.0 || self.centrifugal.iter().all(|v| *v == 0.0) {
+            return Ok(rhs.zip_map(&self.d, |r, d| r / (d * self.epsilon)));
+        }
+        let op = DMatrix::from_diagonal(&self.d_tilde()) - &self.centrifugal * (self.epsilon * theta_dot * theta_dot);
+        let lu = op.lu();
+        let pivot = min_abs_pivot(&lu);
+        if !(pivot > 1e-12) {
+            return Err(DecomposeError::Singular { name: "D̃ − εθ̇²N (centrifugal stiffening has cancelled the stiffness)", pivot });
+        }
+        lu.solve(&rhs).ok_or(DecomposeError::Singular { name: "D̃ − εθ̇²N", pivot })
+    }
+
+    /// Slow state x^s = [θ − θ_d, θ̇ − θ̇_d] of a full state x = [θ, q, θ̇, q̇].
+    pub fn slow_state(&self, x: &[f64], theta_d: f64, theta_dot_d: f64) -> Result<[f64; 2], DecomposeError> {
+        self.check_state(x)?;
+        Ok([x[0] - theta_d, x[self.n_modes + 1] - theta_dot_d])
+    }
+
+    /// Fast state x^f = [z − z^s; √ε ż] (z = q/ε) of a full state under slow torque τ^s.
+    pub fn fast_state(&self, x: &[f64], slow_torque: f64) -> Result<DVector<f64>, DecomposeError> {
+        self.check_state(x)?;
+        let n = self.n_modes;
+        let zs = self.quasi_steady_z(slow_torque, x[n + 1])?;
+        let mut xf = DVector::zeros(2 * n);
+        for i in 0..n {
+            xf[i] = x[1 + i] / self.epsilon - zs[i];
+            xf[n + i] = x[n + 2 + i] / self.epsilon.sqrt();
+        }
+        Ok(xf)
+    }
+
+    /// Reconstruction q ≈ ε(z^s + z_1^f) of eq. (9).
+    pub fn reconstruct_q(&self, zs: &DVector<f64>, xf: &DVector<f64>) -> Result<DVector<f64>, DecomposeError> {
+        let n = self.n_modes;
+        if zs.len() != n || xf.len() != 2 * n {
+            return Err(DecomposeError::Shape { name: "z^s / x^f", expected_rows: n, expected_cols: 2 * n, found_rows: zs.len(), found_cols: xf.len() });
+        }
+        Ok(DVector::from_fn(n, |i, _| self.epsilon * (zs[i] + xf[i])))
+    }
+
+    fn check_state(&self, x: &[f64]) -> Result<(), DecomposeError> {
+        let len = 2 * (self.n_modes + 1);
+        if x.len() == len {
+            Ok(())
+        } else {
+            Err(DecomposeError::Shape { name: "x", expected_rows: len, expected_cols: 1, found_rows: x.len(), found_cols: 1 })
+        }
+    }
+}
+
+fn min_abs_pivot(lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>) -> f64 {
+    let u = lu.u();
+    (0..u.nrows()).map(|i| u[(i, i)].abs()).fold(f64::INFINITY, f64::min)
+}

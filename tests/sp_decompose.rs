@@ -1,0 +1,119 @@
+//! sp-decompose against identities (Schur complement, spectra) and Tikhonov's theorem.
+
+use flex_model::sim::{LinearPlant, SimOptions, simulate};
+use flex_model::{ArmConfig, ArmModel, ArmParams, Nonlinearity};
+use nalgebra::{DMatrix, DVector};
+use sp_decompose::{DecomposeError, Decomposition, TikhonovOptions, tikhonov, tikhonov_sweep};
+
+fn arm(payload: f64) -> ArmModel {
+    ArmModel::new(&ArmParams::default_arm(payload).unwrap()).unwrap()
+}
+
+#[test]
+fn slow_input_gain_is_one_over_total_inertia() {
+    // Schur-complement identity: exact up to the 3×3 inversion's round-off (1e-12 relative).
+    for payload in [0.0, 0.1, 0.2, 1.0] {
+        let m = arm(payload);
+        let d = Decomposition::new(&m).unwrap();
+        let jt = m.total_inertia_kg_m2();
+        assert!((d.slow_gain() * jt - 1.0).abs() < 1e-12);
+        assert_eq!(d.slow().A, DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]));
+        assert!((d.slow().B[(1, 0)] * jt - 1.0).abs() < 1e-12 && d.slow().B[(0, 0)] == 0.0);
+        assert!((d.epsilon() * m.omegas_rad_s()[0].powi(2) - 1.0).abs() < 1e-14);
+    }
+}
+
+#[test]
+fn slow_subsystem_response_is_the_rigid_arm() {
+    // Constant torque τ on the rigid arm: θ = τt²/(2J_t), exact under RK4 (polynomial of degree 2).
+    let m = arm(0.2);
+    let d = Decomposition::new(&m).unwrap();
+    let s = d.slow();
+    let p = LinearPlant::new(s.A.transpose().as_slice(), s.B.as_slice(), 2, 1).unwrap();
+    let traj = simulate(&p, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.7, &[0.0, 0.0], &SimOptions { horizon_s: 3.0, sample_time_s: 1e-3, ..Default::default() }).unwrap();
+    let t: f64 = 3.0;
+    let exact = 0.7 * t * t / (2.0 * m.total_inertia_kg_m2());
+    assert!((traj.final_state()[0] - exact).abs() < 1e-12 * exact.max(1.0));
+}
+
+#[test]
+fn fast_frequencies_equal_the_free_hub_frequencies() {
+    // eig(A^f) = ±i√eig(H22 D̃) in fast time; ×1/√ε in seconds they must equal the nonzero
+    // natural frequencies of the full model linearised at rest, from det(K − ω²M) = 0 computed
+    // here by a Cholesky-based symmetric eigensolve (a second method). 1e-9 relative.
+    for (payload, n) in [(0.0, 2), (0.2, 2), (0.1, 5)] {
+        let m = ArmModel::new(&ArmParams::new(ArmConfig { n_modes: n, ..ArmConfig::default_arm(payload) }).unwrap()).unwrap();
+        let d = Decomposition::new(&m).unwrap();
+        let mut fast: Vec<f64> = d.fast().A.complex_eigenvalues().iter().filter(|z| z.im > 0.0).map(|z| z.im / d.epsilon().sqrt()).collect();
+        fast.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let mass = m.mass_matrix(&vec![0.0; n]).unwrap();
+        let linv = mass.cholesky().unwrap().l().try_inverse().unwrap();
+        let sym = &linv * m.stiffness_matrix() * linv.transpose();
+        let mut ev: Vec<f64> = ((&sym + sym.transpose()) * 0.5).symmetric_eigenvalues().iter().copied().collect();
+        ev.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let full: Vec<f64> = ev[1..].iter().map(|e| e.sqrt()).collect();
+        assert_eq!(fast.len(), n);
+        for (f, g) in fast.iter().zip(&full) {
+            assert!((f / g - 1.0).abs() < 1e-9, "{f} vs {g}");
+        }
+    }
+}
+
+#[test]
+fn state_maps_round_trip() {
+    // x^f built from (q, q̇) and back: q = ε(z^s + z_1^f) exactly.
+    let m = ArmModel::new(&ArmParams::new(ArmConfig { nonlinearity: Nonlinearity::SmallDeflection, ..ArmConfig::default_arm(0.1) }).unwrap()).unwrap();
+    let d = Decomposition::new(&m).unwrap();
+    let x = [0.3, 1e-3, -2e-4, 0.5, 0.01, 0.02];
+    let xf = d.fast_state(&x, 0.8).unwrap();
+    let zs = d.quasi_steady_z(0.8, 0.5).unwrap();
+    let q = d.reconstruct_q(&zs, &xf).unwrap();
+    assert!((q[0] - 1e-3).abs() < 1e-18 && (q[1] + 2e-4).abs() < 1e-18);
+    assert_eq!(d.slow_state(&x, 1.0, 0.0).unwrap(), [0.3 - 1.0, 0.5]);
+    // z^s with S = 0 is the static deflection under the hub acceleration τ/J_t: Dq = −mτ/J_t.
+    let qs = &zs * d.epsilon();
+    let jt = m.total_inertia_kg_m2();
+    for i in 0..2 {
+        let expected = -m.coupling()[i] * 0.8 / jt / m.omegas_rad_s()[i].powi(2);
+        assert!((qs[i] - expected).abs() < 1e-12 * expected.abs().max(1e-12));
+    }
+}
+
+#[test]
+fn tikhonov_error_falls_with_epsilon_at_slope_near_one() {
+    let opts = TikhonovOptions { horizon_s: 4.0, record_every: 20, ..Default::default() };
+    let sweep = tikhonov_sweep(&ArmConfig::default_arm(0.1), &[0.25, 0.5, 1.0, 2.0, 4.0, 8.0], &opts).unwrap();
+    eprintln!("TIKHONOV {sweep:?}");
+    assert!(sweep.epsilons[0] / sweep.epsilons[5] > 30.0);
+    // What theory guarantees: the error falls as ε falls, O(ε): a slope near one. The band
+    // [0.7, 1.5] admits the pre-asymptotic bend at the stiff end without accepting O(√ε) or O(ε²).
+    for w in sweep.theta_errors.windows(2) {
+        assert!(w[1] < w[0], "θ error does not fall with ε: {:?}", sweep.theta_errors);
+    }
+    assert!((0.7..=1.5).contains(&sweep.theta_slope), "slope {}", sweep.theta_slope);
+}
+
+#[test]
+fn tikhonov_reconstruction_is_relatively_accurate() {
+    let r = tikhonov(&arm(0.0), &TikhonovOptions::default()).unwrap();
+    eprintln!("TIKH default: θ err {:e}, q err {:e}, rel {:e}", r.max_theta_error, r.max_q_error, r.max_q_relative_error);
+    // The relative q error is O(√ε)-small on the default arm (ε ≈ 2.4e-3): below 20 %.
+    assert!(r.max_q_relative_error < 0.2, "{}", r.max_q_relative_error);
+    assert!(r.max_theta_error < 0.05);
+}
+
+#[test]
+fn bad_inputs_are_typed_errors() {
+    let mass = DMatrix::<f64>::identity(1, 1);
+    assert!(matches!(Decomposition::from_matrices(&mass, &DVector::zeros(0), &DMatrix::zeros(0, 0)), Err(DecomposeError::NoModes)));
+    // Singular H22: a mass matrix whose H has a zero mode block (M = [[1, 1], [1, 1]] is itself singular).
+    let mass = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
+    assert!(matches!(Decomposition::from_matrices(&mass, &DVector::from_element(1, 4.0), &DMatrix::zeros(1, 1)), Err(DecomposeError::Singular { .. })));
+    let mass = DMatrix::<f64>::identity(2, 2);
+    for bad in [0.0, f64::NAN, -1.0, f64::INFINITY] {
+        let r = Decomposition::from_matrices(&mass, &DVector::from_element(1, bad), &DMatrix::zeros(1, 1));
+        assert!(matches!(r, Err(DecomposeError::InvalidEpsilon { .. })), "{bad}: {r:?}");
+    }
+    let d = Decomposition::new(&arm(0.0)).unwrap();
+    assert!(matches!(d.fast_state(&[0.0; 3], 0.0), Err(DecomposeError::Shape { name: "x", .. })));
+}
