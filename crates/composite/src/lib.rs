@@ -1,1 +1,26 @@
-//! composite
+//! # composite
+//!
+//! The composite controller τ = τ^s + τ^f (the paper's eq. (35); DESIGN.md §7) on the
+//! full-order nonlinear arm, as a sampled-data controller (ZOH, explicit sample time):
+//! the slow part learned from full-arm data by RADP (no use of A^s, B^s), the fast part a
+//! sliding-mode law on the fast state x^f of `sp-decompose`.
+//!
+//! - [`Scenario`]: the arm, payload, setpoint, horizon, sample time (plain data);
+//! - [`learn`]: the learning phase (τ = −K_0x^s + e + τ^f, exact integrals, RADP);
+//! - [`run`]: the control phase for any [`ControllerKind`] (RADP composite, LQR composite,
+//!   PD, fuzzy + LQ fast in the manner of Kuo & Lin 2002, slow-only, the paper's literal law);
+//! - [`Metrics`]: settling, overshoot, errors, vibration decay, chattering, peak torque.
+
+#![allow(non_snake_case)]
+
+mod controller;
+mod error;
+mod fuzzy;
+mod metrics;
+mod scenario;
+
+pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
+pub use error::CompositeError;
+pub use fuzzy::FuzzyPd;
+pub use metrics::Metrics;
+pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, run};

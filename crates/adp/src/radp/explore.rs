@@ -40,6 +40,14 @@ impl SumOfSines {
         Self { frequencies_rad_s: vec![freqs], phases_rad: vec![phases], amplitude_per_term: total_amplitude / terms as f64 }
     }
 
+    /// `terms` equally spaced frequencies in [f_min, f_max], zero phases (so e(0) = 0: no torque
+    /// step at the start), total amplitude `total_amplitude` split evenly, one channel.
+    pub fn sines(terms: usize, total_amplitude: f64, f_min: f64, f_max: f64) -> Self {
+        let mut s = Self::multisine(terms, total_amplitude, f_min, f_max);
+        s.phases_rad = vec![vec![0.0; terms]];
+        s
+    }
+
     /// Number of channels.
     pub fn channels(&self) -> usize {
         self.frequencies_rad_s.len()

@@ -34,6 +34,9 @@ pub struct RadpResult {
     pub rank: usize,
     /// Required rank n(n+1)/2 + mn.
     pub required_rank: usize,
+    /// Smallest relative pivot min|R_ii|/|R_00| of the unit-column-scaled [I_xx, I_xu]: how far
+    /// the data are from the rank test's threshold.
+    pub excitation_ratio: f64,
     /// 2-norm condition number of the last Θ_k.
     pub condition: f64,
     /// 2-norm condition number of the last Θ_k after unit-column scaling (what the solve sees).
@@ -92,7 +95,7 @@ pub fn radp(
             rank_mat[(r, c)] = col(r) * inv;
         }
     }
-    let rank = numerical_rank(rank_mat.as_ref(), options.rank_tolerance);
+    let (rank, excitation_ratio) = numerical_rank(rank_mat.as_ref(), options.rank_tolerance);
     if rank < unknowns {
         return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
     }
@@ -171,7 +174,7 @@ pub fn radp(
             iterates.changes.push(c);
             if c <= options.stop.tolerance {
                 let (condition, scaled_condition) = conditions(last_small.as_ref())?;
-                return Ok(RadpResult { iterates, rank, required_rank: unknowns, condition, scaled_condition, residuals, n_rows: l });
+                return Ok(RadpResult { iterates, rank, required_rank: unknowns, excitation_ratio, condition, scaled_condition, residuals, n_rows: l });
             }
         }
     }
@@ -184,16 +187,17 @@ pub fn radp(
     })
 }
 
-/// Rank from the pivots of a column-pivoted QR: |R_ii| > tol·|R_00|.
-fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> usize {
+/// Rank from the pivots of a column-pivoted QR: |R_ii| > tol·|R_00|; also min|R_ii|/|R_00|.
+fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> (usize, f64) {
     let qr = a.col_piv_qr();
     let r = qr.thin_R();
     let k = r.nrows().min(r.ncols());
     if k == 0 {
-        return 0;
+        return (0, 0.0);
     }
     let r0 = r[(0, 0)].abs();
-    (0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count()
+    let ratio = (0..k).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min) / r0;
+    ((0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count(), if k < a.ncols() { 0.0 } else { ratio })
 }
 
 /// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling; returns y and the residual.

@@ -1,0 +1,167 @@
+//! The composite controller τ = τ^s + τ^f.
+
+use crate::{CompositeError, FuzzyPd};
+use adp::radp::SumOfSines;
+use flex_model::sim::Controller;
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+use smc::{PaperLaw, ReachingLaw, SlidingSurface, Switching};
+use sp_decompose::Decomposition;
+
+/// The slow control law on x^s = [θ − θ_d, θ̇ − θ̇_d].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum SlowLaw {
+    /// τ^s = −K x^s.
+    Gain([f64; 2]),
+    /// The fuzzy PD law.
+    Fuzzy(FuzzyPd),
+}
+
+/// Which fast law, as plain data.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum FastLaw {
+    /// No fast control.
+    None,
+    /// The paper's literal law (32) with its parameters and the given switching.
+    PaperLiteral(Switching),
+    /// The corrected default: −(GB)⁻¹k sat(s/Φ) with the paper's G, k = η + G·F, and Φ from
+    /// a reaching bandwidth \[Hz\] (DESIGN.md §6).
+    Reaching {
+        /// Reaching bandwidth inside the boundary layer \[Hz\].
+        bandwidth_hz: f64,
+    },
+    /// Linear-quadratic fast feedback τ^f = −K_f x^f, K_f from the CARE of (A^f, B^f) with
+    /// Q_f = I, R_f = `r` (the fast part of Kuo & Lin's scheme).
+    Lq {
+        /// R_f.
+        r: f64,
+    },
+}
+
+impl FastLaw {
+    /// The shipped default (chosen by measured results, see ARCHITECTURE.md / the xtask table).
+    pub const DEFAULT: FastLaw = FastLaw::Reaching { bandwidth_hz: 5.0 };
+}
+
+/// A controller kind, as plain data (scenarios, figures, benches).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum ControllerKind {
+    /// Slow law plus fast law.
+    Composite {
+        /// τ^s.
+        slow: SlowLaw,
+        /// τ^f.
+        fast: FastLaw,
+    },
+}
+
+#[derive(Debug, Clone)]
+enum FastImpl {
+    None,
+    Paper(PaperLaw),
+    Reaching(ReachingLaw),
+    Lq(Vec<f64>),
+}
+
+/// The composite controller as a [`Controller`] of the full-order arm.
+#[derive(Debug, Clone)]
+pub struct CompositeController {
+    dec: Decomposition,
+    slow: SlowLaw,
+    fast: FastImpl,
+    setpoint_rad: f64,
+    exploration: Option<SumOfSines>,
+    ebuf: [f64; 1],
+}
+
+impl CompositeController {
+    /// Builds the controller for an arm's decomposition.
+    pub fn new(dec: Decomposition, slow: SlowLaw, fast: FastLaw, setpoint_rad: f64, exploration: Option<SumOfSines>) -> Result<Self, CompositeError> {
+        if !setpoint_rad.is_finite() {
+            return Err(CompositeError::InvalidParameter { name: "setpoint_rad", value: setpoint_rad, expected: "a finite angle" });
+        }
+        if let SlowLaw::Gain(k) = slow {
+            if let Some(v) = k.iter().find(|v| !v.is_finite()) {
+                return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
+            }
+        }
+        let fast = build_fast(&dec, fast)?;
+        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0] })
+    }
+
+    /// The decomposition used.
+    pub fn decomposition(&self) -> &Decomposition {
+        &self.dec
+    }
+
+    /// (τ^s, τ^f) at state x and time t.
+    pub fn split(&mut self, t: f64, x: &[f64]) -> (f64, f64) {
+        let n = self.dec.n_modes();
+        let (e1, e2) = (x[0] - self.setpoint_rad, x[n + 1]);
+        let mut ts = match self.slow {
+            SlowLaw::Gain(k) => -k[0] * e1 - k[1] * e2,
+            SlowLaw::Fuzzy(f) => f.control(e1, e2),
+        };
+        if let Some(e) = &self.exploration {
+            e.eval(t, &mut self.ebuf);
+            ts += self.ebuf[0];
+        }
+        if matches!(self.fast, FastImpl::None) {
+            return (ts, 0.0);
+        }
+        let Ok(xf) = self.dec.fast_state(x, ts) else { return (ts, f64::NAN) };
+        let tf = match &self.fast {
+            FastImpl::None => 0.0,
+            FastImpl::Paper(l) => l.control(&xf),
+            FastImpl::Reaching(l) => l.control(&xf),
+            FastImpl::Lq(k) => -k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>(),
+        };
+        (ts, tf)
+    }
+}
+
+impl Controller for CompositeController {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        let (ts, tf) = self.split(t, x);
+        u[0] = ts + tf;
+    }
+}
+
+fn build_fast(dec: &Decomposition, fast: FastLaw) -> Result<FastImpl, CompositeError> {
+    let f = dec.fast();
+    let b = DVector::from_column_slice(f.B.as_slice());
+    let n2 = f.A.nrows();
+    let paper_g = || -> Result<(DVector<f64>, f64, DVector<f64>), CompositeError> {
+        let (g, eta, ff) = PaperLaw::paper_parameters();
+        if g.len() != n2 {
+            // The paper's vectors are for N = 2: weight the velocities as it does, 0.5 on the first.
+            let n = n2 / 2;
+            let g = DVector::from_fn(n2, |i, _| if i < n { 0.0 } else if i == n { 0.5 } else { 1.0 });
+            let ff = DVector::from_fn(n2, |i, _| if i < n { 0.0 } else { 50.0 });
+            return Ok((g, eta, ff));
+        }
+        Ok((g, eta, ff))
+    };
+    Ok(match fast {
+        FastLaw::None => FastImpl::None,
+        FastLaw::PaperLiteral(sw) => {
+            let (g, eta, ff) = paper_g()?;
+            FastImpl::Paper(PaperLaw::new(SlidingSurface::new(g, f.A.clone(), b)?, eta, &ff, sw)?)
+        }
+        FastLaw::Reaching { bandwidth_hz } => {
+            let (g, eta, ff) = paper_g()?;
+            let k = eta + g.dot(&ff);
+            // Bandwidth in seconds → fast time ξ = t/√ε.
+            let width = ReachingLaw::width_for_bandwidth(k, 2.0 * std::f64::consts::PI * bandwidth_hz * dec.epsilon().sqrt())?;
+            FastImpl::Reaching(ReachingLaw::new(SlidingSurface::new(g, f.A.clone(), b)?, k, Switching::Saturation { width })?)
+        }
+        FastLaw::Lq { r } => {
+            let a = adp::mat_from_row_major(f.A.transpose().as_slice(), n2, n2);
+            let bm = adp::mat_from_row_major(f.B.as_slice(), n2, 1);
+            let q = faer::Mat::<f64>::identity(n2, n2);
+            let rm = adp::mat_from_row_major(&[r], 1, 1);
+            let sol = adp::care(a.as_ref(), bm.as_ref(), q.as_ref(), rm.as_ref())?;
+            FastImpl::Lq((0..n2).map(|j| sol.K[(0, j)]).collect())
+        }
+    })
+}

@@ -1,0 +1,29 @@
+//! The error type of `composite`, wrapping the layers below.
+
+/// Everything that can go wrong in a composite learning or control run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompositeError {
+    /// The arm model or the simulation failed.
+    #[error(transparent)]
+    Model(#[from] flex_model::ModelError),
+    /// The decomposition failed.
+    #[error(transparent)]
+    Decompose(#[from] sp_decompose::DecomposeError),
+    /// RADP, CARE or Kleinman failed (e.g. insufficient excitation).
+    #[error(transparent)]
+    Adp(#[from] adp::AdpError),
+    /// The sliding-mode design is invalid.
+    #[error(transparent)]
+    Smc(#[from] smc::SmcError),
+    /// A scenario or option is out of range.
+    #[error("invalid parameter `{name}` = {value}: expected {expected}")]
+    InvalidParameter {
+        /// Name.
+        name: &'static str,
+        /// Value.
+        value: f64,
+        /// What is accepted.
+        expected: &'static str,
+    },
+}

@@ -1,0 +1,66 @@
+//! Closed-loop performance metrics of one run.
+
+use serde::{Deserialize, Serialize};
+
+/// Metrics of a setpoint run (DESIGN.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Last time |θ − θ_d| > 2 % of the step, \[s\] (NaN if it never settles in the horizon).
+    pub settling_time_s: f64,
+    /// max(θ − θ_d)/step, in percent (0 if no overshoot).
+    pub overshoot_percent: f64,
+    /// |θ(T) − θ_d| at the end of the horizon \[rad\].
+    pub steady_state_error_rad: f64,
+    /// RMS of θ − θ_d over the run \[rad\].
+    pub rms_error_rad: f64,
+    /// max |w(L)| \[m\].
+    pub peak_tip_deflection_m: f64,
+    /// max |w^f(L)|, the tip deflection of the fast part q − q^s \[m\].
+    pub peak_vibration_m: f64,
+    /// Last time |w^f(L)| ≥ 1 % of its peak \[s\].
+    pub vibration_decay_time_s: f64,
+    /// max |τ| \[N m\].
+    pub peak_torque_n_m: f64,
+    /// Σ|τ_{k+1} − τ_k| \[N m\].
+    pub torque_total_variation: f64,
+    /// Share of τ's power above the first clamped-mass frequency.
+    pub torque_high_frequency_share: f64,
+}
+
+/// Computes the metrics from recorded series.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn compute(
+    times: &[f64],
+    theta: &[f64],
+    tip: &[f64],
+    vibration: &[f64],
+    torque_full_rate: &[f64],
+    dt: f64,
+    first_mode_hz: f64,
+    setpoint: f64,
+) -> Metrics {
+    let step = setpoint.abs().max(f64::MIN_POSITIVE);
+    let err: Vec<f64> = theta.iter().map(|t| t - setpoint).collect();
+    let band = 0.02 * step;
+    let settling_time_s = match err.iter().rposition(|e| e.abs() > band) {
+        None => 0.0,
+        Some(k) if k + 1 < times.len() => times[k + 1],
+        Some(_) => f64::NAN,
+    };
+    let over = err.iter().map(|e| e * setpoint.signum()).fold(0.0f64, f64::max);
+    let peak_vib = vibration.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let decay = vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]);
+    let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz).ok();
+    Metrics {
+        settling_time_s,
+        overshoot_percent: 100.0 * over / step,
+        steady_state_error_rad: err.last().copied().unwrap_or(f64::NAN).abs(),
+        rms_error_rad: (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt(),
+        peak_tip_deflection_m: tip.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        peak_vibration_m: peak_vib,
+        vibration_decay_time_s: decay,
+        peak_torque_n_m: ch.map_or(f64::NAN, |c| c.peak),
+        torque_total_variation: ch.map_or(f64::NAN, |c| c.total_variation),
+        torque_high_frequency_share: ch.map_or(f64::NAN, |c| c.high_frequency_share),
+    }
+}

@@ -1,0 +1,210 @@
+//! Scenarios, the learning phase and the control phase.
+
+use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
+use crate::{CompositeError, Metrics, metrics};
+use adp::radp::{RadpData, RadpOptions, RadpResult, SumOfSines, integrand_len, radp, write_integrand};
+use adp::{KleinmanOptions, mat_from_row_major};
+use flex_model::sim::{Integrand, SimOptions, simulate, simulate_with_integrals};
+use flex_model::{ArmConfig, ArmModel, ArmParams};
+use serde::{Deserialize, Serialize};
+use sp_decompose::Decomposition;
+
+/// A setpoint scenario on one arm, as plain data shared by tests, benches and xtask.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// The arm (its payload included).
+    pub arm: ArmConfig,
+    /// θ_d \[rad\], from rest at θ = 0.
+    pub setpoint_rad: f64,
+    /// Horizon of the control phase \[s\].
+    pub horizon_s: f64,
+    /// ZOH sample time \[s\]; every sgn-based result depends on it.
+    pub sample_time_s: f64,
+    /// Record every k-th sample in the returned trajectories.
+    pub record_every: usize,
+}
+
+impl Scenario {
+    /// The default arm with `payload_kg`, θ 0 → 1 rad, 20 s, 1e-4 s sample time.
+    pub fn paper(payload_kg: f64) -> Self {
+        Self { arm: ArmConfig::default_arm(payload_kg), setpoint_rad: 1.0, horizon_s: 20.0, sample_time_s: 1e-4, record_every: 20 }
+    }
+    /// The paper's three payloads 0, 0.1, 0.2 kg.
+    pub fn paper_payloads() -> [f64; 3] {
+        [0.0, 0.1, 0.2]
+    }
+    fn model(&self) -> Result<(ArmModel, Decomposition), CompositeError> {
+        let model = ArmModel::new(&ArmParams::new(self.arm.clone())?)?;
+        let dec = Decomposition::new(&model)?;
+        Ok((model, dec))
+    }
+}
+
+/// Options of the learning phase (DESIGN.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearningOptions {
+    /// Initial stabilising gain K_0.
+    pub k0: [f64; 2],
+    /// Q = diag(q1, q2).
+    pub q: [f64; 2],
+    /// R.
+    pub r: f64,
+    /// Exploration e(t) added to τ^s (None: the paper's γ = 0, which is rank-deficient).
+    pub exploration: Option<SumOfSines>,
+    /// Data length \[s\].
+    pub duration_s: f64,
+    /// Interval Δt between data rows \[s\].
+    pub interval_s: f64,
+    /// Fast law during learning.
+    pub fast: FastLaw,
+    /// RADP options.
+    pub radp: RadpOptions,
+    /// θ(0) − θ_d at the start of the learning run \[rad\] (the arm starts at rest).
+    pub initial_error_rad: f64,
+}
+
+impl Default for LearningOptions {
+    fn default() -> Self {
+        Self {
+            k0: [3.0, 5.0],
+            q: [1.0, 0.1],
+            r: 1.0,
+            exploration: Some(SumOfSines::sines(10, 1.0, 0.2, 2.2)),
+            duration_s: 10.0,
+            interval_s: 0.05,
+            fast: FastLaw::DEFAULT,
+            // Rank tolerance 1e-3, not adp's numerical 1e-10: with γ = 0 the arm's vibration alone
+            // lifts the smallest scaled pivot of [I_xx, I_xu] to ~3e-6 (measured), which passes a
+            // numerical rank test yet carries no slow information (the learned K is then
+            // negative). The default exploration gives ~0.25. See DESIGN.md §9 item 4.
+            radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
+            initial_error_rad: 0.0,
+        }
+    }
+}
+
+/// What the learning phase produced.
+#[derive(Debug, Clone)]
+pub struct LearnResult {
+    /// The RADP result (iterates, rank, condition).
+    pub radp: RadpResult,
+    /// The learned K.
+    pub k_learned: [f64; 2],
+    /// The model-based LQR gain of the same payload (for comparison only; not used to learn).
+    pub k_lqr: [f64; 2],
+    /// ‖K − K_lqr‖/‖K_lqr‖.
+    pub relative_error: f64,
+}
+
+/// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.
+pub fn lqr_gain(arm: &ArmConfig, q: [f64; 2], r: f64) -> Result<[f64; 2], CompositeError> {
+    let model = ArmModel::new(&ArmParams::new(arm.clone())?)?;
+    let dec = Decomposition::new(&model)?;
+    let s = dec.slow();
+    let a = mat_from_row_major(s.A.transpose().as_slice(), 2, 2);
+    let b = mat_from_row_major(s.B.as_slice(), 2, 1);
+    let qm = mat_from_row_major(&[q[0], 0.0, 0.0, q[1]], 2, 2);
+    let rm = mat_from_row_major(&[r], 1, 1);
+    let sol = adp::care(a.as_ref(), b.as_ref(), qm.as_ref(), rm.as_ref())?;
+    Ok([sol.K[(0, 0)], sol.K[(0, 1)]])
+}
+
+/// The RADP integrand on the slow state x^s = [θ − θ_d, θ̇] with the total applied torque.
+struct SlowIntegrand {
+    n_modes: usize,
+    setpoint: f64,
+}
+
+impl Integrand for SlowIntegrand {
+    fn n_integrals(&self) -> usize {
+        integrand_len(2, 1)
+    }
+    fn eval(&self, _t: f64, x: &[f64], u: &[f64], out: &mut [f64]) {
+        write_integrand(&[x[0] - self.setpoint, x[self.n_modes + 1]], u, out);
+    }
+}
+
+/// The learning phase: run the full arm under τ = −K_0x^s + e + τ^f with the RADP integrals
+/// carried exactly as simulation states, then learn K by RADP from the data alone.
+pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResult, CompositeError> {
+    if !(options.interval_s > 0.0 && options.duration_s >= options.interval_s) {
+        return Err(CompositeError::InvalidParameter { name: "interval_s", value: options.interval_s, expected: "0 < interval_s <= duration_s" });
+    }
+    let (model, dec) = scenario.model()?;
+    let n = model.n_modes();
+    let mut ctrl = CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
+    let per = (options.interval_s / scenario.sample_time_s).round() as usize;
+    let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: options.duration_s, record_every: per.max(1), ..Default::default() };
+    let integrand = SlowIntegrand { n_modes: n, setpoint: scenario.setpoint_rad };
+    // Learning starts at rest on the setpoint: a step of the setpoint would put a K_0-sized
+    // torque step on the arm, whose vibration contaminates θ̇ and thus δ_xx (DESIGN.md §7).
+    let mut x0 = vec![0.0; model.n_states()];
+    x0[0] = scenario.setpoint_rad + options.initial_error_rad;
+    let traj = simulate_with_integrals(&model, &mut ctrl, Some(&integrand), &x0, &sim)?;
+    let xs: Vec<f64> = (0..traj.len()).flat_map(|k| {
+        let x = traj.state(k);
+        [x[0] - scenario.setpoint_rad, x[n + 1]]
+    }).collect();
+    let data = RadpData::from_integrals(2, 1, &xs, &traj.integrals)?;
+    let q = mat_from_row_major(&[options.q[0], 0.0, 0.0, options.q[1]], 2, 2);
+    let r = mat_from_row_major(&[options.r], 1, 1);
+    let k0 = mat_from_row_major(&options.k0, 1, 2);
+    let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options.radp)?;
+    let k_learned = [res.K()[(0, 0)], res.K()[(0, 1)]];
+    let k_lqr = lqr_gain(&scenario.arm, options.q, options.r)?;
+    let relative_error = ((k_learned[0] - k_lqr[0]).powi(2) + (k_learned[1] - k_lqr[1]).powi(2)).sqrt() / (k_lqr[0].powi(2) + k_lqr[1].powi(2)).sqrt();
+    tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
+    Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
+}
+
+/// A control-phase run: recorded series and metrics.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResult {
+    /// Recorded times \[s\].
+    pub times: Vec<f64>,
+    /// θ.
+    pub theta: Vec<f64>,
+    /// q_i per mode.
+    pub q: Vec<Vec<f64>>,
+    /// Tip deflection w(L).
+    pub tip: Vec<f64>,
+    /// Total torque τ.
+    pub torque: Vec<f64>,
+    /// Metrics.
+    pub metrics: Metrics,
+}
+
+/// The control phase: the full arm from rest under `kind`.
+pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, CompositeError> {
+    if scenario.record_every == 0 {
+        return Err(CompositeError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
+    }
+    let (model, dec) = scenario.model()?;
+    let n = model.n_modes();
+    let ControllerKind::Composite { slow, fast } = *kind;
+    let mut ctrl = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
+    // Full-rate torque for the chattering metrics, recorded through a wrapper.
+    let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
+    let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
+    let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
+        flex_model::sim::Controller::control(&mut ctrl, t, x, u);
+        torque_full.push(u[0]);
+    };
+    let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: scenario.horizon_s, record_every: scenario.record_every, ..Default::default() };
+    let traj = simulate(&model, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
+    let phi_tip = model.integrals().phi_tip.clone();
+    let mut vib = Vec::with_capacity(traj.len());
+    let mut tip = Vec::with_capacity(traj.len());
+    let mut slow_ctrl = CompositeController::new(dec.clone(), slow, FastLaw::None, scenario.setpoint_rad, None)?;
+    for k in 0..traj.len() {
+        let x = traj.state(k);
+        tip.push(model.tip_deflection(x)?);
+        let (ts, _) = slow_ctrl.split(traj.times[k], x);
+        let zs = dec.quasi_steady_z(ts, x[n + 1])?;
+        vib.push((0..n).map(|i| phi_tip[i] * (x[1 + i] - dec.epsilon() * zs[i])).sum());
+    }
+    let theta = traj.state_series(0);
+    let first_hz = model.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
+    let metrics = metrics::compute(&traj.times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, scenario.setpoint_rad);
+    Ok(RunResult { q: (0..n).map(|i| traj.state_series(1 + i)).collect(), torque: traj.input_series(0), times: traj.times, theta, tip, metrics })
+}

@@ -1,0 +1,237 @@
+//! Sliding surfaces, switching functions and the fast control laws.
+
+use crate::SmcError;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// |GB| must exceed this times ‖G‖‖B‖.
+const AUTHORITY_TOL: f64 = 1e-10;
+
+fn finite_positive(name: &'static str, v: f64) -> Result<f64, SmcError> {
+    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(SmcError::InvalidParameter { name, value: v, expected: "a finite value > 0" }) }
+}
+
+/// The switching function sw(s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Switching {
+    /// sgn(s) (sgn(0) = 0).
+    Sign,
+    /// sat(s/Φ) with boundary-layer width Φ > 0.
+    Saturation {
+        /// Φ.
+        width: f64,
+    },
+    /// tanh(s/Φ).
+    Tanh {
+        /// Φ.
+        width: f64,
+    },
+}
+
+impl Switching {
+    /// Checks the width.
+    pub fn validate(&self) -> Result<(), SmcError> {
+        match *self {
+            Switching::Sign => Ok(()),
+            Switching::Saturation { width } | Switching::Tanh { width } => finite_positive("width", width).map(|_| ()),
+        }
+    }
+    /// sw(s).
+    pub fn apply(&self, s: f64) -> f64 {
+        match *self {
+            Switching::Sign => {
+                if s > 0.0 {
+                    1.0
+                } else if s < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
+            Switching::Saturation { width } => (s / width).clamp(-1.0, 1.0),
+            Switching::Tanh { width } => (s / width).tanh(),
+        }
+    }
+}
+
+/// A sliding surface s = Gx over a fast model (A, B) with one input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlidingSurface {
+    G: DVector<f64>,
+    A: DMatrix<f64>,
+    B: DVector<f64>,
+    gb: f64,
+}
+
+impl SlidingSurface {
+    /// Builds the surface; errors if sizes mismatch, entries are not finite, or GB ≈ 0.
+    pub fn new(G: DVector<f64>, A: DMatrix<f64>, B: DVector<f64>) -> Result<Self, SmcError> {
+        let n = A.nrows();
+        if A.ncols() != n {
+            return Err(SmcError::Shape { name: "A (columns)", expected: n, found: A.ncols() });
+        }
+        if G.len() != n {
+            return Err(SmcError::Shape { name: "G", expected: n, found: G.len() });
+        }
+        if B.len() != n {
+            return Err(SmcError::Shape { name: "B", expected: n, found: B.len() });
+        }
+        if let Some(v) = G.iter().chain(A.iter()).chain(B.iter()).find(|v| !v.is_finite()) {
+            return Err(SmcError::InvalidParameter { name: "G/A/B", value: *v, expected: "finite entries" });
+        }
+        let gb = G.dot(&B);
+        let tol = AUTHORITY_TOL * G.norm() * B.norm();
+        if !(gb.abs() > tol) {
+            return Err(SmcError::NoControlAuthority { value: gb, tolerance: tol });
+        }
+        Ok(Self { G, A, B, gb })
+    }
+    /// s = Gx.
+    pub fn s(&self, x: &DVector<f64>) -> f64 {
+        self.G.dot(x)
+    }
+    /// G.
+    pub fn G(&self) -> &DVector<f64> {
+        &self.G
+    }
+    /// GB.
+    pub fn gb(&self) -> f64 {
+        self.gb
+    }
+    /// GAx.
+    pub fn ga_x(&self, x: &DVector<f64>) -> f64 {
+        (self.G.transpose() * &self.A * x)[(0, 0)]
+    }
+    /// A.
+    pub fn A(&self) -> &DMatrix<f64> {
+        &self.A
+    }
+    /// B.
+    pub fn B(&self) -> &DVector<f64> {
+        &self.B
+    }
+}
+
+/// Eigenvalues (re, im) of the equivalent-control sliding motion ẋ = (I − B(GB)⁻¹G)A x on s = 0:
+/// one is always 0 (the direction s itself); the others are the sliding dynamics. For the
+/// paper's velocity-only G on the arm, more zeros appear: the positions are not regulated.
+pub fn sliding_motion_eigenvalues(surface: &SlidingSurface) -> Vec<(f64, f64)> {
+    let n = surface.A.nrows();
+    let proj = DMatrix::identity(n, n) - &surface.B * surface.G.transpose() / surface.gb;
+    (proj * &surface.A).complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect()
+}
+
+/// The paper's law (32): u = −(GB)⁻¹[GAx + (η + G·F) sw(s)].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperLaw {
+    surface: SlidingSurface,
+    eta: f64,
+    gf: f64,
+    switching: Switching,
+}
+
+impl PaperLaw {
+    /// The paper's parameters for a 2-mode fast state: G = [0 0 0.5 1], η = 0.5, F = [0 0 50 50].
+    pub fn paper_parameters() -> (DVector<f64>, f64, DVector<f64>) {
+        (DVector::from_vec(vec![0.0, 0.0, 0.5, 1.0]), 0.5, DVector::from_vec(vec![0.0, 0.0, 50.0, 50.0]))
+    }
+    /// Builds the law; η > 0, F of the state's size, a valid switching function.
+    pub fn new(surface: SlidingSurface, eta: f64, F: &DVector<f64>, switching: Switching) -> Result<Self, SmcError> {
+        finite_positive("eta", eta)?;
+        switching.validate()?;
+        if F.len() != surface.G.len() {
+            return Err(SmcError::Shape { name: "F", expected: surface.G.len(), found: F.len() });
+        }
+        let gf = surface.G.dot(F);
+        if !gf.is_finite() {
+            return Err(SmcError::InvalidParameter { name: "F", value: gf, expected: "finite entries" });
+        }
+        Ok(Self { surface, eta, gf, switching })
+    }
+    /// u(x).
+    pub fn control(&self, x: &DVector<f64>) -> f64 {
+        let s = self.surface.s(x);
+        -(self.surface.ga_x(x) + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb
+    }
+    /// The surface.
+    pub fn surface(&self) -> &SlidingSurface {
+        &self.surface
+    }
+}
+
+/// The corrected fast law: u = −(GB)⁻¹ k sw(s), k = η + G·F, without the GAx term.
+///
+/// It vanishes on the slow manifold (x = 0 ⇒ s = 0), so τ^s keeps charge of tracking; with
+/// sat(s/Φ) it is, inside the boundary layer, the linear feedback u = −(k/(ΦGB))s: for the arm's
+/// velocity-weighted G, modal velocity feedback, which damps the modes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReachingLaw {
+    surface: SlidingSurface,
+    gain: f64,
+    switching: Switching,
+}
+
+impl ReachingLaw {
+    /// Builds the law with switching gain k > 0.
+    pub fn new(surface: SlidingSurface, gain: f64, switching: Switching) -> Result<Self, SmcError> {
+        finite_positive("gain", gain)?;
+        switching.validate()?;
+        Ok(Self { surface, gain, switching })
+    }
+    /// Boundary-layer width Φ = k/ω_r that gives the reaching bandwidth ω_r (in the model's
+    /// time unit) inside the layer, where GBu = −(k/Φ)s so that ṡ ≈ −ω_r s.
+    pub fn width_for_bandwidth(gain: f64, bandwidth: f64) -> Result<f64, SmcError> {
+        finite_positive("gain", gain)?;
+        finite_positive("bandwidth", bandwidth)?;
+        Ok(gain / bandwidth)
+    }
+    /// u(x).
+    pub fn control(&self, x: &DVector<f64>) -> f64 {
+        -self.gain * self.switching.apply(self.surface.s(x)) / self.surface.gb
+    }
+    /// The surface.
+    pub fn surface(&self) -> &SlidingSurface {
+        &self.surface
+    }
+}
+
+/// Super-twisting: u = (GB)⁻¹[−k1|s|^½ sgn(s) + v], v̇ = −k2 sgn(s), integrated at the sample time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuperTwisting {
+    surface: SlidingSurface,
+    k1: f64,
+    k2: f64,
+    v: f64,
+}
+
+impl SuperTwisting {
+    /// Gains k1, k2 for a perturbation with |ḋ| ≤ `bound` (L): Levant's condition
+    /// k2 > L, k1² ≥ 4L(k2 + L)/(k2 − L) is checked.
+    pub fn new(surface: SlidingSurface, k1: f64, k2: f64, bound: f64) -> Result<Self, SmcError> {
+        finite_positive("k1", k1)?;
+        finite_positive("k2", k2)?;
+        if !(bound.is_finite() && bound >= 0.0) {
+            return Err(SmcError::InvalidParameter { name: "bound", value: bound, expected: "a finite value >= 0" });
+        }
+        if !(k2 > bound && k1 * k1 >= 4.0 * bound * (k2 + bound) / (k2 - bound)) {
+            return Err(SmcError::SuperTwistingGains { k1, k2, bound });
+        }
+        Ok(Self { surface, k1, k2, v: 0.0 })
+    }
+    /// u(x), advancing the integral state by `dt` (explicit Euler of v̇ = −k2 sgn s).
+    pub fn control(&mut self, x: &DVector<f64>, dt: f64) -> f64 {
+        let s = self.surface.s(x);
+        let sg = Switching::Sign.apply(s);
+        let u = -self.k1 * s.abs().sqrt() * sg + self.v;
+        self.v -= self.k2 * sg * dt;
+        u / self.surface.gb
+    }
+    /// Resets the integral state.
+    pub fn reset(&mut self) {
+        self.v = 0.0;
+    }
+    /// The surface.
+    pub fn surface(&self) -> &SlidingSurface {
+        &self.surface
+    }
+}
