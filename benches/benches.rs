@@ -1,1 +1,118 @@
-fn main(){}
+//! Criterion benches, one module per crate: `cargo bench`.
+#![allow(missing_docs, non_snake_case)]
+
+use adp::radp::{RadpData, RadpOptions, integrand_len, radp, write_integrand};
+use adp::{care, lyap, mat_from_row_major};
+use composite::{ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, learn, run};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use faer::Mat;
+use flex_model::sim::{SimOptions, simulate};
+use flex_model::{ArmModel, ArmParams};
+use std::hint::black_box;
+
+fn flex_model_benches(c: &mut Criterion) {
+    let m = ArmModel::new(&ArmParams::default_arm(0.1).unwrap()).unwrap();
+    let x = [0.1, 1e-3, -1e-4, 0.5, 0.01, 0.0];
+    let mut dx = [0.0; 6];
+    c.bench_function("flex_model/dynamics", |b| b.iter(|| m.dynamics(black_box(&x), black_box(0.3), &mut dx)));
+    let opts = SimOptions { horizon_s: 10.0, sample_time_s: 1e-4, record_every: 100, ..Default::default() };
+    c.bench_function("flex_model/simulate_10s_at_1e-4", |b| {
+        b.iter(|| simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -(x[0] - 1.0) - 2.14 * x[3], &[0.0; 6], &opts).unwrap())
+    });
+}
+
+/// Seeded synthetic RADP data (rows × n) from a splitmix sequence: a generic dense problem.
+fn synthetic_data(n: usize, m: usize, rows: usize) -> RadpData {
+    let mut state = 7u64;
+    let mut rnd = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let w = integrand_len(n, m);
+    let mut states = vec![];
+    let mut ints = vec![0.0; w];
+    let mut all_ints = vec![];
+    let mut g = vec![0.0; w];
+    for _ in 0..=rows {
+        let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let u: Vec<f64> = (0..m).map(|_| rnd()).collect();
+        write_integrand(&x, &u, &mut g);
+        for (a, b) in ints.iter_mut().zip(&g) {
+            *a += 0.01 * b;
+        }
+        states.extend_from_slice(&x);
+        all_ints.extend_from_slice(&ints);
+    }
+    RadpData::from_integrals(n, m, &states, &all_ints).unwrap()
+}
+
+fn adp_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("adp/radp_solve");
+    for (n, m, rows) in [(2, 1, 200), (6, 2, 100), (10, 1, 200), (20, 1, 400)] {
+        let data = synthetic_data(n, m, rows);
+        let q = Mat::<f64>::identity(n, n);
+        let r = Mat::<f64>::identity(m, m);
+        let k0 = Mat::<f64>::zeros(m, n);
+        // Two iterations is a fixed amount of work on synthetic data (no convergence expected).
+        let opts = RadpOptions { stop: adp::KleinmanOptions { tolerance: 1e300, max_iterations: 2 }, ..Default::default() };
+        g.bench_with_input(BenchmarkId::from_parameter(format!("n{n}_m{m}_rows{rows}")), &data, |b, d| {
+            b.iter(|| radp(d, q.as_ref(), r.as_ref(), k0.as_ref(), &opts).ok())
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("adp/care");
+    g.sample_size(10);
+    for n in [2usize, 10, 50, 100, 200] {
+        let a = Mat::from_fn(n, n, |i, j| {
+            if i + 1 == j {
+                1.0
+            } else if i == j {
+                -0.1 * (1 + i % 3) as f64
+            } else {
+                0.01 * ((i * 7 + j * 3) % 5) as f64
+            }
+        });
+        let b = Mat::from_fn(n, 1, |i, _| if i == n - 1 { 1.0 } else { 0.1 });
+        let q = Mat::<f64>::identity(n, n);
+        let r = mat_from_row_major(&[1.0], 1, 1);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
+            bch.iter(|| care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap())
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("adp/lyap");
+    g.sample_size(10);
+    for n in [2usize, 10, 50, 100, 200] {
+        let a = Mat::from_fn(n, n, |i, j| {
+            if i == j {
+                -1.0 - (i % 4) as f64
+            } else if i + 1 == j {
+                0.5
+            } else {
+                0.0
+            }
+        });
+        let q = Mat::<f64>::identity(n, n);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| bch.iter(|| lyap(a.as_ref(), q.as_ref()).unwrap()));
+    }
+    g.finish();
+}
+
+fn composite_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("composite");
+    g.sample_size(10);
+    g.bench_function("learn_and_control_m0.1", |b| {
+        b.iter(|| {
+            let sc = Scenario::paper(0.1);
+            let l = learn(&sc, &LearningOptions::default()).unwrap();
+            run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(l.k_learned), fast: FastLaw::DEFAULT }).unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, flex_model_benches, adp_benches, composite_benches);
+criterion_main!(benches);

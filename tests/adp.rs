@@ -29,7 +29,10 @@ fn carex_cases_match_their_references() {
         let tol = case["suggested_tol_X_rel"].as_f64().unwrap();
         let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let err = rel(&sol.X, &x_ref);
-        eprintln!("CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, cond {:.2e}", sol.sign_iterations, sol.newton_steps, sol.subspace_condition);
+        eprintln!(
+            "CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, cond {:.2e}",
+            sol.sign_iterations, sol.newton_steps, sol.subspace_condition
+        );
         assert!(err <= tol, "{name}: relative error {err:e} > {tol:e}");
         assert!(sol.closed_loop_max_real < 0.0, "{name}");
     }
@@ -59,7 +62,10 @@ fn lyap_by_residual_and_against_care() {
     assert!(matches!(lyap(a.as_ref(), q.as_ref()), Err(AdpError::Singular { .. })));
 }
 
-fn slow_problem(b: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
+/// (A, B, Q, R, K_0) of the default slow problem.
+type Problem = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>);
+
+fn slow_problem(b: f64) -> Problem {
     (
         mat_from_row_major(&[0.0, 1.0, 0.0, 0.0], 2, 2),
         mat_from_row_major(&[0.0, b], 2, 1),
@@ -94,7 +100,10 @@ fn kleinman_on_the_default_slow_problem_is_newton_for_sqrt_one() {
 fn kleinman_is_monotone_on_random_systems() {
     use proptest::prelude::*;
     use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-    let mut runner = TestRunner::new_with_rng(Config { cases: 1000, max_global_rejects: 100_000, ..Config::default() }, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let mut runner = TestRunner::new_with_rng(
+        Config { cases: 1000, max_global_rejects: 100_000, ..Config::default() },
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
     let strategy = (2usize..=5, 1usize..=2, prop::collection::vec(-2.0f64..2.0, 25 + 10 + 25));
     runner
         .run(&strategy, |(n, m, v)| {
@@ -110,8 +119,15 @@ fn kleinman_is_monotone_on_random_systems() {
             prop_assume!(c.X.norm_l2() < 1e4);
             // The stopping rule is absolute: scale it to the solution (1e-10·‖X‖).
             let tolerance = 1e-10 * c.X.norm_l2();
-            let res = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), c0.K.as_ref(), &KleinmanOptions { tolerance, max_iterations: 200 })
-                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let res = kleinman(
+                a.as_ref(),
+                b.as_ref(),
+                q.as_ref(),
+                r.as_ref(),
+                c0.K.as_ref(),
+                &KleinmanOptions { tolerance, max_iterations: 200 },
+            )
+            .map_err(|e| TestCaseError::fail(e.to_string()))?;
             for w in res.values.windows(2) {
                 let d = &w[0] - &w[1];
                 let ev = d.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
@@ -159,7 +175,13 @@ fn collect(a: &Mat<f64>, b: &Mat<f64>, k0: &Mat<f64>, x0: &[f64], e: &SumOfSines
         }
     };
     let per = (interval / dt).round() as usize;
-    let opts = SimOptions { sample_time_s: dt, horizon_s: interval * count as f64, record_every: per, divergence_limit: 1e12, ..Default::default() };
+    let opts = SimOptions {
+        sample_time_s: dt,
+        horizon_s: interval * count as f64,
+        record_every: per,
+        divergence_limit: 1e12,
+        ..Default::default()
+    };
     let traj = simulate_with_integrals(&plant, &mut ctrl, Some(&RadpIntegrand { n, m }), x0, &opts).unwrap();
     RadpData::from_integrals(n, m, &traj.states, &traj.integrals).unwrap()
 }
@@ -172,7 +194,9 @@ fn radp_on_exact_data_reproduces_kleinman() {
     let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
     let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, 0.05, 200, 1e-3);
     let learned = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
-    let model = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-8, max_iterations: 50 }).unwrap();
+    let model =
+        kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-8, max_iterations: 50 })
+            .unwrap();
     assert_eq!(learned.iterates.gains.len(), model.gains.len());
     for (gl, gm) in learned.iterates.gains.iter().zip(&model.gains) {
         assert!((gl - gm).norm_l2() < 1e-10 * gm.norm_l2(), "{gl:?} vs {gm:?}");
@@ -187,7 +211,14 @@ fn jiang_book_example_2_2() {
     let x0: Vec<f64> = ex["x0"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let ec = &ex["exploration"];
     let f = |k: &str| ec[k].as_f64().unwrap();
-    let e = SumOfSines::seeded(2, ec["terms_per_channel"].as_u64().unwrap() as usize, f("amplitude_per_term"), f("freq_min_rad_s"), f("freq_max_rad_s"), ec["seed"].as_u64().unwrap());
+    let e = SumOfSines::seeded(
+        2,
+        ec["terms_per_channel"].as_u64().unwrap() as usize,
+        f("amplitude_per_term"),
+        f("freq_min_rad_s"),
+        f("freq_max_rad_s"),
+        ec["seed"].as_u64().unwrap(),
+    );
     let data = collect(&a, &b, &k0, &x0, &e, ex["interval_s"].as_f64().unwrap(), ex["n_intervals"].as_u64().unwrap() as usize, 1e-4);
     let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 10 }, ..Default::default() };
     let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts).unwrap();
@@ -219,18 +250,27 @@ fn bad_inputs_are_typed_errors() {
     assert!(matches!(care(a.as_ref(), b.as_ref(), qa.as_ref(), r.as_ref()), Err(AdpError::NotSymmetric { name: "Q", .. })));
     // Kleinman and RADP need Q ⪰ 0 (care accepts a symmetric indefinite Q, see its docs).
     let qi = mat_from_row_major(&[1.0, 0.0, 0.0, -1.0], 2, 2);
-    assert!(matches!(kleinman(a.as_ref(), b.as_ref(), qi.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()), Err(AdpError::NotDefinite { name: "Q", .. })));
+    assert!(matches!(
+        kleinman(a.as_ref(), b.as_ref(), qi.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()),
+        Err(AdpError::NotDefinite { name: "Q", .. })
+    ));
     let r0 = mat_from_row_major(&[0.0], 1, 1);
     assert!(matches!(care(a.as_ref(), b.as_ref(), q.as_ref(), r0.as_ref()), Err(AdpError::NotDefinite { name: "R", .. })));
     // Unstabilisable: an unstable mode that B does not reach.
     let au = mat_from_row_major(&[1.0, 0.0, 0.0, -1.0], 2, 2);
     let bu = mat_from_row_major(&[0.0, 1.0], 2, 1);
-    assert!(matches!(care(au.as_ref(), bu.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::NotStabilisable { re, .. }) if (re - 1.0).abs() < 1e-12));
+    assert!(
+        matches!(care(au.as_ref(), bu.as_ref(), q.as_ref(), r.as_ref()), Err(AdpError::NotStabilisable { re, .. }) if (re - 1.0).abs() < 1e-12)
+    );
     // Non-stabilising K_0.
     let kbad = mat_from_row_major(&[-1.0, 0.0], 1, 2);
-    assert!(matches!(kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), kbad.as_ref(), &KleinmanOptions::default()), Err(AdpError::NotStabilising { name: "K0", .. })));
+    assert!(matches!(
+        kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), kbad.as_ref(), &KleinmanOptions::default()),
+        Err(AdpError::NotStabilising { name: "K0", .. })
+    ));
     // Iteration cap.
-    let capped = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-12, max_iterations: 2 });
+    let capped =
+        kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-12, max_iterations: 2 });
     assert!(matches!(capped, Err(AdpError::NotConverged { iterations: 2, .. })));
     // No exploration: u = −K_0x, the rank condition fails (DESIGN.md §9 item 4).
     let silent = SumOfSines::multisine(1, 0.0, 1.0, 1.0);
@@ -245,5 +285,8 @@ fn bad_inputs_are_typed_errors() {
     let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-14, max_iterations: 3 }, ..Default::default() };
     assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts), Err(AdpError::NotConverged { method: "RADP", .. })));
     let k_wrong = Mat::<f64>::zeros(2, 2);
-    assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k_wrong.as_ref(), &RadpOptions::default()), Err(AdpError::Shape { name: "K0", .. })));
+    assert!(matches!(
+        radp(&data, q.as_ref(), r.as_ref(), k_wrong.as_ref(), &RadpOptions::default()),
+        Err(AdpError::Shape { name: "K0", .. })
+    ));
 }

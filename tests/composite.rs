@@ -14,7 +14,15 @@ fn radp_gain_from_full_arm_data_is_within_one_percent_of_lqr() {
     let mut k2 = vec![];
     for p in Scenario::paper_payloads() {
         let r = learned(p);
-        eprintln!("LEARN m_p {p}: K {:?} LQR {:?} rel {:.3e} its {} rank {} cond {:.3e}", r.k_learned, r.k_lqr, r.relative_error, r.radp.iterates.iterations(), r.radp.rank, r.radp.condition);
+        eprintln!(
+            "LEARN m_p {p}: K {:?} LQR {:?} rel {:.3e} its {} rank {} cond {:.3e}",
+            r.k_learned,
+            r.k_lqr,
+            r.relative_error,
+            r.radp.iterates.iterations(),
+            r.radp.rank,
+            r.radp.condition
+        );
         // The data come from the flexible arm, whose slow dynamics differ from (A^s, B^s) by
         // O(ε) ≈ 2e-3: 1 % is the bound and leaves that margin several times over.
         assert!(r.relative_error < 0.01, "payload {p}: {}", r.relative_error);
@@ -56,7 +64,8 @@ fn the_papers_printed_variant_fails_loudly() {
     // The literal law (32) with sat: τ^s + τ^f no longer depends on τ^s, the arm does not track.
     let k = lqr_gain(&Scenario::paper(0.1).arm, [1.0, 0.1], 1.0).unwrap();
     let sc = Scenario { horizon_s: 10.0, ..Scenario::paper(0.1) };
-    let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 }) });
+    let r =
+        run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 }) });
     match r {
         Ok(r) => {
             let final_theta = *r.theta.last().unwrap();
@@ -71,9 +80,18 @@ fn the_papers_printed_variant_fails_loudly() {
 fn bad_scenarios_are_typed_errors() {
     let mut sc = Scenario::paper(0.0);
     sc.arm.payload_kg = -0.1;
-    assert!(matches!(run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([1.0, 2.0]), fast: FastLaw::None }), Err(CompositeError::Model(_))));
+    assert!(matches!(
+        run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([1.0, 2.0]), fast: FastLaw::None }),
+        Err(CompositeError::Model(_))
+    ));
     let sc = Scenario { sample_time_s: 0.0, ..Scenario::paper(0.0) };
-    assert!(matches!(run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([1.0, 2.0]), fast: FastLaw::None }), Err(CompositeError::Model(_))));
+    assert!(matches!(
+        run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([1.0, 2.0]), fast: FastLaw::None }),
+        Err(CompositeError::Model(_))
+    ));
     let sc = Scenario::paper(0.0);
-    assert!(matches!(run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([f64::NAN, 2.0]), fast: FastLaw::None }), Err(CompositeError::InvalidParameter { .. })));
+    assert!(matches!(
+        run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain([f64::NAN, 2.0]), fast: FastLaw::None }),
+        Err(CompositeError::InvalidParameter { .. })
+    ));
 }

@@ -187,10 +187,22 @@ fn exact_free_hub_frequencies(cfg: &ArmConfig, count: usize) -> Vec<f64> {
         let (sh, ch) = (lam.sinh(), lam.cosh());
         let l3 = lam.powi(3);
         let m = Matrix4::new(
-            1.0, 0.0, 1.0, 0.0,
-            1.0, h * l3, -1.0, h * l3,
-            (ch - j * l3 * sh) / ch, (sh - j * l3 * ch) / ch, (-c + j * l3 * s) / ch, (-s - j * l3 * c) / ch,
-            (sh + mu * lam * ch) / ch, (ch + mu * lam * sh) / ch, (s + mu * lam * c) / ch, (-c + mu * lam * s) / ch,
+            1.0,
+            0.0,
+            1.0,
+            0.0,
+            1.0,
+            h * l3,
+            -1.0,
+            h * l3,
+            (ch - j * l3 * sh) / ch,
+            (sh - j * l3 * ch) / ch,
+            (-c + j * l3 * s) / ch,
+            (-s - j * l3 * c) / ch,
+            (sh + mu * lam * ch) / ch,
+            (ch + mu * lam * sh) / ch,
+            (s + mu * lam * c) / ch,
+            (-c + mu * lam * s) / ch,
         );
         m.determinant() / (1.0 + h * l3)
     };
@@ -338,8 +350,8 @@ fn simulation_divergence_is_reported() {
     // Positive feedback on θ̇ makes the arm run away: an error naming time and state.
     let m = model(ArmConfig::default_arm(0.0));
     let opts = SimOptions { horizon_s: 50.0, divergence_limit: 1e3, ..Default::default() };
-    let err = simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = 50.0 * x[3], &[0.0, 0.0, 0.0, 0.1, 0.0, 0.0], &opts)
-        .unwrap_err();
+    let err =
+        simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = 50.0 * x[3], &[0.0, 0.0, 0.0, 0.1, 0.0, 0.0], &opts).unwrap_err();
     match err {
         ModelError::Diverged { time_s, state, .. } => assert!(time_s > 0.0 && time_s < 50.0 && state.len() == 6),
         e => panic!("{e}"),

@@ -30,7 +30,13 @@ fn slow_subsystem_response_is_the_rigid_arm() {
     let d = Decomposition::new(&m).unwrap();
     let s = d.slow();
     let p = LinearPlant::new(s.A.transpose().as_slice(), s.B.as_slice(), 2, 1).unwrap();
-    let traj = simulate(&p, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.7, &[0.0, 0.0], &SimOptions { horizon_s: 3.0, sample_time_s: 1e-3, ..Default::default() }).unwrap();
+    let traj = simulate(
+        &p,
+        &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.7,
+        &[0.0, 0.0],
+        &SimOptions { horizon_s: 3.0, sample_time_s: 1e-3, ..Default::default() },
+    )
+    .unwrap();
     let t: f64 = 3.0;
     let exact = 0.7 * t * t / (2.0 * m.total_inertia_kg_m2());
     assert!((traj.final_state()[0] - exact).abs() < 1e-12 * exact.max(1.0));
@@ -44,7 +50,8 @@ fn fast_frequencies_equal_the_free_hub_frequencies() {
     for (payload, n) in [(0.0, 2), (0.2, 2), (0.1, 5)] {
         let m = ArmModel::new(&ArmParams::new(ArmConfig { n_modes: n, ..ArmConfig::default_arm(payload) }).unwrap()).unwrap();
         let d = Decomposition::new(&m).unwrap();
-        let mut fast: Vec<f64> = d.fast().A.complex_eigenvalues().iter().filter(|z| z.im > 0.0).map(|z| z.im / d.epsilon().sqrt()).collect();
+        let mut fast: Vec<f64> =
+            d.fast().A.complex_eigenvalues().iter().filter(|z| z.im > 0.0).map(|z| z.im / d.epsilon().sqrt()).collect();
         fast.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let mass = m.mass_matrix(&vec![0.0; n]).unwrap();
         let linv = mass.cholesky().unwrap().l().try_inverse().unwrap();
@@ -62,7 +69,9 @@ fn fast_frequencies_equal_the_free_hub_frequencies() {
 #[test]
 fn state_maps_round_trip() {
     // x^f built from (q, q̇) and back: q = ε(z^s + z_1^f) exactly.
-    let m = ArmModel::new(&ArmParams::new(ArmConfig { nonlinearity: Nonlinearity::SmallDeflection, ..ArmConfig::default_arm(0.1) }).unwrap()).unwrap();
+    let m =
+        ArmModel::new(&ArmParams::new(ArmConfig { nonlinearity: Nonlinearity::SmallDeflection, ..ArmConfig::default_arm(0.1) }).unwrap())
+            .unwrap();
     let d = Decomposition::new(&m).unwrap();
     let x = [0.3, 1e-3, -2e-4, 0.5, 0.01, 0.02];
     let xf = d.fast_state(&x, 0.8).unwrap();
@@ -108,7 +117,10 @@ fn bad_inputs_are_typed_errors() {
     assert!(matches!(Decomposition::from_matrices(&mass, &DVector::zeros(0), &DMatrix::zeros(0, 0)), Err(DecomposeError::NoModes)));
     // Singular H22: a mass matrix whose H has a zero mode block (M = [[1, 1], [1, 1]] is itself singular).
     let mass = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
-    assert!(matches!(Decomposition::from_matrices(&mass, &DVector::from_element(1, 4.0), &DMatrix::zeros(1, 1)), Err(DecomposeError::Singular { .. })));
+    assert!(matches!(
+        Decomposition::from_matrices(&mass, &DVector::from_element(1, 4.0), &DMatrix::zeros(1, 1)),
+        Err(DecomposeError::Singular { .. })
+    ));
     let mass = DMatrix::<f64>::identity(2, 2);
     for bad in [0.0, f64::NAN, -1.0, f64::INFINITY] {
         let r = Decomposition::from_matrices(&mass, &DVector::from_element(1, bad), &DMatrix::zeros(1, 1));

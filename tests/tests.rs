@@ -4,10 +4,12 @@
 //! - `adp`: CAREX, Kleinman closed forms and monotonicity, RADP vs Kleinman, Jiang & Jiang.
 //! - `sp_decompose`: Schur identity, spectra, state maps, Tikhonov slopes.
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
+//! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
 #![allow(non_snake_case, missing_docs)]
 
+mod adp;
 mod common;
 mod composite;
-mod adp;
 mod flex_model;
+mod smc;
 mod sp_decompose;

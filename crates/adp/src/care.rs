@@ -50,12 +50,7 @@ pub struct CareSolution {
 /// Checks, each a typed error: shapes; finite entries; Q symmetric; R symmetric PD;
 /// (A, B) stabilisable by the PBH test on the eigenvalues of A with Re λ ≥ 0; no Hamiltonian
 /// eigenvalues on the imaginary axis; the result stabilising.
-pub fn care(
-    A: MatRef<'_, f64>,
-    B: MatRef<'_, f64>,
-    Q: MatRef<'_, f64>,
-    R: MatRef<'_, f64>,
-) -> Result<CareSolution, AdpError> {
+pub fn care(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRef<'_, f64>) -> Result<CareSolution, AdpError> {
     let n = square("A", A)?;
     let m = B.ncols();
     shape("B", B, n, m)?;

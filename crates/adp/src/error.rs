@@ -87,7 +87,9 @@ pub enum AdpError {
         rcond: f64,
     },
     /// The Hamiltonian has eigenvalues on (or numerically at) the imaginary axis.
-    #[error("the Hamiltonian has eigenvalues on the imaginary axis: no stabilising solution (sign iteration: {iterations} iterations, last change {change:e})")]
+    #[error(
+        "the Hamiltonian has eigenvalues on the imaginary axis: no stabilising solution (sign iteration: {iterations} iterations, last change {change:e})"
+    )]
     ImaginaryAxisEigenvalues {
         /// Iterations run.
         iterations: usize,
@@ -95,7 +97,9 @@ pub enum AdpError {
         change: f64,
     },
     /// The data do not satisfy the rank condition (23) of the paper.
-    #[error("insufficient excitation: rank [I_xx, I_xu] = {rank}, {required} required (relative tolerance {tolerance:e}); add exploration noise")]
+    #[error(
+        "insufficient excitation: rank [I_xx, I_xu] = {rank}, {required} required (relative tolerance {tolerance:e}); add exploration noise"
+    )]
     InsufficientExcitation {
         /// Numerical rank found.
         rank: usize,

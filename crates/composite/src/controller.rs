@@ -76,14 +76,20 @@ pub struct CompositeController {
 
 impl CompositeController {
     /// Builds the controller for an arm's decomposition.
-    pub fn new(dec: Decomposition, slow: SlowLaw, fast: FastLaw, setpoint_rad: f64, exploration: Option<SumOfSines>) -> Result<Self, CompositeError> {
+    pub fn new(
+        dec: Decomposition,
+        slow: SlowLaw,
+        fast: FastLaw,
+        setpoint_rad: f64,
+        exploration: Option<SumOfSines>,
+    ) -> Result<Self, CompositeError> {
         if !setpoint_rad.is_finite() {
             return Err(CompositeError::InvalidParameter { name: "setpoint_rad", value: setpoint_rad, expected: "a finite angle" });
         }
-        if let SlowLaw::Gain(k) = slow {
-            if let Some(v) = k.iter().find(|v| !v.is_finite()) {
-                return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
-            }
+        if let SlowLaw::Gain(k) = slow
+            && let Some(v) = k.iter().find(|v| !v.is_finite())
+        {
+            return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
         }
         let fast = build_fast(&dec, fast)?;
         Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0] })
@@ -136,7 +142,15 @@ fn build_fast(dec: &Decomposition, fast: FastLaw) -> Result<FastImpl, CompositeE
         if g.len() != n2 {
             // The paper's vectors are for N = 2: weight the velocities as it does, 0.5 on the first.
             let n = n2 / 2;
-            let g = DVector::from_fn(n2, |i, _| if i < n { 0.0 } else if i == n { 0.5 } else { 1.0 });
+            let g = DVector::from_fn(n2, |i, _| {
+                if i < n {
+                    0.0
+                } else if i == n {
+                    0.5
+                } else {
+                    1.0
+                }
+            });
             let ff = DVector::from_fn(n2, |i, _| if i < n { 0.0 } else { 50.0 });
             return Ok((g, eta, ff));
         }

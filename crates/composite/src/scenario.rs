@@ -128,23 +128,31 @@ impl Integrand for SlowIntegrand {
 /// carried exactly as simulation states, then learn K by RADP from the data alone.
 pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResult, CompositeError> {
     if !(options.interval_s > 0.0 && options.duration_s >= options.interval_s) {
-        return Err(CompositeError::InvalidParameter { name: "interval_s", value: options.interval_s, expected: "0 < interval_s <= duration_s" });
+        return Err(CompositeError::InvalidParameter {
+            name: "interval_s",
+            value: options.interval_s,
+            expected: "0 < interval_s <= duration_s",
+        });
     }
     let (model, dec) = scenario.model()?;
     let n = model.n_modes();
-    let mut ctrl = CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
+    let mut ctrl =
+        CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
-    let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: options.duration_s, record_every: per.max(1), ..Default::default() };
+    let sim =
+        SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: options.duration_s, record_every: per.max(1), ..Default::default() };
     let integrand = SlowIntegrand { n_modes: n, setpoint: scenario.setpoint_rad };
     // Learning starts at rest on the setpoint: a step of the setpoint would put a K_0-sized
     // torque step on the arm, whose vibration contaminates θ̇ and thus δ_xx (DESIGN.md §7).
     let mut x0 = vec![0.0; model.n_states()];
     x0[0] = scenario.setpoint_rad + options.initial_error_rad;
     let traj = simulate_with_integrals(&model, &mut ctrl, Some(&integrand), &x0, &sim)?;
-    let xs: Vec<f64> = (0..traj.len()).flat_map(|k| {
-        let x = traj.state(k);
-        [x[0] - scenario.setpoint_rad, x[n + 1]]
-    }).collect();
+    let xs: Vec<f64> = (0..traj.len())
+        .flat_map(|k| {
+            let x = traj.state(k);
+            [x[0] - scenario.setpoint_rad, x[n + 1]]
+        })
+        .collect();
     let data = RadpData::from_integrals(2, 1, &xs, &traj.integrals)?;
     let q = mat_from_row_major(&[options.q[0], 0.0, 0.0, options.q[1]], 2, 2);
     let r = mat_from_row_major(&[options.r], 1, 1);
@@ -152,7 +160,8 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned = [res.K()[(0, 0)], res.K()[(0, 1)]];
     let k_lqr = lqr_gain(&scenario.arm, options.q, options.r)?;
-    let relative_error = ((k_learned[0] - k_lqr[0]).powi(2) + (k_learned[1] - k_lqr[1]).powi(2)).sqrt() / (k_lqr[0].powi(2) + k_lqr[1].powi(2)).sqrt();
+    let relative_error =
+        ((k_learned[0] - k_lqr[0]).powi(2) + (k_learned[1] - k_lqr[1]).powi(2)).sqrt() / (k_lqr[0].powi(2) + k_lqr[1].powi(2)).sqrt();
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
 }
@@ -190,7 +199,12 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         flex_model::sim::Controller::control(&mut ctrl, t, x, u);
         torque_full.push(u[0]);
     };
-    let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: scenario.horizon_s, record_every: scenario.record_every, ..Default::default() };
+    let sim = SimOptions {
+        sample_time_s: scenario.sample_time_s,
+        horizon_s: scenario.horizon_s,
+        record_every: scenario.record_every,
+        ..Default::default()
+    };
     let traj = simulate(&model, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
     let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());
@@ -206,5 +220,12 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let theta = traj.state_series(0);
     let first_hz = model.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
     let metrics = metrics::compute(&traj.times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, scenario.setpoint_rad);
-    Ok(RunResult { q: (0..n).map(|i| traj.state_series(1 + i)).collect(), torque: traj.input_series(0), times: traj.times, theta, tip, metrics })
+    Ok(RunResult {
+        q: (0..n).map(|i| traj.state_series(1 + i)).collect(),
+        torque: traj.input_series(0),
+        times: traj.times,
+        theta,
+        tip,
+        metrics,
+    })
 }

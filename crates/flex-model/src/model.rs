@@ -69,15 +69,11 @@ impl ArmModel {
             let mass = rho * l * int + mp * tip.phi.powi(2) + jp * tip.d1.powi(2);
             mode.rescale(1.0 / mass.sqrt());
         }
-        let values: Vec<Vec<ShapeValues>> = modes
-            .iter()
-            .map(|mode| rule.nodes.iter().map(|&xi| mode.eval(xi * l)).collect())
-            .collect();
+        let values: Vec<Vec<ShapeValues>> = modes.iter().map(|mode| rule.nodes.iter().map(|&xi| mode.eval(xi * l)).collect()).collect();
         let tips: Vec<ShapeValues> = modes.iter().map(|m| m.eval(l)).collect();
         let quad = |f: &dyn Fn(usize) -> f64| -> f64 { rule.weights.iter().enumerate().map(|(k, w)| w * f(k)).sum::<f64>() };
         let int_rho_phi: Vec<f64> = (0..n).map(|i| rho * l * quad(&|k| values[i][k].phi)).collect();
-        let int_rho_x_phi: Vec<f64> =
-            (0..n).map(|i| rho * l * l * quad(&|k| rule.nodes[k] * values[i][k].phi)).collect();
+        let int_rho_x_phi: Vec<f64> = (0..n).map(|i| rho * l * l * quad(&|k| rule.nodes[k] * values[i][k].phi)).collect();
         let mut mass = DMatrix::zeros(n, n);
         let mut stiffness = DMatrix::zeros(n, n);
         let mut centrifugal = vec![0.0; n * n];
@@ -90,8 +86,7 @@ impl ArmModel {
                 centrifugal[a * n + b] = rpp + tip_mass;
             }
         }
-        let coupling: Vec<f64> =
-            (0..n).map(|i| int_rho_x_phi[i] + mp * l * tips[i].phi + jp * tips[i].d1).collect();
+        let coupling: Vec<f64> = (0..n).map(|i| int_rho_x_phi[i] + mp * l * tips[i].phi + jp * tips[i].d1).collect();
         let omega2: Vec<f64> = modes.iter().map(|m| m.omega_rad_s().powi(2)).collect();
         let zeta = params.damping_ratio();
         let damping = modes.iter().map(|m| 2.0 * zeta * m.omega_rad_s()).collect();
@@ -269,9 +264,7 @@ impl ArmModel {
         let (s1, m11, scale2) = match nl {
             Nonlinearity::SmallDeflection => (0.0, self.total_inertia, 0.0),
             Nonlinearity::Paper => (0.0, self.total_inertia, thd * thd),
-            Nonlinearity::Full => {
-                (2.0 * thd * self.quad_form(q, qd), self.total_inertia + self.quad_form(q, q), thd * thd)
-            }
+            Nonlinearity::Full => (2.0 * thd * self.quad_form(q, qd), self.total_inertia + self.quad_form(q, q), thd * thd),
         };
         dx[..=n].copy_from_slice(&x[n + 1..]);
         // f_q = −Dq − Cq̇ − S2 = −Dq − Cq̇ + θ̇²Nq, written into dx[n+2..] first.

@@ -22,8 +22,7 @@ pub fn characteristic(lambda: f64, mass_ratio: f64, inertia_ratio: f64) -> f64 {
     let th = lambda.tanh();
     let sech = 1.0 / lambda.cosh();
     let (mu, j) = (mass_ratio, inertia_ratio);
-    sech + c + mu * lambda * (c * th - s) - j * lambda.powi(3) * (s + c * th)
-        + mu * j * lambda.powi(4) * (sech - c)
+    sech + c + mu * lambda * (c * th - s) - j * lambda.powi(3) * (s + c * th) + mu * j * lambda.powi(4) * (sech - c)
 }
 
 /// Grid step of the bracketing search. Consecutive roots are ≳ 2 apart for a point mass (they
@@ -34,11 +33,7 @@ const GRID_STEP: f64 = 0.01;
 
 /// The first `n` positive roots λ_1 < … < λ_n of [`characteristic`], by bracketing on a fine
 /// grid and bisection to full double precision.
-pub fn characteristic_roots(
-    n: usize,
-    mass_ratio: f64,
-    inertia_ratio: f64,
-) -> Result<Vec<f64>, ModelError> {
+pub fn characteristic_roots(n: usize, mass_ratio: f64, inertia_ratio: f64) -> Result<Vec<f64>, ModelError> {
     let f = |l: f64| characteristic(l, mass_ratio, inertia_ratio);
     // Root k lies below (k + 1)π for every μ, j (it is bracketed by the clamped-free root above).
     let lambda_max = (n as f64 + 2.0) * std::f64::consts::PI;

@@ -156,9 +156,6 @@ impl ArmParams {
     /// Total rigid inertia about the hub J_t = J_h + ρL³/3 + m_pL² + J_p.
     pub fn total_inertia_kg_m2(&self) -> f64 {
         let l = self.length_m();
-        self.hub_inertia_kg_m2()
-            + self.density_kg_per_m() * l.powi(3) / 3.0
-            + self.payload_kg() * l * l
-            + self.payload_inertia_kg_m2()
+        self.hub_inertia_kg_m2() + self.density_kg_per_m() * l.powi(3) / 3.0 + self.payload_kg() * l * l + self.payload_inertia_kg_m2()
     }
 }

@@ -87,9 +87,10 @@ mod tests {
 
     #[test]
     fn sine_power_lands_on_its_frequency() {
-        // 10 Hz sine sampled at 1 kHz for 2.048 s (exact bins): all power above 5 Hz, none above 20 Hz
-        // except leakage-free round-off (1e-12).
-        let u: Vec<f64> = (0..2048).map(|k| (2.0 * std::f64::consts::PI * 10.0 * k as f64 * 1e-3 * (2048.0 / 2048.0)).sin()).collect();
+        // A sine on an exact bin (20 cycles in 2048 samples at 1 kHz: 9.765625 Hz), so there is no
+        // leakage: all of its power is above 5 Hz and none above 20 Hz, up to round-off.
+        let f = 20.0 / 2.048;
+        let u: Vec<f64> = (0..2048).map(|k| (2.0 * std::f64::consts::PI * f * k as f64 * 1e-3).sin()).collect();
         let above5 = measure(&u, 1e-3, 5.0).unwrap();
         let above20 = measure(&u, 1e-3, 20.0).unwrap();
         assert!(above5.high_frequency_share > 0.99);

@@ -33,7 +33,9 @@ pub enum SmcError {
         found: usize,
     },
     /// Super-twisting gains violate Levant's sufficient condition.
-    #[error("super-twisting gains k1 = {k1}, k2 = {k2} violate Levant's condition for |ḋ| ≤ {bound}: need k2 > L and k1² ≥ 4L(k2 + L)/(k2 − L)")]
+    #[error(
+        "super-twisting gains k1 = {k1}, k2 = {k2} violate Levant's condition for |ḋ| ≤ {bound}: need k2 > L and k1² ≥ 4L(k2 + L)/(k2 − L)"
+    )]
     SuperTwistingGains {
         /// k1.
         k1: f64,

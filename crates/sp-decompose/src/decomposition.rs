@@ -85,10 +85,8 @@ impl Decomposition {
         let h22_inv_h21 = h22_lu.solve(&h21).ok_or(DecomposeError::Singular { name: "H22", pivot })?;
         let h12 = h.view((0, 1), (1, n)).into_owned();
         let slow_gain = h[(0, 0)] - (h12 * &h22_inv_h21)[(0, 0)];
-        let slow = SlowSubsystem {
-            A: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]),
-            B: DMatrix::from_row_slice(2, 1, &[0.0, slow_gain]),
-        };
+        let slow =
+            SlowSubsystem { A: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]), B: DMatrix::from_row_slice(2, 1, &[0.0, slow_gain]) };
         let d_tilde = DMatrix::from_diagonal(&(stiffness * epsilon));
         let mut af = DMatrix::zeros(2 * n, 2 * n);
         af.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
@@ -177,7 +175,13 @@ impl Decomposition {
     pub fn reconstruct_q(&self, zs: &DVector<f64>, xf: &DVector<f64>) -> Result<DVector<f64>, DecomposeError> {
         let n = self.n_modes;
         if zs.len() != n || xf.len() != 2 * n {
-            return Err(DecomposeError::Shape { name: "z^s / x^f", expected_rows: n, expected_cols: 2 * n, found_rows: zs.len(), found_cols: xf.len() });
+            return Err(DecomposeError::Shape {
+                name: "z^s / x^f",
+                expected_rows: n,
+                expected_cols: 2 * n,
+                found_rows: zs.len(),
+                found_cols: xf.len(),
+            });
         }
         Ok(DVector::from_fn(n, |i, _| self.epsilon * (zs[i] + xf[i])))
     }

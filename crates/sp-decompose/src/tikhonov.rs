@@ -1,7 +1,7 @@
 //! Tikhonov checks of eq. (9): the full-order arm against its slow and boundary-layer
 //! approximations under the same slow control.
 
-use crate::{Decomposition, DecomposeError};
+use crate::{DecomposeError, Decomposition};
 use flex_model::sim::{LinearPlant, SimOptions, simulate};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
@@ -60,7 +60,12 @@ pub fn tikhonov(model: &ArmModel, options: &TikhonovOptions) -> Result<TikhonovR
     let n = dec.n_modes();
     let [k1, k2] = options.gain;
     let thd = options.setpoint_rad;
-    let sim = SimOptions { sample_time_s: options.sample_time_s, horizon_s: options.horizon_s, record_every: options.record_every, ..Default::default() };
+    let sim = SimOptions {
+        sample_time_s: options.sample_time_s,
+        horizon_s: options.horizon_s,
+        record_every: options.record_every,
+        ..Default::default()
+    };
     let nx = 2 * (n + 1);
     let mut full_ctrl = |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -k1 * (x[0] - thd) - k2 * x[n + 1];
     let full = simulate(model, &mut full_ctrl, &vec![0.0; nx], &sim)?;
@@ -141,7 +146,11 @@ pub struct TikhonovSweep {
 /// Runs [`tikhonov`] for EI × each of `scales` (e.g. 1/4 … 8, so that ε spans 32×).
 pub fn tikhonov_sweep(base: &ArmConfig, scales: &[f64], options: &TikhonovOptions) -> Result<TikhonovSweep, DecomposeError> {
     if scales.len() < 2 {
-        return Err(DecomposeError::InvalidParameter { name: "scales", value: scales.len() as f64, expected: "at least two EI scale factors" });
+        return Err(DecomposeError::InvalidParameter {
+            name: "scales",
+            value: scales.len() as f64,
+            expected: "at least two EI scale factors",
+        });
     }
     let mut out = TikhonovSweep {
         scales: scales.to_vec(),

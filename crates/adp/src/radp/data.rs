@@ -61,7 +61,7 @@ impl RadpData {
     pub fn from_integrals(n: usize, m: usize, states: &[f64], integrals: &[f64]) -> Result<Self, AdpError> {
         let s = n_quadratic(n);
         let w = integrand_len(n, m);
-        if n == 0 || m == 0 || states.len() % n != 0 || states.len() / n < 2 {
+        if n == 0 || m == 0 || !states.len().is_multiple_of(n) || states.len() / n < 2 {
             return Err(AdpError::InvalidParameter {
                 name: "states",
                 value: states.len() as f64,
@@ -70,7 +70,13 @@ impl RadpData {
         }
         let rows = states.len() / n;
         if integrals.len() != rows * w {
-            return Err(AdpError::Shape { name: "integrals", expected_rows: rows, expected_cols: w, found_rows: integrals.len() / w.max(1), found_cols: w });
+            return Err(AdpError::Shape {
+                name: "integrals",
+                expected_rows: rows,
+                expected_cols: w,
+                found_rows: integrals.len() / w.max(1),
+                found_cols: w,
+            });
         }
         if let Some(v) = states.iter().chain(integrals).find(|v| !v.is_finite()) {
             return Err(AdpError::NonFinite { name: "states/integrals", row: 0, col: 0, value: *v });
@@ -99,20 +105,25 @@ impl RadpData {
     /// From sampled data by the trapezoidal rule (the fallback for recorded data; error O(h²)
     /// per interval, h the sampling step): `times` (N), `states` (N × n), `inputs` (N × m,
     /// the total applied input), `boundaries` the sample indices t_0 < t_1 < … < t_l.
-    pub fn from_samples(
-        n: usize,
-        m: usize,
-        times: &[f64],
-        states: &[f64],
-        inputs: &[f64],
-        boundaries: &[usize],
-    ) -> Result<Self, AdpError> {
+    pub fn from_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f64], boundaries: &[usize]) -> Result<Self, AdpError> {
         let len = times.len();
         if states.len() != len * n {
-            return Err(AdpError::Shape { name: "states", expected_rows: len, expected_cols: n, found_rows: states.len() / n.max(1), found_cols: n });
+            return Err(AdpError::Shape {
+                name: "states",
+                expected_rows: len,
+                expected_cols: n,
+                found_rows: states.len() / n.max(1),
+                found_cols: n,
+            });
         }
         if inputs.len() != len * m {
-            return Err(AdpError::Shape { name: "inputs", expected_rows: len, expected_cols: m, found_rows: inputs.len() / m.max(1), found_cols: m });
+            return Err(AdpError::Shape {
+                name: "inputs",
+                expected_rows: len,
+                expected_cols: m,
+                found_rows: inputs.len() / m.max(1),
+                found_cols: m,
+            });
         }
         if boundaries.len() < 2 || boundaries.windows(2).any(|w| w[1] <= w[0]) || *boundaries.last().unwrap() >= len {
             return Err(AdpError::InvalidParameter {

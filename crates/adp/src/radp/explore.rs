@@ -26,8 +26,7 @@ impl SumOfSines {
             z ^= z >> 31;
             (z >> 11) as f64 / (1u64 << 53) as f64
         };
-        let frequencies_rad_s =
-            (0..channels).map(|_| (0..terms).map(|_| f_min + (f_max - f_min) * next()).collect()).collect();
+        let frequencies_rad_s = (0..channels).map(|_| (0..terms).map(|_| f_min + (f_max - f_min) * next()).collect()).collect();
         Self { frequencies_rad_s, phases_rad: vec![vec![0.0; terms]; channels], amplitude_per_term }
     }
 

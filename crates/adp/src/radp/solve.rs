@@ -174,7 +174,16 @@ pub fn radp(
             iterates.changes.push(c);
             if c <= options.stop.tolerance {
                 let (condition, scaled_condition) = conditions(last_small.as_ref())?;
-                return Ok(RadpResult { iterates, rank, required_rank: unknowns, excitation_ratio, condition, scaled_condition, residuals, n_rows: l });
+                return Ok(RadpResult {
+                    iterates,
+                    rank,
+                    required_rank: unknowns,
+                    excitation_ratio,
+                    condition,
+                    scaled_condition,
+                    residuals,
+                    n_rows: l,
+                });
             }
         }
     }

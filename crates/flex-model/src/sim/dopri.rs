@@ -17,8 +17,7 @@ const A: [[f64; 6]; 7] = [
 /// 5th-order weights (= last row of A).
 const B5: [f64; 7] = [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0];
 /// 4th-order embedded weights.
-const B4: [f64; 7] =
-    [5179.0 / 57600.0, 0.0, 7571.0 / 16695.0, 393.0 / 640.0, -92097.0 / 339200.0, 187.0 / 2100.0, 1.0 / 40.0];
+const B4: [f64; 7] = [5179.0 / 57600.0, 0.0, 7571.0 / 16695.0, 393.0 / 640.0, -92097.0 / 339200.0, 187.0 / 2100.0, 1.0 / 40.0];
 
 /// Step statistics of the adaptive integrator.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -46,13 +45,7 @@ impl Dopri {
 
 impl Dopri {
     pub(super) fn new(n: usize, h0: f64) -> Self {
-        Self {
-            k: std::array::from_fn(|_| vec![0.0; n]),
-            tmp: vec![0.0; n],
-            y5: vec![0.0; n],
-            h: h0,
-            stats: DopriStats::default(),
-        }
+        Self { k: std::array::from_fn(|_| vec![0.0; n]), tmp: vec![0.0; n], y5: vec![0.0; n], h: h0, stats: DopriStats::default() }
     }
 
     /// One explicit DP5 step of size `h` from `x`; writes the 5th-order solution to `y5` and

@@ -81,13 +81,7 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        Self {
-            sample_time_s: 1e-4,
-            horizon_s: 10.0,
-            integrator: Integrator::Rk4 { substeps: 1 },
-            record_every: 1,
-            divergence_limit: 1e6,
-        }
+        Self { sample_time_s: 1e-4, horizon_s: 10.0, integrator: Integrator::Rk4 { substeps: 1 }, record_every: 1, divergence_limit: 1e6 }
     }
 }
 
@@ -100,7 +94,7 @@ impl SimOptions {
             return Err(ModelError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
         }
         match self.integrator {
-            Integrator::Rk4 { substeps } if substeps == 0 => {
+            Integrator::Rk4 { substeps: 0 } => {
                 return Err(ModelError::InvalidParameter { name: "substeps", value: 0.0, expected: "an integer >= 1" });
             }
             Integrator::DormandPrince { rtol, atol } => {

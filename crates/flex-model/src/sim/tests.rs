@@ -85,7 +85,7 @@ fn zoh_input_is_held_and_integrals_are_exact() {
     assert!((traj.final_state()[0] - 0.45).abs() < 1e-14);
     // ∫x: exact integral of the piecewise-linear function.
     let mut exact = 0.0;
-    for k in 0..10 {
+    for k in 0..10usize {
         let xk = h * h * (k * k.saturating_sub(1)) as f64 / 2.0;
         exact += xk * h + 0.5 * (k as f64 * h) * h * h;
     }

@@ -1,0 +1,275 @@
+//! The figure pipeline of `cargo xtask figures` (DESIGN.md §8). The only place that writes files.
+
+mod plot;
+
+use composite::{ControllerKind, FastLaw, FuzzyPd, LearningOptions, RunResult, Scenario, SlowLaw, learn, run};
+use flex_model::{ArmConfig, ArmModel, ArmParams};
+use plot::{Series, line_plot};
+use serde_json::{Value, json};
+use smc::Switching;
+use sp_decompose::{TikhonovOptions, tikhonov, tikhonov_sweep};
+use std::path::Path;
+
+fn e<E: std::fmt::Display>(err: E) -> String {
+    err.to_string()
+}
+
+/// The controllers compared per payload in figure 5 (label, kind).
+fn controllers(k_radp: [f64; 2], k_lqr: [f64; 2]) -> Vec<(&'static str, ControllerKind)> {
+    vec![
+        ("RADP + SMC (corrected)", ControllerKind::Composite { slow: SlowLaw::Gain(k_radp), fast: FastLaw::DEFAULT }),
+        ("LQR + SMC", ControllerKind::Composite { slow: SlowLaw::Gain(k_lqr), fast: FastLaw::DEFAULT }),
+        ("PD (kp = 2, kd = 3)", ControllerKind::Composite { slow: SlowLaw::Gain([2.0, 3.0]), fast: FastLaw::None }),
+        ("fuzzy PD + LQ fast", ControllerKind::Composite { slow: SlowLaw::Fuzzy(FuzzyPd::default()), fast: FastLaw::Lq { r: 1.0 } }),
+        ("RADP, no fast control", ControllerKind::Composite { slow: SlowLaw::Gain(k_radp), fast: FastLaw::None }),
+    ]
+}
+
+/// Writes every figure, table and `summary.json` under `out`; returns the number of files.
+pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
+    std::fs::create_dir_all(out).map_err(|err| format!("{}: {err}", out.display()))?;
+    plot::register_font();
+    let mut files = 0usize;
+    let payloads = Scenario::paper_payloads();
+    let horizon = if quick { 4.0 } else { 20.0 };
+
+    // Modes and frequencies.
+    let mut freq_csv = String::from("payload_kg,mode,lambda,omega_rad_s,frequency_hz\n");
+    for &p in &payloads {
+        let model = ArmModel::new(&ArmParams::default_arm(p).map_err(e)?).map_err(e)?;
+        let xs: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
+        let ys: Vec<Vec<f64>> = model.modes().iter().map(|m| xs.iter().map(|&x| m.eval(x).phi).collect()).collect();
+        let series: Vec<Series> = ys.iter().enumerate().map(|(i, y)| Series { label: format!("φ{}", i + 1), x: &xs, y }).collect();
+        line_plot(&out.join(format!("modes_m{p}.svg")), &format!("Clamped-mass modes, m_p = {p} kg"), "x [m]", "φ(x)", &series, false)?;
+        files += 2;
+        for (i, m) in model.modes().iter().enumerate() {
+            freq_csv += &format!("{p},{},{},{},{}\n", i + 1, m.lambda(), m.omega_rad_s(), m.omega_rad_s() / (2.0 * std::f64::consts::PI));
+        }
+    }
+    std::fs::write(out.join("frequencies.csv"), &freq_csv).map_err(e)?;
+    files += 1;
+
+    // Figures 1-3: Tikhonov check on the default arm (m_p = 0), and the ε sweep.
+    let model0 = ArmModel::new(&ArmParams::default_arm(0.0).map_err(e)?).map_err(e)?;
+    let tk = tikhonov(&model0, &TikhonovOptions { horizon_s: if quick { 2.0 } else { 5.0 }, ..Default::default() }).map_err(e)?;
+    line_plot(
+        &out.join("fig1_theta_vs_slow.svg"),
+        "Fig. 1: θ of the full arm vs θˢ of the slow subsystem",
+        "t [s]",
+        "θ [rad]",
+        &[
+            Series { label: "θ (full)".into(), x: &tk.times, y: &tk.theta_full },
+            Series { label: "θˢ (slow)".into(), x: &tk.times, y: &tk.theta_slow },
+        ],
+        false,
+    )?;
+    for (i, name) in [(0usize, "fig2_q1_vs_fast"), (1, "fig3_q2_vs_fast")] {
+        line_plot(
+            &out.join(format!("{name}.svg")),
+            &format!("Fig. {}: q{} of the full arm vs ε(zˢ + zᶠ)", i + 2, i + 1),
+            "t [s]",
+            &format!("q{} [m]", i + 1),
+            &[
+                Series { label: format!("q{} (full)", i + 1), x: &tk.times, y: &tk.q_full[i] },
+                Series { label: "ε(zˢ + zᶠ)".into(), x: &tk.times, y: &tk.q_approx[i] },
+            ],
+            false,
+        )?;
+    }
+    let scales: Vec<f64> = if quick { vec![0.5, 2.0, 8.0] } else { vec![0.25, 0.5, 1.0, 2.0, 4.0, 8.0] };
+    let sweep = tikhonov_sweep(
+        &ArmConfig::default_arm(0.1),
+        &scales,
+        &TikhonovOptions { horizon_s: if quick { 1.0 } else { 4.0 }, record_every: 20, ..Default::default() },
+    )
+    .map_err(e)?;
+    line_plot(
+        &out.join("tikhonov_slope.svg"),
+        &format!("Tikhonov errors vs ε (slopes: θ {:.2}, q {:.2})", sweep.theta_slope, sweep.q_slope),
+        "ε [s²]",
+        "max error",
+        &[
+            Series { label: "max|θ − θˢ| [rad]".into(), x: &sweep.epsilons, y: &sweep.theta_errors },
+            Series { label: "max|q − ε(zˢ+zᶠ)| [m]".into(), x: &sweep.epsilons, y: &sweep.q_errors },
+        ],
+        true,
+    )?;
+    files += 8;
+
+    // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
+    let results: Vec<Result<PayloadRuns, String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = payloads.iter().map(|&p| s.spawn(move || payload_runs(p, horizon))).collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect()
+    });
+    let mut table_md =
+        String::from("| payload [kg] | RADP K | LQR K | rel. error | iterations | rank | condition |\n|---|---|---|---|---|---|---|\n");
+    let mut table_csv = String::from("payload_kg,k1_radp,k2_radp,k1_lqr,k2_lqr,rel_error,iterations,rank,condition\n");
+    let mut table1 = vec![];
+    let mut runs_json = vec![];
+    for r in results {
+        let r = r?;
+        let p = r.payload;
+        let its: Vec<f64> = (0..r.gains.len()).map(|i| i as f64).collect();
+        let k1: Vec<f64> = r.gains.iter().map(|g| g[0]).collect();
+        let k2: Vec<f64> = r.gains.iter().map(|g| g[1]).collect();
+        let l1 = vec![r.k_lqr[0]; its.len()];
+        let l2 = vec![r.k_lqr[1]; its.len()];
+        line_plot(
+            &out.join(format!("fig4_gains_m{p}.svg")),
+            &format!("Fig. 4: RADP iterates K_k vs the LQR gain, m_p = {p} kg"),
+            "iteration k",
+            "gain",
+            &[
+                Series { label: "K1 (RADP)".into(), x: &its, y: &k1 },
+                Series { label: "K2 (RADP)".into(), x: &its, y: &k2 },
+                Series { label: "K1 (LQR)".into(), x: &its, y: &l1 },
+                Series { label: "K2 (LQR)".into(), x: &its, y: &l2 },
+            ],
+            false,
+        )?;
+        table_md += &format!(
+            "| {p} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
+            r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
+        );
+        table_csv += &format!(
+            "{p},{},{},{},{},{},{},{},{}\n",
+            r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
+        );
+        table1.push(json!({"payload_kg": p, "k_radp": r.k_radp, "k_lqr": r.k_lqr, "rel_error": r.rel_error, "iterations": r.iterations, "rank": r.rank, "condition": r.condition}));
+        let th: Vec<Series> = r.runs.iter().map(|(name, run)| Series { label: name.to_string(), x: &run.times, y: &run.theta }).collect();
+        line_plot(
+            &out.join(format!("fig5_theta_m{p}.svg")),
+            &format!("Fig. 5: θ under each controller, m_p = {p} kg (θ_d = 1 rad)"),
+            "t [s]",
+            "θ [rad]",
+            &th,
+            false,
+        )?;
+        let (with, without) = (&r.runs[0].1, &r.runs[4].1);
+        for (i, fig) in [(0usize, 6), (1, 7)] {
+            line_plot(
+                &out.join(format!("fig{fig}_q{}_m{p}.svg", i + 1)),
+                &format!("Fig. {fig}: q{} with and without the fast controller, m_p = {p} kg", i + 1),
+                "t [s]",
+                &format!("q{} [m]", i + 1),
+                &[
+                    Series { label: "RADP + SMC".into(), x: &with.times, y: &with.q[i] },
+                    Series { label: "no fast control".into(), x: &without.times, y: &without.q[i] },
+                ],
+                false,
+            )?;
+        }
+        files += 8;
+        for (name, run) in &r.runs {
+            runs_json.push(json!({"controller": name, "payload_kg": p, "metrics": run.metrics}));
+        }
+    }
+    std::fs::write(out.join("table1.md"), &table_md).map_err(e)?;
+    std::fs::write(out.join("table1.csv"), &table_csv).map_err(e)?;
+    files += 2;
+
+    // The literal law (32) next to the corrected law.
+    let lit = literal_comparison(if quick { 3.0 } else { 10.0 })?;
+    let series: Vec<Series> = lit.iter().map(|(n, r)| Series { label: n.to_string(), x: &r.times, y: &r.theta }).collect();
+    line_plot(
+        &out.join("literal_law.svg"),
+        "The paper's law (32) cancels τˢ: θ does not track (m_p = 0.1 kg)",
+        "t [s]",
+        "θ [rad]",
+        &series,
+        false,
+    )?;
+    files += 2;
+    let literal: Vec<Value> =
+        lit.iter().map(|(n, r)| json!({"controller": n, "theta_final": r.theta.last(), "metrics": r.metrics})).collect();
+
+    let summary = json!({
+        "quick": quick,
+        "table1": table1,
+        "runs": runs_json,
+        "literal_law": literal,
+        "tikhonov": {"epsilon": tk.epsilon, "max_theta_error": tk.max_theta_error, "max_q_error": tk.max_q_error, "max_q_relative_error": tk.max_q_relative_error},
+        "tikhonov_sweep": sweep,
+        "frequencies_csv": "frequencies.csv",
+    });
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
+    files += 1;
+    Ok(files)
+}
+
+struct PayloadRuns {
+    payload: f64,
+    gains: Vec<[f64; 2]>,
+    k_radp: [f64; 2],
+    k_lqr: [f64; 2],
+    rel_error: f64,
+    iterations: usize,
+    rank: usize,
+    condition: f64,
+    runs: Vec<(&'static str, RunResult)>,
+}
+
+fn payload_runs(p: f64, horizon: f64) -> Result<PayloadRuns, String> {
+    let sc = Scenario { horizon_s: horizon, ..Scenario::paper(p) };
+    let l = learn(&sc, &LearningOptions::default()).map_err(e)?;
+    let gains = l.radp.iterates.gains.iter().map(|g| [g[(0, 0)], g[(0, 1)]]).collect();
+    let mut runs = vec![];
+    for (name, kind) in controllers(l.k_learned, l.k_lqr) {
+        runs.push((name, run(&sc, &kind).map_err(|err| format!("{name}, m_p = {p}: {err}"))?));
+    }
+    Ok(PayloadRuns {
+        payload: p,
+        gains,
+        k_radp: l.k_learned,
+        k_lqr: l.k_lqr,
+        rel_error: l.relative_error,
+        iterations: l.radp.iterates.iterations(),
+        rank: l.radp.rank,
+        condition: l.radp.condition,
+        runs,
+    })
+}
+
+fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, String> {
+    let sc = Scenario { horizon_s: horizon, ..Scenario::paper(0.1) };
+    let k = composite::lqr_gain(&sc.arm, [1.0, 0.1], 1.0).map_err(e)?;
+    let mut out = vec![];
+    for (name, fast) in [
+        ("literal (32), sat(s/1)", FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 })),
+        ("literal (32), sgn", FastLaw::PaperLiteral(Switching::Sign)),
+        ("corrected (default)", FastLaw::DEFAULT),
+    ] {
+        match run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast }) {
+            Ok(r) => out.push((name, r)),
+            Err(err) => return Err(format!("{name}: {err}")),
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quick_pipeline_writes_every_file() {
+        let dir = std::env::temp_dir().join(format!("flexarm-figures-{}", std::process::id()));
+        let n = super::figures(&dir, true).unwrap();
+        for f in [
+            "table1.md",
+            "table1.csv",
+            "summary.json",
+            "fig1_theta_vs_slow.svg",
+            "fig4_gains_m0.1.svg",
+            "fig5_theta_m0.2.svg",
+            "fig7_q2_m0.svg",
+            "literal_law.svg",
+            "tikhonov_slope.csv",
+        ] {
+            assert!(dir.join(f).exists(), "{f} missing");
+        }
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["table1"].as_array().unwrap().len(), 3);
+        assert_eq!(summary["runs"].as_array().unwrap().len(), 15);
+        assert!(n > 30);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
