@@ -25,10 +25,22 @@ fn controllers(k_radp: [f64; 2], k_lqr: [f64; 2]) -> Vec<(&'static str, Controll
     ]
 }
 
+/// Options of [`figures`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FigureOptions {
+    /// Short horizons and sweeps (for the test suite).
+    pub quick: bool,
+    /// Write the CSV data and PNG bitmaps next to every SVG.
+    pub data_files: bool,
+}
+
 /// Writes every figure, table and `summary.json` under `out`; returns the number of files.
-pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
+pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
+    let quick = options.quick;
     std::fs::create_dir_all(out).map_err(|err| format!("{}: {err}", out.display()))?;
     plot::register_font();
+    plot::set_data_files(options.data_files);
+    let per = plot::files_per_figure();
     let mut files = 0usize;
     let payloads = Scenario::paper_payloads();
     let horizon = if quick { 4.0 } else { 20.0 };
@@ -41,7 +53,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
         let ys: Vec<Vec<f64>> = model.modes().iter().map(|m| xs.iter().map(|&x| m.eval(x).phi).collect()).collect();
         let series: Vec<Series> = ys.iter().enumerate().map(|(i, y)| Series { label: format!("φ{}", i + 1), x: &xs, y }).collect();
         line_plot(&out.join(format!("modes_m{p}.svg")), &format!("Clamped-mass modes, m_p = {p} kg"), "x [m]", "φ(x)", &series, false)?;
-        files += 2;
+        files += per;
         for (i, m) in model.modes().iter().enumerate() {
             freq_csv += &format!("{p},{},{},{},{}\n", i + 1, m.lambda(), m.omega_rad_s(), m.omega_rad_s() / (2.0 * std::f64::consts::PI));
         }
@@ -94,13 +106,37 @@ pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
         ],
         true,
     )?;
-    files += 8;
+    files += 4 * per;
 
     // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
-    let results: Vec<Result<PayloadRuns, String>> = std::thread::scope(|s| {
+    let (results, laws): (Vec<Result<PayloadRuns, String>>, LawRuns) = std::thread::scope(|s| {
         let handles: Vec<_> = payloads.iter().map(|&p| s.spawn(move || payload_runs(p, horizon))).collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect()
+        let laws = s.spawn(move || fast_law_comparison(if quick { 3.0 } else { 12.0 }));
+        (
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect(),
+            laws.join().unwrap_or_else(|_| Err("a worker panicked".into())),
+        )
     });
+    let laws = laws?;
+    let mut laws_md = String::from(
+        "Fast-law candidates in the composite loop (LQR slow gain, θ 0 → 1 rad; the default is picked by the worst vibration decay over the payloads).\n\n| fast law | payload [kg] | settling [s] | overshoot [%] | vibration < 1 % after [s] | peak vibration [mm] | peak τ [N m] | TV(τ) [N m] | power above ω₁ |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (name, p, r) in &laws {
+        let m = &r.metrics;
+        laws_md += &format!(
+            "| {name} | {p} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} | {:.3e} | {:.3} |\n",
+            m.settling_time_s,
+            m.overshoot_percent,
+            m.vibration_decay_time_s,
+            1e3 * m.peak_vibration_m,
+            m.peak_torque_n_m,
+            m.torque_total_variation,
+            m.torque_high_frequency_share
+        );
+    }
+    std::fs::write(out.join("fast_laws.md"), &laws_md).map_err(e)?;
+    files += 1;
+    let laws_json: Vec<Value> = laws.iter().map(|(n, p, r)| json!({"fast_law": n, "payload_kg": p, "metrics": r.metrics})).collect();
     let mut table_md =
         String::from("| payload [kg] | RADP K | LQR K | rel. error | iterations | rank | condition |\n|---|---|---|---|---|---|---|\n");
     let mut table_csv = String::from("payload_kg,k1_radp,k2_radp,k1_lqr,k2_lqr,rel_error,iterations,rank,condition\n");
@@ -159,7 +195,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
                 false,
             )?;
         }
-        files += 8;
+        files += 4 * per;
         for (name, run) in &r.runs {
             runs_json.push(json!({"controller": name, "payload_kg": p, "metrics": run.metrics}));
         }
@@ -179,7 +215,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
         &series,
         false,
     )?;
-    files += 2;
+    files += per;
     let literal: Vec<Value> =
         lit.iter().map(|(n, r)| json!({"controller": n, "theta_final": r.theta.last(), "metrics": r.metrics})).collect();
 
@@ -188,6 +224,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<usize, String> {
         "table1": table1,
         "runs": runs_json,
         "literal_law": literal,
+        "fast_law_comparison": laws_json,
         "tikhonov": {"epsilon": tk.epsilon, "max_theta_error": tk.max_theta_error, "max_q_error": tk.max_q_error, "max_q_relative_error": tk.max_q_relative_error},
         "tikhonov_sweep": sweep,
         "frequencies_csv": "frequencies.csv",
@@ -230,6 +267,50 @@ fn payload_runs(p: f64, horizon: f64) -> Result<PayloadRuns, String> {
     })
 }
 
+/// Payloads of the fast-law comparison (beyond the paper's 0.2 kg, to pick a robust default).
+const LAW_PAYLOADS: [f64; 3] = [0.0, 0.2, 0.5];
+
+/// One fast-law comparison run: law name, payload, result.
+type LawRun = (&'static str, f64, RunResult);
+type LawRuns = Result<Vec<LawRun>, String>;
+
+fn fast_law_comparison(horizon: f64) -> LawRuns {
+    let laws = [
+        ("reaching, paper G, sat, 1 Hz (default)", FastLaw::DEFAULT),
+        ("reaching, paper G, sat, 2 Hz", FastLaw::Reaching { bandwidth_hz: 2.0 }),
+        ("reaching, paper G, sat, 5 Hz", FastLaw::Reaching { bandwidth_hz: 5.0 }),
+        ("reaching, paper G, tanh, 1 Hz", FastLaw::ReachingTanh { bandwidth_hz: 1.0 }),
+        ("reaching, LQ surface, sat, 1 Hz", FastLaw::LqSurface { bandwidth_hz: 1.0 }),
+        ("linear LQ fast feedback", FastLaw::Lq { r: 1.0 }),
+        ("literal (32), sat(s/1)", FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 })),
+        ("no fast control", FastLaw::None),
+    ];
+    let per_payload: Vec<LawRuns> = std::thread::scope(|s| {
+        let handles: Vec<_> = LAW_PAYLOADS
+            .iter()
+            .map(|&p| {
+                s.spawn(move || {
+                    let sc = Scenario { horizon_s: horizon, ..Scenario::paper(p) };
+                    let k = composite::lqr_gain(&sc.arm, [1.0, 0.1], 1.0).map_err(e)?;
+                    laws.iter()
+                        .map(|&(name, fast)| {
+                            run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast })
+                                .map(|r| (name, p, r))
+                                .map_err(|err| format!("{name}: {err}"))
+                        })
+                        .collect::<Result<Vec<_>, String>>()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect()
+    });
+    let mut out = vec![];
+    for r in per_payload {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
 fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, String> {
     let sc = Scenario { horizon_s: horizon, ..Scenario::paper(0.1) };
     let k = composite::lqr_gain(&sc.arm, [1.0, 0.1], 1.0).map_err(e)?;
@@ -252,7 +333,7 @@ mod tests {
     #[test]
     fn quick_pipeline_writes_every_file() {
         let dir = std::env::temp_dir().join(format!("flexarm-figures-{}", std::process::id()));
-        let n = super::figures(&dir, true).unwrap();
+        let n = super::figures(&dir, super::FigureOptions { quick: true, data_files: true }).unwrap();
         for f in [
             "table1.md",
             "table1.csv",

@@ -17,38 +17,84 @@ pub fn register_font() {
     let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
 }
 
-/// Draws `series` into `path` (SVG) and writes the same data to `path.csv`.
+/// Largest number of points drawn per series (the CSV keeps every point).
+const MAX_DRAWN: usize = 3000;
+
+/// Whether the data files (CSV) and bitmaps (PNG) are written next to each SVG.
+static DATA_FILES: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// Turns the CSV and PNG files off (for the committed copies under `docs/figures`).
+pub fn set_data_files(on: bool) {
+    DATA_FILES.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Files written per figure.
+pub fn files_per_figure() -> usize {
+    if DATA_FILES.load(std::sync::atomic::Ordering::Relaxed) { 3 } else { 1 }
+}
+
+/// Draws `series` into `path` (SVG) and, unless turned off, `path.png` and the data as `path.csv`.
 pub fn line_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>], log: bool) -> Result<(), String> {
-    write_csv(&path.with_extension("csv"), xlabel, series)?;
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let data = DATA_FILES.load(std::sync::atomic::Ordering::Relaxed);
+    if data {
+        write_csv(&path.with_extension("csv"), xlabel, series)?;
+    }
+    let mut bounds = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for s in series {
         for (&x, &y) in s.x.iter().zip(s.y) {
-            if x.is_finite() && y.is_finite() {
-                x0 = x0.min(x);
-                x1 = x1.max(x);
-                y0 = y0.min(y);
-                y1 = y1.max(y);
+            if x.is_finite() && y.is_finite() && (!log || (x > 0.0 && y > 0.0)) {
+                bounds = (bounds.0.min(x), bounds.1.max(x), bounds.2.min(y), bounds.3.max(y));
             }
         }
     }
-    if y1 <= y0 {
-        y1 = y0 + 1.0;
+    if !(bounds.3 > bounds.2) {
+        bounds.3 = bounds.2 + 1.0;
     }
+    if !(bounds.1 > bounds.0) {
+        bounds.1 = bounds.0 + 1.0;
+    }
+    let spec = Spec { title, xlabel, ylabel, series, log, bounds };
+    draw(SVGBackend::new(path, (900, 560)).into_drawing_area(), &spec)?;
+    if data {
+        draw(BitMapBackend::new(&path.with_extension("png"), (900, 560)).into_drawing_area(), &spec)?;
+    }
+    Ok(())
+}
+
+struct Spec<'a> {
+    title: &'a str,
+    xlabel: &'a str,
+    ylabel: &'a str,
+    series: &'a [Series<'a>],
+    log: bool,
+    bounds: (f64, f64, f64, f64),
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, spec: &Spec<'_>) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let (x0, x1, y0, y1) = spec.bounds;
     let pad = 0.05 * (y1 - y0);
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK, RGBColor(255, 140, 0)];
-    macro_rules! draw {
-        ($chart:expr, $tx:expr, $ty:expr) => {{
+    let mut builder = ChartBuilder::on(&root);
+    builder.caption(spec.title, ("sans-serif", 20)).margin(12).x_label_area_size(45).y_label_area_size(80);
+    macro_rules! body {
+        ($chart:expr) => {{
             let mut chart = $chart;
-            chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).draw().map_err(|e| e.to_string())?;
-            for (i, s) in series.iter().enumerate() {
+            chart.configure_mesh().x_desc(spec.xlabel).y_desc(spec.ylabel).draw().map_err(|e| e.to_string())?;
+            for (i, s) in spec.series.iter().enumerate() {
                 let c = colors[i % colors.len()];
+                let step = (s.x.len() / MAX_DRAWN).max(1);
+                let points =
+                    s.x.iter()
+                        .zip(s.y)
+                        .step_by(step)
+                        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!spec.log || (**x > 0.0 && **y > 0.0)))
+                        .map(|(&x, &y)| (x, y));
                 chart
-                    .draw_series(LineSeries::new(
-                        s.x.iter().zip(s.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(&x, &y)| ($tx(x), $ty(y))),
-                        c.stroke_width(2),
-                    ))
+                    .draw_series(LineSeries::new(points, c.stroke_width(2)))
                     .map_err(|e| e.to_string())?
                     .label(s.label.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
@@ -56,19 +102,10 @@ pub fn line_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &
             chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
         }};
     }
-    macro_rules! builder {
-        ($root:expr) => {{
-            let mut b = ChartBuilder::on($root);
-            b.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(45).y_label_area_size(80);
-            b
-        }};
-    }
-    if log {
-        let chart = builder!(&root).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(|e| e.to_string())?;
-        draw!(chart, |x| x, |y| y);
+    if spec.log {
+        body!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(|e| e.to_string())?);
     } else {
-        let chart = builder!(&root).build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(|e| e.to_string())?;
-        draw!(chart, |x| x, |y| y);
+        body!(builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(|e| e.to_string())?);
     }
     root.present().map_err(|e| e.to_string())?;
     Ok(())

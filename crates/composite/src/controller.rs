@@ -30,6 +30,18 @@ pub enum FastLaw {
         /// Reaching bandwidth inside the boundary layer \[Hz\].
         bandwidth_hz: f64,
     },
+    /// The reaching law with tanh(s/Φ) instead of sat(s/Φ) (same Φ).
+    ReachingTanh {
+        /// Reaching bandwidth \[Hz\].
+        bandwidth_hz: f64,
+    },
+    /// The reaching law on an LQ-designed sliding surface s = K_f x^f (K_f from the CARE of
+    /// (A^f, B^f) with Q_f = I, R_f = 1), which weights positions too, so that the sliding
+    /// motion is Hurwitz; gain k = η + G·F of the paper's values, Φ from the bandwidth.
+    LqSurface {
+        /// Reaching bandwidth \[Hz\].
+        bandwidth_hz: f64,
+    },
     /// Linear-quadratic fast feedback τ^f = −K_f x^f, K_f from the CARE of (A^f, B^f) with
     /// Q_f = I, R_f = `r` (the fast part of Kuo & Lin's scheme).
     Lq {
@@ -39,8 +51,15 @@ pub enum FastLaw {
 }
 
 impl FastLaw {
-    /// The shipped default (chosen by measured results, see ARCHITECTURE.md / the xtask table).
-    pub const DEFAULT: FastLaw = FastLaw::Reaching { bandwidth_hz: 5.0 };
+    /// The shipped default: the reaching law on the paper's G with sat(s/Φ) and a 1 Hz reaching
+    /// bandwidth. Chosen by measured results in the composite loop (`fast_laws.md` of
+    /// `cargo xtask figures`): over payloads 0, 0.2, 0.5 kg its worst vibration decay time (to 1 %
+    /// of the peak) was 2.20 s with the lowest torque total variation (2.28-2.40 N m), against
+    /// 2.64 s at 2 Hz and 7.07 s at the 5 Hz that DESIGN.md §6 suggests (too stiff a boundary
+    /// layer brakes the hub and lets the heavier-payload mode ring); an LQ-designed (Hurwitz)
+    /// surface reached 2.14 s and linear LQ fast feedback 2.17 s, both with 7-11 % more torque
+    /// variation. tanh(s/Φ) equals sat(s/Φ) here because |s| stays inside the layer.
+    pub const DEFAULT: FastLaw = FastLaw::Reaching { bandwidth_hz: 1.0 };
 }
 
 /// A controller kind, as plain data (scenarios, figures, benches).
@@ -162,20 +181,34 @@ fn build_fast(dec: &Decomposition, fast: FastLaw) -> Result<FastImpl, CompositeE
             let (g, eta, ff) = paper_g()?;
             FastImpl::Paper(PaperLaw::new(SlidingSurface::new(g, f.A.clone(), b)?, eta, &ff, sw)?)
         }
-        FastLaw::Reaching { bandwidth_hz } => {
+        FastLaw::Reaching { bandwidth_hz } | FastLaw::ReachingTanh { bandwidth_hz } | FastLaw::LqSurface { bandwidth_hz } => {
             let (g, eta, ff) = paper_g()?;
             let k = eta + g.dot(&ff);
+            let surface_g = if matches!(fast, FastLaw::LqSurface { .. }) {
+                let kf = lq_fast_gain(dec, 1.0)?;
+                // Scale to the paper's G so that k and Φ keep their meaning (same |GB|).
+                let scale = g.dot(&b) / kf.iter().zip(b.iter()).map(|(a, b)| a * b).sum::<f64>();
+                DVector::from_iterator(n2, kf.iter().map(|v| v * scale))
+            } else {
+                g
+            };
             // Bandwidth in seconds → fast time ξ = t/√ε.
             let width = ReachingLaw::width_for_bandwidth(k, 2.0 * std::f64::consts::PI * bandwidth_hz * dec.epsilon().sqrt())?;
-            FastImpl::Reaching(ReachingLaw::new(SlidingSurface::new(g, f.A.clone(), b)?, k, Switching::Saturation { width })?)
+            let sw = if matches!(fast, FastLaw::ReachingTanh { .. }) { Switching::Tanh { width } } else { Switching::Saturation { width } };
+            FastImpl::Reaching(ReachingLaw::new(SlidingSurface::new(surface_g, f.A.clone(), b)?, k, sw)?)
         }
-        FastLaw::Lq { r } => {
-            let a = adp::mat_from_row_major(f.A.transpose().as_slice(), n2, n2);
-            let bm = adp::mat_from_row_major(f.B.as_slice(), n2, 1);
-            let q = faer::Mat::<f64>::identity(n2, n2);
-            let rm = adp::mat_from_row_major(&[r], 1, 1);
-            let sol = adp::care(a.as_ref(), bm.as_ref(), q.as_ref(), rm.as_ref())?;
-            FastImpl::Lq((0..n2).map(|j| sol.K[(0, j)]).collect())
-        }
+        FastLaw::Lq { r } => FastImpl::Lq(lq_fast_gain(dec, r)?),
     })
+}
+
+/// K_f = R_f⁻¹B^fᵀP of the CARE of the fast subsystem with Q_f = I.
+fn lq_fast_gain(dec: &Decomposition, r: f64) -> Result<Vec<f64>, CompositeError> {
+    let f = dec.fast();
+    let n2 = f.A.nrows();
+    let a = adp::mat_from_row_major(f.A.transpose().as_slice(), n2, n2);
+    let bm = adp::mat_from_row_major(f.B.as_slice(), n2, 1);
+    let q = faer::Mat::<f64>::identity(n2, n2);
+    let rm = adp::mat_from_row_major(&[r], 1, 1);
+    let sol = adp::care(a.as_ref(), bm.as_ref(), q.as_ref(), rm.as_ref())?;
+    Ok((0..n2).map(|j| sol.K[(0, j)]).collect())
 }

@@ -27,7 +27,7 @@ pub struct Scenario {
 impl Scenario {
     /// The default arm with `payload_kg`, θ 0 → 1 rad, 20 s, 1e-4 s sample time.
     pub fn paper(payload_kg: f64) -> Self {
-        Self { arm: ArmConfig::default_arm(payload_kg), setpoint_rad: 1.0, horizon_s: 20.0, sample_time_s: 1e-4, record_every: 20 }
+        Self { arm: ArmConfig::default_arm(payload_kg), setpoint_rad: 1.0, horizon_s: 20.0, sample_time_s: 1e-4, record_every: 50 }
     }
     /// The paper's three payloads 0, 0.1, 0.2 kg.
     pub fn paper_payloads() -> [f64; 3] {

@@ -1,0 +1,118 @@
+//! `cargo run --release -p adp --example radp_json -- PROBLEM.json`
+//!
+//! Reads a problem in the format of `tests/data/jiang_book_example_2_2.json` (plant A, B, weights
+//! Q, R, K0, x0, `interval_s`, `n_intervals`, and an `exploration` block: sum of sines with a seed,
+//! a count per channel, an amplitude and a frequency range), simulates the plant under
+//! u = −K_0x + e with the RADP integrals carried exactly, learns by RADP, and prints every
+//! iterate, the final P and K, rank and condition as JSON.
+#![allow(clippy::print_stdout, missing_docs)]
+
+use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
+use adp::{KleinmanOptions, mat_from_row_major};
+use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
+use serde_json::{Value, json};
+
+struct Radp(usize, usize);
+impl Integrand for Radp {
+    fn n_integrals(&self) -> usize {
+        integrand_len(self.0, self.1)
+    }
+    fn eval(&self, _t: f64, x: &[f64], u: &[f64], out: &mut [f64]) {
+        write_integrand(x, u, out)
+    }
+}
+
+fn rows(v: &Value, name: &str) -> Result<(Vec<f64>, usize, usize), String> {
+    let r = v[name].as_array().ok_or(format!("`{name}` missing"))?;
+    let c = r.first().and_then(|x| x.as_array()).map_or(0, |x| x.len());
+    let data: Option<Vec<f64>> = r.iter().flat_map(|row| row.as_array().into_iter().flatten()).map(|x| x.as_f64()).collect();
+    let data = data.ok_or(format!("`{name}` has a non-number"))?;
+    if data.len() != r.len() * c {
+        return Err(format!("`{name}` is ragged"));
+    }
+    Ok((data, r.len(), c))
+}
+
+fn to_rows(m: &faer::Mat<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+}
+
+fn main() {
+    let Some(path) = std::env::args().nth(1) else {
+        eprintln!("usage: radp_json PROBLEM.json");
+        std::process::exit(2);
+    };
+    let run = || -> Result<Value, String> {
+        let text = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
+        let p: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
+        let (a, n, _) = rows(&p, "A")?;
+        let (b, _, m) = rows(&p, "B")?;
+        let (q, _, _) = rows(&p, "Q")?;
+        let (r, _, _) = rows(&p, "R")?;
+        let (k0, _, _) = rows(&p, "K0")?;
+        let x0: Vec<f64> = p["x0"].as_array().ok_or("`x0` missing")?.iter().filter_map(|v| v.as_f64()).collect();
+        let num = |v: &Value, k: &str| v[k].as_f64().ok_or(format!("`{k}` missing"));
+        let interval = num(&p, "interval_s")?;
+        let count = p["n_intervals"].as_u64().ok_or("`n_intervals` missing")? as usize;
+        let ex = &p["exploration"];
+        let e = SumOfSines::seeded(
+            m,
+            ex["terms_per_channel"].as_u64().ok_or("`terms_per_channel` missing")? as usize,
+            num(ex, "amplitude_per_term")?,
+            num(ex, "freq_min_rad_s")?,
+            num(ex, "freq_max_rad_s")?,
+            ex["seed"].as_u64().unwrap_or(0),
+        );
+        let plant = LinearPlant::new(&a, &b, n, m).map_err(|e| e.to_string())?;
+        let mut ev = vec![0.0; m];
+        let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
+            e.eval(t, &mut ev);
+            for j in 0..m {
+                u[j] = ev[j] - (0..n).map(|i| k0[j * n + i] * x[i]).sum::<f64>();
+            }
+        };
+        let dt = (interval / 100.0).min(1e-4);
+        let per = (interval / dt).round() as usize;
+        let opts = SimOptions {
+            sample_time_s: dt,
+            horizon_s: interval * count as f64,
+            record_every: per,
+            divergence_limit: 1e12,
+            ..Default::default()
+        };
+        let traj = simulate_with_integrals(&plant, &mut ctrl, Some(&Radp(n, m)), &x0, &opts).map_err(|e| e.to_string())?;
+        let data = RadpData::from_integrals(n, m, &traj.states, &traj.integrals).map_err(|e| e.to_string())?;
+        let options = RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 20 }, ..Default::default() };
+        let start = std::time::Instant::now();
+        let res = radp(
+            &data,
+            mat_from_row_major(&q, n, n).as_ref(),
+            mat_from_row_major(&r, m, m).as_ref(),
+            mat_from_row_major(&k0, m, n).as_ref(),
+            &options,
+        )
+        .map_err(|e| e.to_string())?;
+        let seconds = start.elapsed().as_secs_f64();
+        Ok(json!({
+            "gains": res.iterates.gains.iter().map(to_rows).collect::<Vec<_>>(),
+            "values": res.iterates.values.iter().map(to_rows).collect::<Vec<_>>(),
+            "P": to_rows(res.P()),
+            "K": to_rows(res.K()),
+            "rank": res.rank,
+            "required_rank": res.required_rank,
+            "condition": res.condition,
+            "scaled_condition": res.scaled_condition,
+            "excitation_ratio": res.excitation_ratio,
+            "residuals": res.residuals,
+            "rows": res.n_rows,
+            "solve_time_s": seconds,
+        }))
+    };
+    match run() {
+        Ok(v) => println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()),
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }
+    }
+}
