@@ -5,6 +5,7 @@
 //! - `sp_decompose`: Schur identity, spectra, state maps, Tikhonov slopes.
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
+//! - `varying`: grasp/release with online re-learning, typed errors.
 #![allow(non_snake_case, missing_docs)]
 
 mod adp;
@@ -13,3 +14,4 @@ mod composite;
 mod flex_model;
 mod smc;
 mod sp_decompose;
+mod varying;

@@ -2,7 +2,10 @@
 
 mod plot;
 
-use composite::{ControllerKind, FastLaw, FuzzyPd, LearningOptions, RunResult, Scenario, SlowLaw, learn, run};
+use composite::{
+    ControllerKind, FastLaw, FuzzyPd, LearningOptions, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics, SweepPoint,
+    VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
+};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use plot::{Series, line_plot};
 use serde_json::{Value, json};
@@ -219,11 +222,22 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let literal: Vec<Value> =
         lit.iter().map(|(n, r)| json!({"controller": n, "theta_final": r.theta.last(), "metrics": r.metrics})).collect();
 
+    // Varying loads: grasp at 20 s, release at 40 s, with and without re-learning.
+    let vary = varying_figures(out, quick)?;
+    files += 4 * per;
+    // A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask sweep`).
+    let coarse = if quick { sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0]) } else { sweep_grid(&[0.0, 0.25, 0.5], &[0.8, 1.0, 1.2], &[1.0], &[0.0]) };
+    let coarse_rows = run_sweep(&coarse, if quick { 10.0 } else { 20.0 }, false);
+    write_sweep(out, "sweep_coarse", &coarse_rows)?;
+    files += 2 * per + 1;
+
     let summary = json!({
         "quick": quick,
         "table1": table1,
         "runs": runs_json,
         "literal_law": literal,
+        "varying_loads": vary,
+        "sweep_coarse": sweep_json(&coarse_rows),
         "fast_law_comparison": laws_json,
         "tikhonov": {"epsilon": tk.epsilon, "max_theta_error": tk.max_theta_error, "max_q_error": tk.max_q_error, "max_q_relative_error": tk.max_q_relative_error},
         "tikhonov_sweep": sweep,
@@ -309,6 +323,146 @@ fn fast_law_comparison(horizon: f64) -> LawRuns {
         out.extend(r?);
     }
     Ok(out)
+}
+
+fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
+    let mut sc = VaryingScenario::grasp_release();
+    if quick {
+        sc = VaryingScenario {
+            switches: vec![PayloadSwitch { time_s: 4.0, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 }],
+            setpoints: vec![(0.0, 1.0), (5.0, 0.0)],
+            horizon_s: 8.0,
+            ..sc
+        };
+    }
+    let k0 = learn(&Scenario::paper(0.0), &LearningOptions::default()).map_err(e)?.k_learned;
+    let (on, off) = std::thread::scope(|s| {
+        let a = s.spawn(|| run_varying(&sc, k0, FastLaw::DEFAULT, &RelearnOptions::default()));
+        let b = s.spawn(|| run_varying(&sc, k0, FastLaw::DEFAULT, &RelearnOptions { enabled: false, ..RelearnOptions::default() }));
+        (a.join(), b.join())
+    });
+    let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
+    let off = off.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
+    line_plot(&out.join("varying_theta.svg"), "Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ", "t [s]", "θ [rad]",
+        &[Series { label: "θ_d".into(), x: &on.times, y: &on.setpoint }, Series { label: "θ, re-learning".into(), x: &on.times, y: &on.theta }, Series { label: "θ, fixed gain".into(), x: &off.times, y: &off.theta }], false)?;
+    let tip_mm: Vec<f64> = on.tip.iter().map(|v| 1e3 * v).collect();
+    line_plot(&out.join("varying_tip.svg"), "Grasp/release: tip deflection w(L)", "t [s]", "w(L) [mm]", &[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }], false)?;
+    line_plot(&out.join("varying_torque.svg"), "Grasp/release: hub torque", "t [s]", "τ [N m]", &[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }], false)?;
+    // Gain over time as a staircase, against the LQR gain of the payload in force.
+    let stair = |h: &[(f64, [f64; 2])], i: usize| -> (Vec<f64>, Vec<f64>) {
+        let mut t = vec![];
+        let mut v = vec![];
+        for (j, (tj, k)) in h.iter().enumerate() {
+            if j > 0 {
+                t.push(*tj);
+                v.push(h[j - 1].1[i]);
+            }
+            t.push(*tj);
+            v.push(k[i]);
+        }
+        t.push(sc.horizon_s);
+        v.push(h.last().map_or(f64::NAN, |x| x.1[i]));
+        (t, v)
+    };
+    let (t2, k2) = stair(&on.gain_history, 1);
+    let lqr_t: Vec<f64> = (0..=600).map(|i| sc.horizon_s * i as f64 / 600.0).collect();
+    let lqr_k2: Vec<f64> = lqr_t.iter().map(|&t| composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_or(f64::NAN, |k| k[1])).collect();
+    line_plot(&out.join("varying_gain.svg"), "Grasp/release: K2 over time (re-learning) vs the LQR K2 of the payload in force", "t [s]", "K2",
+        &[Series { label: "K2 in force".into(), x: &t2, y: &k2 }, Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 }], false)?;
+    Ok(json!({
+        "scenario": sc,
+        "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error},
+        "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks},
+    }))
+}
+
+/// One row of a sweep: the point and its metrics or its typed error (as text).
+pub type SweepRow = (SweepPoint, Result<SweepMetrics, String>);
+
+/// Runs `points` in parallel (rayon), with a progress bar on an interactive stderr.
+pub fn run_sweep(points: &[SweepPoint], horizon_s: f64, progress: bool) -> Vec<SweepRow> {
+    use rayon::prelude::*;
+    use std::io::IsTerminal;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let done = AtomicUsize::new(0);
+    let show = progress && std::io::stderr().is_terminal();
+    let total = points.len();
+    points
+        .par_iter()
+        .map(|p| {
+            let r = sweep_point(p, horizon_s).map_err(e);
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if show {
+                let width = 40;
+                let filled = width * d / total.max(1);
+                eprint!("\r[{}{}] {d}/{total}", "#".repeat(filled), " ".repeat(width - filled));
+                if d == total {
+                    eprintln!();
+                }
+            }
+            (*p, r)
+        })
+        .collect()
+}
+
+fn sweep_json(rows: &[SweepRow]) -> Value {
+    let ok: Vec<&SweepMetrics> = rows.iter().filter_map(|r| r.1.as_ref().ok()).collect();
+    let meeting = ok.iter().filter(|m| m.meets_limits).count();
+    json!({
+        "runs": rows.len(),
+        "errors": rows.len() - ok.len(),
+        "meeting_limits": meeting,
+        "share_meeting_limits": meeting as f64 / rows.len().max(1) as f64,
+        "max_gain_error": ok.iter().map(|m| m.gain_error).fold(0.0, f64::max),
+        "rows": rows.iter().map(|(p, r)| match r { Ok(m) => json!({"point": p, "metrics": m}), Err(err) => json!({"point": p, "error": err}) }).collect::<Vec<_>>(),
+    })
+}
+
+/// Writes `<name>.csv` and heat maps of settling time and learned-gain error over the
+/// payload-EI plane (at the first hub-inertia scale and noise level of the grid).
+pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), String> {
+    let mut csv = String::from("payload_kg,ei_scale,hub_inertia_scale,noise_rad,seed,k1,k2,k1_lqr,k2_lqr,gain_error,settling_time_s,overshoot_percent,steady_state_error_rad,vibration_decay_time_s,meets_limits,error\n");
+    for (p, r) in rows {
+        match r {
+            Ok(m) => csv += &format!("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\n", p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad, p.seed, m.k_learned[0], m.k_learned[1], m.k_lqr_true[0], m.k_lqr_true[1], m.gain_error, m.settling_time_s, m.overshoot_percent, m.steady_state_error_rad, m.vibration_decay_time_s, m.meets_limits),
+            Err(err) => csv += &format!("{},{},{},{},{},,,,,,,,,,false,\"{}\"\n", p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad, p.seed, err.replace('"', "'")),
+        }
+    }
+    std::fs::write(out.join(format!("{name}.csv")), csv).map_err(e)?;
+    let Some(first) = rows.first() else { return Ok(()) };
+    let slice: Vec<&SweepRow> = rows.iter().filter(|(p, _)| p.hub_inertia_scale == first.0.hub_inertia_scale && p.noise_rad == first.0.noise_rad).collect();
+    let mut xs: Vec<f64> = slice.iter().map(|(p, _)| p.payload_kg).collect();
+    let mut ys: Vec<f64> = slice.iter().map(|(p, _)| p.ei_scale).collect();
+    for v in [&mut xs, &mut ys] {
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+        v.dedup();
+    }
+    let cell = |f: &dyn Fn(&SweepMetrics) -> f64| -> Vec<Vec<f64>> {
+        xs.iter()
+            .map(|&x| ys.iter().map(|&y| slice.iter().find(|(p, _)| p.payload_kg == x && p.ei_scale == y).and_then(|(_, r)| r.as_ref().ok()).map_or(f64::NAN, f)).collect())
+            .collect()
+    };
+    plot::heatmap(&out.join(format!("{name}_settling.svg")), "2 % settling time [s]", "payload [kg]", "EI / nominal", &xs, &ys, &cell(&|m| m.settling_time_s))?;
+    plot::heatmap(&out.join(format!("{name}_gain_error.svg")), "learned-gain error vs LQR of the true arm", "payload [kg]", "EI / nominal", &xs, &ys, &cell(&|m| m.gain_error))?;
+    Ok(())
+}
+
+/// `cargo xtask sweep`: the full robustness sweep, written under `out`.
+pub fn full_sweep(out: &Path) -> Result<Value, String> {
+    std::fs::create_dir_all(out).map_err(e)?;
+    plot::register_font();
+    let points = sweep_grid(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5], &[0.8, 0.9, 1.0, 1.1, 1.2], &[0.8, 1.0, 1.2], &[0.0, 1e-3]);
+    let start = std::time::Instant::now();
+    let rows = run_sweep(&points, 20.0, true);
+    let wall = start.elapsed().as_secs_f64();
+    // Heat maps at the nominal hub inertia without noise: put those rows first.
+    let mut ordered: Vec<SweepRow> = rows.iter().filter(|(p, _)| p.hub_inertia_scale == 1.0 && p.noise_rad == 0.0).cloned().collect();
+    ordered.extend(rows.iter().filter(|(p, _)| !(p.hub_inertia_scale == 1.0 && p.noise_rad == 0.0)).cloned());
+    write_sweep(out, "sweep", &ordered)?;
+    let mut summary = sweep_json(&rows);
+    summary["wall_time_s"] = json!(wall);
+    std::fs::write(out.join("sweep_summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
+    Ok(summary)
 }
 
 fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, String> {

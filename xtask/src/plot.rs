@@ -126,3 +126,66 @@ pub fn write_csv(path: &Path, xlabel: &str, series: &[Series<'_>]) -> Result<(),
     }
     std::fs::write(path, out).map_err(|e| format!("{}: {e}", path.display()))
 }
+
+/// A heat map of `values[i][j]` over x = `xs[i]`, y = `ys[j]` (SVG, and PNG unless turned off),
+/// NaN cells drawn grey; the colour scale spans [min, max] of the finite values.
+pub fn heatmap(path: &Path, title: &str, xlabel: &str, ylabel: &str, xs: &[f64], ys: &[f64], values: &[Vec<f64>]) -> Result<(), String> {
+    let finite: Vec<f64> = values.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+    let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let draw_map = |root: DrawingArea<SVGBackend<'_>, plotters::coord::Shift>| -> Result<(), String> {
+        heat_body(root, title, xlabel, ylabel, xs, ys, values, lo, span)
+    };
+    draw_map(SVGBackend::new(path, (900, 560)).into_drawing_area())?;
+    if DATA_FILES.load(std::sync::atomic::Ordering::Relaxed) {
+        heat_body(BitMapBackend::new(&path.with_extension("png"), (900, 560)).into_drawing_area(), title, xlabel, ylabel, xs, ys, values, lo, span)?;
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn heat_body<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    xs: &[f64],
+    ys: &[f64],
+    values: &[Vec<f64>],
+    lo: f64,
+    span: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let half = |v: &[f64]| if v.len() > 1 { 0.5 * (v[1] - v[0]).abs() } else { 0.5 };
+    let (hx, hy) = (half(xs), half(ys));
+    let (x0, x1) = (xs[0] - hx, xs[xs.len() - 1] + hx);
+    let (y0, y1) = (ys[0] - hy, ys[ys.len() - 1] + hy);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title} (blue {lo:.3} … red {:.3})", lo + span), ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).disable_mesh().draw().map_err(|e| e.to_string())?;
+    for (i, &x) in xs.iter().enumerate() {
+        for (j, &y) in ys.iter().enumerate() {
+            let v = values[i][j];
+            let color = if v.is_finite() {
+                let t = ((v - lo) / span).clamp(0.0, 1.0);
+                RGBColor((255.0 * t) as u8, 60, (255.0 * (1.0 - t)) as u8)
+            } else {
+                RGBColor(160, 160, 160)
+            };
+            chart.draw_series(std::iter::once(Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], color.filled()))).map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(if v.is_finite() { format!("{v:.3}") } else { "err".into() }, (x - 0.5 * hx, y), ("sans-serif", 14))))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}

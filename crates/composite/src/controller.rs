@@ -114,6 +114,16 @@ impl CompositeController {
         Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0] })
     }
 
+    /// Replaces the slow law (e.g. after re-learning).
+    pub fn set_slow(&mut self, slow: SlowLaw) {
+        self.slow = slow;
+    }
+
+    /// Changes the setpoint θ_d.
+    pub fn set_setpoint(&mut self, setpoint_rad: f64) {
+        self.setpoint_rad = setpoint_rad;
+    }
+
     /// The decomposition used.
     pub fn decomposition(&self) -> &Decomposition {
         &self.dec

@@ -9,7 +9,8 @@
 //! - [`learn`]: the learning phase (τ = −K_0x^s + e + τ^f, exact integrals, RADP);
 //! - [`run`]: the control phase for any [`ControllerKind`] (RADP composite, LQR composite,
 //!   PD, fuzzy + LQ fast in the manner of Kuo & Lin 2002, slow-only, the paper's literal law);
-//! - [`Metrics`]: settling, overshoot, errors, vibration decay, chattering, peak torque.
+//! - [`Metrics`]: settling, overshoot, errors, vibration decay, chattering, peak torque;
+//! - [`run_varying`]: payload switches mid-run with online RADP re-learning ([`RelearningController`]).
 
 #![allow(non_snake_case)]
 
@@ -18,9 +19,13 @@ mod error;
 mod fuzzy;
 mod metrics;
 mod scenario;
+mod sweep;
+mod varying;
 
 pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
 pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, run};
+pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
+pub use varying::{PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario, run_varying};

@@ -4,7 +4,7 @@ use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
-use flex_model::sim::{Integrand, SimOptions, simulate, simulate_with_integrals};
+use flex_model::sim::{Controller, Integrand, SimOptions, simulate, simulate_with_integrals};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
@@ -22,20 +22,50 @@ pub struct Scenario {
     pub sample_time_s: f64,
     /// Record every k-th sample in the returned trajectories.
     pub record_every: usize,
+    /// The arm the controller's model-based parts (decomposition, fast law) are designed on;
+    /// `None`: the true arm. The slow gain is always learned from the true arm's data.
+    #[serde(default)]
+    pub design_arm: Option<ArmConfig>,
+    /// Standard deviation of white Gaussian noise on the measured θ \[rad\] (0: none), seeded.
+    #[serde(default)]
+    pub measurement_noise_rad: f64,
+    /// Seed of the measurement noise.
+    #[serde(default)]
+    pub noise_seed: u64,
 }
 
 impl Scenario {
     /// The default arm with `payload_kg`, θ 0 → 1 rad, 20 s, 1e-4 s sample time.
     pub fn paper(payload_kg: f64) -> Self {
-        Self { arm: ArmConfig::default_arm(payload_kg), setpoint_rad: 1.0, horizon_s: 20.0, sample_time_s: 1e-4, record_every: 50 }
+        Self {
+            arm: ArmConfig::default_arm(payload_kg),
+            setpoint_rad: 1.0,
+            horizon_s: 20.0,
+            sample_time_s: 1e-4,
+            record_every: 50,
+            design_arm: None,
+            measurement_noise_rad: 0.0,
+            noise_seed: 0,
+        }
     }
     /// The paper's three payloads 0, 0.1, 0.2 kg.
     pub fn paper_payloads() -> [f64; 3] {
         [0.0, 0.1, 0.2]
     }
+    /// The true plant and the decomposition the controller is designed on.
     fn model(&self) -> Result<(ArmModel, Decomposition), CompositeError> {
+        if !(self.measurement_noise_rad.is_finite() && self.measurement_noise_rad >= 0.0) {
+            return Err(CompositeError::InvalidParameter {
+                name: "measurement_noise_rad",
+                value: self.measurement_noise_rad,
+                expected: "a finite standard deviation >= 0",
+            });
+        }
         let model = ArmModel::new(&ArmParams::new(self.arm.clone())?)?;
-        let dec = Decomposition::new(&model)?;
+        let dec = match &self.design_arm {
+            None => Decomposition::new(&model)?,
+            Some(d) => Decomposition::new(&ArmModel::new(&ArmParams::new(d.clone())?)?)?,
+        };
         Ok((model, dec))
     }
 }
@@ -146,14 +176,26 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     // torque step on the arm, whose vibration contaminates θ̇ and thus δ_xx (DESIGN.md §7).
     let mut x0 = vec![0.0; model.n_states()];
     x0[0] = scenario.setpoint_rad + options.initial_error_rad;
-    let traj = simulate_with_integrals(&model, &mut ctrl, Some(&integrand), &x0, &sim)?;
-    let xs: Vec<f64> = (0..traj.len())
-        .flat_map(|k| {
-            let x = traj.state(k);
-            [x[0] - scenario.setpoint_rad, x[n + 1]]
-        })
-        .collect();
-    let data = RadpData::from_integrals(2, 1, &xs, &traj.integrals)?;
+    let data = if scenario.measurement_noise_rad > 0.0 {
+        // With measurement noise the data must be what the controller measured: record the
+        // measured slow state and the applied torque at every sample and integrate them by the
+        // trapezoidal rule (the sampled-data fallback of adp).
+        let mut noisy = Noisy::new(&mut ctrl, scenario.measurement_noise_rad, scenario.noise_seed, n, true);
+        let full = SimOptions { record_every: 1, ..sim };
+        simulate(&model, &mut noisy, &x0, &full)?;
+        let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
+        let boundaries: Vec<usize> = (0..times.len()).step_by(per.max(1)).collect();
+        RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?
+    } else {
+        let traj = simulate_with_integrals(&model, &mut ctrl, Some(&integrand), &x0, &sim)?;
+        let xs: Vec<f64> = (0..traj.len())
+            .flat_map(|k| {
+                let x = traj.state(k);
+                [x[0] - scenario.setpoint_rad, x[n + 1]]
+            })
+            .collect();
+        RadpData::from_integrals(2, 1, &xs, &traj.integrals)?
+    };
     let q = mat_from_row_major(&[options.q[0], 0.0, 0.0, options.q[1]], 2, 2);
     let r = mat_from_row_major(&[options.r], 1, 1);
     let k0 = mat_from_row_major(&options.k0, 1, 2);
@@ -164,6 +206,65 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         ((k_learned[0] - k_lqr[0]).powi(2) + (k_learned[1] - k_lqr[1]).powi(2)).sqrt() / (k_lqr[0].powi(2) + k_lqr[1].powi(2)).sqrt();
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
+}
+
+/// Adds seeded white Gaussian noise to the measured θ (Box-Muller on splitmix64), optionally
+/// recording the measured slow state and the applied input at every sample.
+struct Noisy<'a, C: Controller> {
+    inner: &'a mut C,
+    sigma: f64,
+    state: u64,
+    n_modes: usize,
+    buf: Vec<f64>,
+    record: bool,
+    times: Vec<f64>,
+    theta: Vec<f64>,
+    rate: Vec<f64>,
+    inputs: Vec<f64>,
+}
+
+impl<'a, C: Controller> Noisy<'a, C> {
+    fn new(inner: &'a mut C, sigma: f64, seed: u64, n_modes: usize, record: bool) -> Self {
+        Self { inner, sigma, state: seed, n_modes, buf: vec![], record, times: vec![], theta: vec![], rate: vec![], inputs: vec![] }
+    }
+    fn uniform(&mut self) -> f64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (((z ^ (z >> 31)) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn gaussian(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+    /// (times, measured x^s row-major, inputs).
+    fn take_record(self, setpoint: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let xs = self.theta.iter().zip(&self.rate).flat_map(|(t, r)| [t - setpoint, *r]).collect();
+        (self.times, xs, self.inputs)
+    }
+}
+
+impl<C: Controller> Controller for Noisy<'_, C> {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        if self.sigma == 0.0 && !self.record {
+            return self.inner.control(t, x, u);
+        }
+        self.buf.clear();
+        self.buf.extend_from_slice(x);
+        if self.sigma > 0.0 {
+            self.buf[0] += self.sigma * self.gaussian();
+        }
+        let measured = std::mem::take(&mut self.buf);
+        self.inner.control(t, &measured, u);
+        if self.record {
+            self.times.push(t);
+            self.theta.push(measured[0]);
+            self.rate.push(measured[self.n_modes + 1]);
+            self.inputs.push(u[0]);
+        }
+        self.buf = measured;
+    }
 }
 
 /// A control-phase run: recorded series and metrics.
@@ -195,8 +296,9 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
+    let mut noisy = Noisy::new(&mut ctrl, scenario.measurement_noise_rad, scenario.noise_seed.wrapping_add(1), n, false);
     let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
-        flex_model::sim::Controller::control(&mut ctrl, t, x, u);
+        flex_model::sim::Controller::control(&mut noisy, t, x, u);
         torque_full.push(u[0]);
     };
     let sim = SimOptions {
@@ -209,13 +311,16 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());
     let mut tip = Vec::with_capacity(traj.len());
-    let mut slow_ctrl = CompositeController::new(dec.clone(), slow, FastLaw::None, scenario.setpoint_rad, None)?;
+    // The vibration is measured on the true arm: q minus the true quasi-static deflection under
+    // the slow torque (not the design model's, which would count a model mismatch as vibration).
+    let truth = Decomposition::new(&model)?;
+    let mut slow_ctrl = CompositeController::new(dec, slow, FastLaw::None, scenario.setpoint_rad, None)?;
     for k in 0..traj.len() {
         let x = traj.state(k);
         tip.push(model.tip_deflection(x)?);
         let (ts, _) = slow_ctrl.split(traj.times[k], x);
-        let zs = dec.quasi_steady_z(ts, x[n + 1])?;
-        vib.push((0..n).map(|i| phi_tip[i] * (x[1 + i] - dec.epsilon() * zs[i])).sum());
+        let zs = truth.quasi_steady_z(ts, x[n + 1])?;
+        vib.push((0..n).map(|i| phi_tip[i] * (x[1 + i] - truth.epsilon() * zs[i])).sum());
     }
     let theta = traj.state_series(0);
     let first_hz = model.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);

@@ -246,6 +246,41 @@ impl ArmModel {
         Ok(self.modes.iter().zip(q).map(|(m, q)| m.eval(x_m).phi * q).sum())
     }
 
+    /// Projects the deflection w = Σφ_j^{from} q_j of another model of the same link (e.g. before a
+    /// payload change) onto this model's modes in this model's mass inner product:
+    /// q_i = ∫ρφ_i w dx + m_pφ_i(L)w(L) + J_pφ_i'(L)w'(L). Exact when w lies in the span of these
+    /// modes, the mass-norm best approximation otherwise. Use it for q and for q̇ alike.
+    pub fn project_deflection(&self, from: &ArmModel, q_from: &[f64]) -> Result<Vec<f64>, ModelError> {
+        check_len("q_from", q_from.len(), from.n_modes())?;
+        if (self.params.length_m() - from.params.length_m()).abs() > 1e-12 * self.params.length_m() {
+            return Err(ModelError::InvalidParameter {
+                name: "from.length_m",
+                value: from.params.length_m(),
+                expected: "the same link length as this model",
+            });
+        }
+        let l = self.params.length_m();
+        let rho = self.params.density_kg_per_m();
+        let (mp, jp) = (self.params.payload_kg(), self.params.payload_inertia_kg_m2());
+        let rule = CompositeRule::new(PANELS, POINTS);
+        let w = |x: f64| -> (f64, f64) {
+            from.modes.iter().zip(q_from).fold((0.0, 0.0), |(a, b), (m, q)| {
+                let v = m.eval(x);
+                (a + v.phi * q, b + v.d1 * q)
+            })
+        };
+        let (wl, dwl) = w(l);
+        Ok(self
+            .modes
+            .iter()
+            .map(|m| {
+                let int: f64 = rule.nodes.iter().zip(&rule.weights).map(|(&xi, &wt)| wt * m.eval(xi * l).phi * w(xi * l).0).sum();
+                let tip = m.eval(l);
+                rho * l * int + mp * tip.phi * wl + jp * tip.d1 * dwl
+            })
+            .collect())
+    }
+
     /// First-order dynamics ẋ = f(x, τ), allocation-free. `x` and `dx` have length 2(1+N).
     ///
     /// The acceleration is solved by the Schur complement of the identity mode block:

@@ -102,6 +102,44 @@ impl RadpData {
         Ok(Self { n, m, delta_xx: d, i_xx: ixx, i_xu: ixu })
     }
 
+    /// From independent interval rows (for sliding windows, where rows need not be contiguous):
+    /// `x_start`, `x_end` (l × n, row-major) the states at each interval's ends and `integrals`
+    /// (l × [`integrand_len`]) the integrals ∫[x̄, x⊗u] over each interval.
+    pub fn from_interval_rows(n: usize, m: usize, x_start: &[f64], x_end: &[f64], integrals: &[f64]) -> Result<Self, AdpError> {
+        let s = n_quadratic(n);
+        let w = integrand_len(n, m);
+        if n == 0 || m == 0 || !x_start.len().is_multiple_of(n) || x_start.is_empty() {
+            return Err(AdpError::InvalidParameter { name: "x_start", value: x_start.len() as f64, expected: "a non-empty multiple of n (n, m ≥ 1)" });
+        }
+        let l = x_start.len() / n;
+        if x_end.len() != l * n {
+            return Err(AdpError::Shape { name: "x_end", expected_rows: l, expected_cols: n, found_rows: x_end.len() / n, found_cols: n });
+        }
+        if integrals.len() != l * w {
+            return Err(AdpError::Shape { name: "integrals", expected_rows: l, expected_cols: w, found_rows: integrals.len() / w, found_cols: w });
+        }
+        if let Some(v) = x_start.iter().chain(x_end).chain(integrals).find(|v| !v.is_finite()) {
+            return Err(AdpError::NonFinite { name: "x_start/x_end/integrals", row: 0, col: 0, value: *v });
+        }
+        let (mut a, mut b) = (vec![0.0; s], vec![0.0; s]);
+        let mut d = Mat::zeros(l, s);
+        let mut ixx = Mat::zeros(l, s);
+        let mut ixu = Mat::zeros(l, n * m);
+        for r in 0..l {
+            xbar(&x_start[r * n..(r + 1) * n], &mut a);
+            xbar(&x_end[r * n..(r + 1) * n], &mut b);
+            let row = &integrals[r * w..(r + 1) * w];
+            for c in 0..s {
+                d[(r, c)] = b[c] - a[c];
+                ixx[(r, c)] = row[c];
+            }
+            for c in 0..n * m {
+                ixu[(r, c)] = row[s + c];
+            }
+        }
+        Ok(Self { n, m, delta_xx: d, i_xx: ixx, i_xu: ixu })
+    }
+
     /// From sampled data by the trapezoidal rule (the fallback for recorded data; error O(h²)
     /// per interval, h the sampling step): `times` (N), `states` (N × n), `inputs` (N × m,
     /// the total applied input), `boundaries` the sample indices t_0 < t_1 < … < t_l.

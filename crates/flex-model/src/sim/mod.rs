@@ -77,11 +77,13 @@ pub struct SimOptions {
     pub record_every: usize,
     /// The run stops with [`ModelError::Diverged`] when any |x_i| exceeds this.
     pub divergence_limit: f64,
+    /// Time of the first sample \[s\] (for runs continued in segments).
+    pub start_time_s: f64,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
-        Self { sample_time_s: 1e-4, horizon_s: 10.0, integrator: Integrator::Rk4 { substeps: 1 }, record_every: 1, divergence_limit: 1e6 }
+        Self { sample_time_s: 1e-4, horizon_s: 10.0, integrator: Integrator::Rk4 { substeps: 1 }, record_every: 1, divergence_limit: 1e6, start_time_s: 0.0 }
     }
 }
 
@@ -90,6 +92,9 @@ impl SimOptions {
         positive("sample_time_s", self.sample_time_s)?;
         positive("horizon_s", self.horizon_s)?;
         positive("divergence_limit", self.divergence_limit)?;
+        if !self.start_time_s.is_finite() {
+            return Err(ModelError::InvalidParameter { name: "start_time_s", value: self.start_time_s, expected: "a finite time" });
+        }
         if self.record_every == 0 {
             return Err(ModelError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
         }
@@ -237,7 +242,7 @@ pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
     let mut rk = rk4::Rk4::new(nx + ni);
     let mut dp = dopri::Dopri::new(nx + ni, dt);
     for k in 0..=n_samples {
-        let t = k as f64 * dt;
+        let t = options.start_time_s + k as f64 * dt;
         if k < n_samples {
             controller.control(t, &z[..nx], &mut u);
             if u.iter().any(|v| !v.is_finite()) {

@@ -1,0 +1,508 @@
+//! Varying loads during operation: payload switches mid-run (grasp and release), online RADP
+//! re-learning on a sliding window of data, and single runs of the robustness sweep.
+//!
+//! ## State across a payload switch
+//! At a switch the assumed modes, M and D are rebuilt for the new payload. θ and θ̇ are carried
+//! unchanged; the deflection w(x) and its rate ẇ(x) are carried as *physical fields*: the new modal
+//! coordinates are their projections onto the new modes in the new mass inner product
+//! ([`flex_model::ArmModel::project_deflection`]), exact when the old deflection lies in the span
+//! of the new modes and the mass-norm best approximation otherwise. (A grasp is thus modelled as
+//! the payload attaching with the tip's velocity; angular momentum is not conserved through the
+//! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
+
+use crate::controller::{CompositeController, FastLaw, SlowLaw};
+use crate::CompositeError;
+use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
+use adp::{KleinmanOptions, mat_from_row_major};
+use flex_model::sim::{Controller, SimOptions, simulate};
+use flex_model::{ArmConfig, ArmModel, ArmParams};
+use serde::{Deserialize, Serialize};
+use sp_decompose::Decomposition;
+use std::collections::VecDeque;
+
+/// A payload change at a given time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PayloadSwitch {
+    /// Switch time \[s\], strictly inside the horizon.
+    pub time_s: f64,
+    /// New payload mass \[kg\].
+    pub payload_kg: f64,
+    /// New payload rotary inertia \[kg m²\].
+    pub payload_inertia_kg_m2: f64,
+}
+
+/// A run with payload switches and a piecewise-constant setpoint schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VaryingScenario {
+    /// The arm with its initial payload.
+    pub arm: ArmConfig,
+    /// Payload switches, in increasing time.
+    pub switches: Vec<PayloadSwitch>,
+    /// Setpoint schedule (time \[s\], θ_d \[rad\]), increasing times, the first at t = 0.
+    pub setpoints: Vec<(f64, f64)>,
+    /// Horizon \[s\].
+    pub horizon_s: f64,
+    /// ZOH sample time \[s\].
+    pub sample_time_s: f64,
+    /// Record every k-th sample.
+    pub record_every: usize,
+}
+
+impl VaryingScenario {
+    /// Grasp 0 → 0.2 kg at 20 s and release at 40 s; setpoint 0 → 1 rad at 0 s, 1 → 0 at 22 s,
+    /// 0 → 1 at 42 s; 60 s.
+    pub fn grasp_release() -> Self {
+        Self {
+            arm: ArmConfig::default_arm(0.0),
+            switches: vec![
+                PayloadSwitch { time_s: 20.0, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 },
+                PayloadSwitch { time_s: 40.0, payload_kg: 0.0, payload_inertia_kg_m2: 0.0 },
+            ],
+            setpoints: vec![(0.0, 1.0), (22.0, 0.0), (42.0, 1.0)],
+            horizon_s: 60.0,
+            sample_time_s: 1e-4,
+            record_every: 100,
+        }
+    }
+
+    fn validate(&self) -> Result<(), CompositeError> {
+        let bad = |name, value, expected| Err(CompositeError::InvalidParameter { name, value, expected });
+        if !(self.horizon_s.is_finite() && self.horizon_s > 0.0) {
+            return bad("horizon_s", self.horizon_s, "a finite horizon > 0");
+        }
+        let mut last = 0.0;
+        for s in &self.switches {
+            if !(s.time_s > last && s.time_s < self.horizon_s) {
+                return bad("switch time_s", s.time_s, "increasing switch times strictly inside (0, horizon_s)");
+            }
+            last = s.time_s;
+        }
+        if self.setpoints.first().map(|s| s.0) != Some(0.0) {
+            return bad("setpoints", self.setpoints.len() as f64, "a schedule whose first entry is at t = 0");
+        }
+        if self.setpoints.windows(2).any(|w| !(w[1].0 > w[0].0 && w[1].0 < self.horizon_s)) || self.setpoints.iter().any(|s| !s.1.is_finite()) {
+            return bad("setpoints", self.setpoints.len() as f64, "increasing times inside the horizon and finite angles");
+        }
+        if self.record_every == 0 {
+            return bad("record_every", 0.0, "an integer >= 1");
+        }
+        Ok(())
+    }
+
+    /// θ_d at time t.
+    pub fn setpoint_at(&self, t: f64) -> f64 {
+        self.setpoints.iter().rev().find(|s| s.0 <= t + 1e-12).map_or(0.0, |s| s.1)
+    }
+
+    /// The arm configuration in force at time t.
+    pub fn arm_at(&self, t: f64) -> ArmConfig {
+        let mut arm = self.arm.clone();
+        for s in self.switches.iter().filter(|s| s.time_s <= t + 1e-12) {
+            arm.payload_kg = s.payload_kg;
+            arm.payload_inertia_kg_m2 = s.payload_inertia_kg_m2;
+        }
+        arm
+    }
+}
+
+/// Online re-learning options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RelearnOptions {
+    /// Re-learning on; off keeps the initial gain throughout (for comparison).
+    pub enabled: bool,
+    /// Persistent exploration added to τ^s.
+    pub exploration: SumOfSines,
+    /// Interval Δt of one data row \[s\].
+    pub interval_s: f64,
+    /// Window length in rows (the oldest rows are dropped).
+    pub window_rows: usize,
+    /// Re-solve every this many new rows once the window is full.
+    pub resolve_every_rows: usize,
+    /// Q = diag(q1, q2), R.
+    pub q: [f64; 2],
+    /// R.
+    pub r: f64,
+    /// RADP options (rank tolerance, stopping rule).
+    pub radp: RadpOptions,
+    /// Rows starting less than this after a setpoint change are dropped \[s\]: the torque step
+    /// of a setpoint change rings the modes, and until the fast law has damped them (≈ 2.2 s to
+    /// 1 %) their hub motion contaminates δ_xx.
+    pub guard_after_setpoint_s: f64,
+    /// A new gain is rejected if it differs from the current one by more than this relative
+    /// amount (a learned gain that moves further is treated as an outlier).
+    pub max_relative_change: f64,
+}
+
+impl Default for RelearnOptions {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            // 0.015 N m over 0.3-2 rad/s: θ ripple ≲ 1e-2 rad (inside the 2 % band), and far enough
+            // below ω_1 ≈ 20 rad/s that the slow model holds to (ω/ω_1)² ≲ 1 % (faster
+            // exploration, e.g. 2-6 rad/s, biased the learned gain by 2-6 %, measured).
+            exploration: SumOfSines::sines(10, 0.015, 0.3, 2.0),
+            interval_s: 0.05,
+            window_rows: 200,
+            resolve_every_rows: 20,
+            q: [1.0, 0.1],
+            r: 1.0,
+            radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
+            max_relative_change: 0.5,
+            guard_after_setpoint_s: 3.0,
+        }
+    }
+}
+
+impl RelearnOptions {
+    fn validate(&self, sample_time_s: f64) -> Result<usize, CompositeError> {
+        let required = adp::radp::n_quadratic(2) + 2;
+        if self.window_rows < required {
+            return Err(CompositeError::InvalidParameter {
+                name: "window_rows",
+                value: self.window_rows as f64,
+                expected: "at least n(n+1)/2 + mn = 5 rows (the rank condition cannot hold on fewer)",
+            });
+        }
+        if self.resolve_every_rows == 0 {
+            return Err(CompositeError::InvalidParameter { name: "resolve_every_rows", value: 0.0, expected: "an integer >= 1" });
+        }
+        let per = (self.interval_s / sample_time_s).round();
+        if !(self.interval_s.is_finite() && per >= 1.0) {
+            return Err(CompositeError::InvalidParameter { name: "interval_s", value: self.interval_s, expected: "at least one sample time" });
+        }
+        if !(self.max_relative_change > 0.0) {
+            return Err(CompositeError::InvalidParameter { name: "max_relative_change", value: self.max_relative_change, expected: "a value > 0" });
+        }
+        Ok(per as usize)
+    }
+}
+
+/// One re-solve of the window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RelearnEvent {
+    /// When \[s\].
+    pub time_s: f64,
+    /// Gain before.
+    pub k_before: [f64; 2],
+    /// Gain learned (None if the solve failed).
+    pub k_learned: Option<[f64; 2]>,
+    /// Whether the gain was switched.
+    pub accepted: bool,
+    /// Why (accepted, rank-deficient, not converged, outlier, …).
+    pub reason: String,
+    /// Rank of the window (0 if not computed).
+    pub rank: usize,
+    /// The LQR gain of the payload in force (filled in by [`run_varying`], unknown to the controller).
+    pub k_lqr_current: [f64; 2],
+    /// ‖k_before − K_lqr‖/‖K_lqr‖.
+    pub error_before: f64,
+    /// ‖k_learned − K_lqr‖/‖K_lqr‖ (NaN if none).
+    pub error_learned: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Row {
+    x0: [f64; 2],
+    x1: [f64; 2],
+    ints: [f64; 5],
+}
+
+/// The composite controller with online RADP re-learning of its slow gain.
+///
+/// Every sample it accumulates, by the trapezoidal rule at the sample rate (exact for the held
+/// input, O(h²) for x̄), ∫x̄ and ∫x^s⊗τ; every `interval_s` it closes a data row (rows that span a
+/// setpoint change are dropped, since x^s jumps there, and so are rows in a guard time after it);
+/// once the window holds `window_rows` rows,
+/// every `resolve_every_rows` new rows it runs RADP from the current gain. Rule: the new gain is
+/// taken if RADP converged with the rank condition met, the learned P is positive definite, both
+/// gains are positive (necessary for the slow double integrator to be stabilised) and it moved by at
+/// most `max_relative_change`; otherwise the old gain is kept and the event records why.
+/// The fast law is not re-designed: the controller is not told the payload.
+#[derive(Debug, Clone)]
+pub struct RelearningController {
+    inner: CompositeController,
+    schedule: Vec<(f64, f64)>,
+    options: RelearnOptions,
+    per_row: usize,
+    k: [f64; 2],
+    window: VecDeque<Row>,
+    rows_since_solve: usize,
+    // Row accumulation.
+    prev: Option<([f64; 2], f64, f64)>,
+    row_start: Option<[f64; 2]>,
+    row_setpoint: f64,
+    row_ints: [f64; 5],
+    row_samples: usize,
+    row_valid: bool,
+    last_setpoint_change_s: f64,
+    row_start_time_s: f64,
+    dt: f64,
+    events: Vec<RelearnEvent>,
+    gain_history: Vec<(f64, [f64; 2])>,
+    ebuf: [f64; 1],
+}
+
+impl RelearningController {
+    /// Builds the controller from the nominal decomposition, an initial gain and the schedule.
+    pub fn new(dec: Decomposition, k0: [f64; 2], fast: FastLaw, schedule: Vec<(f64, f64)>, options: RelearnOptions, sample_time_s: f64) -> Result<Self, CompositeError> {
+        let per_row = options.validate(sample_time_s)?;
+        let first = schedule.first().map_or(0.0, |s| s.1);
+        let inner = CompositeController::new(dec, SlowLaw::Gain(k0), fast, first, None)?;
+        Ok(Self {
+            inner,
+            schedule,
+            per_row,
+            k: k0,
+            window: VecDeque::with_capacity(options.window_rows + 1),
+            rows_since_solve: 0,
+            prev: None,
+            row_start: None,
+            row_setpoint: first,
+            row_ints: [0.0; 5],
+            row_samples: 0,
+            row_valid: true,
+            last_setpoint_change_s: 0.0,
+            row_start_time_s: 0.0,
+            dt: sample_time_s,
+            events: vec![],
+            gain_history: vec![(0.0, k0)],
+            ebuf: [0.0],
+            options,
+        })
+    }
+
+    /// The re-solve events.
+    pub fn events(&self) -> &[RelearnEvent] {
+        &self.events
+    }
+    /// (time, gain) each time the gain changed, starting with the initial one.
+    pub fn gain_history(&self) -> &[(f64, [f64; 2])] {
+        &self.gain_history
+    }
+
+    fn setpoint_at(&self, t: f64) -> f64 {
+        self.schedule.iter().rev().find(|s| s.0 <= t + 1e-12).map_or(0.0, |s| s.1)
+    }
+
+    fn solve(&mut self, t: f64) {
+        let rows: Vec<&Row> = self.window.iter().collect();
+        let x0: Vec<f64> = rows.iter().flat_map(|r| r.x0).collect();
+        let x1: Vec<f64> = rows.iter().flat_map(|r| r.x1).collect();
+        let ints: Vec<f64> = rows.iter().flat_map(|r| r.ints).collect();
+        let mut event = RelearnEvent {
+            time_s: t,
+            k_before: self.k,
+            k_learned: None,
+            accepted: false,
+            reason: String::new(),
+            rank: 0,
+            k_lqr_current: [f64::NAN; 2],
+            error_before: f64::NAN,
+            error_learned: f64::NAN,
+        };
+        let q = mat_from_row_major(&[self.options.q[0], 0.0, 0.0, self.options.q[1]], 2, 2);
+        let r = mat_from_row_major(&[self.options.r], 1, 1);
+        let k0 = mat_from_row_major(&self.k, 1, 2);
+        let result = RadpData::from_interval_rows(2, 1, &x0, &x1, &ints).and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
+        match result {
+            Err(e) => event.reason = e.to_string(),
+            Ok(res) => {
+                let kn = [res.K()[(0, 0)], res.K()[(0, 1)]];
+                event.k_learned = Some(kn);
+                event.rank = res.rank;
+                let p = res.P();
+                let pd = p[(0, 0)] > 0.0 && p[(0, 0)] * p[(1, 1)] - p[(0, 1)] * p[(1, 0)] > 0.0;
+                let change = ((kn[0] - self.k[0]).powi(2) + (kn[1] - self.k[1]).powi(2)).sqrt() / (self.k[0].powi(2) + self.k[1].powi(2)).sqrt();
+                if !pd {
+                    event.reason = "learned P is not positive definite".into();
+                } else if !(kn[0] > 0.0 && kn[1] > 0.0) {
+                    event.reason = "learned gain is not positive".into();
+                } else if !(change <= self.options.max_relative_change) {
+                    event.reason = format!("outlier: relative change {change:.3} above {}", self.options.max_relative_change);
+                } else {
+                    event.accepted = true;
+                    event.reason = format!("accepted (relative change {change:.2e})");
+                    self.k = kn;
+                    self.inner.set_slow(SlowLaw::Gain(kn));
+                    self.gain_history.push((t, kn));
+                }
+            }
+        }
+        tracing::debug!(time = t, accepted = event.accepted, reason = %event.reason, "RADP re-solve");
+        self.events.push(event);
+    }
+}
+
+impl Controller for RelearningController {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        let n = self.inner.decomposition().n_modes();
+        let sp = self.setpoint_at(t);
+        self.inner.set_setpoint(sp);
+        let xs = [x[0] - sp, x[n + 1]];
+        // Close the previous sample interval of the running row.
+        if let Some((px, pu, psp)) = self.prev {
+            if psp != sp {
+                self.row_valid = false;
+                self.last_setpoint_change_s = t;
+            }
+            let mut g0 = [0.0; 5];
+            let mut g1 = [0.0; 5];
+            write_integrand(&px, &[pu], &mut g0);
+            // The held input pu acts over the whole interval, at both ends.
+            write_integrand(&[x[0] - psp, x[n + 1]], &[pu], &mut g1);
+            for c in 0..integrand_len(2, 1) {
+                self.row_ints[c] += 0.5 * self.dt * (g0[c] + g1[c]);
+            }
+            self.row_samples += 1;
+            if self.row_samples == self.per_row {
+                let guarded = self.row_start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
+                if self.row_valid && !guarded && self.options.enabled {
+                    if let Some(start) = self.row_start {
+                        self.window.push_back(Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints });
+                        if self.window.len() > self.options.window_rows {
+                            self.window.pop_front();
+                        }
+                        self.rows_since_solve += 1;
+                    }
+                }
+                self.row_start = Some(xs);
+                self.row_start_time_s = t;
+                self.row_setpoint = sp;
+                self.row_ints = [0.0; 5];
+                self.row_samples = 0;
+                self.row_valid = true;
+                if self.options.enabled && self.window.len() == self.options.window_rows && self.rows_since_solve >= self.options.resolve_every_rows {
+                    self.rows_since_solve = 0;
+                    self.solve(t);
+                }
+            }
+        } else {
+            self.row_start = Some(xs);
+            self.row_setpoint = sp;
+        }
+        let (ts, tf) = self.inner.split(t, x);
+        self.options.exploration.eval(t, &mut self.ebuf);
+        u[0] = ts + self.ebuf[0] + tf;
+        self.prev = Some((xs, u[0], sp));
+    }
+}
+
+/// What a varying-load run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct VaryingResult {
+    /// Recorded times \[s\].
+    pub times: Vec<f64>,
+    /// θ.
+    pub theta: Vec<f64>,
+    /// θ_d.
+    pub setpoint: Vec<f64>,
+    /// Tip deflection w(L) \[m\].
+    pub tip: Vec<f64>,
+    /// Total torque.
+    pub torque: Vec<f64>,
+    /// (time, K) whenever the gain changed.
+    pub gain_history: Vec<(f64, [f64; 2])>,
+    /// Every re-solve, with the LQR gain of the payload in force.
+    pub events: Vec<RelearnEvent>,
+    /// Per setpoint step: (step time, settling time after it \[s\] (NaN if not settled before the
+    /// next step), overshoot \[%\]).
+    pub steps: Vec<(f64, f64, f64)>,
+    /// The gain in force at the end and its error against the final payload's LQR gain.
+    pub final_gain: [f64; 2],
+    /// ‖K_final − K_lqr(final payload)‖/‖K_lqr‖.
+    pub final_gain_error: f64,
+    /// Gain in force just before each switch and at the end, with its error against the LQR gain
+    /// of the payload it was controlling: (time, K, error).
+    pub gain_checks: Vec<(f64, [f64; 2], f64)>,
+}
+
+fn rel_err(k: [f64; 2], r: [f64; 2]) -> f64 {
+    ((k[0] - r[0]).powi(2) + (k[1] - r[1]).powi(2)).sqrt() / (r[0].powi(2) + r[1].powi(2)).sqrt()
+}
+
+/// Runs a varying-load scenario with a relearning controller started from gain `k0`.
+pub fn run_varying(scenario: &VaryingScenario, k0: [f64; 2], fast: FastLaw, options: &RelearnOptions) -> Result<VaryingResult, CompositeError> {
+    scenario.validate()?;
+    let nominal = ArmModel::new(&ArmParams::new(scenario.arm.clone())?)?;
+    let dec = Decomposition::new(&nominal)?;
+    let mut ctrl = RelearningController::new(dec, k0, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
+    let mut bounds: Vec<f64> = vec![0.0];
+    bounds.extend(scenario.switches.iter().map(|s| s.time_s));
+    bounds.push(scenario.horizon_s);
+    let mut x = vec![0.0; nominal.n_states()];
+    let mut model = nominal;
+    let (mut times, mut theta, mut tip, mut torque) = (vec![], vec![], vec![], vec![]);
+    let mut lqr_at = vec![];
+    for (seg, w) in bounds.windows(2).enumerate() {
+        let arm = scenario.arm_at(w[0]);
+        if seg > 0 {
+            let new = ArmModel::new(&ArmParams::new(arm.clone())?)?;
+            let n_old = model.n_modes();
+            let q = new.project_deflection(&model, &x[1..=n_old])?;
+            let qd = new.project_deflection(&model, &x[n_old + 2..])?;
+            let n = new.n_modes();
+            let mut xn = vec![0.0; 2 * (n + 1)];
+            xn[0] = x[0];
+            xn[n + 1] = x[n_old + 1];
+            xn[1..=n].copy_from_slice(&q);
+            xn[n + 2..].copy_from_slice(&qd);
+            x = xn;
+            model = new;
+        }
+        lqr_at.push((w[0], crate::lqr_gain(&arm, options.q, options.r)?));
+        let sim = SimOptions {
+            sample_time_s: scenario.sample_time_s,
+            horizon_s: w[1] - w[0],
+            start_time_s: w[0],
+            record_every: scenario.record_every,
+            ..Default::default()
+        };
+        let traj = simulate(&model, &mut ctrl, &x, &sim)?;
+        let skip = usize::from(seg > 0);
+        for k in skip..traj.len() {
+            times.push(traj.times[k]);
+            theta.push(traj.state(k)[0]);
+            tip.push(model.tip_deflection(traj.state(k))?);
+            torque.push(traj.input(k)[0]);
+        }
+        x = traj.final_state().to_vec();
+    }
+    let lqr_of = |t: f64| lqr_at.iter().rev().find(|(s, _)| *s <= t + 1e-12).map_or(lqr_at[0].1, |(_, k)| *k);
+    let mut events = ctrl.events().to_vec();
+    for e in &mut events {
+        e.k_lqr_current = lqr_of(e.time_s);
+        e.error_before = rel_err(e.k_before, e.k_lqr_current);
+        e.error_learned = e.k_learned.map_or(f64::NAN, |k| rel_err(k, e.k_lqr_current));
+    }
+    let history = ctrl.gain_history().to_vec();
+    let gain_at = |t: f64| history.iter().rev().find(|(s, _)| *s <= t).map_or(k0, |(_, k)| *k);
+    let mut gain_checks = vec![];
+    for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
+        let k = gain_at(tc - 1e-9);
+        gain_checks.push((tc, k, rel_err(k, lqr_of(tc - 1e-9))));
+    }
+    let setpoint: Vec<f64> = times.iter().map(|&t| scenario.setpoint_at(t)).collect();
+    let mut steps = vec![];
+    let mut prev_sp = 0.0;
+    for (i, &(ts, sp)) in scenario.setpoints.iter().enumerate() {
+        let end = scenario.setpoints.get(i + 1).map_or(scenario.horizon_s, |s| s.0);
+        let step = sp - prev_sp;
+        prev_sp = sp;
+        if step == 0.0 {
+            continue;
+        }
+        let idx: Vec<usize> = (0..times.len()).filter(|&k| times[k] >= ts && times[k] < end).collect();
+        let band = 0.02 * step.abs();
+        let last_out = idx.iter().rposition(|&k| (theta[k] - sp).abs() > band);
+        let settling = match last_out {
+            None => 0.0,
+            Some(j) if j + 1 < idx.len() => times[idx[j + 1]] - ts,
+            Some(_) => f64::NAN,
+        };
+        let over = idx.iter().map(|&k| (theta[k] - sp) * step.signum()).fold(0.0f64, f64::max);
+        steps.push((ts, settling, 100.0 * over / step.abs()));
+    }
+    let final_gain = gain_at(scenario.horizon_s);
+    let final_gain_error = rel_err(final_gain, lqr_of(scenario.horizon_s));
+    Ok(VaryingResult { times, theta, setpoint, tip, torque, gain_history: history, events, steps, final_gain, final_gain_error, gain_checks })
+}
