@@ -2,7 +2,7 @@
 #![allow(missing_docs, non_snake_case)]
 
 use adp::radp::{RadpData, RadpOptions, integrand_len, radp, write_integrand};
-use adp::{care, lyap, mat_from_row_major};
+use adp::{care, lyap};
 use composite::{ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, learn, run};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
@@ -66,18 +66,22 @@ fn adp_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("adp/care");
     g.sample_size(10);
     for n in [2usize, 10, 50, 100, 200] {
-        let a = Mat::from_fn(n, n, |i, j| {
-            if i + 1 == j {
-                1.0
-            } else if i == j {
-                -0.1 * (1 + i % 3) as f64
-            } else {
-                0.01 * ((i * 7 + j * 3) % 5) as f64
-            }
-        });
-        let b = Mat::from_fn(n, 1, |i, _| if i == n - 1 { 1.0 } else { 0.1 });
+        // Seeded dense random (A, B) with spectral radius ~1 and m = max(1, n/10) inputs: generic,
+        // hence controllable, with unstable open-loop modes (like CAREX's rand_n10 case).
+        let m = (n / 10).max(1);
+        let mut state = 11u64 + n as u64;
+        let mut rnd = || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let scale = (12.0 / n as f64).sqrt();
+        let a = Mat::from_fn(n, n, |_, _| scale * rnd());
+        let b = Mat::from_fn(n, m, |_, _| rnd());
         let q = Mat::<f64>::identity(n, n);
-        let r = mat_from_row_major(&[1.0], 1, 1);
+        let r = Mat::<f64>::identity(m, m);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
             bch.iter(|| care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap())
         });

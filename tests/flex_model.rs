@@ -358,3 +358,34 @@ fn simulation_divergence_is_reported() {
     }
     let _unused: DMatrix<f64> = DMatrix::zeros(1, 1);
 }
+
+#[test]
+fn deflection_projection_across_a_payload_change() {
+    // Onto the same model: the identity (orthonormal modes), to quadrature round-off.
+    let a = model(ArmConfig { n_modes: 4, ..ArmConfig::default_arm(0.0) });
+    let q = [1e-3, -2e-4, 5e-5, 1e-5];
+    let same = a.project_deflection(&a, &q).unwrap();
+    for (x, y) in same.iter().zip(&q) {
+        assert!((x - y).abs() < 1e-15, "{same:?}");
+    }
+    // Onto the modes of another payload: the field is preserved up to the truncation of the new
+    // basis, which converges as modes are added (algebraically: the old free-end shape does not
+    // meet the new tip-mass shear condition). Measured tip errors: ~1e-6 relative at 10 modes;
+    // asserted: monotone decrease with N and below 1e-5 at N = 10.
+    let from = model(ArmConfig::default_arm(0.0));
+    let q = [1e-3, -2e-4];
+    let w_from = from.deflection_at(1.0, &q).unwrap();
+    let mut last = f64::INFINITY;
+    for n in [3, 5, 10] {
+        let to = model(ArmConfig { n_modes: n, ..ArmConfig::default_arm(0.2) });
+        let p = to.project_deflection(&from, &q).unwrap();
+        let err = ((to.deflection_at(1.0, &p).unwrap() - w_from) / w_from).abs();
+        assert!(err < last, "N {n}: {err} not below {last}");
+        last = err;
+    }
+    assert!(last < 1e-5, "{last}");
+    let to = model(ArmConfig { n_modes: 10, ..ArmConfig::default_arm(0.2) });
+    let other = model(ArmConfig { length_m: 2.0, ..ArmConfig::default_arm(0.0) });
+    assert!(matches!(other.project_deflection(&from, &q), Err(ModelError::InvalidParameter { .. })));
+    assert!(matches!(to.project_deflection(&from, &[0.0; 3]), Err(ModelError::ShapeMismatch { .. })));
+}

@@ -129,3 +129,25 @@ fn bad_inputs_are_typed_errors() {
     let d = Decomposition::new(&arm(0.0)).unwrap();
     assert!(matches!(d.fast_state(&[0.0; 3], 0.0), Err(DecomposeError::Shape { name: "x", .. })));
 }
+
+#[test]
+fn quasi_steady_closed_form_matches_a_general_solve() {
+    // The N ≤ 2 closed form and the N > 2 elimination against nalgebra's LU of D̃ − εθ̇²N
+    // (a second method), at a hub rate where the centrifugal term matters. 1e-12 relative.
+    for n in [1usize, 2, 5] {
+        let m = ArmModel::new(&ArmParams::new(ArmConfig { n_modes: n, ..ArmConfig::default_arm(0.2) }).unwrap()).unwrap();
+        let d = Decomposition::new(&m).unwrap();
+        let (ts, thd) = (0.8, 3.0);
+        let z = d.quasi_steady_z(ts, thd).unwrap();
+        let eps = d.epsilon();
+        let op = DMatrix::from_diagonal(&d.d_tilde()) - m.centrifugal_matrix() * (eps * thd * thd);
+        let h = d.H();
+        let h22 = h.view((1, 1), (n, n)).into_owned();
+        let h21 = h.view((1, 0), (n, 1)).into_owned();
+        let rhs = h22.lu().solve(&h21).unwrap() * ts;
+        let reference = op.lu().solve(&rhs).unwrap();
+        for i in 0..n {
+            assert!((z[i] - reference[(i, 0)]).abs() < 1e-12 * reference.norm(), "N {n}: {z:?} vs {reference:?}");
+        }
+    }
+}

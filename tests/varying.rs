@@ -16,7 +16,10 @@ fn grasp_and_release_with_relearning() {
     eprintln!("VARY steps on {:?}\n off {:?}", on.steps, off.steps);
     eprintln!("VARY checks on {:?}\n off {:?}", on.gain_checks, off.gain_checks);
     for e in &on.events {
-        eprintln!("VARY event t {:.2} acc {} {} before {:?} learned {:?} lqr {:?} err {:.2e} -> {:.2e}", e.time_s, e.accepted, e.reason, e.k_before, e.k_learned, e.k_lqr_current, e.error_before, e.error_learned);
+        eprintln!(
+            "VARY event t {:.2} acc {} {} before {:?} learned {:?} lqr {:?} err {:.2e} -> {:.2e}",
+            e.time_s, e.accepted, e.reason, e.k_before, e.k_learned, e.k_lqr_current, e.error_before, e.error_learned
+        );
     }
     // Tracking after each setpoint change stays within the composite limits: settled to 2 %
     // before the next change, overshoot below 10 %.
@@ -39,11 +42,46 @@ fn bad_varying_inputs_are_typed_errors() {
     let k = [1.0, 2.14];
     let mut sc = VaryingScenario::grasp_release();
     sc.switches[1].time_s = 70.0;
-    assert!(matches!(run_varying(&sc, k, FastLaw::DEFAULT, &RelearnOptions::default()), Err(CompositeError::InvalidParameter { name: "switch time_s", .. })));
+    assert!(matches!(
+        run_varying(&sc, k, FastLaw::DEFAULT, &RelearnOptions::default()),
+        Err(CompositeError::InvalidParameter { name: "switch time_s", .. })
+    ));
     let mut sc = VaryingScenario::grasp_release();
     sc.switches[0] = PayloadSwitch { time_s: 20.0, payload_kg: -0.2, payload_inertia_kg_m2: 0.0 };
-    assert!(matches!(run_varying(&sc, k, FastLaw::DEFAULT, &RelearnOptions::default()), Err(CompositeError::Model(flex_model::ModelError::InvalidParameter { name: "payload_kg", .. }))));
+    assert!(matches!(
+        run_varying(&sc, k, FastLaw::DEFAULT, &RelearnOptions::default()),
+        Err(CompositeError::Model(flex_model::ModelError::InvalidParameter { name: "payload_kg", .. }))
+    ));
     let sc = VaryingScenario::grasp_release();
     let short = RelearnOptions { window_rows: 4, ..RelearnOptions::default() };
     assert!(matches!(run_varying(&sc, k, FastLaw::DEFAULT, &short), Err(CompositeError::InvalidParameter { name: "window_rows", .. })));
+}
+
+#[test]
+fn sweep_points_end_with_a_result_and_finite_metrics() {
+    // Extremes of the sweep's ranges: every run ends with a result whose metrics are finite (no
+    // NaN). Noise-free, the learned gain stays within 1.5 % of the true LQR gain (≲ 1 % measured
+    // at the stiffness and payload extremes). With noise on θ no accuracy is claimed: noisy
+    // endpoints bias δ_xx (errors in variables); 1e-4 rad gave a 5 % error here, measured.
+    for p in [
+        composite::SweepPoint { payload_kg: 0.5, ei_scale: 0.8, hub_inertia_scale: 1.2, noise_rad: 1e-4, seed: 1 },
+        composite::SweepPoint { payload_kg: 0.0, ei_scale: 1.2, hub_inertia_scale: 0.8, noise_rad: 0.0, seed: 2 },
+    ] {
+        let m = composite::sweep_point(&p, 12.0).unwrap();
+        eprintln!("SWEEP {p:?}: {m:?}");
+        assert!(m.gain_error.is_finite() && m.settling_time_s.is_finite() && m.vibration_decay_time_s.is_finite());
+        if p.noise_rad == 0.0 {
+            assert!(m.gain_error < 0.015, "{m:?}");
+        }
+    }
+    // Noise far above the exploration's θ excursion (1 mrad vs ~10 mrad): the iteration does not
+    // converge on such data, and says so with a typed error instead of returning a gain.
+    let loud = composite::SweepPoint { payload_kg: 0.2, ei_scale: 1.0, hub_inertia_scale: 1.0, noise_rad: 1e-3, seed: 3 };
+    match composite::sweep_point(&loud, 5.0) {
+        Ok(m) => assert!(m.gain_error.is_finite()),
+        Err(e) => assert!(matches!(e, CompositeError::Adp(_)), "{e}"),
+    }
+    // A noise level that is not a standard deviation is a typed error.
+    let bad = composite::SweepPoint { payload_kg: 0.1, ei_scale: 1.0, hub_inertia_scale: 1.0, noise_rad: -1.0, seed: 0 };
+    assert!(matches!(composite::sweep_point(&bad, 5.0), Err(CompositeError::InvalidParameter { name: "measurement_noise_rad", .. })));
 }

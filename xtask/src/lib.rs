@@ -3,8 +3,8 @@
 mod plot;
 
 use composite::{
-    ControllerKind, FastLaw, FuzzyPd, LearningOptions, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics, SweepPoint,
-    VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
+    ControllerKind, FastLaw, FuzzyPd, LearningOptions, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics,
+    SweepPoint, VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
 };
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use plot::{Series, line_plot};
@@ -226,7 +226,11 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let vary = varying_figures(out, quick)?;
     files += 4 * per;
     // A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask sweep`).
-    let coarse = if quick { sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0]) } else { sweep_grid(&[0.0, 0.25, 0.5], &[0.8, 1.0, 1.2], &[1.0], &[0.0]) };
+    let coarse = if quick {
+        sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0])
+    } else {
+        sweep_grid(&[0.0, 0.25, 0.5], &[0.8, 1.0, 1.2], &[1.0], &[0.0])
+    };
     let coarse_rows = run_sweep(&coarse, if quick { 10.0 } else { 20.0 }, false);
     write_sweep(out, "sweep_coarse", &coarse_rows)?;
     files += 2 * per + 1;
@@ -343,11 +347,35 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     });
     let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
     let off = off.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
-    line_plot(&out.join("varying_theta.svg"), "Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ", "t [s]", "θ [rad]",
-        &[Series { label: "θ_d".into(), x: &on.times, y: &on.setpoint }, Series { label: "θ, re-learning".into(), x: &on.times, y: &on.theta }, Series { label: "θ, fixed gain".into(), x: &off.times, y: &off.theta }], false)?;
+    line_plot(
+        &out.join("varying_theta.svg"),
+        "Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ",
+        "t [s]",
+        "θ [rad]",
+        &[
+            Series { label: "θ_d".into(), x: &on.times, y: &on.setpoint },
+            Series { label: "θ, re-learning".into(), x: &on.times, y: &on.theta },
+            Series { label: "θ, fixed gain".into(), x: &off.times, y: &off.theta },
+        ],
+        false,
+    )?;
     let tip_mm: Vec<f64> = on.tip.iter().map(|v| 1e3 * v).collect();
-    line_plot(&out.join("varying_tip.svg"), "Grasp/release: tip deflection w(L)", "t [s]", "w(L) [mm]", &[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }], false)?;
-    line_plot(&out.join("varying_torque.svg"), "Grasp/release: hub torque", "t [s]", "τ [N m]", &[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }], false)?;
+    line_plot(
+        &out.join("varying_tip.svg"),
+        "Grasp/release: tip deflection w(L)",
+        "t [s]",
+        "w(L) [mm]",
+        &[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }],
+        false,
+    )?;
+    line_plot(
+        &out.join("varying_torque.svg"),
+        "Grasp/release: hub torque",
+        "t [s]",
+        "τ [N m]",
+        &[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }],
+        false,
+    )?;
     // Gain over time as a staircase, against the LQR gain of the payload in force.
     let stair = |h: &[(f64, [f64; 2])], i: usize| -> (Vec<f64>, Vec<f64>) {
         let mut t = vec![];
@@ -367,8 +395,17 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     let (t2, k2) = stair(&on.gain_history, 1);
     let lqr_t: Vec<f64> = (0..=600).map(|i| sc.horizon_s * i as f64 / 600.0).collect();
     let lqr_k2: Vec<f64> = lqr_t.iter().map(|&t| composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_or(f64::NAN, |k| k[1])).collect();
-    line_plot(&out.join("varying_gain.svg"), "Grasp/release: K2 over time (re-learning) vs the LQR K2 of the payload in force", "t [s]", "K2",
-        &[Series { label: "K2 in force".into(), x: &t2, y: &k2 }, Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 }], false)?;
+    line_plot(
+        &out.join("varying_gain.svg"),
+        "Grasp/release: K2 over time (re-learning) vs the LQR K2 of the payload in force",
+        "t [s]",
+        "K2",
+        &[
+            Series { label: "K2 in force".into(), x: &t2, y: &k2 },
+            Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 },
+        ],
+        false,
+    )?;
     Ok(json!({
         "scenario": sc,
         "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error},
@@ -421,16 +458,48 @@ fn sweep_json(rows: &[SweepRow]) -> Value {
 /// Writes `<name>.csv` and heat maps of settling time and learned-gain error over the
 /// payload-EI plane (at the first hub-inertia scale and noise level of the grid).
 pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), String> {
-    let mut csv = String::from("payload_kg,ei_scale,hub_inertia_scale,noise_rad,seed,k1,k2,k1_lqr,k2_lqr,gain_error,settling_time_s,overshoot_percent,steady_state_error_rad,vibration_decay_time_s,meets_limits,error\n");
+    let mut csv = String::from(
+        "payload_kg,ei_scale,hub_inertia_scale,noise_rad,seed,k1,k2,k1_lqr,k2_lqr,gain_error,settling_time_s,overshoot_percent,steady_state_error_rad,vibration_decay_time_s,meets_limits,error\n",
+    );
     for (p, r) in rows {
         match r {
-            Ok(m) => csv += &format!("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\n", p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad, p.seed, m.k_learned[0], m.k_learned[1], m.k_lqr_true[0], m.k_lqr_true[1], m.gain_error, m.settling_time_s, m.overshoot_percent, m.steady_state_error_rad, m.vibration_decay_time_s, m.meets_limits),
-            Err(err) => csv += &format!("{},{},{},{},{},,,,,,,,,,false,\"{}\"\n", p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad, p.seed, err.replace('"', "'")),
+            Ok(m) => {
+                csv += &format!(
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\n",
+                    p.payload_kg,
+                    p.ei_scale,
+                    p.hub_inertia_scale,
+                    p.noise_rad,
+                    p.seed,
+                    m.k_learned[0],
+                    m.k_learned[1],
+                    m.k_lqr_true[0],
+                    m.k_lqr_true[1],
+                    m.gain_error,
+                    m.settling_time_s,
+                    m.overshoot_percent,
+                    m.steady_state_error_rad,
+                    m.vibration_decay_time_s,
+                    m.meets_limits
+                )
+            }
+            Err(err) => {
+                csv += &format!(
+                    "{},{},{},{},{},,,,,,,,,,false,\"{}\"\n",
+                    p.payload_kg,
+                    p.ei_scale,
+                    p.hub_inertia_scale,
+                    p.noise_rad,
+                    p.seed,
+                    err.replace('"', "'")
+                )
+            }
         }
     }
     std::fs::write(out.join(format!("{name}.csv")), csv).map_err(e)?;
     let Some(first) = rows.first() else { return Ok(()) };
-    let slice: Vec<&SweepRow> = rows.iter().filter(|(p, _)| p.hub_inertia_scale == first.0.hub_inertia_scale && p.noise_rad == first.0.noise_rad).collect();
+    let slice: Vec<&SweepRow> =
+        rows.iter().filter(|(p, _)| p.hub_inertia_scale == first.0.hub_inertia_scale && p.noise_rad == first.0.noise_rad).collect();
     let mut xs: Vec<f64> = slice.iter().map(|(p, _)| p.payload_kg).collect();
     let mut ys: Vec<f64> = slice.iter().map(|(p, _)| p.ei_scale).collect();
     for v in [&mut xs, &mut ys] {
@@ -439,11 +508,37 @@ pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), Stri
     }
     let cell = |f: &dyn Fn(&SweepMetrics) -> f64| -> Vec<Vec<f64>> {
         xs.iter()
-            .map(|&x| ys.iter().map(|&y| slice.iter().find(|(p, _)| p.payload_kg == x && p.ei_scale == y).and_then(|(_, r)| r.as_ref().ok()).map_or(f64::NAN, f)).collect())
+            .map(|&x| {
+                ys.iter()
+                    .map(|&y| {
+                        slice
+                            .iter()
+                            .find(|(p, _)| p.payload_kg == x && p.ei_scale == y)
+                            .and_then(|(_, r)| r.as_ref().ok())
+                            .map_or(f64::NAN, f)
+                    })
+                    .collect()
+            })
             .collect()
     };
-    plot::heatmap(&out.join(format!("{name}_settling.svg")), "2 % settling time [s]", "payload [kg]", "EI / nominal", &xs, &ys, &cell(&|m| m.settling_time_s))?;
-    plot::heatmap(&out.join(format!("{name}_gain_error.svg")), "learned-gain error vs LQR of the true arm", "payload [kg]", "EI / nominal", &xs, &ys, &cell(&|m| m.gain_error))?;
+    plot::heatmap(
+        &out.join(format!("{name}_settling.svg")),
+        "2 % settling time [s]",
+        "payload [kg]",
+        "EI / nominal",
+        &xs,
+        &ys,
+        &cell(&|m| m.settling_time_s),
+    )?;
+    plot::heatmap(
+        &out.join(format!("{name}_gain_error.svg")),
+        "learned-gain error vs LQR of the true arm",
+        "payload [kg]",
+        "EI / nominal",
+        &xs,
+        &ys,
+        &cell(&|m| m.gain_error),
+    )?;
     Ok(())
 }
 
@@ -451,7 +546,7 @@ pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), Stri
 pub fn full_sweep(out: &Path) -> Result<Value, String> {
     std::fs::create_dir_all(out).map_err(e)?;
     plot::register_font();
-    let points = sweep_grid(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5], &[0.8, 0.9, 1.0, 1.1, 1.2], &[0.8, 1.0, 1.2], &[0.0, 1e-3]);
+    let points = sweep_grid(&[0.0, 0.1, 0.2, 0.3, 0.4, 0.5], &[0.8, 0.9, 1.0, 1.1, 1.2], &[0.8, 1.0, 1.2], &[0.0, 1e-4]);
     let start = std::time::Instant::now();
     let rows = run_sweep(&points, 20.0, true);
     let wall = start.elapsed().as_secs_f64();

@@ -22,7 +22,12 @@ fn main() {
         match xtask::full_sweep(&out) {
             Ok(s) => eprintln!(
                 "sweep: {} runs, {} typed errors, {:.1} % meeting the limits, max gain error {:.3e}, wall time {:.1} s; written under {}",
-                s["runs"], s["errors"], 100.0 * s["share_meeting_limits"].as_f64().unwrap_or(f64::NAN), s["max_gain_error"].as_f64().unwrap_or(f64::NAN), s["wall_time_s"].as_f64().unwrap_or(f64::NAN), out.display()
+                s["runs"],
+                s["errors"],
+                100.0 * s["share_meeting_limits"].as_f64().unwrap_or(f64::NAN),
+                s["max_gain_error"].as_f64().unwrap_or(f64::NAN),
+                s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+                out.display()
             ),
             Err(e) => {
                 eprintln!("error: {e}");

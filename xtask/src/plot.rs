@@ -138,7 +138,17 @@ pub fn heatmap(path: &Path, title: &str, xlabel: &str, ylabel: &str, xs: &[f64],
     };
     draw_map(SVGBackend::new(path, (900, 560)).into_drawing_area())?;
     if DATA_FILES.load(std::sync::atomic::Ordering::Relaxed) {
-        heat_body(BitMapBackend::new(&path.with_extension("png"), (900, 560)).into_drawing_area(), title, xlabel, ylabel, xs, ys, values, lo, span)?;
+        heat_body(
+            BitMapBackend::new(&path.with_extension("png"), (900, 560)).into_drawing_area(),
+            title,
+            xlabel,
+            ylabel,
+            xs,
+            ys,
+            values,
+            lo,
+            span,
+        )?;
     }
     Ok(())
 }
@@ -180,9 +190,15 @@ where
             } else {
                 RGBColor(160, 160, 160)
             };
-            chart.draw_series(std::iter::once(Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], color.filled()))).map_err(|e| e.to_string())?;
             chart
-                .draw_series(std::iter::once(Text::new(if v.is_finite() { format!("{v:.3}") } else { "err".into() }, (x - 0.5 * hx, y), ("sans-serif", 14))))
+                .draw_series(std::iter::once(Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], color.filled())))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    if v.is_finite() { format!("{v:.3}") } else { "err".into() },
+                    (x - 0.5 * hx, y),
+                    ("sans-serif", 14),
+                )))
                 .map_err(|e| e.to_string())?;
         }
     }

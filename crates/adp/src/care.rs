@@ -1,8 +1,8 @@
 //! The continuous algebraic Riccati equation AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (eq. (14)).
 
 use crate::AdpError;
-use crate::check::{finite, max_real_eig, shape, square, symmetric_definite, symmetrize};
-use crate::lyap::lyap;
+use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
+use crate::lyap::sign_lyap;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
@@ -56,12 +56,25 @@ pub fn care(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRe
     shape("B", B, n, m)?;
     finite("B", B)?;
     shape("Q", Q, n, n)?;
+    let _ = m;
     finite("Q", Q)?;
     shape("R", R, m, m)?;
     finite("R", R)?;
     crate::check::symmetric("Q", Q)?;
     symmetric_definite("R", R, true)?;
-    pbh_stabilisable(A, B)?;
+    // Stabilisability is diagnosed only when the solve fails (the PBH test costs one SVD per
+    // unstable eigenvalue, O(n⁴) in all): a failure with an uncontrollable unstable mode is
+    // reported as NotStabilisable, any other failure as itself.
+    solve(A, B, Q, R).map_err(|e| match e {
+        AdpError::ImaginaryAxisEigenvalues { .. } | AdpError::Singular { .. } | AdpError::NotStabilising { .. } => {
+            pbh_stabilisable(A, B).err().unwrap_or(e)
+        }
+        other => other,
+    })
+}
+
+fn solve(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRef<'_, f64>) -> Result<CareSolution, AdpError> {
+    let n = A.nrows();
     let q = symmetrize(Q);
     let r = symmetrize(R);
     let rinv = r.partial_piv_lu().inverse();
@@ -97,17 +110,22 @@ pub fn care(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRe
     }
     let mut x = symmetrize(qr.solve_lstsq(&rhs).as_ref());
     let mut res = riccati_residual(A, g.as_ref(), q.as_ref(), x.as_ref());
-    // Newton-Kleinman refinement.
+    let scale = |x: &Mat<f64>| q.norm_l2() + 2.0 * A.norm_l2() * x.norm_l2() + x.norm_l2().powi(2) * g.norm_l2();
+    // Newton-Kleinman refinement, unless the residual is already at round-off level (n·ε of the
+    // normalising scale), where a Newton step cannot improve it.
+    let round_off = n as f64 * f64::EPSILON;
     let mut newton_steps = 0;
     for _ in 0..MAX_NEWTON_STEPS {
-        let k = &rinv * B.transpose() * &x;
-        let acl = A - B * &k;
-        if max_real_eig(acl.as_ref())? >= 0.0 {
+        if res <= round_off * scale(&x) {
             break;
         }
+        let k = &rinv * B.transpose() * &x;
+        let acl = A - B * &k;
         let qk = &q + k.transpose() * &r * &k;
-        let Ok(sol) = lyap(acl.as_ref(), qk.as_ref()) else { break };
-        let xn = symmetrize(sol.P.as_ref());
+        // The sign-function Lyapunov solve fails (rather than returning a wrong P) when A − BK is
+        // not Hurwitz, so no separate eigenvalue check is needed here.
+        let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else { break };
+        let xn = symmetrize(p.as_ref());
         let rn = riccati_residual(A, g.as_ref(), q.as_ref(), xn.as_ref());
         if rn < res {
             let improvement = rn / res;

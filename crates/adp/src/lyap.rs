@@ -51,7 +51,8 @@ pub fn lyap_residual(A: MatRef<'_, f64>, Q: MatRef<'_, f64>, P: MatRef<'_, f64>)
     if den == 0.0 { 0.0 } else { r.norm_l2() / den }
 }
 
-fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
+/// The sign-function iteration; fails unless A_k → −I, i.e. unless A is Hurwitz.
+pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
     let n = A.nrows();
     let mut a = A.to_owned();
     let mut q = symmetrize(Q);
@@ -75,7 +76,16 @@ fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize)
         a = a_next;
         q = if sym_q { symmetrize(q_next.as_ref()) } else { q_next };
         if change < 1e-13 || (&a + Mat::<f64>::identity(n, n)).norm_l2() < 1e-14 * (n as f64).sqrt() {
-            // One more unscaled step would only polish; the invariant makes P exact up to round-off.
+            // Converged: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
+            // eigenvalues, and P would be wrong).
+            let dist = (&a + Mat::<f64>::identity(n, n)).norm_l2() / (n as f64).sqrt();
+            if dist > 1e-6 {
+                return Err(AdpError::NotStabilising {
+                    name: "A (the Lyapunov sign iteration did not converge to −I)",
+                    max_real: f64::NAN,
+                });
+            }
+            // The invariant A_kᵀP + PA_k + Q_k = 0 makes P = Q_∞/2 exact up to round-off.
             return Ok((q * 0.5, it));
         }
     }

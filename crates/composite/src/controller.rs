@@ -91,6 +91,7 @@ pub struct CompositeController {
     setpoint_rad: f64,
     exploration: Option<SumOfSines>,
     ebuf: [f64; 1],
+    xf: DVector<f64>,
 }
 
 impl CompositeController {
@@ -111,7 +112,8 @@ impl CompositeController {
             return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
         }
         let fast = build_fast(&dec, fast)?;
-        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0] })
+        let xf = DVector::zeros(2 * dec.n_modes());
+        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf })
     }
 
     /// Replaces the slow law (e.g. after re-learning).
@@ -144,11 +146,14 @@ impl CompositeController {
         if matches!(self.fast, FastImpl::None) {
             return (ts, 0.0);
         }
-        let Ok(xf) = self.dec.fast_state(x, ts) else { return (ts, f64::NAN) };
+        if self.dec.fast_state_into(x, ts, &mut self.xf).is_err() {
+            return (ts, f64::NAN);
+        }
+        let xf = &self.xf;
         let tf = match &self.fast {
             FastImpl::None => 0.0,
-            FastImpl::Paper(l) => l.control(&xf),
-            FastImpl::Reaching(l) => l.control(&xf),
+            FastImpl::Paper(l) => l.control(xf),
+            FastImpl::Reaching(l) => l.control(xf),
             FastImpl::Lq(k) => -k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>(),
         };
         (ts, tf)

@@ -10,8 +10,8 @@
 //! the payload attaching with the tip's velocity; angular momentum is not conserved through the
 //! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
 
-use crate::controller::{CompositeController, FastLaw, SlowLaw};
 use crate::CompositeError;
+use crate::controller::{CompositeController, FastLaw, SlowLaw};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
 use flex_model::sim::{Controller, SimOptions, simulate};
@@ -80,7 +80,9 @@ impl VaryingScenario {
         if self.setpoints.first().map(|s| s.0) != Some(0.0) {
             return bad("setpoints", self.setpoints.len() as f64, "a schedule whose first entry is at t = 0");
         }
-        if self.setpoints.windows(2).any(|w| !(w[1].0 > w[0].0 && w[1].0 < self.horizon_s)) || self.setpoints.iter().any(|s| !s.1.is_finite()) {
+        if self.setpoints.windows(2).any(|w| !(w[1].0 > w[0].0 && w[1].0 < self.horizon_s))
+            || self.setpoints.iter().any(|s| !s.1.is_finite())
+        {
             return bad("setpoints", self.setpoints.len() as f64, "increasing times inside the horizon and finite angles");
         }
         if self.record_every == 0 {
@@ -168,10 +170,18 @@ impl RelearnOptions {
         }
         let per = (self.interval_s / sample_time_s).round();
         if !(self.interval_s.is_finite() && per >= 1.0) {
-            return Err(CompositeError::InvalidParameter { name: "interval_s", value: self.interval_s, expected: "at least one sample time" });
+            return Err(CompositeError::InvalidParameter {
+                name: "interval_s",
+                value: self.interval_s,
+                expected: "at least one sample time",
+            });
         }
         if !(self.max_relative_change > 0.0) {
-            return Err(CompositeError::InvalidParameter { name: "max_relative_change", value: self.max_relative_change, expected: "a value > 0" });
+            return Err(CompositeError::InvalidParameter {
+                name: "max_relative_change",
+                value: self.max_relative_change,
+                expected: "a value > 0",
+            });
         }
         Ok(per as usize)
     }
@@ -230,7 +240,6 @@ pub struct RelearningController {
     // Row accumulation.
     prev: Option<([f64; 2], f64, f64)>,
     row_start: Option<[f64; 2]>,
-    row_setpoint: f64,
     row_ints: [f64; 5],
     row_samples: usize,
     row_valid: bool,
@@ -244,7 +253,14 @@ pub struct RelearningController {
 
 impl RelearningController {
     /// Builds the controller from the nominal decomposition, an initial gain and the schedule.
-    pub fn new(dec: Decomposition, k0: [f64; 2], fast: FastLaw, schedule: Vec<(f64, f64)>, options: RelearnOptions, sample_time_s: f64) -> Result<Self, CompositeError> {
+    pub fn new(
+        dec: Decomposition,
+        k0: [f64; 2],
+        fast: FastLaw,
+        schedule: Vec<(f64, f64)>,
+        options: RelearnOptions,
+        sample_time_s: f64,
+    ) -> Result<Self, CompositeError> {
         let per_row = options.validate(sample_time_s)?;
         let first = schedule.first().map_or(0.0, |s| s.1);
         let inner = CompositeController::new(dec, SlowLaw::Gain(k0), fast, first, None)?;
@@ -257,7 +273,6 @@ impl RelearningController {
             rows_since_solve: 0,
             prev: None,
             row_start: None,
-            row_setpoint: first,
             row_ints: [0.0; 5],
             row_samples: 0,
             row_valid: true,
@@ -303,7 +318,8 @@ impl RelearningController {
         let q = mat_from_row_major(&[self.options.q[0], 0.0, 0.0, self.options.q[1]], 2, 2);
         let r = mat_from_row_major(&[self.options.r], 1, 1);
         let k0 = mat_from_row_major(&self.k, 1, 2);
-        let result = RadpData::from_interval_rows(2, 1, &x0, &x1, &ints).and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
+        let result = RadpData::from_interval_rows(2, 1, &x0, &x1, &ints)
+            .and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
         match result {
             Err(e) => event.reason = e.to_string(),
             Ok(res) => {
@@ -312,7 +328,8 @@ impl RelearningController {
                 event.rank = res.rank;
                 let p = res.P();
                 let pd = p[(0, 0)] > 0.0 && p[(0, 0)] * p[(1, 1)] - p[(0, 1)] * p[(1, 0)] > 0.0;
-                let change = ((kn[0] - self.k[0]).powi(2) + (kn[1] - self.k[1]).powi(2)).sqrt() / (self.k[0].powi(2) + self.k[1].powi(2)).sqrt();
+                let change =
+                    ((kn[0] - self.k[0]).powi(2) + (kn[1] - self.k[1]).powi(2)).sqrt() / (self.k[0].powi(2) + self.k[1].powi(2)).sqrt();
                 if !pd {
                     event.reason = "learned P is not positive definite".into();
                 } else if !(kn[0] > 0.0 && kn[1] > 0.0) {
@@ -356,29 +373,32 @@ impl Controller for RelearningController {
             self.row_samples += 1;
             if self.row_samples == self.per_row {
                 let guarded = self.row_start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
-                if self.row_valid && !guarded && self.options.enabled {
-                    if let Some(start) = self.row_start {
-                        self.window.push_back(Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints });
-                        if self.window.len() > self.options.window_rows {
-                            self.window.pop_front();
-                        }
-                        self.rows_since_solve += 1;
+                if self.row_valid
+                    && !guarded
+                    && self.options.enabled
+                    && let Some(start) = self.row_start
+                {
+                    self.window.push_back(Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints });
+                    if self.window.len() > self.options.window_rows {
+                        self.window.pop_front();
                     }
+                    self.rows_since_solve += 1;
                 }
                 self.row_start = Some(xs);
                 self.row_start_time_s = t;
-                self.row_setpoint = sp;
                 self.row_ints = [0.0; 5];
                 self.row_samples = 0;
                 self.row_valid = true;
-                if self.options.enabled && self.window.len() == self.options.window_rows && self.rows_since_solve >= self.options.resolve_every_rows {
+                if self.options.enabled
+                    && self.window.len() == self.options.window_rows
+                    && self.rows_since_solve >= self.options.resolve_every_rows
+                {
                     self.rows_since_solve = 0;
                     self.solve(t);
                 }
             }
         } else {
             self.row_start = Some(xs);
-            self.row_setpoint = sp;
         }
         let (ts, tf) = self.inner.split(t, x);
         self.options.exploration.eval(t, &mut self.ebuf);
@@ -421,7 +441,12 @@ fn rel_err(k: [f64; 2], r: [f64; 2]) -> f64 {
 }
 
 /// Runs a varying-load scenario with a relearning controller started from gain `k0`.
-pub fn run_varying(scenario: &VaryingScenario, k0: [f64; 2], fast: FastLaw, options: &RelearnOptions) -> Result<VaryingResult, CompositeError> {
+pub fn run_varying(
+    scenario: &VaryingScenario,
+    k0: [f64; 2],
+    fast: FastLaw,
+    options: &RelearnOptions,
+) -> Result<VaryingResult, CompositeError> {
     scenario.validate()?;
     let nominal = ArmModel::new(&ArmParams::new(scenario.arm.clone())?)?;
     let dec = Decomposition::new(&nominal)?;
@@ -504,5 +529,17 @@ pub fn run_varying(scenario: &VaryingScenario, k0: [f64; 2], fast: FastLaw, opti
     }
     let final_gain = gain_at(scenario.horizon_s);
     let final_gain_error = rel_err(final_gain, lqr_of(scenario.horizon_s));
-    Ok(VaryingResult { times, theta, setpoint, tip, torque, gain_history: history, events, steps, final_gain, final_gain_error, gain_checks })
+    Ok(VaryingResult {
+        times,
+        theta,
+        setpoint,
+        tip,
+        torque,
+        gain_history: history,
+        events,
+        steps,
+        final_gain,
+        final_gain_error,
+        gain_checks,
+    })
 }

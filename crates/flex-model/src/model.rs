@@ -290,34 +290,102 @@ impl ArmModel {
     /// If `x` or `dx` do not have length 2(1+N) (an internal invariant of the simulator, which
     /// checks the sizes once at its entry).
     #[track_caller]
+    #[inline]
     pub fn dynamics(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
         let n = self.modes.len();
-        assert_eq!(x.len(), 2 * (n + 1), "state length");
-        assert_eq!(dx.len(), 2 * (n + 1), "derivative length");
-        let (q, thd, qd) = (&x[1..=n], x[n + 1], &x[n + 2..]);
-        let nl = self.params.nonlinearity();
+        assert!(x.len() == 2 * (n + 1) && dx.len() == 2 * (n + 1), "state and derivative lengths must be 2(1 + N)");
+        // Fixed-size kernels for the common mode counts (fully unrolled), a general one otherwise.
+        match n {
+            1 => self.dynamics_n::<1>(x, torque, dx),
+            2 => self.dynamics_n::<2>(x, torque, dx),
+            3 => self.dynamics_n::<3>(x, torque, dx),
+            4 => self.dynamics_n::<4>(x, torque, dx),
+            _ => self.dynamics_general(x, torque, dx),
+        }
+    }
+
+    #[inline(always)]
+    fn dynamics_n<const N: usize>(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
+        // One length check per slice, then constant-index access the compiler can unroll.
+        let x: &[f64] = &x[..2 * N + 2];
+        let dx: &mut [f64] = &mut dx[..2 * N + 2];
+        let omega2: &[f64; N] = self.omega2[..N].try_into().expect("N modes");
+        let damping: &[f64; N] = self.damping[..N].try_into().expect("N modes");
+        let coupling: &[f64; N] = self.coupling[..N].try_into().expect("N modes");
+        let cf = &self.centrifugal[..N * N];
+        let q: [f64; N] = std::array::from_fn(|i| x[1 + i]);
+        let qd: [f64; N] = std::array::from_fn(|i| x[N + 2 + i]);
+        let thd = x[N + 1];
+        let nl = self.params.config().nonlinearity;
+        let mut nq = [0.0f64; N];
+        let (mut qnq, mut qdnq) = (0.0, 0.0);
+        if nl != Nonlinearity::SmallDeflection {
+            for i in 0..N {
+                let mut v = 0.0;
+                for k in 0..N {
+                    v += cf[i * N + k] * q[k];
+                }
+                nq[i] = v;
+                qnq += q[i] * v;
+                qdnq += qd[i] * v;
+            }
+        }
         let (s1, m11, scale2) = match nl {
             Nonlinearity::SmallDeflection => (0.0, self.total_inertia, 0.0),
             Nonlinearity::Paper => (0.0, self.total_inertia, thd * thd),
-            Nonlinearity::Full => (2.0 * thd * self.quad_form(q, qd), self.total_inertia + self.quad_form(q, q), thd * thd),
+            Nonlinearity::Full => (2.0 * thd * qdnq, self.total_inertia + qnq, thd * thd),
+        };
+        let mut fq = [0.0f64; N];
+        let mut mf = 0.0;
+        for i in 0..N {
+            fq[i] = -omega2[i] * q[i] - damping[i] * qd[i] + scale2 * nq[i];
+            mf += coupling[i] * fq[i];
+        }
+        let thdd = (torque - s1 - mf) / (m11 - self.coupling_sq);
+        dx[0] = thd;
+        for i in 0..N {
+            dx[1 + i] = qd[i];
+            dx[N + 2 + i] = fq[i] - coupling[i] * thdd;
+        }
+        dx[N + 1] = thdd;
+    }
+
+    fn dynamics_general(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
+        let n = self.modes.len();
+        let (q, rest) = x[1..].split_at(n);
+        let (thd, qd) = (rest[0], &rest[1..]);
+        let nl = self.params.config().nonlinearity;
+        // Nq once (N symmetric): S2 = −θ̇²Nq, qᵀNq = q·Nq, qᵀNq̇ = q̇·Nq.
+        let mut nq_buf = [0.0f64; crate::params::MAX_MODES];
+        let nq = &mut nq_buf[..n];
+        let (mut qnq, mut qdnq) = (0.0, 0.0);
+        if nl != Nonlinearity::SmallDeflection {
+            for i in 0..n {
+                let row = &self.centrifugal[i * n..(i + 1) * n];
+                let v: f64 = row.iter().zip(q).map(|(r, q)| r * q).sum();
+                nq[i] = v;
+                qnq += q[i] * v;
+                qdnq += qd[i] * v;
+            }
+        }
+        let (s1, m11, scale2) = match nl {
+            Nonlinearity::SmallDeflection => (0.0, self.total_inertia, 0.0),
+            Nonlinearity::Paper => (0.0, self.total_inertia, thd * thd),
+            Nonlinearity::Full => (2.0 * thd * qdnq, self.total_inertia + qnq, thd * thd),
         };
         dx[..=n].copy_from_slice(&x[n + 1..]);
-        // f_q = −Dq − Cq̇ − S2 = −Dq − Cq̇ + θ̇²Nq, written into dx[n+2..] first.
         let mut mf = 0.0;
+        let acc = &mut dx[n + 2..];
         for i in 0..n {
-            let mut fq = -self.omega2[i] * q[i] - self.damping[i] * qd[i];
-            if scale2 != 0.0 {
-                let row = &self.centrifugal[i * n..(i + 1) * n];
-                fq += scale2 * row.iter().zip(q).map(|(r, q)| r * q).sum::<f64>();
-            }
-            dx[n + 2 + i] = fq;
+            let fq = -self.omega2[i] * q[i] - self.damping[i] * qd[i] + scale2 * nq[i];
+            acc[i] = fq;
             mf += self.coupling[i] * fq;
         }
         let thdd = (torque - s1 - mf) / (m11 - self.coupling_sq);
-        dx[n + 1] = thdd;
         for i in 0..n {
-            dx[n + 2 + i] -= self.coupling[i] * thdd;
+            acc[i] -= self.coupling[i] * thdd;
         }
+        dx[n + 1] = thdd;
     }
 }
 
@@ -328,6 +396,7 @@ impl Plant for ArmModel {
     fn n_inputs(&self) -> usize {
         1
     }
+    #[inline]
     fn derivative(&self, _t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
         self.dynamics(x, u[0], dx);
     }

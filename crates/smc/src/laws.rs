@@ -61,6 +61,8 @@ pub struct SlidingSurface {
     A: DMatrix<f64>,
     B: DVector<f64>,
     gb: f64,
+    /// AᵀG, so that GAx = (AᵀG)·x costs one dot product.
+    ga: DVector<f64>,
 }
 
 impl SlidingSurface {
@@ -84,7 +86,8 @@ impl SlidingSurface {
         if !(gb.abs() > tol) {
             return Err(SmcError::NoControlAuthority { value: gb, tolerance: tol });
         }
-        Ok(Self { G, A, B, gb })
+        let ga = A.transpose() * &G;
+        Ok(Self { G, A, B, gb, ga })
     }
     /// s = Gx.
     pub fn s(&self, x: &DVector<f64>) -> f64 {
@@ -100,7 +103,7 @@ impl SlidingSurface {
     }
     /// GAx.
     pub fn ga_x(&self, x: &DVector<f64>) -> f64 {
-        (self.G.transpose() * &self.A * x)[(0, 0)]
+        self.ga.dot(x)
     }
     /// A.
     pub fn A(&self) -> &DMatrix<f64> {

@@ -139,17 +139,126 @@ impl Decomposition {
     /// S2 = −θ̇²Nq; S1 vanishes on the slow manifold because q̇ = 0 there):
     /// (D̃ − εθ̇²N) z^s = H22⁻¹H21 τ^s.
     pub fn quasi_steady_z(&self, slow_torque: f64, theta_dot: f64) -> Result<DVector<f64>, DecomposeError> {
-        let rhs = &self.h22_inv_h21 * slow_torque;
+        let mut z = DVector::zeros(self.n_modes);
+        self.quasi_steady_z_into(slow_torque, theta_dot, z.as_mut_slice())?;
+        Ok(z)
+    }
+
+    /// [`Self::quasi_steady_z`] written into `out` (length N) without allocating: the N×N solve
+    /// is done by Gaussian elimination with partial pivoting on the stack (N ≤ 20). For the
+    /// per-sample use of a controller.
+    pub fn quasi_steady_z_into(&self, slow_torque: f64, theta_dot: f64, out: &mut [f64]) -> Result<(), DecomposeError> {
+        let n = self.n_modes;
+        if out.len() != n {
+            return Err(DecomposeError::Shape { name: "out", expected_rows: n, expected_cols: 1, found_rows: out.len(), found_cols: 1 });
+        }
+        let eps = self.epsilon;
         if theta_dot == 0.0 || self.centrifugal.iter().all(|v| *v == 0.0) {
-            return Ok(rhs.zip_map(&self.d, |r, d| r / (d * self.epsilon)));
+            for i in 0..n {
+                out[i] = self.h22_inv_h21[i] * slow_torque / (self.d[i] * eps);
+            }
+            return Ok(());
         }
-        let op = DMatrix::from_diagonal(&self.d_tilde()) - &self.centrifugal * (self.epsilon * theta_dot * theta_dot);
-        let lu = op.lu();
-        let pivot = min_abs_pivot(&lu);
-        if !(pivot > 1e-12) {
-            return Err(DecomposeError::Singular { name: "D̃ − εθ̇²N (centrifugal stiffening has cancelled the stiffness)", pivot });
+        let w2 = eps * theta_dot * theta_dot;
+        if n <= 2 {
+            // Closed form for the paper's N ≤ 2 (the per-sample hot path of the composite loop).
+            let c = &self.centrifugal;
+            let a11 = self.d[0] * eps - c[(0, 0)] * w2;
+            let b1 = self.h22_inv_h21[0] * slow_torque;
+            if n == 1 {
+                if !(a11.abs() > 1e-12) {
+                    return Err(DecomposeError::Singular {
+                        name: "D̃ − εθ̇²N (centrifugal stiffening has cancelled the stiffness)",
+                        pivot: a11.abs(),
+                    });
+                }
+                out[0] = b1 / a11;
+                return Ok(());
+            }
+            let (a12, a21) = (-c[(0, 1)] * w2, -c[(1, 0)] * w2);
+            let a22 = self.d[1] * eps - c[(1, 1)] * w2;
+            let b2 = self.h22_inv_h21[1] * slow_torque;
+            let det = a11 * a22 - a12 * a21;
+            if !(det.abs() > 1e-12 * (a11.abs() * a22.abs()).max(1e-300)) {
+                return Err(DecomposeError::Singular {
+                    name: "D̃ − εθ̇²N (centrifugal stiffening has cancelled the stiffness)",
+                    pivot: det.abs(),
+                });
+            }
+            out[0] = (b1 * a22 - a12 * b2) / det;
+            out[1] = (a11 * b2 - a21 * b1) / det;
+            return Ok(());
         }
-        lu.solve(&rhs).ok_or(DecomposeError::Singular { name: "D̃ − εθ̇²N", pivot })
+        // Stack storage sized for the common small N (no 3 KB zeroing per call), the maximum otherwise.
+        let mut small = [0.0f64; 16];
+        let mut large;
+        let a: &mut [f64] = if n * n <= small.len() {
+            &mut small[..n * n]
+        } else {
+            large = [0.0f64; flex_model::MAX_MODES * flex_model::MAX_MODES];
+            &mut large[..n * n]
+        };
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = -self.centrifugal[(i, j)] * w2;
+            }
+            a[i * n + i] += self.d[i] * eps;
+            out[i] = self.h22_inv_h21[i] * slow_torque;
+        }
+        for k in 0..n {
+            let p = (k..n).max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs())).unwrap_or(k);
+            if p != k {
+                for j in 0..n {
+                    a.swap(k * n + j, p * n + j);
+                }
+                out.swap(k, p);
+            }
+            let piv = a[k * n + k];
+            if !(piv.abs() > 1e-12) {
+                return Err(DecomposeError::Singular {
+                    name: "D̃ − εθ̇²N (centrifugal stiffening has cancelled the stiffness)",
+                    pivot: piv.abs(),
+                });
+            }
+            for i in k + 1..n {
+                let f = a[i * n + k] / piv;
+                for j in k..n {
+                    a[i * n + j] -= f * a[k * n + j];
+                }
+                out[i] -= f * out[k];
+            }
+        }
+        for k in (0..n).rev() {
+            let mut v = out[k];
+            for j in k + 1..n {
+                v -= a[k * n + j] * out[j];
+            }
+            out[k] = v / a[k * n + k];
+        }
+        Ok(())
+    }
+
+    /// [`Self::fast_state`] written into `out` (length 2N) without allocating.
+    pub fn fast_state_into(&self, x: &[f64], slow_torque: f64, out: &mut DVector<f64>) -> Result<(), DecomposeError> {
+        self.check_state(x)?;
+        let n = self.n_modes;
+        if out.len() != 2 * n {
+            return Err(DecomposeError::Shape {
+                name: "out",
+                expected_rows: 2 * n,
+                expected_cols: 1,
+                found_rows: out.len(),
+                found_cols: 1,
+            });
+        }
+        let (zpart, vpart) = out.as_mut_slice().split_at_mut(n);
+        self.quasi_steady_z_into(slow_torque, x[n + 1], zpart)?;
+        let inv_sqrt = 1.0 / self.epsilon.sqrt();
+        for i in 0..n {
+            zpart[i] = x[1 + i] / self.epsilon - zpart[i];
+            vpart[i] = x[n + 2 + i] * inv_sqrt;
+        }
+        Ok(())
     }
 
     /// Slow state x^s = [θ − θ_d, θ̇ − θ̇_d] of a full state x = [θ, q, θ̇, q̇].
@@ -160,14 +269,8 @@ impl Decomposition {
 
     /// Fast state x^f = [z − z^s; √ε ż] (z = q/ε) of a full state under slow torque τ^s.
     pub fn fast_state(&self, x: &[f64], slow_torque: f64) -> Result<DVector<f64>, DecomposeError> {
-        self.check_state(x)?;
-        let n = self.n_modes;
-        let zs = self.quasi_steady_z(slow_torque, x[n + 1])?;
-        let mut xf = DVector::zeros(2 * n);
-        for i in 0..n {
-            xf[i] = x[1 + i] / self.epsilon - zs[i];
-            xf[n + i] = x[n + 2 + i] / self.epsilon.sqrt();
-        }
+        let mut xf = DVector::zeros(2 * self.n_modes);
+        self.fast_state_into(x, slow_torque, &mut xf)?;
         Ok(xf)
     }
 

@@ -109,14 +109,24 @@ impl RadpData {
         let s = n_quadratic(n);
         let w = integrand_len(n, m);
         if n == 0 || m == 0 || !x_start.len().is_multiple_of(n) || x_start.is_empty() {
-            return Err(AdpError::InvalidParameter { name: "x_start", value: x_start.len() as f64, expected: "a non-empty multiple of n (n, m ≥ 1)" });
+            return Err(AdpError::InvalidParameter {
+                name: "x_start",
+                value: x_start.len() as f64,
+                expected: "a non-empty multiple of n (n, m ≥ 1)",
+            });
         }
         let l = x_start.len() / n;
         if x_end.len() != l * n {
             return Err(AdpError::Shape { name: "x_end", expected_rows: l, expected_cols: n, found_rows: x_end.len() / n, found_cols: n });
         }
         if integrals.len() != l * w {
-            return Err(AdpError::Shape { name: "integrals", expected_rows: l, expected_cols: w, found_rows: integrals.len() / w, found_cols: w });
+            return Err(AdpError::Shape {
+                name: "integrals",
+                expected_rows: l,
+                expected_cols: w,
+                found_rows: integrals.len() / w,
+                found_cols: w,
+            });
         }
         if let Some(v) = x_start.iter().chain(x_end).chain(integrals).find(|v| !v.is_finite()) {
             return Err(AdpError::NonFinite { name: "x_start/x_end/integrals", row: 0, col: 0, value: *v });

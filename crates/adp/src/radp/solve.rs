@@ -85,34 +85,31 @@ pub fn radp(
     let unknowns = s + nm;
     let l = data.n_rows();
 
-    // Rank condition (23) on the unit-column-scaled [Ī_xx, I_xu].
-    let mut rank_mat = Mat::<f64>::zeros(l, unknowns);
-    for c in 0..unknowns {
-        let col = |r: usize| if c < s { data.i_xx[(r, c)] } else { data.i_xu[(r, c - s)] };
-        let norm = (0..l).map(|r| col(r).powi(2)).sum::<f64>().sqrt();
-        let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-        for r in 0..l {
-            rank_mat[(r, c)] = col(r) * inv;
-        }
+    // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor.
+    let cd = 2 * s + nm;
+    let mut cols: Vec<f64> = Vec::with_capacity(l * cd);
+    for c in 0..s {
+        cols.extend(data.delta_xx.col(c).iter());
     }
-    let (rank, excitation_ratio) = numerical_rank(rank_mat.as_ref(), options.rank_tolerance);
+    for c in 0..s {
+        cols.extend(data.i_xx.col(c).iter());
+    }
+    for c in 0..nm {
+        cols.extend(data.i_xu.col(c).iter());
+    }
+    // Unblocked Householder for the narrow data matrices of small n (several times faster there),
+    // faer's blocked QR beyond (n ≥ 4 gives ≥ 24 columns).
+    let rd = if cd <= 24 { householder_r(&mut cols, l, cd) } else { Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R().to_owned() };
+
+    // Rank condition (23) on the unit-column-scaled [Ī_xx, I_xu]. Since D = Q_D R_D with
+    // orthonormal Q_D, these columns of D and of R_D have the same Gram matrix, hence the same
+    // rank, column norms and singular values: the test runs on the small R_D block.
+    let block = rd.get(.., s..cd);
+    let rank_mat = Mat::from_fn(block.nrows(), unknowns, |i, j| block[(i, j)]);
+    let (rank, excitation_ratio) = numerical_rank(unit_columns(rank_mat).as_ref(), options.rank_tolerance);
     if rank < unknowns {
         return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
     }
-
-    // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor.
-    let cd = 2 * s + nm;
-    let mut d = Mat::<f64>::zeros(l, cd);
-    for r in 0..l {
-        for c in 0..s {
-            d[(r, c)] = data.delta_xx[(r, c)];
-            d[(r, s + c)] = data.i_xx[(r, c)];
-        }
-        for c in 0..nm {
-            d[(r, 2 * s + c)] = data.i_xu[(r, c)];
-        }
-    }
-    let rd = d.qr().thin_R().to_owned();
 
     let mut t = Mat::<f64>::zeros(cd, unknowns);
     for c in 0..s {
@@ -209,16 +206,64 @@ fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> (usize, f64) {
     ((0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count(), if k < a.ncols() { 0.0 } else { ratio })
 }
 
+/// The R factor (min(l, c) × c, upper trapezoidal) of a Householder QR of the column-major
+/// l × c matrix in `a` (overwritten). Unblocked: for the tall, narrow data matrices of RADP
+/// (c ≤ ~60) this is several times faster than a blocked factorisation, and it is the same
+/// backward-stable algorithm (columnwise: ‖δd_j‖ ≤ O(lε)‖d_j‖).
+fn householder_r(a: &mut [f64], l: usize, c: usize) -> Mat<f64> {
+    let k = l.min(c);
+    for j in 0..k {
+        let (head, tail) = a.split_at_mut((j + 1) * l);
+        let col = &mut head[j * l..];
+        let x = &mut col[j..];
+        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        let alpha = if x[0] > 0.0 { -norm } else { norm };
+        // v = x − αe_1, stored in place; H = I − 2vvᵀ/(vᵀv).
+        x[0] -= alpha;
+        let vtv = x.iter().map(|v| v * v).sum::<f64>();
+        for jj in 0..c - j - 1 {
+            let y = &mut tail[jj * l + j..(jj + 1) * l];
+            let dot: f64 = x.iter().zip(y.iter()).map(|(a, b)| a * b).sum();
+            let f = 2.0 * dot / vtv;
+            for (yi, xi) in y.iter_mut().zip(x.iter()) {
+                *yi -= f * xi;
+            }
+        }
+        // The column itself becomes αe_1.
+        x[0] = alpha;
+        x[1..].iter_mut().for_each(|v| *v = 0.0);
+    }
+    Mat::from_fn(k, c, |i, jj| if i <= jj { a[jj * l + i] } else { 0.0 })
+}
+
+/// Scales every column of `m` to unit 2-norm (zero columns stay zero).
+fn unit_columns(mut m: Mat<f64>) -> Mat<f64> {
+    for j in 0..m.ncols() {
+        let nrm = m.col(j).norm_l2();
+        if nrm > 0.0 {
+            let inv = 1.0 / nrm;
+            m.col_mut(j).iter_mut().for_each(|v| *v *= inv);
+        }
+    }
+    m
+}
+
 /// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling; returns y and the residual.
 fn scaled_lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<(Mat<f64>, f64), AdpError> {
     let c = a.ncols();
     let scale: Vec<f64> = (0..c)
         .map(|j| {
-            let nrm = (0..a.nrows()).map(|i| a[(i, j)].powi(2)).sum::<f64>().sqrt();
+            let nrm = a.col(j).norm_l2();
             if nrm > 0.0 { 1.0 / nrm } else { 1.0 }
         })
         .collect();
-    let scaled = Mat::from_fn(a.nrows(), c, |i, j| a[(i, j)] * scale[j]);
+    let mut scaled = a.to_owned();
+    for (j, sc) in scale.iter().enumerate() {
+        scaled.col_mut(j).iter_mut().for_each(|v| *v *= sc);
+    }
     let qr = scaled.col_piv_qr();
     let r = qr.thin_R();
     let r0 = r[(0, 0)].abs();
@@ -239,9 +284,6 @@ fn conditions(a: MatRef<'_, f64>) -> Result<(f64, f64), AdpError> {
         let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
         Ok(if min > 0.0 { max / min } else { f64::INFINITY })
     };
-    let scaled = Mat::from_fn(a.nrows(), a.ncols(), |i, j| {
-        let nrm = (0..a.nrows()).map(|r| a[(r, j)].powi(2)).sum::<f64>().sqrt();
-        if nrm > 0.0 { a[(i, j)] / nrm } else { 0.0 }
-    });
+    let scaled = unit_columns(a.to_owned());
     Ok((cond(a)?, cond(scaled.as_ref())?))
 }

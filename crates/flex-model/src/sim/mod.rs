@@ -83,7 +83,14 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        Self { sample_time_s: 1e-4, horizon_s: 10.0, integrator: Integrator::Rk4 { substeps: 1 }, record_every: 1, divergence_limit: 1e6, start_time_s: 0.0 }
+        Self {
+            sample_time_s: 1e-4,
+            horizon_s: 10.0,
+            integrator: Integrator::Rk4 { substeps: 1 },
+            record_every: 1,
+            divergence_limit: 1e6,
+            start_time_s: 0.0,
+        }
     }
 }
 
@@ -188,6 +195,7 @@ impl<P: Plant + ?Sized> Plant for Augmented<'_, P> {
     fn n_inputs(&self) -> usize {
         self.plant.n_inputs()
     }
+    #[inline]
     fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
         let (xs, _) = x.split_at(self.nx);
         let (dxs, dint) = dx.split_at_mut(self.nx);
@@ -238,41 +246,133 @@ pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
         n_inputs: nu,
         n_integrals: ni,
     };
+    // Stack-array RK4 for the small state sizes of the arm (N = 1..4 modes, with and without the
+    // 5 RADP integrals); heap buffers otherwise.
+    match (options.integrator, nx + ni) {
+        (Integrator::Rk4 { .. }, 4) => {
+            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<4>, &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+        (Integrator::Rk4 { .. }, 6) => {
+            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<6>, &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+        (Integrator::Rk4 { .. }, 8) => {
+            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<8>, &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+        (Integrator::Rk4 { .. }, 11) => {
+            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<11>, &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+        (Integrator::Rk4 { .. }, nz) => {
+            sample_loop(&aug, controller, &mut rk4::Rk4::new(nz), &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+        (Integrator::DormandPrince { .. }, nz) => {
+            sample_loop(&aug, controller, &mut dopri::Dopri::new(nz, options.sample_time_s), &mut z, &mut u, &mut traj, options, n_samples)?
+        }
+    }
+    Ok(traj)
+}
+
+/// The per-sample loop: control, record, integrate one sample, check divergence.
+#[allow(clippy::too_many_arguments)]
+fn sample_loop<P: Plant + ?Sized, C: Controller + ?Sized, S: Advance>(
+    aug: &P,
+    controller: &mut C,
+    stepper: &mut S,
+    z: &mut [f64],
+    u: &mut [f64],
+    traj: &mut Trajectory,
+    options: &SimOptions,
+    n_samples: usize,
+) -> Result<(), ModelError> {
+    let nx = traj.n_states;
     let dt = options.sample_time_s;
-    let mut rk = rk4::Rk4::new(nx + ni);
-    let mut dp = dopri::Dopri::new(nx + ni, dt);
+    let mut until_record = 0usize;
     for k in 0..=n_samples {
         let t = options.start_time_s + k as f64 * dt;
         if k < n_samples {
-            controller.control(t, &z[..nx], &mut u);
+            controller.control(t, &z[..nx], u);
             if u.iter().any(|v| !v.is_finite()) {
-                return Err(ModelError::NonFiniteInput { time_s: t, input: u.clone() });
+                return Err(ModelError::NonFiniteInput { time_s: t, input: u.to_vec() });
             }
         }
-        if k % options.record_every == 0 || k == n_samples {
+        let record = until_record == 0 || k == n_samples;
+        until_record = if until_record == 0 { options.record_every - 1 } else { until_record - 1 };
+        if record {
             traj.times.push(t);
             traj.states.extend_from_slice(&z[..nx]);
-            traj.inputs.extend_from_slice(&u);
+            traj.inputs.extend_from_slice(u);
             traj.integrals.extend_from_slice(&z[nx..]);
         }
         if k == n_samples {
             break;
         }
-        match options.integrator {
-            Integrator::Rk4 { substeps } => rk.advance(&aug, t, dt, substeps, &mut z, &u),
-            Integrator::DormandPrince { rtol, atol } => dp.advance(&aug, t, dt, rtol, atol, &mut z, &u)?,
-        }
-        let max_abs = z[..nx].iter().fold(0.0f64, |m, v| if v.is_nan() { f64::NAN } else { m.max(v.abs()) });
-        if !(max_abs <= options.divergence_limit) {
-            return Err(ModelError::Diverged {
-                time_s: t + dt,
-                max_abs_state: max_abs,
-                limit: options.divergence_limit,
-                state: z[..nx].to_vec(),
-            });
+        stepper.advance_sample(aug, t, dt, options, z, u)?;
+        // Fast path: Σx² propagates NaN and inf, and Σx² ≤ limit² implies |x|∞ ≤ limit; only
+        // when it fails is the exact |x|∞ test made.
+        let sq: f64 = z[..nx].iter().map(|v| v * v).sum();
+        if !(sq <= options.divergence_limit * options.divergence_limit) {
+            let nan = z[..nx].iter().any(|v| v.is_nan());
+            let max_abs = if nan { f64::NAN } else { z[..nx].iter().fold(0.0f64, |m, v| m.max(v.abs())) };
+            if nan || max_abs > options.divergence_limit {
+                return Err(ModelError::Diverged {
+                    time_s: t + dt,
+                    max_abs_state: max_abs,
+                    limit: options.divergence_limit,
+                    state: z[..nx].to_vec(),
+                });
+            }
         }
     }
-    Ok(traj)
+    Ok(())
+}
+
+/// Advances one sample with the configured integrator.
+trait Advance {
+    fn advance_sample<P: Plant + ?Sized>(
+        &mut self,
+        p: &P,
+        t: f64,
+        dt: f64,
+        options: &SimOptions,
+        z: &mut [f64],
+        u: &[f64],
+    ) -> Result<(), ModelError>;
+}
+
+impl<S: rk4::Stepper> Advance for S {
+    #[inline]
+    fn advance_sample<P: Plant + ?Sized>(
+        &mut self,
+        p: &P,
+        t: f64,
+        dt: f64,
+        options: &SimOptions,
+        z: &mut [f64],
+        u: &[f64],
+    ) -> Result<(), ModelError> {
+        let substeps = match options.integrator {
+            Integrator::Rk4 { substeps } => substeps,
+            Integrator::DormandPrince { .. } => 1,
+        };
+        self.advance(p, t, dt, substeps, z, u);
+        Ok(())
+    }
+}
+
+impl Advance for dopri::Dopri {
+    fn advance_sample<P: Plant + ?Sized>(
+        &mut self,
+        p: &P,
+        t: f64,
+        dt: f64,
+        options: &SimOptions,
+        z: &mut [f64],
+        u: &[f64],
+    ) -> Result<(), ModelError> {
+        match options.integrator {
+            Integrator::DormandPrince { rtol, atol } => self.advance(p, t, dt, rtol, atol, z, u),
+            Integrator::Rk4 { .. } => unreachable!("the Dormand-Prince stepper is only built for DormandPrince"),
+        }
+    }
 }
 
 /// A linear time-invariant plant ẋ = Ax + Bu (matrices row-major), for tests and for the
