@@ -1,7 +1,7 @@
 //! Criterion benches, one module per crate: `cargo bench`.
 #![allow(missing_docs, non_snake_case)]
 
-use adp::radp::{RadpData, RadpOptions, integrand_len, radp, write_integrand};
+use adp::radp::{RadpData, RadpOptions, SplitMix64, integrand_len, radp, write_integrand};
 use adp::{care, lyap};
 use composite::{ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, learn, run};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -23,14 +23,8 @@ fn flex_model_benches(c: &mut Criterion) {
 
 /// Seeded synthetic RADP data (rows × n) from a splitmix sequence: a generic dense problem.
 fn synthetic_data(n: usize, m: usize, rows: usize) -> RadpData {
-    let mut state = 7u64;
-    let mut rnd = || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rng = SplitMix64::new(7);
+    let mut rnd = || rng.next_f64() - 0.5;
     let w = integrand_len(n, m);
     let mut states = vec![];
     let mut ints = vec![0.0; w];
@@ -69,14 +63,8 @@ fn adp_benches(c: &mut Criterion) {
         // Seeded dense random (A, B) with spectral radius ~1 and m = max(1, n/10) inputs: generic,
         // hence controllable, with unstable open-loop modes (like CAREX's rand_n10 case).
         let m = (n / 10).max(1);
-        let mut state = 11u64 + n as u64;
-        let mut rnd = || {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = SplitMix64::new(11 + n as u64);
+        let mut rnd = || rng.next_f64() - 0.5;
         let scale = (12.0 / n as f64).sqrt();
         let a = Mat::from_fn(n, n, |_, _| scale * rnd());
         let b = Mat::from_fn(n, m, |_, _| rnd());

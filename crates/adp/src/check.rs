@@ -75,3 +75,16 @@ pub(crate) fn max_real_eig(m: MatRef<'_, f64>) -> Result<f64, AdpError> {
     let ev = m.eigenvalues().map_err(|_| AdpError::Decomposition { what: "eigenvalues" })?;
     Ok(ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max))
 }
+
+/// The weights and initial gain of a policy iteration: Q (n×n, symmetric PSD), R (m×m, symmetric
+/// PD), K_0 (m×n), all finite.
+pub(crate) fn weights_and_gain(Q: MatRef<'_, f64>, R: MatRef<'_, f64>, K0: MatRef<'_, f64>, n: usize, m: usize) -> Result<(), AdpError> {
+    shape("Q", Q, n, n)?;
+    shape("R", R, m, m)?;
+    shape("K0", K0, m, n)?;
+    finite("Q", Q)?;
+    finite("R", R)?;
+    finite("K0", K0)?;
+    symmetric_definite("Q", Q, false)?;
+    symmetric_definite("R", R, true)
+}

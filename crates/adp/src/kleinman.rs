@@ -1,7 +1,7 @@
 //! Kleinman's iteration (the paper's eqs. (19)-(20); DESIGN.md §5).
 
 use crate::AdpError;
-use crate::check::{finite, max_real_eig, shape, square, symmetric_definite, symmetrize};
+use crate::check::{finite, max_real_eig, shape, square, symmetrize};
 use crate::lyap::lyap;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::{Mat, MatRef};
@@ -77,14 +77,7 @@ pub fn kleinman(
     let m = B.ncols();
     shape("B", B, n, m)?;
     finite("B", B)?;
-    shape("Q", Q, n, n)?;
-    shape("R", R, m, m)?;
-    shape("K0", K0, m, n)?;
-    finite("Q", Q)?;
-    finite("R", R)?;
-    finite("K0", K0)?;
-    symmetric_definite("Q", Q, false)?;
-    symmetric_definite("R", R, true)?;
+    crate::check::weights_and_gain(Q, R, K0, n, m)?;
     let max_real = max_real_eig((A - B * K0).as_ref())?;
     if !(max_real < 0.0) {
         return Err(AdpError::NotStabilising { name: "K0", max_real });

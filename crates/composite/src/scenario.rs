@@ -2,7 +2,7 @@
 
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{RadpData, RadpOptions, RadpResult, SumOfSines, integrand_len, radp, write_integrand};
+use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
 use flex_model::sim::{Controller, Integrand, SimOptions, simulate, simulate_with_integrals};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
@@ -213,7 +213,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
 struct Noisy<'a, C: Controller> {
     inner: &'a mut C,
     sigma: f64,
-    state: u64,
+    rng: SplitMix64,
     n_modes: usize,
     buf: Vec<f64>,
     record: bool,
@@ -225,18 +225,18 @@ struct Noisy<'a, C: Controller> {
 
 impl<'a, C: Controller> Noisy<'a, C> {
     fn new(inner: &'a mut C, sigma: f64, seed: u64, n_modes: usize, record: bool) -> Self {
-        Self { inner, sigma, state: seed, n_modes, buf: vec![], record, times: vec![], theta: vec![], rate: vec![], inputs: vec![] }
-    }
-    fn uniform(&mut self) -> f64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        (((z ^ (z >> 31)) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gaussian(&mut self) -> f64 {
-        let (u1, u2) = (self.uniform(), self.uniform());
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        Self {
+            inner,
+            sigma,
+            rng: SplitMix64::new(seed),
+            n_modes,
+            buf: vec![],
+            record,
+            times: vec![],
+            theta: vec![],
+            rate: vec![],
+            inputs: vec![],
+        }
     }
     /// (times, measured x^s row-major, inputs).
     fn take_record(self, setpoint: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -253,7 +253,7 @@ impl<C: Controller> Controller for Noisy<'_, C> {
         self.buf.clear();
         self.buf.extend_from_slice(x);
         if self.sigma > 0.0 {
-            self.buf[0] += self.sigma * self.gaussian();
+            self.buf[0] += self.sigma * self.rng.next_gaussian();
         }
         let measured = std::mem::take(&mut self.buf);
         self.inner.control(t, &measured, u);

@@ -2,6 +2,38 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The splitmix64 generator (Steele, Lea & Flood 2014): a tiny, seedable, reproducible source
+/// of uniform numbers for exploration signals, measurement noise and benches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SplitMix64 {
+    state: u64,
+}
+
+impl SplitMix64 {
+    /// A generator started from `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self { state: seed }
+    }
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1) with 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Standard normal by Box-Muller.
+    pub fn next_gaussian(&mut self) -> f64 {
+        let u1 = ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let u2 = self.next_f64();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
 /// e_j(t) = Σ_i a_i sin(ω_ij t + φ_ij) for each input channel j.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SumOfSines {
@@ -17,15 +49,8 @@ impl SumOfSines {
     /// `terms` frequencies per channel drawn uniformly in [f_min, f_max] from `seed`
     /// (splitmix64), zero phases: Jiang & Jiang's book exploration.
     pub fn seeded(channels: usize, terms: usize, amplitude_per_term: f64, f_min: f64, f_max: f64, seed: u64) -> Self {
-        let mut state = seed;
-        let mut next = || {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = SplitMix64::new(seed);
+        let mut next = || rng.next_f64();
         let frequencies_rad_s = (0..channels).map(|_| (0..terms).map(|_| f_min + (f_max - f_min) * next()).collect()).collect();
         Self { frequencies_rad_s, phases_rad: vec![vec![0.0; terms]; channels], amplitude_per_term }
     }

@@ -24,7 +24,7 @@ mod explore;
 mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};
-pub use explore::SumOfSines;
+pub use explore::{SplitMix64, SumOfSines};
 pub use solve::{RadpOptions, RadpResult, radp};
 
 /// Number of distinct quadratic monomials n(n+1)/2.

@@ -3,7 +3,6 @@
 use super::data::{RadpData, sym_index};
 use super::n_quadratic;
 use crate::AdpError;
-use crate::check::{finite, shape, symmetric_definite};
 use crate::kleinman::{KleinmanOptions, KleinmanResult};
 use faer::prelude::*;
 use faer::{Mat, MatRef};
@@ -72,14 +71,7 @@ pub fn radp(
         return Err(AdpError::InvalidParameter { name: "rank_tolerance", value: options.rank_tolerance, expected: "a value in (0, 1)" });
     }
     let (n, m) = (data.n, data.m);
-    shape("Q", Q, n, n)?;
-    shape("R", R, m, m)?;
-    shape("K0", K0, m, n)?;
-    finite("Q", Q)?;
-    finite("R", R)?;
-    finite("K0", K0)?;
-    symmetric_definite("Q", Q, false)?;
-    symmetric_definite("R", R, true)?;
+    crate::check::weights_and_gain(Q, R, K0, n, m)?;
     let s = n_quadratic(n);
     let nm = n * m;
     let unknowns = s + nm;
