@@ -49,10 +49,12 @@ fn paper_surface_has_zero_sliding_eigenvalues_and_the_default_loop_is_hurwitz() 
     let zeros = ev.iter().filter(|(re, im)| re.abs() < 1e-6 && im.abs() < 1e-6).count();
     assert!(zeros >= 2, "{ev:?}");
     assert!(ev.iter().all(|(re, _)| *re > -1e-6), "{ev:?}");
-    // Corrected default inside its boundary layer: u = −(k/(ΦGB))s, closed fast loop A − B(k/(ΦGB))G.
+    // The corrected default inside its boundary layer: u = −(k/(ΦGB))s,
+    // closed fast loop A − B(k/(ΦGB))G.
     let (g, eta, f) = PaperLaw::paper_parameters();
     let k = eta + g.dot(&f);
-    let width = ReachingLaw::width_for_bandwidth(k, 2.0 * std::f64::consts::PI * 5.0 * d.epsilon().sqrt()).unwrap();
+    let FastLaw::Reaching { bandwidth_hz } = FastLaw::DEFAULT else { panic!("the default fast law is the reaching law") };
+    let width = ReachingLaw::width_for_bandwidth(k, 2.0 * std::f64::consts::PI * bandwidth_hz * d.epsilon().sqrt()).unwrap();
     let b = DVector::from_column_slice(d.fast().B.as_slice());
     let acl = &d.fast().A - &b * g.transpose() * (k / (width * s.gb()));
     let max = acl.complex_eigenvalues().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
