@@ -47,10 +47,18 @@ pub struct KleinmanResult {
 
 impl KleinmanResult {
     /// The final gain.
+    ///
+    /// # Panics
+    /// If `gains` is empty, which no result returned by this crate is (it holds at least K_0).
+    #[track_caller]
     pub fn K(&self) -> &Mat<f64> {
         self.gains.last().expect("at least K_0")
     }
     /// The final value matrix.
+    ///
+    /// # Panics
+    /// If `values` is empty, which no result returned by this crate is (it holds at least P_0).
+    #[track_caller]
     pub fn P(&self) -> &Mat<f64> {
         self.values.last().expect("at least P_0")
     }
