@@ -2,6 +2,7 @@
 
 use super::data::{RadpData, sym_index};
 use super::n_quadratic;
+use super::small;
 use crate::AdpError;
 use crate::kleinman::{KleinmanOptions, KleinmanResult};
 use faer::prelude::*;
@@ -103,45 +104,55 @@ pub fn radp(
         return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
     }
 
-    let mut t = Mat::<f64>::zeros(cd, unknowns);
+    // T (cd × unknowns) and c_k (cd), column-major plain vectors: Θ_k = D T, Ξ_k = D c_k.
+    let mut t = vec![0.0f64; cd * unknowns];
+    let ti = |row: usize, col: usize| col * cd + row;
     for c in 0..s {
-        t[(c, c)] = 1.0;
+        t[ti(c, c)] = 1.0;
     }
     // The I_xu block of T is −2(I_n ⊗ R), independent of k.
     for j in 0..n {
         for r in 0..m {
             for c in 0..m {
-                t[(2 * s + j * m + r, s + c + j * m)] = -2.0 * R[(r, c)];
+                t[ti(2 * s + j * m + r, s + c + j * m)] = -2.0 * R[(r, c)];
             }
         }
     }
-    let mut ck = Mat::<f64>::zeros(cd, 1);
+    let kr_rows = rd.nrows();
+    let rdv = col_major(rd.as_ref());
+    let mut ck = vec![0.0f64; cd];
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
     let mut last_small = Mat::<f64>::zeros(0, 0);
     for _ in 0..options.stop.max_iterations {
         let k = iterates.K().clone();
         let kr = k.transpose() * R; // n × m
-        for c in 0..s {
-            for u in 0..nm {
-                t[(s + c, s + u)] = 0.0;
-            }
+        for u in 0..nm {
+            t[ti(s, s + u)..ti(2 * s, s + u)].iter_mut().for_each(|v| *v = 0.0);
         }
         for j in 0..n {
             for r in 0..n {
                 for cc in 0..m {
-                    t[(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[(r, cc)];
+                    t[ti(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[(r, cc)];
                 }
             }
         }
         let qk = Q + k.transpose() * R * &k;
         for a in 0..n {
             for b in a..n {
-                ck[(s + sym_index(n, a, b), 0)] = if a == b { -qk[(a, a)] } else { -(qk[(a, b)] + qk[(b, a)]) };
+                ck[s + sym_index(n, a, b)] = if a == b { -qk[(a, a)] } else { -(qk[(a, b)] + qk[(b, a)]) };
             }
         }
-        let small = &rd * &t;
-        let rhs = &rd * &ck;
+        // R_D is upper trapezoidal: (R_D T)_{ic} = Σ_{j ≥ i} R_ij T_jc (plain loops; at these
+        // sizes a general matmul's dispatch costs more than the products).
+        let (small, rhs) = if unknowns <= small::MAX_COLS {
+            let rdot = |i: usize, col: &[f64]| -> f64 { (i..cd).map(|j| rdv[j * kr_rows + i] * col[j]).sum() };
+            (Mat::from_fn(kr_rows, unknowns, |i, c| rdot(i, &t[c * cd..(c + 1) * cd])), Mat::from_fn(kr_rows, 1, |i, _| rdot(i, &ck)))
+        } else {
+            let tm = Mat::from_fn(cd, unknowns, |j, c| t[c * cd + j]);
+            let cm = Mat::from_fn(cd, 1, |j, _| ck[j]);
+            (&rd * &tm, &rd * &cm)
+        };
         let (y, residual) = scaled_lstsq(small.as_ref(), rhs.as_ref())?;
         residuals.push(residual);
         let mut p = Mat::<f64>::zeros(n, n);
@@ -187,6 +198,14 @@ pub fn radp(
 
 /// Rank from the pivots of a column-pivoted QR: |R_ii| > tol·|R_00|; also min|R_ii|/|R_00|.
 fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> (usize, f64) {
+    if a.ncols() <= small::MAX_COLS && a.nrows() >= a.ncols() {
+        let mut data = col_major(a);
+        let mut b = vec![0.0; a.nrows()];
+        let Some(res) = small::pivoted_lstsq(&mut data, &mut b, a.nrows(), a.ncols()) else { return (0, 0.0) };
+        let r0 = res.r_diag[0];
+        let ratio = res.r_diag.iter().copied().fold(f64::INFINITY, f64::min) / r0;
+        return (res.r_diag.iter().filter(|&&d| d > tol * r0).count(), ratio);
+    }
     let qr = a.col_piv_qr();
     let r = qr.thin_R();
     let k = r.nrows().min(r.ncols());
@@ -231,6 +250,15 @@ fn householder_r(a: &mut [f64], l: usize, c: usize) -> Mat<f64> {
     Mat::from_fn(k, c, |i, jj| if i <= jj { a[jj * l + i] } else { 0.0 })
 }
 
+/// A column-major copy of `m`.
+fn col_major(m: MatRef<'_, f64>) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.nrows() * m.ncols());
+    for j in 0..m.ncols() {
+        out.extend(m.col(j).iter());
+    }
+    out
+}
+
 /// Scales every column of `m` to unit 2-norm (zero columns stay zero).
 fn unit_columns(mut m: Mat<f64>) -> Mat<f64> {
     for j in 0..m.ncols() {
@@ -252,6 +280,24 @@ fn scaled_lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<(Mat<f64>, f64
             if nrm > 0.0 { 1.0 / nrm } else { 1.0 }
         })
         .collect();
+    if c <= small::MAX_COLS && a.nrows() >= c {
+        let rows = a.nrows();
+        let mut data = col_major(a);
+        for (j, sc) in scale.iter().enumerate() {
+            data[j * rows..(j + 1) * rows].iter_mut().for_each(|v| *v *= sc);
+        }
+        let mut rhs: Vec<f64> = (0..rows).map(|i| b[(i, 0)]).collect();
+        let res = small::pivoted_lstsq(&mut data, &mut rhs, rows, c)
+            .ok_or(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: 0.0 })?;
+        let r0 = res.r_diag[0];
+        let rmin = res.r_diag.iter().copied().fold(f64::INFINITY, f64::min);
+        if !(rmin > r0 * 1e2 * f64::EPSILON) {
+            return Err(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: rmin / r0 });
+        }
+        let y = Mat::from_fn(c, 1, |j, _| res.y[j] * scale[j]);
+        let residual = (a * &y - b).norm_l2();
+        return Ok((y, residual));
+    }
     let mut scaled = a.to_owned();
     for (j, sc) in scale.iter().enumerate() {
         scaled.col_mut(j).iter_mut().for_each(|v| *v *= sc);
@@ -271,7 +317,11 @@ fn scaled_lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<(Mat<f64>, f64
 
 fn conditions(a: MatRef<'_, f64>) -> Result<(f64, f64), AdpError> {
     let cond = |m: MatRef<'_, f64>| -> Result<f64, AdpError> {
-        let sv = m.singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?;
+        let sv = if m.ncols() <= small::MAX_COLS {
+            small::singular_values(&mut col_major(m), m.nrows(), m.ncols())
+        } else {
+            m.singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?
+        };
         let max = sv.iter().copied().fold(0.0, f64::max);
         let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
         Ok(if min > 0.0 { max / min } else { f64::INFINITY })
