@@ -233,7 +233,8 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     };
     let coarse_rows = run_sweep(&coarse, if quick { 10.0 } else { 20.0 }, false);
     write_sweep(out, "sweep_coarse", &coarse_rows)?;
-    files += 2 * per + 1;
+    // Two heat maps (SVG, and PNG with the data files; no CSV of their own) and the sweep CSV.
+    files += 2 * per.min(2) + 1;
 
     let summary = json!({
         "quick": quick,
