@@ -26,6 +26,6 @@ pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
-pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, run};
+pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario, run_varying};

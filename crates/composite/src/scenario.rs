@@ -126,6 +126,11 @@ pub struct LearnResult {
     pub relative_error: f64,
 }
 
+/// ‖K − K_ref‖₂/‖K_ref‖₂ for slow gains.
+pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
+    ((k[0] - reference[0]).powi(2) + (k[1] - reference[1]).powi(2)).sqrt() / (reference[0].powi(2) + reference[1].powi(2)).sqrt()
+}
+
 /// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.
 pub fn lqr_gain(arm: &ArmConfig, q: [f64; 2], r: f64) -> Result<[f64; 2], CompositeError> {
     let model = ArmModel::new(&ArmParams::new(arm.clone())?)?;
@@ -202,8 +207,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned = [res.K()[(0, 0)], res.K()[(0, 1)]];
     let k_lqr = lqr_gain(&scenario.arm, options.q, options.r)?;
-    let relative_error =
-        ((k_learned[0] - k_lqr[0]).powi(2) + (k_learned[1] - k_lqr[1]).powi(2)).sqrt() / (k_lqr[0].powi(2) + k_lqr[1].powi(2)).sqrt();
+    let relative_error = relative_gain_error(k_learned, k_lqr);
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
 }

@@ -328,8 +328,7 @@ impl RelearningController {
                 event.rank = res.rank;
                 let p = res.P();
                 let pd = p[(0, 0)] > 0.0 && p[(0, 0)] * p[(1, 1)] - p[(0, 1)] * p[(1, 0)] > 0.0;
-                let change =
-                    ((kn[0] - self.k[0]).powi(2) + (kn[1] - self.k[1]).powi(2)).sqrt() / (self.k[0].powi(2) + self.k[1].powi(2)).sqrt();
+                let change = crate::relative_gain_error(kn, self.k);
                 if !pd {
                     event.reason = "learned P is not positive definite".into();
                 } else if !(kn[0] > 0.0 && kn[1] > 0.0) {
@@ -436,10 +435,6 @@ pub struct VaryingResult {
     pub gain_checks: Vec<(f64, [f64; 2], f64)>,
 }
 
-fn rel_err(k: [f64; 2], r: [f64; 2]) -> f64 {
-    ((k[0] - r[0]).powi(2) + (k[1] - r[1]).powi(2)).sqrt() / (r[0].powi(2) + r[1].powi(2)).sqrt()
-}
-
 /// Runs a varying-load scenario with a relearning controller started from gain `k0`.
 pub fn run_varying(
     scenario: &VaryingScenario,
@@ -496,15 +491,15 @@ pub fn run_varying(
     let mut events = ctrl.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
-        e.error_before = rel_err(e.k_before, e.k_lqr_current);
-        e.error_learned = e.k_learned.map_or(f64::NAN, |k| rel_err(k, e.k_lqr_current));
+        e.error_before = crate::relative_gain_error(e.k_before, e.k_lqr_current);
+        e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::relative_gain_error(k, e.k_lqr_current));
     }
     let history = ctrl.gain_history().to_vec();
     let gain_at = |t: f64| history.iter().rev().find(|(s, _)| *s <= t).map_or(k0, |(_, k)| *k);
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
         let k = gain_at(tc - 1e-9);
-        gain_checks.push((tc, k, rel_err(k, lqr_of(tc - 1e-9))));
+        gain_checks.push((tc, k, crate::relative_gain_error(k, lqr_of(tc - 1e-9))));
     }
     let setpoint: Vec<f64> = times.iter().map(|&t| scenario.setpoint_at(t)).collect();
     let mut steps = vec![];
@@ -528,7 +523,7 @@ pub fn run_varying(
         steps.push((ts, settling, 100.0 * over / step.abs()));
     }
     let final_gain = gain_at(scenario.horizon_s);
-    let final_gain_error = rel_err(final_gain, lqr_of(scenario.horizon_s));
+    let final_gain_error = crate::relative_gain_error(final_gain, lqr_of(scenario.horizon_s));
     Ok(VaryingResult {
         times,
         theta,

@@ -59,7 +59,6 @@ impl RadpData {
     /// From exact integrals: `states` holds x(t_0..t_l) row-major ((l+1) × n) and `integrals`
     /// the running integrals ∫_0^{t_j}[x̄, x⊗u] dt row-major ((l+1) × [`integrand_len`]).
     pub fn from_integrals(n: usize, m: usize, states: &[f64], integrals: &[f64]) -> Result<Self, AdpError> {
-        let s = n_quadratic(n);
         let w = integrand_len(n, m);
         if n == 0 || m == 0 || !states.len().is_multiple_of(n) || states.len() / n < 2 {
             return Err(AdpError::InvalidParameter {
@@ -78,28 +77,12 @@ impl RadpData {
                 found_cols: w,
             });
         }
-        if let Some(v) = states.iter().chain(integrals).find(|v| !v.is_finite()) {
-            return Err(AdpError::NonFinite { name: "states/integrals", row: 0, col: 0, value: *v });
-        }
+        // Contiguous intervals are independent rows whose ends are consecutive samples and whose
+        // integrals are differences of the running integrals.
         let l = rows - 1;
-        let mut a = vec![0.0; s];
-        let mut b = vec![0.0; s];
-        let mut d = Mat::zeros(l, s);
-        let mut ixx = Mat::zeros(l, s);
-        let mut ixu = Mat::zeros(l, n * m);
-        for r in 0..l {
-            xbar(&states[r * n..(r + 1) * n], &mut a);
-            xbar(&states[(r + 1) * n..(r + 2) * n], &mut b);
-            let (i0, i1) = (&integrals[r * w..(r + 1) * w], &integrals[(r + 1) * w..(r + 2) * w]);
-            for c in 0..s {
-                d[(r, c)] = b[c] - a[c];
-                ixx[(r, c)] = i1[c] - i0[c];
-            }
-            for c in 0..n * m {
-                ixu[(r, c)] = i1[s + c] - i0[s + c];
-            }
-        }
-        Ok(Self { n, m, delta_xx: d, i_xx: ixx, i_xu: ixu })
+        let row_integrals: Vec<f64> =
+            (0..l).flat_map(|r| (0..w).map(move |c| (r, c))).map(|(r, c)| integrals[(r + 1) * w + c] - integrals[r * w + c]).collect();
+        Self::from_interval_rows(n, m, &states[..l * n], &states[n..], &row_integrals)
     }
 
     /// From independent interval rows (for sliding windows, where rows need not be contiguous):
