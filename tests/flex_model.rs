@@ -389,3 +389,49 @@ fn deflection_projection_across_a_payload_change() {
     assert!(matches!(other.project_deflection(&from, &q), Err(ModelError::InvalidParameter { .. })));
     assert!(matches!(to.project_deflection(&from, &[0.0; 3]), Err(ModelError::ShapeMismatch { .. })));
 }
+
+#[test]
+fn dynamics_equals_a_dense_solve_of_model_1() {
+    // Second method: M(q)[θ̈; q̈] = [τ; 0] − K[θ; q] − C[θ̇; q̇] − S(x) assembled from the public
+    // M, K, S of model (1) and solved by nalgebra's LU, against the simulator's kernels (the
+    // fixed-size ones for N ≤ 4, the general one beyond), every nonlinearity, with damping and a
+    // payload inertia. States are large (|q| ~ 0.05, |θ̇| ~ 2) so that every term matters.
+    // 1e-12 relative to the largest acceleration: both sides are a few roundings of well
+    // conditioned (cond M ≲ 10) sums of O(1) terms.
+    let mut seed = 0x5eed_u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for n in 1..=6 {
+        for nl in [Nonlinearity::SmallDeflection, Nonlinearity::Paper, Nonlinearity::Full] {
+            let cfg =
+                ArmConfig { n_modes: n, nonlinearity: nl, damping_ratio: 0.02, payload_inertia_kg_m2: 1e-3, ..ArmConfig::default_arm(0.2) };
+            let m = model(cfg);
+            for _ in 0..5 {
+                let x: Vec<f64> = (0..2 * (n + 1)).map(|i| if i == n + 1 { 4.0 * rnd() } else { 0.1 * rnd() }).collect();
+                let tau = 3.0 * rnd();
+                let mut dx = vec![0.0; 2 * (n + 1)];
+                m.dynamics(&x, tau, &mut dx);
+                let mass = m.mass_matrix(&x[1..=n]).unwrap();
+                let stiff = m.stiffness_matrix();
+                let s = m.nonlinear_terms(&x).unwrap();
+                let pos = nalgebra::DVector::from_column_slice(&x[..=n]);
+                let vel = nalgebra::DVector::from_column_slice(&x[n + 1..]);
+                let mut damp = DMatrix::zeros(n + 1, n + 1);
+                for (i, w) in m.omegas_rad_s().iter().enumerate() {
+                    damp[(i + 1, i + 1)] = 2.0 * 0.02 * w;
+                }
+                let mut rhs = -(&stiff * &pos) - &damp * &vel - s;
+                rhs[0] += tau;
+                let acc = mass.lu().solve(&rhs).unwrap();
+                let scale = acc.amax();
+                for i in 0..=n {
+                    assert_eq!(dx[i], x[n + 1 + i], "N {n} {nl:?}: velocity row {i}");
+                    let e = (dx[n + 1 + i] - acc[i]).abs();
+                    assert!(e <= 1e-12 * scale, "N {n} {nl:?}: acceleration {i}: {} vs {} (scale {scale})", dx[n + 1 + i], acc[i]);
+                }
+            }
+        }
+    }
+}

@@ -25,6 +25,7 @@ mod error;
 mod kleinman;
 mod lyap;
 pub mod radp;
+mod small;
 
 pub use care::{CareSolution, care};
 pub use error::AdpError;

@@ -290,12 +290,15 @@ impl ArmModel {
     /// If `x` or `dx` do not have length 2(1+N) (an internal invariant of the simulator, which
     /// checks the sizes once at its entry).
     #[track_caller]
-    #[inline]
+    #[inline(always)]
     pub fn dynamics(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
         let n = self.modes.len();
         assert!(x.len() == 2 * (n + 1) && dx.len() == 2 * (n + 1), "state and derivative lengths must be 2(1 + N)");
         // Fixed-size kernels for the common mode counts (fully unrolled), a general one otherwise.
-        match n {
+        // Dispatched on the slice length (= 2(1 + N) by the assertion): a caller whose length is a
+        // compile-time constant (the simulator's stack-array RK4) gets the kernel inlined with
+        // the dispatch folded away.
+        match x.len() / 2 - 1 {
             1 => self.dynamics_n::<1>(x, torque, dx),
             2 => self.dynamics_n::<2>(x, torque, dx),
             3 => self.dynamics_n::<3>(x, torque, dx),
@@ -317,17 +320,22 @@ impl ArmModel {
         let qd: [f64; N] = std::array::from_fn(|i| x[N + 2 + i]);
         let thd = x[N + 1];
         let nl = self.params.config().nonlinearity;
-        let mut nq = [0.0f64; N];
-        let (mut qnq, mut qdnq) = (0.0, 0.0);
+        // Every sum starts from its first term, not from 0.0: 0.0 + a is not a no-op in IEEE
+        // arithmetic (−0.0), so a zero start costs an instruction per sum in this hot kernel.
+        let (mut nq, mut qnq, mut qdnq) = ([0.0f64; N], 0.0, 0.0);
         if nl != Nonlinearity::SmallDeflection {
             for i in 0..N {
-                let mut v = 0.0;
-                for k in 0..N {
+                let mut v = cf[i * N] * q[0];
+                for k in 1..N {
                     v += cf[i * N + k] * q[k];
                 }
                 nq[i] = v;
-                qnq += q[i] * v;
-                qdnq += qd[i] * v;
+            }
+            qnq = q[0] * nq[0];
+            qdnq = qd[0] * nq[0];
+            for i in 1..N {
+                qnq += q[i] * nq[i];
+                qdnq += qd[i] * nq[i];
             }
         }
         let (s1, m11, scale2) = match nl {
@@ -335,13 +343,17 @@ impl ArmModel {
             Nonlinearity::Paper => (0.0, self.total_inertia, thd * thd),
             Nonlinearity::Full => (2.0 * thd * qdnq, self.total_inertia + qnq, thd * thd),
         };
-        let mut fq = [0.0f64; N];
-        let mut mf = 0.0;
-        for i in 0..N {
-            fq[i] = -omega2[i] * q[i] - damping[i] * qd[i] + scale2 * nq[i];
+        let fq: [f64; N] = std::array::from_fn(|i| scale2 * nq[i] - (omega2[i] * q[i] + damping[i] * qd[i]));
+        let mut mf = coupling[0] * fq[0];
+        for i in 1..N {
             mf += coupling[i] * fq[i];
         }
-        let thdd = (torque - s1 - mf) / (m11 - self.coupling_sq);
+        // The reciprocal of the Schur complement depends on q only, so the out-of-order core
+        // computes it while θ̇ and q̇ of this RK4 stage are still arriving: the division leaves the
+        // stage-to-stage dependency chain (which a multiplication replaces) at the cost of one
+        // extra rounding (θ̈ to 1.5 ulp instead of 0.5).
+        let inv_schur = 1.0 / (m11 - self.coupling_sq);
+        let thdd = (torque - s1 - mf) * inv_schur;
         dx[0] = thd;
         for i in 0..N {
             dx[1 + i] = qd[i];
@@ -396,7 +408,7 @@ impl Plant for ArmModel {
     fn n_inputs(&self) -> usize {
         1
     }
-    #[inline]
+    #[inline(always)]
     fn derivative(&self, _t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
         self.dynamics(x, u[0], dx);
     }

@@ -21,7 +21,6 @@
 
 mod data;
 mod explore;
-mod small;
 mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};

@@ -2,9 +2,9 @@
 
 use super::data::{RadpData, sym_index};
 use super::n_quadratic;
-use super::small;
 use crate::AdpError;
 use crate::kleinman::{KleinmanOptions, KleinmanResult};
+use crate::small;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
@@ -78,7 +78,8 @@ pub fn radp(
     let unknowns = s + nm;
     let l = data.n_rows();
 
-    // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor.
+    // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor (kr_rows × cd,
+    // column-major in `rdv`).
     let cd = 2 * s + nm;
     let mut cols: Vec<f64> = Vec::with_capacity(l * cd);
     for c in 0..s {
@@ -90,16 +91,23 @@ pub fn radp(
     for c in 0..nm {
         cols.extend(data.i_xu.col(c).iter());
     }
+    let kr_rows = l.min(cd);
     // Unblocked Householder for the narrow data matrices of small n (several times faster there),
     // faer's blocked QR beyond (n ≥ 4 gives ≥ 24 columns).
-    let rd = if cd <= 24 { householder_r(&mut cols, l, cd) } else { Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R().to_owned() };
+    let rdv: Vec<f64> = if cd <= 24 {
+        small::householder_r(&mut cols, l, cd);
+        (0..kr_rows * cd).map(|k| cols[(k / kr_rows) * l + k % kr_rows]).collect()
+    } else {
+        col_major(Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R())
+    };
+    drop(cols);
 
     // Rank condition (23) on the unit-column-scaled [Ī_xx, I_xu]. Since D = Q_D R_D with
     // orthonormal Q_D, these columns of D and of R_D have the same Gram matrix, hence the same
     // rank, column norms and singular values: the test runs on the small R_D block.
-    let block = rd.get(.., s..cd);
-    let rank_mat = Mat::from_fn(block.nrows(), unknowns, |i, j| block[(i, j)]);
-    let (rank, excitation_ratio) = numerical_rank(unit_columns(rank_mat).as_ref(), options.rank_tolerance);
+    let mut block = rdv[s * kr_rows..].to_vec();
+    unit_columns(&mut block, kr_rows);
+    let (rank, excitation_ratio) = numerical_rank(&block, kr_rows, unknowns, options.rank_tolerance);
     if rank < unknowns {
         return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
     }
@@ -118,62 +126,76 @@ pub fn radp(
             }
         }
     }
-    let kr_rows = rd.nrows();
-    let rdv = col_major(rd.as_ref());
+    let rd = (unknowns > small::MAX_COLS).then(|| Mat::from_fn(kr_rows, cd, |i, j| rdv[j * kr_rows + i]));
     let mut ck = vec![0.0f64; cd];
+    let mut theta = vec![0.0f64; kr_rows * unknowns];
+    let mut rhs = vec![0.0f64; kr_rows];
+    let mut kr = vec![0.0f64; n * m];
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
-    let mut last_small = Mat::<f64>::zeros(0, 0);
     for _ in 0..options.stop.max_iterations {
-        let k = iterates.K().clone();
-        let kr = k.transpose() * R; // n × m
+        let k = iterates.K();
+        // kr = K_kᵀR (n × m, column-major).
+        for c in 0..m {
+            for j in 0..n {
+                kr[c * n + j] = (0..m).map(|r| k[(r, j)] * R[(r, c)]).sum();
+            }
+        }
         for u in 0..nm {
             t[ti(s, s + u)..ti(2 * s, s + u)].iter_mut().for_each(|v| *v = 0.0);
         }
         for j in 0..n {
             for r in 0..n {
                 for cc in 0..m {
-                    t[ti(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[(r, cc)];
+                    t[ti(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[cc * n + r];
                 }
             }
         }
-        let qk = Q + k.transpose() * R * &k;
+        // Q_k = Q + K_kᵀRK_k, entered as −(Q_k)_aa and −2(Q_k)_ab (a < b) of x̄ order.
         for a in 0..n {
             for b in a..n {
-                ck[s + sym_index(n, a, b)] = if a == b { -qk[(a, a)] } else { -(qk[(a, b)] + qk[(b, a)]) };
+                let qk = 0.5 * (Q[(a, b)] + Q[(b, a)]) + (0..m).map(|c| kr[c * n + a] * k[(c, b)]).sum::<f64>();
+                ck[s + sym_index(n, a, b)] = if a == b { -qk } else { -2.0 * qk };
             }
         }
-        // R_D is upper trapezoidal: (R_D T)_{ic} = Σ_{j ≥ i} R_ij T_jc (plain loops; at these
-        // sizes a general matmul's dispatch costs more than the products).
-        let (small, rhs) = if unknowns <= small::MAX_COLS {
-            let rdot = |i: usize, col: &[f64]| -> f64 { (i..cd).map(|j| rdv[j * kr_rows + i] * col[j]).sum() };
-            (Mat::from_fn(kr_rows, unknowns, |i, c| rdot(i, &t[c * cd..(c + 1) * cd])), Mat::from_fn(kr_rows, 1, |i, _| rdot(i, &ck)))
-        } else {
+        if let Some(rd) = &rd {
             let tm = Mat::from_fn(cd, unknowns, |j, c| t[c * cd + j]);
             let cm = Mat::from_fn(cd, 1, |j, _| ck[j]);
-            (&rd * &tm, &rd * &cm)
-        };
-        let (y, residual) = scaled_lstsq(small.as_ref(), rhs.as_ref())?;
+            theta = col_major((rd * &tm).as_ref());
+            rhs = col_major((rd * &cm).as_ref());
+        } else {
+            // R_D is upper trapezoidal: (R_D T)_{ic} = Σ_{j ≥ i} R_ij T_jc (plain loops; at these
+            // sizes a general matmul's dispatch costs more than the products).
+            let rdot = |i: usize, col: &[f64]| -> f64 { (i..cd).map(|j| rdv[j * kr_rows + i] * col[j]).sum() };
+            for c in 0..unknowns {
+                for i in 0..kr_rows {
+                    theta[c * kr_rows + i] = rdot(i, &t[c * cd..(c + 1) * cd]);
+                }
+            }
+            for (i, v) in rhs.iter_mut().enumerate() {
+                *v = rdot(i, &ck);
+            }
+        }
+        let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs)?;
         residuals.push(residual);
         let mut p = Mat::<f64>::zeros(n, n);
         for a in 0..n {
             for b in a..n {
-                let v = y[(sym_index(n, a, b), 0)];
+                let v = y[sym_index(n, a, b)];
                 let v = if a == b { v } else { 0.5 * v };
                 p[(a, b)] = v;
                 p[(b, a)] = v;
             }
         }
-        let k_next = Mat::from_fn(m, n, |c, j| y[(s + c + j * m, 0)]);
+        let k_next = Mat::from_fn(m, n, |c, j| y[s + c + j * m]);
         let change = iterates.values.last().map(|prev| (&p - prev).norm_l2());
         iterates.gains.push(k_next);
         iterates.values.push(p);
-        last_small = small;
         tracing::trace!(iteration = iterates.values.len(), ?change, residual, "RADP iteration");
         if let Some(c) = change {
             iterates.changes.push(c);
             if c <= options.stop.tolerance {
-                let (condition, scaled_condition) = conditions(last_small.as_ref())?;
+                let (condition, scaled_condition) = conditions(&theta, kr_rows, unknowns)?;
                 return Ok(RadpResult {
                     iterates,
                     rank,
@@ -187,7 +209,6 @@ pub fn radp(
             }
         }
     }
-    let _ = last_small;
     Err(AdpError::NotConverged {
         method: "RADP",
         iterations: options.stop.max_iterations,
@@ -196,17 +217,18 @@ pub fn radp(
     })
 }
 
-/// Rank from the pivots of a column-pivoted QR: |R_ii| > tol·|R_00|; also min|R_ii|/|R_00|.
-fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> (usize, f64) {
-    if a.ncols() <= small::MAX_COLS && a.nrows() >= a.ncols() {
-        let mut data = col_major(a);
-        let mut b = vec![0.0; a.nrows()];
-        let Some(res) = small::pivoted_lstsq(&mut data, &mut b, a.nrows(), a.ncols()) else { return (0, 0.0) };
+/// Rank from the pivots of a column-pivoted QR of the column-major rows × cols matrix `a`:
+/// |R_ii| > tol·|R_00|; also min|R_ii|/|R_00| (0 if rows < cols).
+fn numerical_rank(a: &[f64], rows: usize, cols: usize, tol: f64) -> (usize, f64) {
+    if cols <= small::MAX_COLS && rows >= cols {
+        let mut data = a.to_vec();
+        let mut b = vec![0.0; rows];
+        let Some(res) = small::pivoted_lstsq(&mut data, &mut b, rows, cols) else { return (0, 0.0) };
         let r0 = res.r_diag[0];
         let ratio = res.r_diag.iter().copied().fold(f64::INFINITY, f64::min) / r0;
         return (res.r_diag.iter().filter(|&&d| d > tol * r0).count(), ratio);
     }
-    let qr = a.col_piv_qr();
+    let qr = to_mat(a, rows, cols).col_piv_qr();
     let r = qr.thin_R();
     let k = r.nrows().min(r.ncols());
     if k == 0 {
@@ -214,40 +236,7 @@ fn numerical_rank(a: MatRef<'_, f64>, tol: f64) -> (usize, f64) {
     }
     let r0 = r[(0, 0)].abs();
     let ratio = (0..k).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min) / r0;
-    ((0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count(), if k < a.ncols() { 0.0 } else { ratio })
-}
-
-/// The R factor (min(l, c) × c, upper trapezoidal) of a Householder QR of the column-major
-/// l × c matrix in `a` (overwritten). Unblocked: for the tall, narrow data matrices of RADP
-/// (c ≤ ~60) this is several times faster than a blocked factorisation, and it is the same
-/// backward-stable algorithm (columnwise: ‖δd_j‖ ≤ O(lε)‖d_j‖).
-fn householder_r(a: &mut [f64], l: usize, c: usize) -> Mat<f64> {
-    let k = l.min(c);
-    for j in 0..k {
-        let (head, tail) = a.split_at_mut((j + 1) * l);
-        let col = &mut head[j * l..];
-        let x = &mut col[j..];
-        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            continue;
-        }
-        let alpha = if x[0] > 0.0 { -norm } else { norm };
-        // v = x − αe_1, stored in place; H = I − 2vvᵀ/(vᵀv).
-        x[0] -= alpha;
-        let vtv = x.iter().map(|v| v * v).sum::<f64>();
-        for jj in 0..c - j - 1 {
-            let y = &mut tail[jj * l + j..(jj + 1) * l];
-            let dot: f64 = x.iter().zip(y.iter()).map(|(a, b)| a * b).sum();
-            let f = 2.0 * dot / vtv;
-            for (yi, xi) in y.iter_mut().zip(x.iter()) {
-                *yi -= f * xi;
-            }
-        }
-        // The column itself becomes αe_1.
-        x[0] = alpha;
-        x[1..].iter_mut().for_each(|v| *v = 0.0);
-    }
-    Mat::from_fn(k, c, |i, jj| if i <= jj { a[jj * l + i] } else { 0.0 })
+    ((0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count(), if k < cols { 0.0 } else { ratio })
 }
 
 /// A column-major copy of `m`.
@@ -259,73 +248,72 @@ fn col_major(m: MatRef<'_, f64>) -> Vec<f64> {
     out
 }
 
-/// Scales every column of `m` to unit 2-norm (zero columns stay zero).
-fn unit_columns(mut m: Mat<f64>) -> Mat<f64> {
-    for j in 0..m.ncols() {
-        let nrm = m.col(j).norm_l2();
-        if nrm > 0.0 {
-            let inv = 1.0 / nrm;
-            m.col_mut(j).iter_mut().for_each(|v| *v *= inv);
-        }
-    }
-    m
+/// The column-major rows × cols slice `a` as a faer matrix.
+fn to_mat(a: &[f64], rows: usize, cols: usize) -> Mat<f64> {
+    Mat::from_fn(rows, cols, |i, j| a[j * rows + i])
 }
 
-/// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling; returns y and the residual.
-fn scaled_lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<(Mat<f64>, f64), AdpError> {
-    let c = a.ncols();
-    let scale: Vec<f64> = (0..c)
-        .map(|j| {
-            let nrm = a.col(j).norm_l2();
-            if nrm > 0.0 { 1.0 / nrm } else { 1.0 }
+/// Scales every column of the column-major matrix `a` (`rows` rows) to unit 2-norm (zero columns
+/// stay zero); returns the factors applied.
+fn unit_columns(a: &mut [f64], rows: usize) -> Vec<f64> {
+    a.chunks_exact_mut(rows.max(1))
+        .map(|col| {
+            let nrm = small::dot(col, col).sqrt();
+            let sc = if nrm > 0.0 { 1.0 / nrm } else { 1.0 };
+            col.iter_mut().for_each(|v| *v *= sc);
+            sc
         })
-        .collect();
-    if c <= small::MAX_COLS && a.nrows() >= c {
-        let rows = a.nrows();
-        let mut data = col_major(a);
-        for (j, sc) in scale.iter().enumerate() {
-            data[j * rows..(j + 1) * rows].iter_mut().for_each(|v| *v *= sc);
-        }
-        let mut rhs: Vec<f64> = (0..rows).map(|i| b[(i, 0)]).collect();
-        let res = small::pivoted_lstsq(&mut data, &mut rhs, rows, c)
-            .ok_or(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: 0.0 })?;
+        .collect()
+}
+
+/// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling of the column-major rows × cols
+/// matrix `a`; returns y and the residual.
+fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64]) -> Result<(Vec<f64>, f64), AdpError> {
+    let singular = |rcond: f64| AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond };
+    let mut data = a.to_vec();
+    let scale = unit_columns(&mut data, rows);
+    let z = if cols <= small::MAX_COLS && rows >= cols {
+        let mut rhs = b.to_vec();
+        let res = small::pivoted_lstsq(&mut data, &mut rhs, rows, cols).ok_or(singular(0.0))?;
         let r0 = res.r_diag[0];
         let rmin = res.r_diag.iter().copied().fold(f64::INFINITY, f64::min);
         if !(rmin > r0 * 1e2 * f64::EPSILON) {
-            return Err(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: rmin / r0 });
+            return Err(singular(rmin / r0));
         }
-        let y = Mat::from_fn(c, 1, |j, _| res.y[j] * scale[j]);
-        let residual = (a * &y - b).norm_l2();
-        return Ok((y, residual));
+        res.y
+    } else {
+        let qr = to_mat(&data, rows, cols).col_piv_qr();
+        let r = qr.thin_R();
+        let r0 = r[(0, 0)].abs();
+        let rmin = (0..cols.min(rows)).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min);
+        if rows < cols || !(rmin > r0 * 1e2 * f64::EPSILON) {
+            return Err(singular(rmin / r0));
+        }
+        let z = qr.solve_lstsq(to_mat(b, rows, 1));
+        (0..cols).map(|j| z[(j, 0)]).collect()
+    };
+    let y: Vec<f64> = z.iter().zip(&scale).map(|(z, s)| z * s).collect();
+    let mut r = b.to_vec();
+    for (col, yj) in a.chunks_exact(rows).zip(&y) {
+        r.iter_mut().zip(col).for_each(|(ri, aij)| *ri -= aij * yj);
     }
-    let mut scaled = a.to_owned();
-    for (j, sc) in scale.iter().enumerate() {
-        scaled.col_mut(j).iter_mut().for_each(|v| *v *= sc);
-    }
-    let qr = scaled.col_piv_qr();
-    let r = qr.thin_R();
-    let r0 = r[(0, 0)].abs();
-    let rmin = (0..c).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-    if !(rmin > r0 * 1e2 * f64::EPSILON) {
-        return Err(AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond: rmin / r0 });
-    }
-    let z = qr.solve_lstsq(b);
-    let y = Mat::from_fn(c, 1, |j, _| z[(j, 0)] * scale[j]);
-    let residual = (a * &y - b).norm_l2();
-    Ok((y, residual))
+    Ok((y, small::dot(&r, &r).sqrt()))
 }
 
-fn conditions(a: MatRef<'_, f64>) -> Result<(f64, f64), AdpError> {
-    let cond = |m: MatRef<'_, f64>| -> Result<f64, AdpError> {
-        let sv = if m.ncols() <= small::MAX_COLS {
-            small::singular_values(&mut col_major(m), m.nrows(), m.ncols())
+/// 2-norm condition numbers of the column-major rows × cols `a`, unscaled and after unit-column
+/// scaling.
+fn conditions(a: &[f64], rows: usize, cols: usize) -> Result<(f64, f64), AdpError> {
+    let cond = |m: &[f64]| -> Result<f64, AdpError> {
+        let sv = if cols <= small::MAX_COLS && rows >= cols {
+            small::singular_values_qr(&mut m.to_vec(), rows, cols)
         } else {
-            m.singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?
+            to_mat(m, rows, cols).singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?
         };
         let max = sv.iter().copied().fold(0.0, f64::max);
         let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
-        Ok(if min > 0.0 { max / min } else { f64::INFINITY })
+        Ok(if min > 0.0 && sv.len() == cols { max / min } else { f64::INFINITY })
     };
-    let scaled = unit_columns(a.to_owned());
-    Ok((cond(a)?, cond(scaled.as_ref())?))
+    let mut scaled = a.to_vec();
+    unit_columns(&mut scaled, rows);
+    Ok((cond(a)?, cond(&scaled)?))
 }

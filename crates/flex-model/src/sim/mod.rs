@@ -246,29 +246,38 @@ pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
         n_inputs: nu,
         n_integrals: ni,
     };
-    // Stack-array RK4 for the small state sizes of the arm (N = 1..4 modes, with and without the
-    // 5 RADP integrals); heap buffers otherwise.
-    match (options.integrator, nx + ni) {
-        (Integrator::Rk4 { .. }, 4) => {
-            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<4>, &mut z, &mut u, &mut traj, options, n_samples)?
-        }
-        (Integrator::Rk4 { .. }, 6) => {
-            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<6>, &mut z, &mut u, &mut traj, options, n_samples)?
-        }
-        (Integrator::Rk4 { .. }, 8) => {
-            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<8>, &mut z, &mut u, &mut traj, options, n_samples)?
-        }
-        (Integrator::Rk4 { .. }, 11) => {
-            sample_loop(&aug, controller, &mut rk4::Rk4Fixed::<11>, &mut z, &mut u, &mut traj, options, n_samples)?
-        }
-        (Integrator::Rk4 { .. }, nz) => {
-            sample_loop(&aug, controller, &mut rk4::Rk4::new(nz), &mut z, &mut u, &mut traj, options, n_samples)?
-        }
-        (Integrator::DormandPrince { .. }, nz) => {
-            sample_loop(&aug, controller, &mut dopri::Dopri::new(nz, options.sample_time_s), &mut z, &mut u, &mut traj, options, n_samples)?
-        }
+    // Without integrands the plant is integrated as it is: its state slices then have the
+    // compile-time lengths of the stack-array RK4, which lets the compiler inline and specialise
+    // the plant's kernel (for the arm: its fixed-size N-mode dynamics) into the stepper.
+    match integrand {
+        None => integrate(plant, controller, &mut z, &mut u, &mut traj, options, n_samples)?,
+        Some(_) => integrate(&aug, controller, &mut z, &mut u, &mut traj, options, n_samples)?,
     }
     Ok(traj)
+}
+
+/// Picks the stepper and runs the sample loop.
+fn integrate<P: Plant + ?Sized, C: Controller + ?Sized>(
+    plant: &P,
+    controller: &mut C,
+    z: &mut [f64],
+    u: &mut [f64],
+    traj: &mut Trajectory,
+    options: &SimOptions,
+    n_samples: usize,
+) -> Result<(), ModelError> {
+    // Stack-array RK4 for the small state sizes of the arm (N = 1..4 modes, with and without the
+    // 5 RADP integrals); heap buffers otherwise.
+    match (options.integrator, z.len()) {
+        (Integrator::Rk4 { .. }, 4) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<4>, z, u, traj, options, n_samples),
+        (Integrator::Rk4 { .. }, 6) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<6>, z, u, traj, options, n_samples),
+        (Integrator::Rk4 { .. }, 8) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<8>, z, u, traj, options, n_samples),
+        (Integrator::Rk4 { .. }, 11) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<11>, z, u, traj, options, n_samples),
+        (Integrator::Rk4 { .. }, nz) => sample_loop(plant, controller, &mut rk4::Rk4::new(nz), z, u, traj, options, n_samples),
+        (Integrator::DormandPrince { .. }, nz) => {
+            sample_loop(plant, controller, &mut dopri::Dopri::new(nz, options.sample_time_s), z, u, traj, options, n_samples)
+        }
+    }
 }
 
 /// The per-sample loop: control, record, integrate one sample, check divergence.
