@@ -68,23 +68,46 @@ pub(crate) fn householder_r(a: &mut [f64], l: usize, c: usize) {
     }
 }
 
-/// Result of [`pivoted_lstsq`].
+/// Result of [`pivoted_lstsq`], on the stack (these solves run several times per RADP call).
+#[derive(Clone, Copy)]
 pub(crate) struct SmallLstsq {
-    /// The solution y.
-    pub y: Vec<f64>,
-    /// |R_ii| of the pivoted QR, in pivot order.
-    pub r_diag: Vec<f64>,
+    y: [f64; MAX_COLS],
+    r_diag: [f64; MAX_COLS],
+    perm: [usize; MAX_COLS],
+    cols: usize,
+    k: usize,
+}
+
+impl SmallLstsq {
+    /// The solution y (cols).
+    pub fn y(&self) -> &[f64] {
+        &self.y[..self.cols]
+    }
+    /// |R_ii| of the pivoted QR, in pivot order (min(rows, cols)).
+    pub fn r_diag(&self) -> &[f64] {
+        &self.r_diag[..self.k]
+    }
+    /// Column j of R is column `perm()[j]` of A.
+    pub fn perm(&self) -> &[usize] {
+        &self.perm[..self.cols]
+    }
 }
 
 /// min ‖Ay − b‖ by Householder QR with column pivoting (Businger-Golub) on the column-major
 /// rows × cols matrix `a` (overwritten by R in its upper trapezoid, zeros below) and `b`
-/// (overwritten by Qᵀb). Returns None if a pivot is exactly
-/// zero (rank deficiency is judged by the caller from `r_diag`).
+/// (overwritten by Qᵀb). Returns None if a pivot is exactly zero (rank deficiency is judged by
+/// the caller from `r_diag`).
+///
+/// # Panics
+/// If cols > [`MAX_COLS`] or the slice lengths do not match (internal invariant).
+#[track_caller]
 pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usize) -> Option<SmallLstsq> {
-    debug_assert!(cols <= MAX_COLS && a.len() == rows * cols && b.len() == rows);
+    assert!(cols <= MAX_COLS && a.len() == rows * cols && b.len() == rows, "pivoted_lstsq shapes");
     let k = rows.min(cols);
-    let mut perm: Vec<usize> = (0..cols).collect();
-    let mut r_diag = Vec::with_capacity(k);
+    let mut out = SmallLstsq { y: [0.0; MAX_COLS], r_diag: [0.0; MAX_COLS], perm: [0; MAX_COLS], cols, k };
+    for (j, p) in out.perm.iter_mut().enumerate() {
+        *p = j;
+    }
     for j in 0..k {
         // Pivot: the remaining column of largest norm below row j (recomputed: exact, cheap here).
         let mut p = j;
@@ -98,7 +121,7 @@ pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usi
         if p != j {
             let (lo, hi) = a.split_at_mut(p * rows);
             lo[j * rows..(j + 1) * rows].swap_with_slice(&mut hi[..rows]);
-            perm.swap(j, p);
+            out.perm.swap(j, p);
         }
         let (head, tail) = a.split_at_mut((j + 1) * rows);
         let x = &mut head[j * rows + j..];
@@ -111,10 +134,10 @@ pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usi
         axpy(dot(x, bj) / tau, x, bj);
         x[0] = alpha;
         x[1..].iter_mut().for_each(|v| *v = 0.0);
-        r_diag.push(alpha.abs());
+        out.r_diag[j] = alpha.abs();
     }
     // Back substitution on the leading k × k triangle (cols ≤ rows here).
-    let mut z = vec![0.0; cols];
+    let mut z = [0.0; MAX_COLS];
     for i in (0..k).rev() {
         let mut v = b[i];
         for jj in i + 1..k {
@@ -122,11 +145,10 @@ pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usi
         }
         z[i] = v / a[i * rows + i];
     }
-    let mut y = vec![0.0; cols];
-    for (j, &pj) in perm.iter().enumerate() {
-        y[pj] = z[j];
+    for j in 0..cols {
+        out.y[out.perm[j]] = z[j];
     }
-    Some(SmallLstsq { y, r_diag })
+    Some(out)
 }
 
 /// Singular values of the column-major rows × cols matrix `a` (overwritten) by one-sided Jacobi
@@ -169,23 +191,6 @@ pub(crate) fn singular_values(a: &mut [f64], rows: usize, cols: usize) -> Vec<f6
         }
     }
     a.chunks_exact(rows.max(1)).map(|col| dot(col, col).sqrt()).collect()
-}
-
-/// Singular values of the column-major rows × cols matrix `a` (rows ≥ cols; overwritten) by the
-/// Drmač-Veselić route: a column-pivoted QR first, then one-sided Jacobi on Rᵀ, whose columns
-/// are already nearly orthogonal, so that Jacobi converges in a few sweeps; the same high
-/// relative accuracy as Jacobi on `a` (orthogonal and permutation factors leave σ unchanged).
-pub(crate) fn singular_values_qr(a: &mut [f64], rows: usize, cols: usize) -> Vec<f64> {
-    debug_assert!(rows >= cols && a.len() == rows * cols);
-    let mut b = vec![0.0; rows];
-    if pivoted_lstsq(a, &mut b, rows, cols).is_none() {
-        // An exactly zero pivot: rank deficient; Jacobi on `a` itself (now partly reduced) still
-        // returns the right singular values, zeros included.
-        return singular_values(a, rows, cols);
-    }
-    // Rᵀ (cols × cols, column-major): column i of Rᵀ is row i of R.
-    let mut rt: Vec<f64> = (0..cols * cols).map(|k| if k % cols >= k / cols { a[(k % cols) * rows + k / cols] } else { 0.0 }).collect();
-    singular_values(&mut rt, cols, cols)
 }
 
 /// Eigenvalues of the symmetric n × n matrix `a` (column-major, overwritten) by the cyclic Jacobi
@@ -247,7 +252,7 @@ mod tests {
         let ours = pivoted_lstsq(&mut a1, &mut b1, rows, cols).unwrap();
         let scale = (0..cols).map(|j| reference[(j, 0)].abs()).fold(0.0, f64::max);
         for j in 0..cols {
-            assert!((ours.y[j] - reference[(j, 0)]).abs() < 1e-9 * scale, "{j}: {} vs {}", ours.y[j], reference[(j, 0)]);
+            assert!((ours.y()[j] - reference[(j, 0)]).abs() < 1e-9 * scale, "{j}: {} vs {}", ours.y()[j], reference[(j, 0)]);
         }
         let mut sv = singular_values(&mut a.clone(), rows, cols);
         sv.sort_by(|x, y| y.total_cmp(x));
@@ -255,25 +260,6 @@ mod tests {
         svr.sort_by(|x, y| y.total_cmp(x));
         for (x, y) in sv.iter().zip(&svr) {
             assert!((x - y).abs() < 1e-12 * y.max(1e-300) + 1e-15 * svr[0], "{sv:?} vs {svr:?}");
-        }
-    }
-
-    #[test]
-    fn qr_preconditioned_singular_values_match_faer() {
-        // Second method: faer's SVD on seeded graded 40 × 7 matrices (condition up to ~1e10);
-        // agreement to 1e-11 relative in every singular value (both are backward stable, and
-        // Jacobi's relative accuracy is what the graded columns test).
-        let mut rng = crate::radp::SplitMix64::new(13);
-        for grade in [0, 1, 3] {
-            let (rows, cols) = (40, 7);
-            let a: Vec<f64> = (0..rows * cols).map(|i| (rng.next_f64() - 0.5) * 10f64.powi(-((i / rows) as i32) * grade / 2)).collect();
-            let mut ours = singular_values_qr(&mut a.clone(), rows, cols);
-            ours.sort_by(|x, y| y.total_cmp(x));
-            let mut reference = faer::Mat::from_fn(rows, cols, |i, j| a[j * rows + i]).singular_values().unwrap();
-            reference.sort_by(|x, y| y.total_cmp(x));
-            for (x, y) in ours.iter().zip(&reference) {
-                assert!((x - y).abs() < 1e-11 * y + 1e-15 * reference[0], "grade {grade}: {ours:?} vs {reference:?}");
-            }
         }
     }
 
