@@ -175,10 +175,7 @@ pub(crate) fn singular_values(a: &mut [f64], rows: usize, cols: usize) -> Vec<f6
                     continue;
                 }
                 rotated = true;
-                let zeta = (be - al) / (2.0 * ga);
-                let t = if zeta == 0.0 { 1.0 } else { zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt()) };
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let s = c * t;
+                let (c, s) = jacobi_rotation((be - al) / (2.0 * ga));
                 for (x, y) in xi.iter_mut().zip(yj.iter_mut()) {
                     let (u, v) = (*x, *y);
                     *x = c * u - s * v;
@@ -191,6 +188,15 @@ pub(crate) fn singular_values(a: &mut [f64], rows: usize, cols: usize) -> Vec<f6
         }
     }
     a.chunks_exact(rows.max(1)).map(|col| dot(col, col).sqrt()).collect()
+}
+
+/// Rutishauser's Jacobi rotation (c, s) for ζ = (a_qq − a_pp)/(2a_pq): t = sign(ζ)/(|ζ| + √(1+ζ²)),
+/// the smaller of the two angles, c = 1/√(1+t²), s = ct.
+#[inline]
+fn jacobi_rotation(zeta: f64) -> (f64, f64) {
+    let t = if zeta == 0.0 { 1.0 } else { zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt()) };
+    let c = 1.0 / (1.0 + t * t).sqrt();
+    (c, c * t)
 }
 
 /// Eigenvalues of the symmetric n × n matrix `a` (column-major, overwritten) by the cyclic Jacobi
@@ -208,11 +214,7 @@ pub(crate) fn symmetric_eigenvalues(a: &mut [f64], n: usize) -> Vec<f64> {
                     continue;
                 }
                 rotated = true;
-                // Rutishauser's rotation annihilating a_pq.
-                let theta = (aqq - app) / (2.0 * apq);
-                let t = if theta == 0.0 { 1.0 } else { theta.signum() / (theta.abs() + (1.0 + theta * theta).sqrt()) };
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let s = t * c;
+                let (c, s) = jacobi_rotation((aqq - app) / (2.0 * apq));
                 for k in 0..n {
                     let (akp, akq) = (a[p * n + k], a[q * n + k]);
                     a[p * n + k] = c * akp - s * akq;
