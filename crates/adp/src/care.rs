@@ -187,9 +187,23 @@ fn sign(mut z: Mat<f64>) -> Result<(Mat<f64>, usize), AdpError> {
         // Determinant scaling while far from convergence, plain Newton near it.
         let c = if change > 1e-2 { (log_det / n2 as f64).exp() } else { 1.0 };
         let zinv = lu.inverse();
-        let next = (&z * (1.0 / c) + zinv * c) * 0.5;
-        change = (&next - &z).norm_l2() / next.norm_l2();
-        z = next;
+        // Z ← (Z/c + cZ⁻¹)/2 in place, with ‖Z_new − Z‖_F and ‖Z_new‖_F in the same pass (the
+        // iterates are O(‖H‖), far from overflow in their squares for any finite CAREX-like data;
+        // a non-finite sum is caught by the stopping test, which it fails).
+        let (a, b) = (0.5 / c, 0.5 * c);
+        let (mut diff2, mut next2) = (0.0, 0.0);
+        for j in 0..n2 {
+            for (zv, iv) in z.col_as_slice_mut(j).iter_mut().zip(zinv.col_as_slice(j)) {
+                let next = *zv * a + iv * b;
+                diff2 += (next - *zv) * (next - *zv);
+                next2 += next * next;
+                *zv = next;
+            }
+        }
+        change = (diff2 / next2).sqrt();
+        if !change.is_finite() {
+            return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
+        }
         if change < 1e-14 * n2 as f64 {
             return Ok((z, it));
         }

@@ -70,16 +70,34 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
         let c = (log_det / n as f64).exp();
         let ainv = lu.inverse();
         let qa = &q * &ainv;
-        let q_next = (&q * (1.0 / c) + ainv.transpose() * &qa * c) * 0.5;
-        let a_next = (&a * (1.0 / c) + &ainv * c) * 0.5;
-        let change = (&a_next - &a).norm_l2() / a_next.norm_l2();
-        a = a_next;
-        q = if sym_q { symmetrize(q_next.as_ref()) } else { q_next };
-        if change < 1e-13 || (&a + Mat::<f64>::identity(n, n)).norm_l2() < 1e-14 * (n as f64).sqrt() {
+        let aqa = ainv.transpose() * &qa;
+        // A ← (A/c + cA⁻¹)/2 and Q ← (Q/c + cA⁻ᵀQA⁻¹)/2 in place, with ‖A_new − A‖_F, ‖A_new‖_F
+        // and ‖A_new + I‖_F accumulated in the same pass (no temporaries: at n ≥ 50 the
+        // element-wise matrix expressions cost as much as the factorisation).
+        let (h, g) = (0.5 / c, 0.5 * c);
+        let (mut diff2, mut next2, mut dist2) = (0.0, 0.0, 0.0);
+        for j in 0..n {
+            for (i, (av, iv)) in a.col_as_slice_mut(j).iter_mut().zip(ainv.col_as_slice(j)).enumerate() {
+                let next = *av * h + iv * g;
+                diff2 += (next - *av) * (next - *av);
+                next2 += next * next;
+                let d = if i == j { next + 1.0 } else { next };
+                dist2 += d * d;
+                *av = next;
+            }
+            for (qv, mv) in q.col_as_slice_mut(j).iter_mut().zip(aqa.col_as_slice(j)) {
+                *qv = *qv * h + mv * g;
+            }
+        }
+        if sym_q {
+            q = symmetrize(q.as_ref());
+        }
+        let change = (diff2 / next2).sqrt();
+        if change < 1e-13 || dist2.sqrt() < 1e-14 * (n as f64).sqrt() {
             // Converged: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
             // eigenvalues, and P would be wrong).
-            let dist = (&a + Mat::<f64>::identity(n, n)).norm_l2() / (n as f64).sqrt();
-            if dist > 1e-6 {
+            let dist = dist2.sqrt() / (n as f64).sqrt();
+            if !dist.is_finite() || dist > 1e-6 {
                 return Err(AdpError::NotStabilising {
                     name: "A (the Lyapunov sign iteration did not converge to −I)",
                     max_real: f64::NAN,
