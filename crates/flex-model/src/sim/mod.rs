@@ -249,49 +249,48 @@ pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
     // Without integrands the plant is integrated as it is: its state slices then have the
     // compile-time lengths of the stack-array RK4, which lets the compiler inline and specialise
     // the plant's kernel (for the arm: its fixed-size N-mode dynamics) into the stepper.
+    let run = Run { z: &mut z, u: &mut u, traj: &mut traj, options, n_samples };
     match integrand {
-        None => integrate(plant, controller, &mut z, &mut u, &mut traj, options, n_samples)?,
-        Some(_) => integrate(&aug, controller, &mut z, &mut u, &mut traj, options, n_samples)?,
+        None => integrate(plant, controller, run)?,
+        Some(_) => integrate(&aug, controller, run)?,
     }
     Ok(traj)
 }
 
-/// Picks the stepper and runs the sample loop.
-fn integrate<P: Plant + ?Sized, C: Controller + ?Sized>(
-    plant: &P,
-    controller: &mut C,
-    z: &mut [f64],
-    u: &mut [f64],
-    traj: &mut Trajectory,
-    options: &SimOptions,
+/// The state of one run that the sample loop works on.
+struct Run<'a> {
+    z: &'a mut [f64],
+    u: &'a mut [f64],
+    traj: &'a mut Trajectory,
+    options: &'a SimOptions,
     n_samples: usize,
-) -> Result<(), ModelError> {
+}
+
+/// Picks the stepper and runs the sample loop.
+fn integrate<P: Plant + ?Sized, C: Controller + ?Sized>(plant: &P, controller: &mut C, run: Run<'_>) -> Result<(), ModelError> {
     // Stack-array RK4 for the small state sizes of the arm (N = 1..4 modes, with and without the
     // 5 RADP integrals); heap buffers otherwise.
-    match (options.integrator, z.len()) {
-        (Integrator::Rk4 { .. }, 4) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<4>, z, u, traj, options, n_samples),
-        (Integrator::Rk4 { .. }, 6) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<6>, z, u, traj, options, n_samples),
-        (Integrator::Rk4 { .. }, 8) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<8>, z, u, traj, options, n_samples),
-        (Integrator::Rk4 { .. }, 11) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<11>, z, u, traj, options, n_samples),
-        (Integrator::Rk4 { .. }, nz) => sample_loop(plant, controller, &mut rk4::Rk4::new(nz), z, u, traj, options, n_samples),
+    match (run.options.integrator, run.z.len()) {
+        (Integrator::Rk4 { .. }, 4) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<4>, run),
+        (Integrator::Rk4 { .. }, 6) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<6>, run),
+        (Integrator::Rk4 { .. }, 8) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<8>, run),
+        (Integrator::Rk4 { .. }, 11) => sample_loop(plant, controller, &mut rk4::Rk4Fixed::<11>, run),
+        (Integrator::Rk4 { .. }, nz) => sample_loop(plant, controller, &mut rk4::Rk4::new(nz), run),
         (Integrator::DormandPrince { .. }, nz) => {
-            sample_loop(plant, controller, &mut dopri::Dopri::new(nz, options.sample_time_s), z, u, traj, options, n_samples)
+            let dt = run.options.sample_time_s;
+            sample_loop(plant, controller, &mut dopri::Dopri::new(nz, dt), run)
         }
     }
 }
 
 /// The per-sample loop: control, record, integrate one sample, check divergence.
-#[allow(clippy::too_many_arguments)]
 fn sample_loop<P: Plant + ?Sized, C: Controller + ?Sized, S: Advance>(
     aug: &P,
     controller: &mut C,
     stepper: &mut S,
-    z: &mut [f64],
-    u: &mut [f64],
-    traj: &mut Trajectory,
-    options: &SimOptions,
-    n_samples: usize,
+    run: Run<'_>,
 ) -> Result<(), ModelError> {
+    let Run { z, u, traj, options, n_samples } = run;
     let nx = traj.n_states;
     let dt = options.sample_time_s;
     let mut until_record = 0usize;
