@@ -7,10 +7,13 @@
 //! iterate, the final P and K, rank and condition as JSON.
 #![allow(clippy::print_stdout, missing_docs)]
 
+use adp::KleinmanOptions;
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
-use adp::{KleinmanOptions, mat_from_row_major};
+use common::{matrix, rows, run_main, to_rows, vector};
 use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 use serde_json::{Value, json};
+
+mod common;
 
 struct Radp(usize, usize);
 impl Integrand for Radp {
@@ -22,37 +25,17 @@ impl Integrand for Radp {
     }
 }
 
-fn rows(v: &Value, name: &str) -> Result<(Vec<f64>, usize, usize), String> {
-    let r = v[name].as_array().ok_or(format!("`{name}` missing"))?;
-    let c = r.first().and_then(|x| x.as_array()).map_or(0, |x| x.len());
-    let data: Option<Vec<f64>> = r.iter().flat_map(|row| row.as_array().into_iter().flatten()).map(|x| x.as_f64()).collect();
-    let data = data.ok_or(format!("`{name}` has a non-number"))?;
-    if data.len() != r.len() * c {
-        return Err(format!("`{name}` is ragged"));
-    }
-    Ok((data, r.len(), c))
-}
-
-fn to_rows(m: &faer::Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
-}
-
 fn main() {
-    let Some(path) = std::env::args().nth(1) else {
-        eprintln!("usage: radp_json PROBLEM.json");
-        std::process::exit(2);
-    };
-    let run = || -> Result<Value, String> {
-        let text = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
-        let p: Value = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
-        let (a, n, _) = rows(&p, "A")?;
-        let (b, _, m) = rows(&p, "B")?;
-        let (q, _, _) = rows(&p, "Q")?;
-        let (r, _, _) = rows(&p, "R")?;
-        let (k0, _, _) = rows(&p, "K0")?;
-        let x0: Vec<f64> = p["x0"].as_array().ok_or("`x0` missing")?.iter().filter_map(|v| v.as_f64()).collect();
+    run_main("radp_json PROBLEM.json", |p| {
+        let (a, n, _) = rows(p, "A")?;
+        let (b, _, m) = rows(p, "B")?;
+        let (q, r, k0) = (matrix(p, "Q")?, matrix(p, "R")?, matrix(p, "K0")?);
+        if (k0.nrows(), k0.ncols()) != (m, n) {
+            return Err(format!("`K0` is {} × {}, expected {m} × {n} (inputs × states)", k0.nrows(), k0.ncols()));
+        }
+        let x0 = vector(p, "x0")?;
         let num = |v: &Value, k: &str| v[k].as_f64().ok_or(format!("`{k}` missing"));
-        let interval = num(&p, "interval_s")?;
+        let interval = num(p, "interval_s")?;
         let count = p["n_intervals"].as_u64().ok_or("`n_intervals` missing")? as usize;
         let ex = &p["exploration"];
         let e = SumOfSines::seeded(
@@ -68,7 +51,7 @@ fn main() {
         let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
             e.eval(t, &mut ev);
             for j in 0..m {
-                u[j] = ev[j] - (0..n).map(|i| k0[j * n + i] * x[i]).sum::<f64>();
+                u[j] = ev[j] - (0..n).map(|i| k0[(j, i)] * x[i]).sum::<f64>();
             }
         };
         let dt = (interval / 100.0).min(1e-4);
@@ -84,14 +67,7 @@ fn main() {
         let data = RadpData::from_integrals(n, m, &traj.states, &traj.integrals).map_err(|e| e.to_string())?;
         let options = RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 20 }, ..Default::default() };
         let start = std::time::Instant::now();
-        let res = radp(
-            &data,
-            mat_from_row_major(&q, n, n).as_ref(),
-            mat_from_row_major(&r, m, m).as_ref(),
-            mat_from_row_major(&k0, m, n).as_ref(),
-            &options,
-        )
-        .map_err(|e| e.to_string())?;
+        let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options).map_err(|e| e.to_string())?;
         let seconds = start.elapsed().as_secs_f64();
         Ok(json!({
             "gains": res.iterates.gains.iter().map(to_rows).collect::<Vec<_>>(),
@@ -107,12 +83,5 @@ fn main() {
             "rows": res.n_rows,
             "solve_time_s": seconds,
         }))
-    };
-    match run() {
-        Ok(v) => println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()),
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::exit(1);
-        }
-    }
+    });
 }
