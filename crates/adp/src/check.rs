@@ -56,12 +56,13 @@ pub(crate) fn symmetric_definite(name: &'static str, m: MatRef<'_, f64>, strict:
     symmetric(name, m)?;
     let tol = symmetry_tolerance(m);
     let n = m.nrows();
+    let sym = symmetrize(m);
     let min = if n <= crate::small::MAX_COLS {
-        // Cyclic Jacobi on the small weights: no allocation beyond the copy, same accuracy.
-        let mut a: Vec<f64> = (0..n * n).map(|k| 0.5 * (m[(k % n, k / n)] + m[(k / n, k % n)])).collect();
+        // Cyclic Jacobi on the small weights: faer's eigensolver set-up costs more than the work.
+        let mut a: Vec<f64> = (0..n * n).map(|k| sym[(k % n, k / n)]).collect();
         crate::small::symmetric_eigenvalues(&mut a, n).into_iter().fold(f64::INFINITY, f64::min)
     } else {
-        let ev = symmetrize(m).self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
+        let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
         ev.iter().copied().fold(f64::INFINITY, f64::min)
     };
     let ok = if strict { min > tol } else { min >= -tol };

@@ -263,16 +263,19 @@ fn to_mat(a: &[f64], rows: usize, cols: usize) -> Mat<f64> {
 }
 
 /// Scales every column of the column-major matrix `a` (`rows` rows) to unit 2-norm (zero columns
-/// stay zero); returns the factors applied.
-fn unit_columns(a: &mut [f64], rows: usize) -> Vec<f64> {
-    a.chunks_exact_mut(rows.max(1))
-        .map(|col| {
-            let nrm = small::dot(col, col).sqrt();
-            let sc = if nrm > 0.0 { 1.0 / nrm } else { 1.0 };
-            col.iter_mut().for_each(|v| *v *= sc);
-            sc
-        })
-        .collect()
+/// stay zero); writes the factors applied into `scale` (one per column).
+fn unit_columns_into(a: &mut [f64], rows: usize, scale: &mut [f64]) {
+    for (col, sc) in a.chunks_exact_mut(rows.max(1)).zip(scale.iter_mut()) {
+        let nrm = small::dot(col, col).sqrt();
+        *sc = if nrm > 0.0 { 1.0 / nrm } else { 1.0 };
+        col.iter_mut().for_each(|v| *v *= *sc);
+    }
+}
+
+/// [`unit_columns_into`] where the factors are not needed.
+fn unit_columns(a: &mut [f64], rows: usize) {
+    let mut scale = vec![0.0; a.len() / rows.max(1)];
+    unit_columns_into(a, rows, &mut scale);
 }
 
 /// Buffers of [`scaled_lstsq`], allocated once per RADP call; after a small-path solve they hold
@@ -289,11 +292,7 @@ struct LstsqWork {
 fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWork) -> Result<(Vec<f64>, f64), AdpError> {
     let singular = |rcond: f64| AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond };
     w.data.copy_from_slice(a);
-    for (col, sc) in w.data.chunks_exact_mut(rows).zip(w.scale.iter_mut()) {
-        let nrm = small::dot(col, col).sqrt();
-        *sc = if nrm > 0.0 { 1.0 / nrm } else { 1.0 };
-        col.iter_mut().for_each(|v| *v *= *sc);
-    }
+    unit_columns_into(&mut w.data, rows, &mut w.scale);
     let z: Vec<f64> = if cols <= small::MAX_COLS && rows >= cols {
         w.rhs.copy_from_slice(b);
         let res = small::pivoted_lstsq(&mut w.data, &mut w.rhs, rows, cols).ok_or(singular(0.0))?;
