@@ -2,6 +2,7 @@
 
 use crate::AdpError;
 use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
+use crate::dense;
 use crate::lyap::sign_lyap;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
@@ -80,17 +81,19 @@ fn solve(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRef<'
     let rinv = r.partial_piv_lu().inverse();
     let g = symmetrize((B * &rinv * B.transpose()).as_ref());
 
-    // Hamiltonian and its sign.
-    let mut z = Mat::<f64>::zeros(2 * n, 2 * n);
-    for i in 0..n {
-        for j in 0..n {
-            z[(i, j)] = A[(i, j)];
-            z[(i, j + n)] = -g[(i, j)];
-            z[(i + n, j)] = -q[(i, j)];
-            z[(i + n, j + n)] = -A[(j, i)];
+    // Hamiltonian (column-major) and its sign.
+    let n2 = 2 * n;
+    let mut z = vec![0.0; n2 * n2];
+    for j in 0..n {
+        for i in 0..n {
+            z[i + j * n2] = A[(i, j)];
+            z[i + (j + n) * n2] = -g[(i, j)];
+            z[i + n + j * n2] = -q[(i, j)];
+            z[i + n + (j + n) * n2] = -A[(j, i)];
         }
     }
-    let (w, sign_iterations) = sign(z)?;
+    let (w, sign_iterations) = sign(z, n2)?;
+    let w = MatRef::from_column_major_slice(&w, n2, n2);
     let mut lhs = Mat::<f64>::zeros(2 * n, n);
     let mut rhs = Mat::<f64>::zeros(2 * n, n);
     for i in 0..n {
@@ -141,8 +144,7 @@ fn solve(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRef<'
     }
     let k = &rinv * B.transpose() * &x;
     let acl = A - B * &k;
-    let ev = acl.eigenvalues().map_err(|_| AdpError::Decomposition { what: "closed-loop eigenvalues" })?;
-    let closed_loop_eigenvalues: Vec<(f64, f64)> = ev.iter().map(|z| (z.re, z.im)).collect();
+    let closed_loop_eigenvalues = eigenvalues(acl.as_ref())?;
     let closed_loop_max_real = closed_loop_eigenvalues.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     if !(closed_loop_max_real < 0.0) {
         return Err(AdpError::NotStabilising { name: "the CARE solution's gain", max_real: closed_loop_max_real });
@@ -167,38 +169,42 @@ fn riccati_residual(A: MatRef<'_, f64>, G: MatRef<'_, f64>, Q: MatRef<'_, f64>, 
     (A.transpose() * X + X * A - X * G * X + Q).norm_l2()
 }
 
-/// The matrix sign function by the scaled Newton iteration.
-fn sign(mut z: Mat<f64>) -> Result<(Mat<f64>, usize), AdpError> {
-    let n2 = z.nrows();
+/// Eigenvalues (re, im) of a square matrix: the small kernel of [`dense`] up to its size limit
+/// (faer if that QR iteration does not converge), faer beyond.
+pub(crate) fn eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<(f64, f64)>, AdpError> {
+    let n = a.nrows();
+    if n <= dense::MAX_SMALL {
+        let mut buf: Vec<f64> = (0..n * n).map(|k| a[(k % n, k / n)]).collect();
+        if let Some(ev) = dense::eigenvalues(&mut buf, n) {
+            return Ok(ev);
+        }
+    }
+    let ev = a.eigenvalues().map_err(|_| AdpError::Decomposition { what: "closed-loop eigenvalues" })?;
+    Ok(ev.iter().map(|z| (z.re, z.im)).collect())
+}
+
+/// The matrix sign function of the column-major n2 × n2 `z` by the scaled Newton iteration.
+fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
+    let mut zinv = vec![0.0; n2 * n2];
+    let mut work = Vec::new();
     let mut change = f64::INFINITY;
     for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = z.partial_piv_lu();
-        let u = lu.U();
-        let (mut log_det, mut umax, mut umin) = (0.0, 0.0f64, f64::INFINITY);
-        for i in 0..n2 {
-            let d = u[(i, i)].abs();
-            log_det += d.ln();
-            umax = umax.max(d);
-            umin = umin.min(d);
-        }
-        if !(umin > umax * 1e2 * f64::EPSILON) {
+        let lu = dense::inverse_into(&z, n2, &mut zinv, &mut work);
+        if !(lu.umin > lu.umax * 1e2 * f64::EPSILON) {
             return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
         }
         // Determinant scaling while far from convergence, plain Newton near it.
-        let c = if change > 1e-2 { (log_det / n2 as f64).exp() } else { 1.0 };
-        let zinv = lu.inverse();
+        let c = if change > 1e-2 { (lu.log_abs_det / n2 as f64).exp() } else { 1.0 };
         // Z ← (Z/c + cZ⁻¹)/2 in place, with ‖Z_new − Z‖_F and ‖Z_new‖_F in the same pass (the
         // iterates are O(‖H‖), far from overflow in their squares for any finite CAREX-like data;
         // a non-finite sum is caught by the stopping test, which it fails).
         let (a, b) = (0.5 / c, 0.5 * c);
         let (mut diff2, mut next2) = (0.0, 0.0);
-        for j in 0..n2 {
-            for (zv, iv) in z.col_as_slice_mut(j).iter_mut().zip(zinv.col_as_slice(j)) {
-                let next = *zv * a + iv * b;
-                diff2 += (next - *zv) * (next - *zv);
-                next2 += next * next;
-                *zv = next;
-            }
+        for (zv, iv) in z.iter_mut().zip(&zinv) {
+            let next = *zv * a + iv * b;
+            diff2 += (next - *zv) * (next - *zv);
+            next2 += next * next;
+            *zv = next;
         }
         change = (diff2 / next2).sqrt();
         if !change.is_finite() {

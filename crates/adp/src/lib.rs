@@ -21,6 +21,7 @@
 
 mod care;
 mod check;
+mod dense;
 mod error;
 mod kleinman;
 mod lyap;

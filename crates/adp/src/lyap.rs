@@ -1,8 +1,8 @@
 //! The continuous Lyapunov equation AᵀP + PA + Q = 0.
 
 use crate::AdpError;
-use crate::check::{max_real_eig, shape, square, symmetrize};
-use faer::linalg::solvers::DenseSolveCore;
+use crate::check::{max_real_eig, shape, square};
+use crate::dense;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
@@ -51,33 +51,32 @@ pub fn lyap_residual(A: MatRef<'_, f64>, Q: MatRef<'_, f64>, P: MatRef<'_, f64>)
     if den == 0.0 { 0.0 } else { r.norm_l2() / den }
 }
 
-/// The sign-function iteration; fails unless A_k → −I, i.e. unless A is Hurwitz.
+/// The sign-function iteration; fails unless A_k → −I, i.e. unless A is Hurwitz. Runs on
+/// column-major buffers with the kernels of [`dense`] (faer beyond their size limit).
 pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
     let n = A.nrows();
-    let mut a = A.to_owned();
-    let mut q = symmetrize(Q);
-    let sym_q = Q.to_owned() == q;
-    if !sym_q {
-        q = Q.to_owned();
-    }
+    let col_major = |m: MatRef<'_, f64>| -> Vec<f64> { (0..n * n).map(|k| m[(k % n, k / n)]).collect() };
+    let mut a = col_major(A);
+    let sym_q = (0..n).all(|j| (0..j).all(|i| Q[(i, j)] == Q[(j, i)]));
+    // An exactly symmetric Q keeps its iterates exactly symmetric (re-symmetrised each step).
+    let mut q = col_major(Q);
+    let (mut ainv, mut qa, mut aqa) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
+    let mut work = Vec::new();
     for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = a.partial_piv_lu();
-        let u = lu.U();
-        let log_det: f64 = (0..n).map(|i| u[(i, i)].abs().ln()).sum();
-        if !log_det.is_finite() {
+        let lu = dense::inverse_into(&a, n, &mut ainv, &mut work);
+        if !lu.log_abs_det.is_finite() {
             return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });
         }
-        let c = (log_det / n as f64).exp();
-        let ainv = lu.inverse();
-        let qa = &q * &ainv;
-        let aqa = ainv.transpose() * &qa;
+        let c = (lu.log_abs_det / n as f64).exp();
+        dense::square_product(&mut qa, &q, &ainv, n, false);
+        dense::square_product(&mut aqa, &ainv, &qa, n, true);
         // A ← (A/c + cA⁻¹)/2 and Q ← (Q/c + cA⁻ᵀQA⁻¹)/2 in place, with ‖A_new − A‖_F, ‖A_new‖_F
         // and ‖A_new + I‖_F accumulated in the same pass (no temporaries: at n ≥ 50 the
         // element-wise matrix expressions cost as much as the factorisation).
         let (h, g) = (0.5 / c, 0.5 * c);
         let (mut diff2, mut next2, mut dist2) = (0.0, 0.0, 0.0);
-        for j in 0..n {
-            for (i, (av, iv)) in a.col_as_slice_mut(j).iter_mut().zip(ainv.col_as_slice(j)).enumerate() {
+        for (j, (acol, icol)) in a.chunks_exact_mut(n).zip(ainv.chunks_exact(n)).enumerate() {
+            for (i, (av, iv)) in acol.iter_mut().zip(icol).enumerate() {
                 let next = *av * h + iv * g;
                 diff2 += (next - *av) * (next - *av);
                 next2 += next * next;
@@ -85,12 +84,18 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
                 dist2 += d * d;
                 *av = next;
             }
-            for (qv, mv) in q.col_as_slice_mut(j).iter_mut().zip(aqa.col_as_slice(j)) {
-                *qv = *qv * h + mv * g;
-            }
+        }
+        for (qv, mv) in q.iter_mut().zip(&aqa) {
+            *qv = *qv * h + mv * g;
         }
         if sym_q {
-            q = symmetrize(q.as_ref());
+            for j in 0..n {
+                for i in 0..j {
+                    let m = 0.5 * (q[i + j * n] + q[j + i * n]);
+                    q[i + j * n] = m;
+                    q[j + i * n] = m;
+                }
+            }
         }
         let change = (diff2 / next2).sqrt();
         if change < 1e-13 || dist2.sqrt() < 1e-14 * (n as f64).sqrt() {
@@ -104,7 +109,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
                 });
             }
             // The invariant A_kᵀP + PA_k + Q_k = 0 makes P = Q_∞/2 exact up to round-off.
-            return Ok((q * 0.5, it));
+            return Ok((Mat::from_fn(n, n, |i, j| 0.5 * q[i + j * n]), it));
         }
     }
     Err(AdpError::NotConverged { method: "lyap sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: f64::NAN, tolerance: 1e-13 })
