@@ -3,7 +3,7 @@
 
 use crate::common::{load, mat_f64};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
-use adp::{AdpError, KleinmanOptions, care, kleinman, lyap, lyap_residual, mat_from_row_major};
+use adp::{AdpError, CareOptions, KleinmanOptions, care, care_with, kleinman, lyap, lyap_residual, mat_from_row_major};
 use faer::Mat;
 use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 
@@ -30,12 +30,39 @@ fn carex_cases_match_their_references() {
         let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let err = rel(&sol.X, &x_ref);
         eprintln!(
-            "CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, cond {:.2e}",
-            sol.sign_iterations, sol.newton_steps, sol.subspace_condition
+            "CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, twofold {}, cond {:.2e}",
+            sol.sign_iterations, sol.newton_steps, sol.twofold_steps, sol.subspace_condition
         );
         assert!(err <= tol, "{name}: relative error {err:e} > {tol:e}");
         assert!(sol.closed_loop_max_real < 0.0, "{name}");
     }
+}
+
+#[test]
+fn twofold_refinement_reaches_the_references_to_working_precision() {
+    // With the refinement always on, X converges to the double nearest the true solution
+    // whatever the conditioning: the references are multiprecision, so each case must agree to a
+    // few ε. 8ε leaves a factor 14 over the largest error measured (1.3e-16, pycontrol).
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
+    let always = CareOptions { twofold_below: f64::INFINITY };
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        let case = load(&format!("care/{name}"));
+        let (a, b, q, r, x_ref) = (mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"]), mat(&case["X_ref"]));
+        let sol = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &always).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let err = rel(&sol.X, &x_ref);
+        assert!(sol.twofold_steps >= 1, "{name}");
+        assert!(err <= 8.0 * f64::EPSILON, "{name}: relative error {err:e} after {} twofold steps", sol.twofold_steps);
+    }
+    // The option is checked; off means off.
+    let case = load("care/carex_2_4.json");
+    let (a, b, q, r) = (mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"]));
+    for bad in [-1.0, f64::NAN] {
+        let e = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: bad });
+        assert!(matches!(e, Err(AdpError::InvalidParameter { name: "twofold_below", .. })), "{bad}: {e:?}");
+    }
+    let off = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: 0.0 }).unwrap();
+    assert_eq!(off.twofold_steps, 0);
 }
 
 #[test]

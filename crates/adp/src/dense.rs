@@ -21,11 +21,7 @@ pub(crate) struct LuSummary {
     pub umin: f64,
 }
 
-/// y ← y − f·x over the common length.
-#[inline]
-fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
-    y.iter_mut().zip(x).for_each(|(yi, xi)| *yi -= f * xi);
-}
+use crate::small::{axpy, dot, reflector};
 
 /// Overwrites the n × n matrix `a` by its inverse: LU with partial pivoting (right-looking,
 /// unblocked: getf2), then U⁻¹ in place (trti2), then A⁻¹ from A⁻¹L = U⁻¹ with the column
@@ -188,9 +184,84 @@ pub(crate) fn matmul_tn(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize)
     assert!(a.len() == r * k && b.len().is_multiple_of(k.max(1)) && c.len() == r * (b.len() / k.max(1)), "matmul_tn shapes");
     for (cj, bj) in c.chunks_exact_mut(r.max(1)).zip(b.chunks_exact(k.max(1))) {
         for (v, ai) in cj.iter_mut().zip(a.chunks_exact(k.max(1))) {
-            *v = crate::small::dot(ai, bj);
+            *v = dot(ai, bj);
         }
     }
+}
+
+/// min ‖AY − B‖_F by Householder QR with column pivoting (Businger-Golub, norms recomputed)
+/// for the column-major A (rows × cols, rows ≥ cols, overwritten by R), B (rows × nrhs,
+/// overwritten by QᵀB) and the solution Y (cols × nrhs). Returns (max, min) of |R_ii|; the
+/// condition of the basis is their ratio. If a pivot column is exactly zero, min is 0 and Y is
+/// not written.
+///
+/// # Panics
+/// If rows > [`MAX_SMALL`], rows < cols or the slice lengths do not match (internal invariant).
+#[track_caller]
+pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], y: &mut [f64], rows: usize, cols: usize) -> (f64, f64) {
+    let nrhs = b.len() / rows.max(1);
+    assert!(
+        rows <= MAX_SMALL && cols <= rows && a.len() == rows * cols && b.len() == rows * nrhs && y.len() == cols * nrhs,
+        "pivoted_lstsq shapes"
+    );
+    let mut perm = [0usize; MAX_SMALL];
+    perm.iter_mut().enumerate().for_each(|(j, p)| *p = j);
+    let (mut rmax, mut rmin) = (0.0f64, f64::INFINITY);
+    for j in 0..cols {
+        let mut p = j;
+        let mut best = -1.0;
+        for (c, col) in a.chunks_exact(rows).enumerate().skip(j) {
+            let nrm2 = dot(&col[j..], &col[j..]);
+            if nrm2 > best {
+                (p, best) = (c, nrm2);
+            }
+        }
+        if p != j {
+            let (lo, hi) = a.split_at_mut(p * rows);
+            lo[j * rows..(j + 1) * rows].swap_with_slice(&mut hi[..rows]);
+            perm.swap(j, p);
+        }
+        let (head, tail) = a.split_at_mut((j + 1) * rows);
+        let x = &mut head[j * rows + j..];
+        let Some((alpha, _, tau)) = reflector(x) else { return (rmax, 0.0) };
+        for c in tail.chunks_exact_mut(rows).chain(b.chunks_exact_mut(rows)) {
+            let c = &mut c[j..];
+            axpy(dot(x, c) / tau, x, c);
+        }
+        x[0] = alpha;
+        x[1..].iter_mut().for_each(|v| *v = 0.0);
+        rmax = rmax.max(alpha.abs());
+        rmin = rmin.min(alpha.abs());
+    }
+    let mut z = [0.0; MAX_SMALL];
+    for (bc, yc) in b.chunks_exact(rows).zip(y.chunks_exact_mut(cols.max(1))) {
+        for i in (0..cols).rev() {
+            let mut v = bc[i];
+            for jj in i + 1..cols {
+                v -= a[jj * rows + i] * z[jj];
+            }
+            z[i] = v / a[i * rows + i];
+        }
+        for j in 0..cols {
+            yc[perm[j]] = z[j];
+        }
+    }
+    (rmax, rmin)
+}
+
+/// ‖v‖₂ of a slice (a matrix's Frobenius norm), by a plain sum of squares, rescaled by the
+/// largest |v_i| only when that sum over- or underflows.
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    let s = dot(v, v);
+    if s.is_finite() && s > 1e-280 {
+        return s.sqrt();
+    }
+    let m = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    let r = 1.0 / m;
+    m * v.iter().map(|x| (x * r) * (x * r)).sum::<f64>().sqrt()
 }
 
 /// Eigenvalues (re, im) of the real n × n matrix `a` (column-major, overwritten), complex ones
@@ -260,7 +331,7 @@ fn hessenberg(a: &mut [f64], n: usize) {
     for k in 0..n.saturating_sub(2) {
         let m = n - k - 1;
         let x = &a[k * n + k + 1..(k + 1) * n];
-        let norm = crate::small::dot(x, x).sqrt();
+        let norm = dot(x, x).sqrt();
         if norm == 0.0 {
             continue;
         }
@@ -272,7 +343,7 @@ fn hessenberg(a: &mut [f64], n: usize) {
         // Left: rows k+1.. of columns k.. ← (I − vvᵀ/τ)·(·).
         for c in a.chunks_exact_mut(n).skip(k) {
             let y = &mut c[k + 1..];
-            let f = crate::small::dot(v, y) / tau;
+            let f = dot(v, y) / tau;
             axpy(f, v, y);
         }
         // Right: columns k+1.. of every row ← (·)(I − vvᵀ/τ): A ← A − (A v)vᵀ/τ.

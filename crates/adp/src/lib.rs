@@ -27,8 +27,9 @@ mod kleinman;
 mod lyap;
 pub mod radp;
 mod small;
+mod twofold;
 
-pub use care::{CareSolution, care};
+pub use care::{CareOptions, CareSolution, care, care_with};
 pub use error::AdpError;
 pub use kleinman::{KleinmanOptions, KleinmanResult, kleinman};
 pub use lyap::{LyapSolution, MAX_KRONECKER_N, lyap, lyap_residual};

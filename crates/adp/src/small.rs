@@ -30,14 +30,14 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// y ← y − f·x over the common length.
 #[inline]
-fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
+pub(crate) fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
     y.iter_mut().zip(x).for_each(|(yi, xi)| *yi -= f * xi);
 }
 
 /// Householder reflector of the column `x` in place: on return x = [α, v_1, …] where the
 /// reflector is H = I − vvᵀ/τ with v = [x_0 − α, v_1, …]. Returns (α, v_0, τ), or None if x = 0.
 #[inline]
-fn reflector(x: &mut [f64]) -> Option<(f64, f64, f64)> {
+pub(crate) fn reflector(x: &mut [f64]) -> Option<(f64, f64, f64)> {
     let norm = dot(x, x).sqrt();
     if norm == 0.0 {
         return None;
