@@ -529,6 +529,7 @@ mod tests {
     use crate::radp::SplitMix64;
     use faer::Mat;
     use faer::linalg::solvers::DenseSolveCore;
+    use faer::prelude::SolveLstsq;
 
     fn random(rng: &mut SplitMix64, n: usize) -> Vec<f64> {
         (0..n * n).map(|_| rng.next_f64() - 0.5).collect()
@@ -601,6 +602,45 @@ mod tests {
                 assert!((ours_tn[i + j * r] - reference[(i, j)]).abs() < 1e-14);
             }
         }
+    }
+
+    #[test]
+    fn pivoted_lstsq_matches_faer_with_many_right_hand_sides() {
+        // Second method: faer's column-pivoted QR on the same seeded 20 × 10 system with 10
+        // right-hand sides and columns graded over 4 decades (κ ~ 1e4): both backward stable,
+        // so the solutions agree to ~κε relative (1e-10 leaves a factor 100), and the extreme
+        // |R_ii| are those of faer's R (unique up to sign given the same pivot order) to 1e-12.
+        let mut rng = SplitMix64::new(17);
+        let (rows, cols) = (20, 10);
+        let a: Vec<f64> = (0..rows * cols).map(|k| (rng.next_f64() - 0.5) * 10f64.powf(-4.0 * (k / rows) as f64 / cols as f64)).collect();
+        let b: Vec<f64> = (0..rows * cols).map(|_| rng.next_f64() - 0.5).collect();
+        let fa = Mat::from_fn(rows, cols, |i, j| a[i + j * rows]);
+        let fb = Mat::from_fn(rows, cols, |i, j| b[i + j * rows]);
+        let qr = fa.col_piv_qr();
+        let reference = qr.solve_lstsq(&fb);
+        let rd = qr.thin_R();
+        let (fmax, fmin) = (0..cols).fold((0.0f64, f64::INFINITY), |(x, y), i| (x.max(rd[(i, i)].abs()), y.min(rd[(i, i)].abs())));
+        let (mut a1, mut b1, mut y) = (a.clone(), b.clone(), vec![0.0; cols * cols]);
+        let (rmax, rmin) = pivoted_lstsq(&mut a1, &mut b1, &mut y, rows, cols);
+        assert!((rmax - fmax).abs() < 1e-12 * fmax && (rmin - fmin).abs() < 1e-12 * fmax, "{rmax} {rmin} vs {fmax} {fmin}");
+        let ours = Mat::from_fn(cols, cols, |i, j| y[i + j * cols]);
+        assert!((&ours - &reference).norm_l2() < 1e-10 * reference.norm_l2());
+        // A zero column is reported, not divided by.
+        let mut z = vec![0.0; rows * 2];
+        z[..rows].copy_from_slice(&a[..rows]);
+        let (_, zmin) = pivoted_lstsq(&mut z, &mut b[..rows].to_vec(), &mut [0.0; 2], rows, 2);
+        assert_eq!(zmin, 0.0);
+    }
+
+    #[test]
+    fn norm_is_the_frobenius_norm_without_overflow() {
+        // Analytic: ‖(3, 4)‖ = 5 at any power-of-two scale (exact), including scales where the
+        // squares over- or underflow.
+        for s in [1.0, 2f64.powi(600), 2f64.powi(-600), 2f64.powi(1000)] {
+            assert_eq!(norm(&[3.0 * s, -4.0 * s]), 5.0 * s);
+        }
+        assert_eq!(norm(&[]), 0.0);
+        assert_eq!(norm(&[0.0, 0.0]), 0.0);
     }
 
     /// Sorted (re, im) for comparing spectra.
