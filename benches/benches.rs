@@ -2,7 +2,7 @@
 #![allow(missing_docs, non_snake_case)]
 
 use adp::radp::{RadpData, RadpOptions, SplitMix64, integrand_len, radp, write_integrand};
-use adp::{care, lyap};
+use adp::{CareOptions, care, care_with, lyap};
 use composite::{ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, learn, run};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
@@ -73,6 +73,14 @@ fn adp_benches(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
             bch.iter(|| care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap())
         });
+        if n <= 50 {
+            // The price of the twofold-precision refinement when forced on (by default it runs
+            // only near the imaginary axis, which these problems are not).
+            let always = CareOptions { twofold_below: f64::INFINITY };
+            g.bench_with_input(BenchmarkId::new("twofold_always", n), &n, |bch, _| {
+                bch.iter(|| care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &always).unwrap())
+            });
+        }
     }
     g.finish();
     let mut g = c.benchmark_group("adp/lyap");

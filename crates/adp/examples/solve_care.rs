@@ -26,6 +26,9 @@ fn main() {
             "normalised_residual": sol.normalised_residual,
             "closed_loop_max_real": sol.closed_loop_max_real,
             "subspace_condition": sol.subspace_condition,
+            "sign_iterations": sol.sign_iterations,
+            "newton_steps": sol.newton_steps,
+            "twofold_steps": sol.twofold_steps,
             "relative_error_vs_X_ref": err,
             "solve_time_s": seconds,
         }))

@@ -11,7 +11,9 @@ use faer::{Mat, MatRef};
 
 const MAX_SIGN_ITERATIONS: usize = 100;
 const MAX_NEWTON_STEPS: usize = 6;
-const MAX_TWOFOLD_STEPS: usize = 4;
+/// Each twofold correction contracts the error by the relative accuracy of its Lyapunov solve (CAREX
+/// 2.4, with max Re λ = −1.4e-7: by 1e-2 to 1e-4 a step, four steps); ten leave room for harder cases.
+const MAX_TWOFOLD_STEPS: usize = 10;
 
 /// Options of [`care_with`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -219,7 +221,7 @@ fn solve(
     let mut x = Mat::from_fn(n, n, |i, j| x[i + j * n]);
     let mut k = &rinv * B.transpose() * &x;
     let mut acl = A - B * &k;
-    let mut closed_loop_eigenvalues = eigenvalues(acl.as_ref())?;
+    let mut closed_loop_eigenvalues = dense::eigenvalues_of(acl.as_ref(), "closed-loop eigenvalues")?;
     let mut closed_loop_max_real = closed_loop_eigenvalues.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     // A residual at round-off level guarantees a small error only when the closed-loop
     // Lyapunov operator L(E) = A_clᵀE + EA_cl is well conditioned; ‖L⁻¹‖ ≥ 1/(2|max Re λ(A_cl)|).
@@ -234,7 +236,7 @@ fn solve(
             res = work.residual(&a, &gc, &qc, &col_major(x.as_ref()), n);
             k = &rinv * B.transpose() * &x;
             acl = A - B * &k;
-            closed_loop_eigenvalues = eigenvalues(acl.as_ref())?;
+            closed_loop_eigenvalues = dense::eigenvalues_of(acl.as_ref(), "closed-loop eigenvalues")?;
             closed_loop_max_real = closed_loop_eigenvalues.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
         }
     }
@@ -385,20 +387,6 @@ fn refine_twofold(data: &TwofoldData<'_>, A: MatRef<'_, f64>, G: MatRef<'_, f64>
     MAX_TWOFOLD_STEPS
 }
 
-/// Eigenvalues (re, im) of a square matrix: the small kernel of [`dense`] up to its size limit
-/// (faer if that QR iteration does not converge), faer beyond.
-pub(crate) fn eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<(f64, f64)>, AdpError> {
-    let n = a.nrows();
-    if n <= dense::MAX_SMALL {
-        let mut buf: Vec<f64> = (0..n * n).map(|k| a[(k % n, k / n)]).collect();
-        if let Some(ev) = dense::eigenvalues(&mut buf, n) {
-            return Ok(ev);
-        }
-    }
-    let ev = a.eigenvalues().map_err(|_| AdpError::Decomposition { what: "closed-loop eigenvalues" })?;
-    Ok(ev.iter().map(|z| (z.re, z.im)).collect())
-}
-
 /// The matrix sign function of the column-major n2 × n2 `z` by the scaled Newton iteration.
 fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
     let mut zinv = vec![0.0; n2 * n2];
@@ -444,10 +432,9 @@ fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
 fn pbh_stabilisable(A: MatRef<'_, f64>, B: MatRef<'_, f64>) -> Result<(), AdpError> {
     let n = A.nrows();
     let m = B.ncols();
-    let ev = A.eigenvalues().map_err(|_| AdpError::Decomposition { what: "eigenvalues of A" })?;
+    let ev = dense::eigenvalues_of(A, "eigenvalues of A")?;
     let scale = (A.norm_l2().powi(2) + B.norm_l2().powi(2)).sqrt().max(1.0);
-    for lam in ev.iter().filter(|z| z.re >= 0.0) {
-        let (a, b) = (lam.re, lam.im);
+    for &(a, b) in ev.iter().filter(|z| z.0 >= 0.0) {
         let mut e = Mat::<f64>::zeros(2 * n, 2 * (n + m));
         for i in 0..n {
             for j in 0..n {

@@ -79,8 +79,8 @@ pub(crate) fn symmetrize(m: MatRef<'_, f64>) -> Mat<f64> {
 
 /// Max real part of the eigenvalues of a square matrix.
 pub(crate) fn max_real_eig(m: MatRef<'_, f64>) -> Result<f64, AdpError> {
-    let ev = m.eigenvalues().map_err(|_| AdpError::Decomposition { what: "eigenvalues" })?;
-    Ok(ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max))
+    let ev = crate::dense::eigenvalues_of(m, "eigenvalues")?;
+    Ok(ev.iter().map(|z| z.0).fold(f64::NEG_INFINITY, f64::max))
 }
 
 /// The weights and initial gain of a policy iteration: Q (n×n, symmetric PSD), R (m×m, symmetric

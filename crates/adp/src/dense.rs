@@ -282,6 +282,20 @@ pub(crate) fn eigenvalues(a: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
     hqr(a, n)
 }
 
+/// Eigenvalues (re, im) of a square faer matrix: [`eigenvalues`] up to [`MAX_SMALL`] (faer if
+/// its QR iteration does not converge), faer's beyond; `what` names the matrix in the error.
+pub(crate) fn eigenvalues_of(a: faer::MatRef<'_, f64>, what: &'static str) -> Result<Vec<(f64, f64)>, crate::AdpError> {
+    let n = a.nrows();
+    if n <= MAX_SMALL {
+        let mut buf: Vec<f64> = (0..n * n).map(|k| a[(k % n, k / n)]).collect();
+        if let Some(ev) = eigenvalues(&mut buf, n) {
+            return Ok(ev);
+        }
+    }
+    let ev = a.eigenvalues().map_err(|_| crate::AdpError::Decomposition { what })?;
+    Ok(ev.iter().map(|z| (z.re, z.im)).collect())
+}
+
 /// EISPACK balanc without permutations (radix 2): scales row i by 1/f and column i by f until
 /// every row and column norm pair is within a factor 2 (the eigenvalues are unchanged exactly).
 fn balance(a: &mut [f64], n: usize) {
