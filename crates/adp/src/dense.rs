@@ -21,7 +21,7 @@ pub(crate) struct LuSummary {
     pub umin: f64,
 }
 
-use crate::small::{axpy, dot, reflector};
+use crate::small::{axpy, dot};
 
 /// Overwrites the n × n matrix `a` by its inverse: LU with partial pivoting (right-looking,
 /// unblocked: getf2), then U⁻¹ in place (trti2), then A⁻¹ from A⁻¹L = U⁻¹ with the column
@@ -199,54 +199,12 @@ pub(crate) fn matmul_tn(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize)
 /// If rows > [`MAX_SMALL`], rows < cols or the slice lengths do not match (internal invariant).
 #[track_caller]
 pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], y: &mut [f64], rows: usize, cols: usize) -> (f64, f64) {
-    let nrhs = b.len() / rows.max(1);
-    assert!(
-        rows <= MAX_SMALL && cols <= rows && a.len() == rows * cols && b.len() == rows * nrhs && y.len() == cols * nrhs,
-        "pivoted_lstsq shapes"
-    );
-    let mut perm = [0usize; MAX_SMALL];
-    perm.iter_mut().enumerate().for_each(|(j, p)| *p = j);
-    let (mut rmax, mut rmin) = (0.0f64, f64::INFINITY);
-    for j in 0..cols {
-        let mut p = j;
-        let mut best = -1.0;
-        for (c, col) in a.chunks_exact(rows).enumerate().skip(j) {
-            let nrm2 = dot(&col[j..], &col[j..]);
-            if nrm2 > best {
-                (p, best) = (c, nrm2);
-            }
-        }
-        if p != j {
-            let (lo, hi) = a.split_at_mut(p * rows);
-            lo[j * rows..(j + 1) * rows].swap_with_slice(&mut hi[..rows]);
-            perm.swap(j, p);
-        }
-        let (head, tail) = a.split_at_mut((j + 1) * rows);
-        let x = &mut head[j * rows + j..];
-        let Some((alpha, _, tau)) = reflector(x) else { return (rmax, 0.0) };
-        for c in tail.chunks_exact_mut(rows).chain(b.chunks_exact_mut(rows)) {
-            let c = &mut c[j..];
-            axpy(dot(x, c) / tau, x, c);
-        }
-        x[0] = alpha;
-        x[1..].iter_mut().for_each(|v| *v = 0.0);
-        rmax = rmax.max(alpha.abs());
-        rmin = rmin.min(alpha.abs());
+    assert!(rows <= MAX_SMALL && cols <= rows, "pivoted_lstsq shapes");
+    let (mut perm, mut r_diag) = ([0usize; MAX_SMALL], [0.0; MAX_SMALL]);
+    if !crate::small::pivoted_qr_solve(a, b, y, rows, cols, &mut perm[..cols], &mut r_diag[..cols]) {
+        return (0.0, 0.0);
     }
-    let mut z = [0.0; MAX_SMALL];
-    for (bc, yc) in b.chunks_exact(rows).zip(y.chunks_exact_mut(cols.max(1))) {
-        for i in (0..cols).rev() {
-            let mut v = bc[i];
-            for jj in i + 1..cols {
-                v -= a[jj * rows + i] * z[jj];
-            }
-            z[i] = v / a[i * rows + i];
-        }
-        for j in 0..cols {
-            yc[perm[j]] = z[j];
-        }
-    }
-    (rmax, rmin)
+    r_diag[..cols].iter().fold((0.0f64, f64::INFINITY), |(x, m), &d| (x.max(d), m.min(d)))
 }
 
 /// ‖v‖₂ of a slice (a matrix's Frobenius norm), by a plain sum of squares, rescaled by the

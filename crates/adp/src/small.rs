@@ -37,7 +37,7 @@ pub(crate) fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
 /// Householder reflector of the column `x` in place: on return x = [α, v_1, …] where the
 /// reflector is H = I − vvᵀ/τ with v = [x_0 − α, v_1, …]. Returns (α, v_0, τ), or None if x = 0.
 #[inline]
-pub(crate) fn reflector(x: &mut [f64]) -> Option<(f64, f64, f64)> {
+fn reflector(x: &mut [f64]) -> Option<(f64, f64, f64)> {
     let norm = dot(x, x).sqrt();
     if norm == 0.0 {
         return None;
@@ -103,13 +103,47 @@ impl SmallLstsq {
 #[track_caller]
 pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usize) -> Option<SmallLstsq> {
     assert!(cols <= MAX_COLS && a.len() == rows * cols && b.len() == rows, "pivoted_lstsq shapes");
+    let mut out = SmallLstsq { y: [0.0; MAX_COLS], r_diag: [0.0; MAX_COLS], perm: [0; MAX_COLS], cols, k: rows.min(cols) };
+    let ok = pivoted_qr_solve(a, b, &mut out.y[..cols], rows, cols, &mut out.perm[..cols], &mut out.r_diag[..cols]);
+    ok.then_some(out)
+}
+
+/// Largest number of columns of [`pivoted_qr_solve`].
+pub(crate) const MAX_QR_COLS: usize = 32;
+
+/// The pivoted QR least squares shared by the small solvers: Householder QR with column pivoting
+/// (Businger-Golub, the remaining norms recomputed: exact, and cheap at these sizes) of the
+/// column-major rows × cols `a` (overwritten by R, zeros below), applied to every column of the
+/// rows × nrhs `b` (overwritten by QᵀB); then back substitution on the leading k × k triangle,
+/// k = min(rows, cols), into `y` (cols × nrhs, in the original column order, zero beyond k).
+/// `perm[j]` is the column of A that became column j of R and `r_diag[j]` = |R_jj|. Returns
+/// false, with `y` not written, if a pivot column is exactly zero.
+///
+/// # Panics
+/// If cols > [`MAX_QR_COLS`] or the slice lengths do not match (internal invariant).
+#[track_caller]
+pub(crate) fn pivoted_qr_solve(
+    a: &mut [f64],
+    b: &mut [f64],
+    y: &mut [f64],
+    rows: usize,
+    cols: usize,
+    perm: &mut [usize],
+    r_diag: &mut [f64],
+) -> bool {
+    let nrhs = b.len() / rows.max(1);
+    assert!(
+        cols <= MAX_QR_COLS
+            && a.len() == rows * cols
+            && b.len() == rows * nrhs
+            && y.len() == cols * nrhs
+            && perm.len() == cols
+            && r_diag.len() >= rows.min(cols),
+        "pivoted_qr_solve shapes"
+    );
     let k = rows.min(cols);
-    let mut out = SmallLstsq { y: [0.0; MAX_COLS], r_diag: [0.0; MAX_COLS], perm: [0; MAX_COLS], cols, k };
-    for (j, p) in out.perm.iter_mut().enumerate() {
-        *p = j;
-    }
+    perm.iter_mut().enumerate().for_each(|(j, p)| *p = j);
     for j in 0..k {
-        // Pivot: the remaining column of largest norm below row j (recomputed: exact, cheap here).
         let mut p = j;
         let mut best = -1.0;
         for (c, col) in a.chunks_exact(rows).enumerate().skip(j) {
@@ -121,34 +155,33 @@ pub(crate) fn pivoted_lstsq(a: &mut [f64], b: &mut [f64], rows: usize, cols: usi
         if p != j {
             let (lo, hi) = a.split_at_mut(p * rows);
             lo[j * rows..(j + 1) * rows].swap_with_slice(&mut hi[..rows]);
-            out.perm.swap(j, p);
+            perm.swap(j, p);
         }
         let (head, tail) = a.split_at_mut((j + 1) * rows);
         let x = &mut head[j * rows + j..];
-        let (alpha, _, tau) = reflector(x)?;
-        for y in tail.chunks_exact_mut(rows) {
-            let y = &mut y[j..];
-            axpy(dot(x, y) / tau, x, y);
+        let Some((alpha, _, tau)) = reflector(x) else { return false };
+        for c in tail.chunks_exact_mut(rows).chain(b.chunks_exact_mut(rows)) {
+            let c = &mut c[j..];
+            axpy(dot(x, c) / tau, x, c);
         }
-        let bj = &mut b[j..];
-        axpy(dot(x, bj) / tau, x, bj);
         x[0] = alpha;
         x[1..].iter_mut().for_each(|v| *v = 0.0);
-        out.r_diag[j] = alpha.abs();
+        r_diag[j] = alpha.abs();
     }
-    // Back substitution on the leading k × k triangle (cols ≤ rows here).
-    let mut z = [0.0; MAX_COLS];
-    for i in (0..k).rev() {
-        let mut v = b[i];
-        for jj in i + 1..k {
-            v -= a[jj * rows + i] * z[jj];
+    let mut z = [0.0; MAX_QR_COLS];
+    for (bc, yc) in b.chunks_exact(rows).zip(y.chunks_exact_mut(cols.max(1))) {
+        for i in (0..k).rev() {
+            let mut v = bc[i];
+            for jj in i + 1..k {
+                v -= a[jj * rows + i] * z[jj];
+            }
+            z[i] = v / a[i * rows + i];
         }
-        z[i] = v / a[i * rows + i];
+        for j in 0..cols {
+            yc[perm[j]] = z[j];
+        }
     }
-    for j in 0..cols {
-        out.y[out.perm[j]] = z[j];
-    }
-    Some(out)
+    true
 }
 
 /// Singular values of the column-major rows × cols matrix `a` (overwritten) by one-sided Jacobi
