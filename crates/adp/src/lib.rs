@@ -4,7 +4,9 @@
 //! ∫xᵀQx + uᵀRu (the paper's section 3.1, eqs. (12)-(29); DESIGN.md §5), on faer:
 //!
 //! - [`lyap()`]: AᵀP + PA + Q = 0;
-//! - [`care()`]: the stabilising solution of AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (eq. (14));
+//! - [`care()`]: the stabilising solution of AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (eq. (14)), refined
+//!   near the imaginary axis with a residual in twice the working precision ([`care_with`] and
+//!   [`CareOptions`] set when);
 //! - [`kleinman()`]: Kleinman's iteration (19)-(20) from a stabilising K_0;
 //! - [`radp`]: the data-driven off-policy RADP of Jiang & Jiang (Automatica 48 (2012)
 //!   2699-2704), which learns the same iterates from trajectory data with no knowledge of A, B,
