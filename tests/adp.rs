@@ -89,6 +89,32 @@ fn lyap_by_residual_and_against_care() {
     assert!(matches!(lyap(a.as_ref(), q.as_ref()), Err(AdpError::Singular { .. })));
 }
 
+#[test]
+fn care_across_the_small_kernel_boundary() {
+    // n = 15, 16 run the sign iteration on the small kernels (2n ≤ 32), n = 17, 18 on faer.
+    // Independent checks on both sides: the residual (to 1e-13 normalised, 100× over the
+    // ~1e-15 measured) and the closed-loop spectrum recomputed by faer's eigensolver, not ours.
+    use faer::linalg::solvers::DenseSolveCore;
+    let mut rng = adp::radp::SplitMix64::new(31);
+    for n in 15..=18 {
+        let m = 2;
+        let mut rnd = || rng.next_f64() - 0.5;
+        let scale = (12.0 / n as f64).sqrt();
+        let a = Mat::from_fn(n, n, |_, _| scale * rnd());
+        let b = Mat::from_fn(n, m, |_, _| rnd());
+        let (q, r) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(m, m));
+        let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap();
+        assert!(sol.normalised_residual < 1e-13, "n = {n}: {}", sol.normalised_residual);
+        let g = &b * r.partial_piv_lu().inverse() * b.transpose();
+        let res = a.transpose() * &sol.X + &sol.X * &a - &sol.X * &g * &sol.X + &q;
+        let den = q.norm_l2() + 2.0 * a.norm_l2() * sol.X.norm_l2() + sol.X.norm_l2().powi(2) * g.norm_l2();
+        assert!(res.norm_l2() / den < 1e-13, "n = {n}: recomputed residual");
+        let acl = &a - &b * &sol.K;
+        let max_re = acl.eigenvalues().unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+        assert!(max_re < 0.0 && (max_re - sol.closed_loop_max_real).abs() < 1e-10, "n = {n}: {max_re} vs {}", sol.closed_loop_max_real);
+    }
+}
+
 /// (A, B, Q, R, K_0) of the default slow problem.
 type Problem = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>);
 
