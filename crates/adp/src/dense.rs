@@ -23,6 +23,28 @@ pub(crate) struct LuSummary {
 
 use crate::small::{axpy, dot};
 
+/// y ← y − Σ_k f_k·a[row0.., k] for the columns of the column-major `a` (leading dimension
+/// `ld`) and the coefficients `f`, four columns per pass over y (so y is loaded and stored once
+/// per four columns instead of once per column).
+#[inline]
+fn gemv_sub(y: &mut [f64], a: &[f64], ld: usize, row0: usize, f: &[f64]) {
+    let len = y.len();
+    let col = |k: usize| &a[k * ld + row0..k * ld + row0 + len];
+    let mut quads = f.chunks_exact(4);
+    let mut k = 0;
+    for q in quads.by_ref() {
+        let (c0, c1, c2, c3) = (col(k), col(k + 1), col(k + 2), col(k + 3));
+        for ((((yv, a0), a1), a2), a3) in y.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+            *yv -= (q[0] * a0 + q[1] * a1) + (q[2] * a2 + q[3] * a3);
+        }
+        k += 4;
+    }
+    for &fk in quads.remainder() {
+        axpy(fk, col(k), y);
+        k += 1;
+    }
+}
+
 /// Overwrites the n × n matrix `a` by its inverse: LU with partial pivoting (right-looking,
 /// unblocked: getf2), then U⁻¹ in place (trti2), then A⁻¹ from A⁻¹L = U⁻¹ with the column
 /// interchanges undone (getri). That is LAPACK's dgetri algorithm. If a pivot is exactly zero,
@@ -93,11 +115,7 @@ pub(crate) fn invert_in_place(a: &mut [f64], n: usize, work: &mut [f64]) -> LuSu
             *wi = *v;
             *v = 0.0;
         }
-        for (ck, &f) in tail.chunks_exact(n).zip(&w[j + 1..n]) {
-            if f != 0.0 {
-                axpy(f, ck, colj);
-            }
-        }
+        gemv_sub(colj, tail, n, 0, &w[j + 1..n]);
     }
     for j in (0..n.saturating_sub(1)).rev() {
         let p = piv[j] as usize;
