@@ -131,7 +131,13 @@ pub fn radp(
     let mut theta = vec![0.0f64; kr_rows * unknowns];
     let mut rhs = vec![0.0f64; kr_rows];
     let mut kr = vec![0.0f64; n * m];
-    let mut work = LstsqWork { data: vec![0.0; kr_rows * unknowns], scale: vec![0.0; unknowns], rhs: vec![0.0; kr_rows], qr: None };
+    let mut work = LstsqWork {
+        data: vec![0.0; kr_rows * unknowns],
+        scale: vec![0.0; unknowns],
+        rhs: vec![0.0; kr_rows],
+        perm: vec![0; unknowns],
+        r_ready: false,
+    };
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
     for _ in 0..options.stop.max_iterations {
@@ -278,13 +284,15 @@ fn unit_columns(a: &mut [f64], rows: usize) {
     unit_columns_into(a, rows, &mut scale);
 }
 
-/// Buffers of [`scaled_lstsq`], allocated once per RADP call; after a small-path solve they hold
-/// the pivoted QR of the scaled Θ_k (R in `data`, the scaling in `scale`) for [`conditions`].
+/// Buffers of [`scaled_lstsq`], allocated once per RADP call; after a solve they hold the pivoted
+/// QR of the scaled Θ_k for [`conditions`]: R in the upper triangle of `data`, column j of R
+/// from column `perm[j]` of Θ_k, the scaling in `scale`.
 struct LstsqWork {
     data: Vec<f64>,
     scale: Vec<f64>,
     rhs: Vec<f64>,
-    qr: Option<small::SmallLstsq>,
+    perm: Vec<usize>,
+    r_ready: bool,
 }
 
 /// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling of the column-major rows × cols
@@ -292,6 +300,7 @@ struct LstsqWork {
 fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWork) -> Result<(Vec<f64>, f64), AdpError> {
     let singular = |rcond: f64| AdpError::Singular { what: "the RADP least-squares matrix Θ_k", rcond };
     w.data.copy_from_slice(a);
+    w.r_ready = false;
     unit_columns_into(&mut w.data, rows, &mut w.scale);
     let z: Vec<f64> = if cols <= small::MAX_COLS && rows >= cols {
         w.rhs.copy_from_slice(b);
@@ -301,7 +310,8 @@ fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWor
         if !(rmin > r0 * 1e2 * f64::EPSILON) {
             return Err(singular(rmin / r0));
         }
-        w.qr = Some(res);
+        w.perm.copy_from_slice(res.perm());
+        w.r_ready = true;
         res.y().to_vec()
     } else {
         let qr = to_mat(&w.data, rows, cols).col_piv_qr();
@@ -312,6 +322,14 @@ fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWor
             return Err(singular(rmin / r0));
         }
         let z = qr.solve_lstsq(to_mat(b, rows, 1));
+        // AP⊤ = QR: column j of R comes from column fwd[j] of A.
+        w.perm.copy_from_slice(qr.P().arrays().0);
+        for j in 0..cols {
+            for i in 0..=j {
+                w.data[j * rows + i] = r[(i, j)];
+            }
+        }
+        w.r_ready = true;
         (0..cols).map(|j| z[(j, 0)]).collect()
     };
     let y: Vec<f64> = z.iter().zip(&w.scale).map(|(z, s)| z * s).collect();
@@ -327,17 +345,22 @@ fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWor
 }
 
 /// 2-norm condition numbers of the last Θ_k (column-major rows × cols `a`), unscaled and after
-/// unit-column scaling. On the small path from the R factor that [`scaled_lstsq`] left in `w`:
-/// with S = Θ diag(s) and SP = QR, σ(S) = σ(R) and σ(Θ) = σ(R diag(1/s_{perm})), so one-sided
-/// Jacobi runs on the two small triangles (transposed, after Drmač-Veselić, for few sweeps).
+/// unit-column scaling, from the R factor that [`scaled_lstsq`] left in `w`: with S = Θ diag(s)
+/// and SP = QR, σ(S) = σ(R) and σ(Θ) = σ(R diag(1/s_{perm})). So the SVDs run on the two
+/// cols × cols triangles, not on the rows × cols Θ: by one-sided Jacobi up to 16 columns
+/// (transposed, after Drmač-Veselić, for few sweeps), by faer beyond.
 fn conditions(a: &[f64], rows: usize, cols: usize, w: &LstsqWork) -> Result<(f64, f64), AdpError> {
     let ratio = |sv: &[f64]| {
         let max = sv.iter().copied().fold(0.0, f64::max);
         let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
         if min > 0.0 && sv.len() == cols { max / min } else { f64::INFINITY }
     };
-    if let (Some(qr), true) = (&w.qr, cols <= small::MAX_COLS && rows >= cols) {
-        let perm = qr.perm();
+    // faer's SVD of a column-major m_rows × cols matrix.
+    let cond = |m: &[f64], m_rows: usize| -> Result<f64, AdpError> {
+        let sv = to_mat(m, m_rows, cols).singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?;
+        Ok(ratio(&sv))
+    };
+    if w.r_ready && rows >= cols {
         // Rᵀ column i = row i of R (cols × cols); the unscaled one divides R's column j by s_{perm j}.
         let mut rt = vec![0.0; cols * cols];
         let mut rt_unscaled = vec![0.0; cols * cols];
@@ -345,20 +368,19 @@ fn conditions(a: &[f64], rows: usize, cols: usize, w: &LstsqWork) -> Result<(f64
             for j in i..cols {
                 let v = w.data[j * rows + i];
                 rt[i * cols + j] = v;
-                rt_unscaled[i * cols + j] = v / w.scale[perm[j]];
+                rt_unscaled[i * cols + j] = v / w.scale[w.perm[j]];
             }
         }
-        let scaled = ratio(&small::singular_values(&mut rt, cols, cols));
-        let unscaled = ratio(&small::singular_values(&mut rt_unscaled, cols, cols));
-        return Ok((unscaled, scaled));
+        if cols <= small::MAX_COLS {
+            let scaled = ratio(&small::singular_values(&mut rt, cols, cols));
+            let unscaled = ratio(&small::singular_values(&mut rt_unscaled, cols, cols));
+            return Ok((unscaled, scaled));
+        }
+        return Ok((cond(&rt_unscaled, cols)?, cond(&rt, cols)?));
     }
-    let cond = |m: &[f64]| -> Result<f64, AdpError> {
-        let sv = to_mat(m, rows, cols).singular_values().map_err(|_| AdpError::Decomposition { what: "singular values of Θ_k" })?;
-        Ok(ratio(&sv))
-    };
     let mut scaled = a.to_vec();
     unit_columns(&mut scaled, rows);
-    Ok((cond(a)?, cond(&scaled)?))
+    Ok((cond(a, rows)?, cond(&scaled, rows)?))
 }
 
 #[cfg(test)]
@@ -368,14 +390,20 @@ mod tests {
     #[test]
     fn conditions_from_the_r_factor_match_faer_svd() {
         // Second method: faer's SVD of Θ and of its unit-column-scaled copy, on seeded graded
-        // 12 × 7 matrices (condition 4, 2e3 and 2e9); 1e-12 relative: both sides are backward
-        // stable on graded columns (measured agreement ~1e-15 at every grade).
+        // 12 × 7 (small path) and 45 × 20 (faer path) matrices (conditions from ~4 to ~2e9);
+        // 1e-12 relative: both sides are backward stable on graded columns (measured agreement
+        // ~1e-15 at every grade).
         let mut rng = crate::radp::SplitMix64::new(17);
-        for grade in [0i32, 1, 3] {
-            let (rows, cols) = (12, 7);
+        for (grade, (rows, cols)) in [0i32, 1, 3].into_iter().flat_map(|g| [(g, (12, 7)), (g, (45, 20))]) {
             let a: Vec<f64> = (0..rows * cols).map(|i| (rng.next_f64() - 0.5) * 10f64.powi(-((i / rows) as i32) * grade / 2)).collect();
             let b: Vec<f64> = (0..rows).map(|_| rng.next_f64()).collect();
-            let mut w = LstsqWork { data: vec![0.0; rows * cols], scale: vec![0.0; cols], rhs: vec![0.0; rows], qr: None };
+            let mut w = LstsqWork {
+                data: vec![0.0; rows * cols],
+                scale: vec![0.0; cols],
+                rhs: vec![0.0; rows],
+                perm: vec![0; cols],
+                r_ready: false,
+            };
             scaled_lstsq(&a, rows, cols, &b, &mut w).unwrap();
             let (cond, scaled) = conditions(&a, rows, cols, &w).unwrap();
             let reference = |m: &[f64]| {
@@ -385,8 +413,11 @@ mod tests {
             let mut sa = a.clone();
             unit_columns(&mut sa, rows);
             let (rc, rs) = (reference(&a), reference(&sa));
-            assert!((cond / rc - 1.0).abs() < 1e-12, "grade {grade}: cond {cond} vs {rc}");
-            assert!((scaled / rs - 1.0).abs() < 1e-12, "grade {grade}: scaled cond {scaled} vs {rs}");
+            // Past 16 columns both sides use faer's (normwise backward stable) SVD, one on R and
+            // one on Θ, so σ_min agrees only to ~κε relative: 10κε there (measured 1e-9 at κ 2e9).
+            let tol = |k: f64| if cols <= small::MAX_COLS { 1e-12 } else { (10.0 * k * f64::EPSILON).max(1e-12) };
+            assert!((cond / rc - 1.0).abs() < tol(rc), "{rows}×{cols}, grade {grade}: cond {cond} vs {rc}");
+            assert!((scaled / rs - 1.0).abs() < tol(rs), "{rows}×{cols}, grade {grade}: scaled cond {scaled} vs {rs}");
         }
     }
 }
