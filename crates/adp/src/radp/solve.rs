@@ -131,13 +131,7 @@ pub fn radp(
     let mut theta = vec![0.0f64; kr_rows * unknowns];
     let mut rhs = vec![0.0f64; kr_rows];
     let mut kr = vec![0.0f64; n * m];
-    let mut work = LstsqWork {
-        data: vec![0.0; kr_rows * unknowns],
-        scale: vec![0.0; unknowns],
-        rhs: vec![0.0; kr_rows],
-        perm: vec![0; unknowns],
-        r_ready: false,
-    };
+    let mut work = LstsqWork::new(kr_rows, unknowns);
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
     for _ in 0..options.stop.max_iterations {
@@ -295,6 +289,13 @@ struct LstsqWork {
     r_ready: bool,
 }
 
+impl LstsqWork {
+    /// Buffers for rows × cols problems.
+    fn new(rows: usize, cols: usize) -> Self {
+        Self { data: vec![0.0; rows * cols], scale: vec![0.0; cols], rhs: vec![0.0; rows], perm: vec![0; cols], r_ready: false }
+    }
+}
+
 /// min ‖Ay − b‖ by column-pivoted QR after unit-column scaling of the column-major rows × cols
 /// matrix `a`; returns y and the residual.
 fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWork) -> Result<(Vec<f64>, f64), AdpError> {
@@ -397,13 +398,7 @@ mod tests {
         for (grade, (rows, cols)) in [0i32, 1, 3].into_iter().flat_map(|g| [(g, (12, 7)), (g, (45, 20))]) {
             let a: Vec<f64> = (0..rows * cols).map(|i| (rng.next_f64() - 0.5) * 10f64.powi(-((i / rows) as i32) * grade / 2)).collect();
             let b: Vec<f64> = (0..rows).map(|_| rng.next_f64()).collect();
-            let mut w = LstsqWork {
-                data: vec![0.0; rows * cols],
-                scale: vec![0.0; cols],
-                rhs: vec![0.0; rows],
-                perm: vec![0; cols],
-                r_ready: false,
-            };
+            let mut w = LstsqWork::new(rows, cols);
             scaled_lstsq(&a, rows, cols, &b, &mut w).unwrap();
             let (cond, scaled) = conditions(&a, rows, cols, &w).unwrap();
             let reference = |m: &[f64]| {
