@@ -353,16 +353,22 @@ fn hessenberg(a: &mut [f64], n: usize) {
 }
 
 /// Eigenvalues of the upper Hessenberg matrix `h` by the double-shift QR of hqr (Numerical
-/// Recipes §11.6), translated with 1-based indices through `at` to keep to the published text.
+/// Recipes §11.6) on a 1-based row-major copy, so that the code keeps to the published text.
 #[allow(clippy::many_single_char_names)]
-fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
-    let idx = |i: usize, j: usize| (i - 1) + (j - 1) * n;
+fn hqr(h: &[f64], n: usize) -> Option<Vec<(f64, f64)>> {
+    // 1-based, row-major copy: a[i][j] = H_ij.
+    let mut a = [[0.0f64; MAX_SMALL + 1]; MAX_SMALL + 1];
+    for (j, col) in h.chunks_exact(n.max(1)).enumerate() {
+        for (i, v) in col.iter().enumerate() {
+            a[i + 1][j + 1] = *v;
+        }
+    }
     let mut wr = [0.0; MAX_SMALL + 1];
     let mut wi = [0.0; MAX_SMALL + 1];
     let mut anorm = 0.0;
     for i in 1..=n {
         for j in i.saturating_sub(1).max(1)..=n {
-            anorm += h[idx(i, j)].abs();
+            anorm += a[i][j].abs();
         }
     }
     let mut nn = n;
@@ -373,24 +379,24 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
         loop {
             let mut l = nn;
             while l >= 2 {
-                let mut s = h[idx(l - 1, l - 1)].abs() + h[idx(l, l)].abs();
+                let mut s = a[l - 1][l - 1].abs() + a[l][l].abs();
                 if s == 0.0 {
                     s = anorm;
                 }
-                if h[idx(l, l - 1)].abs() + s == s {
-                    h[idx(l, l - 1)] = 0.0;
+                if a[l][l - 1].abs() + s == s {
+                    a[l][l - 1] = 0.0;
                     break;
                 }
                 l -= 1;
             }
-            let mut x = h[idx(nn, nn)];
+            let mut x = a[nn][nn];
             if l == nn {
                 wr[nn] = x + t;
                 wi[nn] = 0.0;
                 nn -= 1;
             } else {
-                let mut y = h[idx(nn - 1, nn - 1)];
-                let mut w = h[idx(nn, nn - 1)] * h[idx(nn - 1, nn)];
+                let mut y = a[nn - 1][nn - 1];
+                let mut w = a[nn][nn - 1] * a[nn - 1][nn];
                 if l == nn - 1 {
                     let p = 0.5 * (y - x);
                     let q = p * p + w;
@@ -416,9 +422,9 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
                     if its == 10 || its == 20 {
                         t += x;
                         for i in 1..=nn {
-                            h[idx(i, i)] -= x;
+                            a[i][i] -= x;
                         }
-                        let s = h[idx(nn, nn - 1)].abs() + h[idx(nn - 1, nn - 2)].abs();
+                        let s = a[nn][nn - 1].abs() + a[nn - 1][nn - 2].abs();
                         x = 0.75 * s;
                         y = x;
                         w = -0.4375 * s * s;
@@ -427,12 +433,12 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
                     let (mut p, mut q, mut r): (f64, f64, f64);
                     let mut m = nn - 2;
                     loop {
-                        let z = h[idx(m, m)];
+                        let z = a[m][m];
                         let rr = x - z;
                         let ss = y - z;
-                        p = (rr * ss - w) / h[idx(m + 1, m)] + h[idx(m, m + 1)];
-                        q = h[idx(m + 1, m + 1)] - z - rr - ss;
-                        r = h[idx(m + 2, m + 1)];
+                        p = (rr * ss - w) / a[m + 1][m] + a[m][m + 1];
+                        q = a[m + 1][m + 1] - z - rr - ss;
+                        r = a[m + 2][m + 1];
                         let s = p.abs() + q.abs() + r.abs();
                         p /= s;
                         q /= s;
@@ -440,25 +446,25 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
                         if m == l {
                             break;
                         }
-                        let u = h[idx(m, m - 1)].abs() * (q.abs() + r.abs());
-                        let v = p.abs() * (h[idx(m - 1, m - 1)].abs() + z.abs() + h[idx(m + 1, m + 1)].abs());
+                        let u = a[m][m - 1].abs() * (q.abs() + r.abs());
+                        let v = p.abs() * (a[m - 1][m - 1].abs() + z.abs() + a[m + 1][m + 1].abs());
                         if u + v == v {
                             break;
                         }
                         m -= 1;
                     }
                     for i in m + 2..=nn {
-                        h[idx(i, i - 2)] = 0.0;
+                        a[i][i - 2] = 0.0;
                         if i != m + 2 {
-                            h[idx(i, i - 3)] = 0.0;
+                            a[i][i - 3] = 0.0;
                         }
                     }
                     let mut k = m;
                     while k < nn {
                         if k != m {
-                            p = h[idx(k, k - 1)];
-                            q = h[idx(k + 1, k - 1)];
-                            r = if k != nn - 1 { h[idx(k + 2, k - 1)] } else { 0.0 };
+                            p = a[k][k - 1];
+                            q = a[k + 1][k - 1];
+                            r = if k != nn - 1 { a[k + 2][k - 1] } else { 0.0 };
                             x = p.abs() + q.abs() + r.abs();
                             if x != 0.0 {
                                 p /= x;
@@ -470,10 +476,10 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
                         if s != 0.0 {
                             if k == m {
                                 if l != m {
-                                    h[idx(k, k - 1)] = -h[idx(k, k - 1)];
+                                    a[k][k - 1] = -a[k][k - 1];
                                 }
                             } else {
-                                h[idx(k, k - 1)] = -s * x;
+                                a[k][k - 1] = -s * x;
                             }
                             p += s;
                             x = p / s;
@@ -482,23 +488,23 @@ fn hqr(h: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
                             q /= p;
                             r /= p;
                             for j in k..=nn {
-                                let mut pp = h[idx(k, j)] + q * h[idx(k + 1, j)];
+                                let mut pp = a[k][j] + q * a[k + 1][j];
                                 if k != nn - 1 {
-                                    pp += r * h[idx(k + 2, j)];
-                                    h[idx(k + 2, j)] -= pp * z;
+                                    pp += r * a[k + 2][j];
+                                    a[k + 2][j] -= pp * z;
                                 }
-                                h[idx(k + 1, j)] -= pp * y;
-                                h[idx(k, j)] -= pp * x;
+                                a[k + 1][j] -= pp * y;
+                                a[k][j] -= pp * x;
                             }
                             let mmin = nn.min(k + 3);
                             for i in l..=mmin {
-                                let mut pp = x * h[idx(i, k)] + y * h[idx(i, k + 1)];
+                                let mut pp = x * a[i][k] + y * a[i][k + 1];
                                 if k != nn - 1 {
-                                    pp += z * h[idx(i, k + 2)];
-                                    h[idx(i, k + 2)] -= pp * r;
+                                    pp += z * a[i][k + 2];
+                                    a[i][k + 2] -= pp * r;
                                 }
-                                h[idx(i, k + 1)] -= pp * q;
-                                h[idx(i, k)] -= pp;
+                                a[i][k + 1] -= pp * q;
+                                a[i][k] -= pp;
                             }
                         }
                         k += 1;
