@@ -2,7 +2,7 @@
 
 use crate::AdpError;
 use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
-use crate::dense;
+use crate::dense::{self, col_major, symmetrize_in_place};
 use crate::lyap::sign_lyap;
 use crate::twofold::Acc;
 use faer::linalg::solvers::DenseSolveCore;
@@ -219,10 +219,15 @@ fn solve(
         }
     }
     let mut x = Mat::from_fn(n, n, |i, j| x[i + j * n]);
-    let mut k = &rinv * B.transpose() * &x;
-    let mut acl = A - B * &k;
-    let mut closed_loop_eigenvalues = dense::eigenvalues_of(acl.as_ref(), "closed-loop eigenvalues")?;
-    let mut closed_loop_max_real = closed_loop_eigenvalues.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+    // K = R⁻¹BᵀX, the eigenvalues of A − BK and their max real part.
+    type ClosedLoop = (Mat<f64>, Vec<(f64, f64)>, f64);
+    let closed_loop = |x: &Mat<f64>| -> Result<ClosedLoop, AdpError> {
+        let k = &rinv * B.transpose() * x;
+        let ev = dense::eigenvalues_of((A - B * &k).as_ref(), "closed-loop eigenvalues")?;
+        let max_real = ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+        Ok((k, ev, max_real))
+    };
+    let (mut k, mut closed_loop_eigenvalues, mut closed_loop_max_real) = closed_loop(&x)?;
     // A residual at round-off level guarantees a small error only when the closed-loop
     // Lyapunov operator L(E) = A_clᵀE + EA_cl is well conditioned; ‖L⁻¹‖ ≥ 1/(2|max Re λ(A_cl)|).
     // Near the imaginary axis (relative to the spectrum), refine with the residual in twice the
@@ -234,10 +239,7 @@ fn solve(
         twofold_steps = refine_twofold(&data, A, g.as_ref(), &mut x);
         if twofold_steps > 0 {
             res = work.residual(&a, &gc, &qc, &col_major(x.as_ref()), n);
-            k = &rinv * B.transpose() * &x;
-            acl = A - B * &k;
-            closed_loop_eigenvalues = dense::eigenvalues_of(acl.as_ref(), "closed-loop eigenvalues")?;
-            closed_loop_max_real = closed_loop_eigenvalues.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+            (k, closed_loop_eigenvalues, closed_loop_max_real) = closed_loop(&x)?;
         }
     }
     if !(closed_loop_max_real < 0.0) {
@@ -257,23 +259,6 @@ fn solve(
         newton_steps,
         twofold_steps,
     })
-}
-
-/// The entries of a matrix in column-major order.
-fn col_major(m: MatRef<'_, f64>) -> Vec<f64> {
-    let r = m.nrows();
-    (0..r * m.ncols()).map(|k| m[(k % r, k / r)]).collect()
-}
-
-/// X ← (X + Xᵀ)/2 for a column-major n × n buffer.
-fn symmetrize_in_place(x: &mut [f64], n: usize) {
-    for j in 0..n {
-        for i in 0..j {
-            let m = 0.5 * (x[i + j * n] + x[j + i * n]);
-            x[i + j * n] = m;
-            x[j + i * n] = m;
-        }
-    }
 }
 
 /// Buffers for the Riccati residual.

@@ -59,8 +59,7 @@ pub(crate) fn symmetric_definite(name: &'static str, m: MatRef<'_, f64>, strict:
     let sym = symmetrize(m);
     let min = if n <= crate::small::MAX_COLS {
         // Cyclic Jacobi on the small weights: faer's eigensolver set-up costs more than the work.
-        let mut a: Vec<f64> = (0..n * n).map(|k| sym[(k % n, k / n)]).collect();
-        crate::small::symmetric_eigenvalues(&mut a, n).into_iter().fold(f64::INFINITY, f64::min)
+        crate::small::symmetric_eigenvalues(&mut crate::dense::col_major(sym.as_ref()), n).into_iter().fold(f64::INFINITY, f64::min)
     } else {
         let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
         ev.iter().copied().fold(f64::INFINITY, f64::min)

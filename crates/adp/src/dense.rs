@@ -5,10 +5,31 @@
 //! double-shift QR of EISPACK's hqr). Column-major storage throughout: entry (i, j) of an
 //! n × n matrix is `a[i + j * n]`. Larger problems go to faer.
 
+use crate::small::{axpy, dot};
 use faer::linalg::solvers::DenseSolveCore;
 
 /// Largest order handled here (the 2n × 2n Hamiltonian of a CARE with n ≤ 16).
 pub(crate) const MAX_SMALL: usize = 32;
+
+/// A column-major copy of `m` (the storage of every kernel here).
+pub(crate) fn col_major(m: faer::MatRef<'_, f64>) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.nrows() * m.ncols());
+    for j in 0..m.ncols() {
+        out.extend(m.col(j).iter());
+    }
+    out
+}
+
+/// X ← (X + Xᵀ)/2 for a column-major n × n buffer.
+pub(crate) fn symmetrize_in_place(x: &mut [f64], n: usize) {
+    for j in 0..n {
+        for i in 0..j {
+            let m = 0.5 * (x[i + j * n] + x[j + i * n]);
+            x[i + j * n] = m;
+            x[j + i * n] = m;
+        }
+    }
+}
 
 /// What the LU factorisation measured of U.
 #[derive(Debug, Clone, Copy)]
@@ -20,8 +41,6 @@ pub(crate) struct LuSummary {
     /// min |u_ii| (0 if a pivot is exactly zero).
     pub umin: f64,
 }
-
-use crate::small::{axpy, dot};
 
 /// y ← y − Σ_k f_k·a[row0.., k] for the columns of the column-major `a` (leading dimension
 /// `ld`) and the coefficients `f`, four columns per pass over y (so y is loaded and stored once
@@ -262,11 +281,10 @@ pub(crate) fn eigenvalues(a: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
 /// its QR iteration does not converge), faer's beyond; `what` names the matrix in the error.
 pub(crate) fn eigenvalues_of(a: faer::MatRef<'_, f64>, what: &'static str) -> Result<Vec<(f64, f64)>, crate::AdpError> {
     let n = a.nrows();
-    if n <= MAX_SMALL {
-        let mut buf: Vec<f64> = (0..n * n).map(|k| a[(k % n, k / n)]).collect();
-        if let Some(ev) = eigenvalues(&mut buf, n) {
-            return Ok(ev);
-        }
+    if n <= MAX_SMALL
+        && let Some(ev) = eigenvalues(&mut col_major(a), n)
+    {
+        return Ok(ev);
     }
     let ev = a.eigenvalues().map_err(|_| crate::AdpError::Decomposition { what })?;
     Ok(ev.iter().map(|z| (z.re, z.im)).collect())
@@ -674,7 +692,7 @@ mod tests {
             }
             let s = Mat::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } + 0.3 * (rng.next_f64() - 0.5));
             let a = &s * to_faer(&d, n) * s.partial_piv_lu().inverse();
-            let mut buf: Vec<f64> = (0..n * n).map(|k| a[(k % n, k / n)]).collect();
+            let mut buf = col_major(a.as_ref());
             let ours = sorted(eigenvalues(&mut buf, n).expect("converged"));
             let exact = sorted(exact);
             let tol = 1e-11 * a.norm_l2();

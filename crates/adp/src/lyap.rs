@@ -2,7 +2,7 @@
 
 use crate::AdpError;
 use crate::check::{max_real_eig, shape, square};
-use crate::dense;
+use crate::dense::{self, col_major, symmetrize_in_place};
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
@@ -55,7 +55,6 @@ pub fn lyap_residual(A: MatRef<'_, f64>, Q: MatRef<'_, f64>, P: MatRef<'_, f64>)
 /// column-major buffers with the kernels of [`dense`] (faer beyond their size limit).
 pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
     let n = A.nrows();
-    let col_major = |m: MatRef<'_, f64>| -> Vec<f64> { (0..n * n).map(|k| m[(k % n, k / n)]).collect() };
     let mut a = col_major(A);
     let sym_q = (0..n).all(|j| (0..j).all(|i| Q[(i, j)] == Q[(j, i)]));
     // An exactly symmetric Q keeps its iterates exactly symmetric (re-symmetrised each step).
@@ -89,13 +88,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
             *qv = *qv * h + mv * g;
         }
         if sym_q {
-            for j in 0..n {
-                for i in 0..j {
-                    let m = 0.5 * (q[i + j * n] + q[j + i * n]);
-                    q[i + j * n] = m;
-                    q[j + i * n] = m;
-                }
-            }
+            symmetrize_in_place(&mut q, n);
         }
         let change = (diff2 / next2).sqrt();
         if change < 1e-13 || dist2.sqrt() < 1e-14 * (n as f64).sqrt() {

@@ -3,6 +3,7 @@
 use super::data::{RadpData, sym_index};
 use super::n_quadratic;
 use crate::AdpError;
+use crate::dense::col_major;
 use crate::kleinman::{KleinmanOptions, KleinmanResult};
 use crate::small;
 use faer::prelude::*;
@@ -246,15 +247,6 @@ fn numerical_rank(a: &[f64], rows: usize, cols: usize, tol: f64) -> (usize, f64)
     let r0 = r[(0, 0)].abs();
     let ratio = (0..k).map(|i| r[(i, i)].abs()).fold(f64::INFINITY, f64::min) / r0;
     ((0..k).filter(|&i| r[(i, i)].abs() > tol * r0).count(), if k < cols { 0.0 } else { ratio })
-}
-
-/// A column-major copy of `m`.
-fn col_major(m: MatRef<'_, f64>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(m.nrows() * m.ncols());
-    for j in 0..m.ncols() {
-        out.extend(m.col(j).iter());
-    }
-    out
 }
 
 /// The column-major rows × cols slice `a` as a faer matrix.
