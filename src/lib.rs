@@ -5,10 +5,17 @@
 //! (Electronics 2022, 11(6), 956), with the paper's errors corrected (see DESIGN.md §9).
 //!
 //! This facade re-exports the layered crates:
-//! [`flex_model`] → [`sp_decompose`] → [`adp`] (slow) / [`smc`] (fast) → [`composite`].
+//! [`flex_model`] → [`sp_decompose`] → [`adp`] (slow) / [`smc`] (fast) → [`composite`],
+//! and holds the front end that the `flexarm` binary and `cargo xtask` share: scenario and
+//! sweep files ([`scenario_file`], [`sweep`]) and plots ([`plot`]). Unlike the five library
+//! crates, the front end writes files.
 
 pub use adp;
 pub use composite;
 pub use flex_model;
 pub use smc;
 pub use sp_decompose;
+
+pub mod plot;
+pub mod scenario_file;
+pub mod sweep;

@@ -6,9 +6,11 @@
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
 //! - `varying`: grasp/release with online re-learning, typed errors.
+//! - `cli`: scenario files and the `flexarm` binary (located errors, shards, outputs).
 #![allow(non_snake_case, missing_docs)]
 
 mod adp;
+mod cli;
 mod common;
 mod composite;
 mod flex_model;

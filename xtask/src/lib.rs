@@ -1,13 +1,12 @@
 //! The figure pipeline of `cargo xtask figures` (DESIGN.md §8). The only place that writes files.
 
-mod plot;
-
+use composite::spec::ScenarioSpec;
 use composite::{
-    ControllerKind, FastLaw, FuzzyPd, LearningOptions, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics,
-    SweepPoint, VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
+    ControllerKind, FastLaw, FuzzyPd, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics, SweepPoint,
+    VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
 };
 use flex_model::{ArmConfig, ArmModel, ArmParams};
-use plot::{Series, line_plot};
+use flexarm::plot::{self, Series, line_plot};
 use serde_json::{Value, json};
 use smc::Switching;
 use sp_decompose::{TikhonovOptions, tikhonov, tikhonov_sweep};
@@ -15,6 +14,30 @@ use std::path::Path;
 
 fn e<E: std::fmt::Display>(err: E) -> String {
     err.to_string()
+}
+
+/// The shipped scenario files the paper's runs are defined by (read at compile time, so that
+/// `cargo xtask figures` works from any folder).
+const SCENARIOS: [(&str, &str); 4] = [
+    ("paper_m0.toml", include_str!("../../scenarios/paper_m0.toml")),
+    ("paper_m0.1.toml", include_str!("../../scenarios/paper_m0.1.toml")),
+    ("paper_m0.2.toml", include_str!("../../scenarios/paper_m0.2.toml")),
+    ("grasp_release.toml", include_str!("../../scenarios/grasp_release.toml")),
+];
+
+/// A shipped scenario by file name.
+fn shipped(name: &str) -> Result<ScenarioSpec, String> {
+    let (file, text) = SCENARIOS.iter().find(|(f, _)| *f == name).ok_or_else(|| format!("no shipped scenario {name}"))?;
+    flexarm::scenario_file::parse_scenario(&format!("scenarios/{file}"), text).map_err(e)
+}
+
+/// The paper's scenario of payload `p` (scenarios/paper_m{p}.toml).
+fn paper(p: f64) -> Result<ScenarioSpec, String> {
+    let spec = shipped(&format!("paper_m{p}.toml"))?;
+    if spec.arm.payload_kg != p {
+        return Err(format!("scenarios/paper_m{p}.toml has payload_kg = {}", spec.arm.payload_kg));
+    }
+    Ok(spec)
 }
 
 /// The controllers compared per payload in figure 5 (label, kind).
@@ -266,8 +289,9 @@ struct PayloadRuns {
 }
 
 fn payload_runs(p: f64, horizon: f64) -> Result<PayloadRuns, String> {
-    let sc = Scenario { horizon_s: horizon, ..Scenario::paper(p) };
-    let l = learn(&sc, &LearningOptions::default()).map_err(e)?;
+    let spec = paper(p)?;
+    let sc = Scenario { horizon_s: horizon, ..spec.scenario() };
+    let l = learn(&sc, &spec.learning_options()).map_err(e)?;
     let gains = l.radp.iterates.gains.iter().map(|g| [g[(0, 0)], g[(0, 1)]]).collect();
     let mut runs = vec![];
     for (name, kind) in controllers(l.k_learned, l.k_lqr) {
@@ -331,7 +355,8 @@ fn fast_law_comparison(horizon: f64) -> LawRuns {
 }
 
 fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
-    let mut sc = VaryingScenario::grasp_release();
+    let spec = shipped("grasp_release.toml")?;
+    let mut sc = spec.varying();
     if quick {
         sc = VaryingScenario {
             switches: vec![PayloadSwitch { time_s: 4.0, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 }],
@@ -340,10 +365,14 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
             ..sc
         };
     }
-    let k0 = learn(&Scenario::paper(0.0), &LearningOptions::default()).map_err(e)?.k_learned;
+    let k0 = learn(&spec.scenario(), &spec.learning_options()).map_err(e)?.k_learned;
+    let relearn = spec.relearn_options();
+    // The fixed-gain comparison keeps the persistent exploration, so both runs see the same input.
+    let fixed = RelearnOptions { enabled: false, ..relearn.clone() };
+    let fast = spec.fast_law();
     let (on, off) = std::thread::scope(|s| {
-        let a = s.spawn(|| run_varying(&sc, k0, FastLaw::DEFAULT, &RelearnOptions::default()));
-        let b = s.spawn(|| run_varying(&sc, k0, FastLaw::DEFAULT, &RelearnOptions { enabled: false, ..RelearnOptions::default() }));
+        let a = s.spawn(|| run_varying(&sc, k0, fast, &relearn));
+        let b = s.spawn(|| run_varying(&sc, k0, fast, &fixed));
         (a.join(), b.join())
     });
     let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;

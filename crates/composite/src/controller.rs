@@ -5,7 +5,7 @@ use adp::radp::SumOfSines;
 use flex_model::sim::Controller;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
-use smc::{PaperLaw, ReachingLaw, SlidingSurface, Switching};
+use smc::{PaperLaw, ReachingLaw, SlidingSurface, SuperTwisting, Switching};
 use sp_decompose::Decomposition;
 
 /// The slow control law on x^s = [θ − θ_d, θ̇ − θ̇_d].
@@ -34,6 +34,17 @@ pub enum FastLaw {
     ReachingTanh {
         /// Reaching bandwidth \[Hz\].
         bandwidth_hz: f64,
+    },
+    /// The reaching law with the discontinuous sgn(s) (no boundary layer): −(GB)⁻¹k sgn(s) on the
+    /// paper's G. It chatters at the sample rate; every result depends on the sample time.
+    ReachingSign,
+    /// Super-twisting on the paper's G (Levant): τ^f = (GB)⁻¹[−k1|s|^½ sgn(s) + v], v̇ = −k2 sgn(s),
+    /// gains in the fast time ξ = t/√ε, integrated at the sample time.
+    SuperTwisting {
+        /// k1.
+        k1: f64,
+        /// k2.
+        k2: f64,
     },
     /// The reaching law on an LQ-designed sliding surface s = K_f x^f (K_f from the CARE of
     /// (A^f, B^f) with Q_f = I, R_f = 1), which weights positions too, so that the sliding
@@ -79,7 +90,20 @@ enum FastImpl {
     None,
     Paper(PaperLaw),
     Reaching(ReachingLaw),
+    SuperTwisting { law: SuperTwisting, last_t: Option<f64> },
     Lq(Vec<f64>),
+}
+
+/// One evaluation of the composite law: its parts and the sliding variable.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Split {
+    /// τ^s (exploration included) \[N m\].
+    pub slow: f64,
+    /// τ^f \[N m\].
+    pub fast: f64,
+    /// The sliding variable s = G x^f of the fast law's surface; for the LQ fast law the
+    /// linear combination K_f x^f it feeds back; 0 without fast law.
+    pub s: f64,
 }
 
 /// The composite controller as a [`Controller`] of the full-order arm.
@@ -92,6 +116,7 @@ pub struct CompositeController {
     exploration: Option<SumOfSines>,
     ebuf: [f64; 1],
     xf: DVector<f64>,
+    last: Split,
 }
 
 impl CompositeController {
@@ -113,7 +138,7 @@ impl CompositeController {
         }
         let fast = build_fast(&dec, fast)?;
         let xf = DVector::zeros(2 * dec.n_modes());
-        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf })
+        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default() })
     }
 
     /// Replaces the slow law (e.g. after re-learning).
@@ -131,8 +156,24 @@ impl CompositeController {
         &self.dec
     }
 
+    /// The slow law in force.
+    pub fn slow(&self) -> SlowLaw {
+        self.slow
+    }
+
+    /// The parts of the last control computed by [`Controller::control`] or [`Self::split`].
+    pub fn last_split(&self) -> Split {
+        self.last
+    }
+
     /// (τ^s, τ^f) at state x and time t.
     pub fn split(&mut self, t: f64, x: &[f64]) -> (f64, f64) {
+        let sp = self.evaluate(t, x);
+        (sp.slow, sp.fast)
+    }
+
+    /// τ^s, τ^f and s at state x and time t (also kept as [`Self::last_split`]).
+    pub fn evaluate(&mut self, t: f64, x: &[f64]) -> Split {
         let n = self.dec.n_modes();
         let (e1, e2) = (x[0] - self.setpoint_rad, x[n + 1]);
         let mut ts = match self.slow {
@@ -144,26 +185,36 @@ impl CompositeController {
             ts += self.ebuf[0];
         }
         if matches!(self.fast, FastImpl::None) {
-            return (ts, 0.0);
+            self.last = Split { slow: ts, fast: 0.0, s: 0.0 };
+            return self.last;
         }
         if self.dec.fast_state_into(x, ts, &mut self.xf).is_err() {
-            return (ts, f64::NAN);
+            self.last = Split { slow: ts, fast: f64::NAN, s: f64::NAN };
+            return self.last;
         }
         let xf = &self.xf;
-        let tf = match &self.fast {
-            FastImpl::None => 0.0,
-            FastImpl::Paper(l) => l.control(xf),
-            FastImpl::Reaching(l) => l.control(xf),
-            FastImpl::Lq(k) => -k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>(),
+        let dot = |k: &[f64]| k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>();
+        let (tf, s) = match &mut self.fast {
+            FastImpl::None => (0.0, 0.0),
+            FastImpl::Paper(l) => (l.control(xf), l.surface().s(xf)),
+            FastImpl::Reaching(l) => (l.control(xf), l.surface().s(xf)),
+            FastImpl::SuperTwisting { law, last_t } => {
+                // The integral state advances by the elapsed sample, in fast time ξ = t/√ε.
+                let dt = last_t.map_or(0.0, |l| (t - l).max(0.0)) / self.dec.epsilon().sqrt();
+                *last_t = Some(t);
+                (law.control(xf, dt), law.surface().s(xf))
+            }
+            FastImpl::Lq(k) => (-dot(k), dot(k)),
         };
-        (ts, tf)
+        self.last = Split { slow: ts, fast: tf, s };
+        self.last
     }
 }
 
 impl Controller for CompositeController {
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
-        let (ts, tf) = self.split(t, x);
-        u[0] = ts + tf;
+        let sp = self.evaluate(t, x);
+        u[0] = sp.slow + sp.fast;
     }
 }
 
@@ -211,6 +262,15 @@ fn build_fast(dec: &Decomposition, fast: FastLaw) -> Result<FastImpl, CompositeE
             let width = ReachingLaw::width_for_bandwidth(k, 2.0 * std::f64::consts::PI * bandwidth_hz * dec.epsilon().sqrt())?;
             let sw = if matches!(fast, FastLaw::ReachingTanh { .. }) { Switching::Tanh { width } } else { Switching::Saturation { width } };
             FastImpl::Reaching(ReachingLaw::new(SlidingSurface::new(surface_g, f.A.clone(), b)?, k, sw)?)
+        }
+        FastLaw::ReachingSign => {
+            let (g, eta, ff) = paper_g()?;
+            let k = eta + g.dot(&ff);
+            FastImpl::Reaching(ReachingLaw::new(SlidingSurface::new(g, f.A.clone(), b)?, k, Switching::Sign)?)
+        }
+        FastLaw::SuperTwisting { k1, k2 } => {
+            let (g, _, _) = paper_g()?;
+            FastImpl::SuperTwisting { law: SuperTwisting::new(SlidingSurface::new(g, f.A.clone(), b)?, k1, k2, 0.0)?, last_t: None }
         }
         FastLaw::Lq { r } => FastImpl::Lq(lq_fast_gain(dec, r)?),
     })

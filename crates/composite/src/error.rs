@@ -16,6 +16,9 @@ pub enum CompositeError {
     /// The sliding-mode design is invalid.
     #[error(transparent)]
     Smc(#[from] smc::SmcError),
+    /// A scenario file's value is out of range (the key path, the value, what is accepted).
+    #[error(transparent)]
+    Spec(#[from] crate::spec::SpecError),
     /// A scenario or option is out of range.
     #[error("invalid parameter `{name}` = {value}: expected {expected}")]
     InvalidParameter {

@@ -19,13 +19,16 @@ mod error;
 mod fuzzy;
 mod metrics;
 mod scenario;
+pub mod spec;
 mod sweep;
 mod varying;
 
-pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
+pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw, Split};
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
 pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
-pub use varying::{PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario, run_varying};
+pub use varying::{
+    PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario, run_schedule, run_varying,
+};

@@ -27,6 +27,41 @@ pub struct Metrics {
     pub torque_high_frequency_share: f64,
 }
 
+impl Metrics {
+    /// The field names, in declaration order.
+    pub fn default_names() -> [&'static str; 10] {
+        let m = Metrics {
+            settling_time_s: 0.0,
+            overshoot_percent: 0.0,
+            steady_state_error_rad: 0.0,
+            rms_error_rad: 0.0,
+            peak_tip_deflection_m: 0.0,
+            peak_vibration_m: 0.0,
+            vibration_decay_time_s: 0.0,
+            peak_torque_n_m: 0.0,
+            torque_total_variation: 0.0,
+            torque_high_frequency_share: 0.0,
+        };
+        m.named().map(|(n, _)| n)
+    }
+
+    /// Every metric with its field name, in declaration order (for tables and CSV columns).
+    pub fn named(&self) -> [(&'static str, f64); 10] {
+        [
+            ("settling_time_s", self.settling_time_s),
+            ("overshoot_percent", self.overshoot_percent),
+            ("steady_state_error_rad", self.steady_state_error_rad),
+            ("rms_error_rad", self.rms_error_rad),
+            ("peak_tip_deflection_m", self.peak_tip_deflection_m),
+            ("peak_vibration_m", self.peak_vibration_m),
+            ("vibration_decay_time_s", self.vibration_decay_time_s),
+            ("peak_torque_n_m", self.peak_torque_n_m),
+            ("torque_total_variation", self.torque_total_variation),
+            ("torque_high_frequency_share", self.torque_high_frequency_share),
+        ]
+    }
+}
+
 /// Computes the metrics from recorded series.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn compute(

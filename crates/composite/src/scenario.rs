@@ -4,7 +4,7 @@ use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
-use flex_model::sim::{Controller, Integrand, SimOptions, simulate, simulate_with_integrals};
+use flex_model::sim::{Controller, Integrand, Integrator, SimOptions, simulate, simulate_with_integrals};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
@@ -32,6 +32,13 @@ pub struct Scenario {
     /// Seed of the measurement noise.
     #[serde(default)]
     pub noise_seed: u64,
+    /// Encoder resolution on the measured θ (counts per revolution; 0: an ideal, continuous θ).
+    /// The measured θ is rounded to the nearest multiple of 2π/counts, after the noise.
+    #[serde(default)]
+    pub encoder_counts_per_rev: u64,
+    /// Integrator between samples.
+    #[serde(default)]
+    pub integrator: Integrator,
 }
 
 impl Scenario {
@@ -46,6 +53,15 @@ impl Scenario {
             design_arm: None,
             measurement_noise_rad: 0.0,
             noise_seed: 0,
+            encoder_counts_per_rev: 0,
+            integrator: Integrator::default(),
+        }
+    }
+    /// The measurement model of θ (noise and quantisation) of this scenario.
+    pub(crate) fn sensor(&self) -> Sensor {
+        Sensor {
+            sigma: self.measurement_noise_rad,
+            step: if self.encoder_counts_per_rev == 0 { 0.0 } else { 2.0 * std::f64::consts::PI / self.encoder_counts_per_rev as f64 },
         }
     }
     /// The paper's three payloads 0, 0.1, 0.2 kg.
@@ -174,18 +190,23 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let mut ctrl =
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
-    let sim =
-        SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: options.duration_s, record_every: per.max(1), ..Default::default() };
+    let sim = SimOptions {
+        sample_time_s: scenario.sample_time_s,
+        horizon_s: options.duration_s,
+        record_every: per.max(1),
+        integrator: scenario.integrator,
+        ..Default::default()
+    };
     let integrand = SlowIntegrand { n_modes: n, setpoint: scenario.setpoint_rad };
     // Learning starts at rest on the setpoint: a step of the setpoint would put a K_0-sized
     // torque step on the arm, whose vibration contaminates θ̇ and thus δ_xx (DESIGN.md §7).
     let mut x0 = vec![0.0; model.n_states()];
     x0[0] = scenario.setpoint_rad + options.initial_error_rad;
-    let data = if scenario.measurement_noise_rad > 0.0 {
+    let data = if scenario.sensor().is_active() {
         // With measurement noise the data must be what the controller measured: record the
         // measured slow state and the applied torque at every sample and integrate them by the
         // trapezoidal rule (the sampled-data fallback of adp).
-        let mut noisy = Noisy::new(&mut ctrl, scenario.measurement_noise_rad, scenario.noise_seed, n, true);
+        let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
         let full = SimOptions { record_every: 1, ..sim };
         simulate(&model, &mut noisy, &x0, &full)?;
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
@@ -212,11 +233,26 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
 }
 
-/// Adds seeded white Gaussian noise to the measured θ (Box-Muller on splitmix64), optionally
-/// recording the measured slow state and the applied input at every sample.
-struct Noisy<'a, C: Controller> {
-    inner: &'a mut C,
-    sigma: f64,
+/// How θ is measured: white Gaussian noise of standard deviation `sigma`, then rounding to a
+/// multiple of `step` (an encoder; 0: none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Sensor {
+    pub(crate) sigma: f64,
+    pub(crate) step: f64,
+}
+
+impl Sensor {
+    pub(crate) fn is_active(&self) -> bool {
+        self.sigma > 0.0 || self.step > 0.0
+    }
+}
+
+/// Adds seeded white Gaussian noise to the measured θ (Box-Muller on splitmix64) and rounds it
+/// to the encoder's resolution, optionally recording the measured slow state and the applied
+/// input at every sample.
+pub(crate) struct Noisy<'a, C: Controller> {
+    pub(crate) inner: &'a mut C,
+    sensor: Sensor,
     rng: SplitMix64,
     n_modes: usize,
     buf: Vec<f64>,
@@ -228,10 +264,10 @@ struct Noisy<'a, C: Controller> {
 }
 
 impl<'a, C: Controller> Noisy<'a, C> {
-    fn new(inner: &'a mut C, sigma: f64, seed: u64, n_modes: usize, record: bool) -> Self {
+    pub(crate) fn new(inner: &'a mut C, sensor: Sensor, seed: u64, n_modes: usize, record: bool) -> Self {
         Self {
             inner,
-            sigma,
+            sensor,
             rng: SplitMix64::new(seed),
             n_modes,
             buf: vec![],
@@ -251,13 +287,16 @@ impl<'a, C: Controller> Noisy<'a, C> {
 
 impl<C: Controller> Controller for Noisy<'_, C> {
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
-        if self.sigma == 0.0 && !self.record {
+        if !self.sensor.is_active() && !self.record {
             return self.inner.control(t, x, u);
         }
         self.buf.clear();
         self.buf.extend_from_slice(x);
-        if self.sigma > 0.0 {
-            self.buf[0] += self.sigma * self.rng.next_gaussian();
+        if self.sensor.sigma > 0.0 {
+            self.buf[0] += self.sensor.sigma * self.rng.next_gaussian();
+        }
+        if self.sensor.step > 0.0 {
+            self.buf[0] = (self.buf[0] / self.sensor.step).round() * self.sensor.step;
         }
         let measured = std::mem::take(&mut self.buf);
         self.inner.control(t, &measured, u);
@@ -284,6 +323,12 @@ pub struct RunResult {
     pub tip: Vec<f64>,
     /// Total torque τ.
     pub torque: Vec<f64>,
+    /// τ^s at the recorded samples (as computed from the measured state).
+    pub torque_slow: Vec<f64>,
+    /// τ^f at the recorded samples.
+    pub torque_fast: Vec<f64>,
+    /// The sliding variable s at the recorded samples (see [`crate::Split::s`]).
+    pub sliding: Vec<f64>,
     /// Metrics.
     pub metrics: Metrics,
 }
@@ -300,18 +345,27 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
-    let mut noisy = Noisy::new(&mut ctrl, scenario.measurement_noise_rad, scenario.noise_seed.wrapping_add(1), n, false);
+    let mut parts = Vec::with_capacity(expected_samples / scenario.record_every + 2);
+    let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), n, false);
     let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
+        // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
+        if torque_full.len() % scenario.record_every == 0 {
+            parts.push(noisy.inner.last_split());
+        }
         torque_full.push(u[0]);
     };
     let sim = SimOptions {
         sample_time_s: scenario.sample_time_s,
         horizon_s: scenario.horizon_s,
         record_every: scenario.record_every,
+        integrator: scenario.integrator,
         ..Default::default()
     };
     let traj = simulate(&model, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
+    // The last record repeats the final held input, as the trajectory's inputs do.
+    let last = ctrl.last_split();
+    parts.resize(traj.len(), last);
     let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());
     let mut tip = Vec::with_capacity(traj.len());
@@ -332,6 +386,9 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     Ok(RunResult {
         q: (0..n).map(|i| traj.state_series(1 + i)).collect(),
         torque: traj.input_series(0),
+        torque_slow: parts.iter().map(|p| p.slow).collect(),
+        torque_fast: parts.iter().map(|p| p.fast).collect(),
+        sliding: parts.iter().map(|p| p.s).collect(),
         times: traj.times,
         theta,
         tip,

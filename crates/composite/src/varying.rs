@@ -10,11 +10,12 @@
 //! the payload attaching with the tip's velocity; angular momentum is not conserved through the
 //! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
 
-use crate::CompositeError;
-use crate::controller::{CompositeController, FastLaw, SlowLaw};
+use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
+use crate::scenario::{Noisy, Sensor};
+use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
-use flex_model::sim::{Controller, SimOptions, simulate};
+use flex_model::sim::{Controller, Integrator, SimOptions, simulate};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
@@ -46,6 +47,22 @@ pub struct VaryingScenario {
     pub sample_time_s: f64,
     /// Record every k-th sample.
     pub record_every: usize,
+    /// Integrator between samples.
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// The arm the decomposition and fast law are designed on (its payload the one at t = 0);
+    /// `None`: `arm`. The true plant is always `arm` with the payload schedule.
+    #[serde(default)]
+    pub design_arm: Option<ArmConfig>,
+    /// Standard deviation of white noise on the measured θ \[rad\] (0: none).
+    #[serde(default)]
+    pub measurement_noise_rad: f64,
+    /// Seed of the measurement noise.
+    #[serde(default)]
+    pub noise_seed: u64,
+    /// Encoder counts per revolution on the measured θ (0: continuous).
+    #[serde(default)]
+    pub encoder_counts_per_rev: u64,
 }
 
 impl VaryingScenario {
@@ -62,6 +79,18 @@ impl VaryingScenario {
             horizon_s: 60.0,
             sample_time_s: 1e-4,
             record_every: 100,
+            integrator: Integrator::default(),
+            design_arm: None,
+            measurement_noise_rad: 0.0,
+            noise_seed: 0,
+            encoder_counts_per_rev: 0,
+        }
+    }
+
+    fn sensor(&self) -> Sensor {
+        Sensor {
+            sigma: self.measurement_noise_rad,
+            step: if self.encoder_counts_per_rev == 0 { 0.0 } else { 2.0 * std::f64::consts::PI / self.encoder_counts_per_rev as f64 },
         }
     }
 
@@ -87,6 +116,9 @@ impl VaryingScenario {
         }
         if self.record_every == 0 {
             return bad("record_every", 0.0, "an integer >= 1");
+        }
+        if !(self.measurement_noise_rad.is_finite() && self.measurement_noise_rad >= 0.0) {
+            return bad("measurement_noise_rad", self.measurement_noise_rad, "a finite standard deviation >= 0");
         }
         Ok(())
     }
@@ -249,6 +281,7 @@ pub struct RelearningController {
     events: Vec<RelearnEvent>,
     gain_history: Vec<(f64, [f64; 2])>,
     ebuf: [f64; 1],
+    last: Split,
 }
 
 impl RelearningController {
@@ -261,9 +294,32 @@ impl RelearningController {
         options: RelearnOptions,
         sample_time_s: f64,
     ) -> Result<Self, CompositeError> {
+        Self::with_slow_law(dec, SlowLaw::Gain(k0), fast, schedule, options, sample_time_s)
+    }
+
+    /// [`Self::new`] for any slow law; re-learning (`options.enabled`) needs a gain law.
+    pub fn with_slow_law(
+        dec: Decomposition,
+        slow: SlowLaw,
+        fast: FastLaw,
+        schedule: Vec<(f64, f64)>,
+        options: RelearnOptions,
+        sample_time_s: f64,
+    ) -> Result<Self, CompositeError> {
         let per_row = options.validate(sample_time_s)?;
+        let k0 = match slow {
+            SlowLaw::Gain(k) => k,
+            SlowLaw::Fuzzy(_) if options.enabled => {
+                return Err(CompositeError::InvalidParameter {
+                    name: "relearning.enabled",
+                    value: 1.0,
+                    expected: "a slow law with a gain to re-learn (the fuzzy law has none)",
+                });
+            }
+            SlowLaw::Fuzzy(_) => [f64::NAN; 2],
+        };
         let first = schedule.first().map_or(0.0, |s| s.1);
-        let inner = CompositeController::new(dec, SlowLaw::Gain(k0), fast, first, None)?;
+        let inner = CompositeController::new(dec, slow, fast, first, None)?;
         Ok(Self {
             inner,
             schedule,
@@ -282,8 +338,19 @@ impl RelearningController {
             events: vec![],
             gain_history: vec![(0.0, k0)],
             ebuf: [0.0],
+            last: Split::default(),
             options,
         })
+    }
+
+    /// The parts of the last control (τ^s with the exploration, τ^f, s).
+    pub fn last_split(&self) -> Split {
+        self.last
+    }
+
+    /// The slow law in force.
+    pub fn slow(&self) -> SlowLaw {
+        self.inner.slow()
     }
 
     /// The re-solve events.
@@ -399,9 +466,10 @@ impl Controller for RelearningController {
         } else {
             self.row_start = Some(xs);
         }
-        let (ts, tf) = self.inner.split(t, x);
+        let parts = self.inner.evaluate(t, x);
         self.options.exploration.eval(t, &mut self.ebuf);
-        u[0] = ts + self.ebuf[0] + tf;
+        self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
+        u[0] = self.last.slow + parts.fast;
         self.prev = Some((xs, u[0], sp));
     }
 }
@@ -415,10 +483,25 @@ pub struct VaryingResult {
     pub theta: Vec<f64>,
     /// θ_d.
     pub setpoint: Vec<f64>,
+    /// q_i per mode of the true plant (the modal coordinates of the payload in force).
+    pub q: Vec<Vec<f64>>,
     /// Tip deflection w(L) \[m\].
     pub tip: Vec<f64>,
     /// Total torque.
     pub torque: Vec<f64>,
+    /// τ^s (with the persistent exploration) at the recorded samples.
+    pub torque_slow: Vec<f64>,
+    /// τ^f at the recorded samples.
+    pub torque_fast: Vec<f64>,
+    /// The sliding variable at the recorded samples.
+    pub sliding: Vec<f64>,
+    /// The true payload in force \[kg\].
+    pub payload: Vec<f64>,
+    /// The slow gain in force at each recorded sample (NaN for a law without gain).
+    pub gain: Vec<[f64; 2]>,
+    /// Metrics of the whole run, against the last setpoint (settling: the last time outside
+    /// its 2 % band, measured from t = 0).
+    pub metrics: Metrics,
     /// (time, K) whenever the gain changed.
     pub gain_history: Vec<(f64, [f64; 2])>,
     /// Every re-solve, with the LQR gain of the payload in force.
@@ -442,28 +525,50 @@ pub fn run_varying(
     fast: FastLaw,
     options: &RelearnOptions,
 ) -> Result<VaryingResult, CompositeError> {
+    run_schedule(scenario, SlowLaw::Gain(k0), fast, options)
+}
+
+/// [`run_varying`] for any slow law (re-learning, when enabled, needs a gain law).
+pub fn run_schedule(
+    scenario: &VaryingScenario,
+    slow: SlowLaw,
+    fast: FastLaw,
+    options: &RelearnOptions,
+) -> Result<VaryingResult, CompositeError> {
     scenario.validate()?;
     let nominal = ArmModel::new(&ArmParams::new(scenario.arm.clone())?)?;
-    let dec = Decomposition::new(&nominal)?;
-    let mut ctrl = RelearningController::new(dec, k0, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
+    let dec = match &scenario.design_arm {
+        None => Decomposition::new(&nominal)?,
+        Some(d) => Decomposition::new(&ArmModel::new(&ArmParams::new(d.clone())?)?)?,
+    };
+    let mut ctrl =
+        RelearningController::with_slow_law(dec, slow, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
+    let k0 = match slow {
+        SlowLaw::Gain(k) => k,
+        SlowLaw::Fuzzy(_) => [f64::NAN; 2],
+    };
     let mut bounds: Vec<f64> = vec![0.0];
     bounds.extend(scenario.switches.iter().map(|s| s.time_s));
     bounds.push(scenario.horizon_s);
     let mut x = vec![0.0; nominal.n_states()];
+    let first_hz = nominal.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
     let mut model = nominal;
-    let (mut times, mut theta, mut tip, mut torque) = (vec![], vec![], vec![], vec![]);
+    let n = model.n_modes();
+    let (mut times, mut theta, mut tip, mut torque, mut vib) = (vec![], vec![], vec![], vec![], vec![]);
+    let mut q: Vec<Vec<f64>> = vec![vec![]; n];
+    let (mut torque_slow, mut torque_fast, mut sliding, mut payload) = (vec![], vec![], vec![], vec![]);
+    let mut torque_full = vec![];
     let mut lqr_at = vec![];
+    let mut noise_seed = scenario.noise_seed.wrapping_add(1);
     for (seg, w) in bounds.windows(2).enumerate() {
         let arm = scenario.arm_at(w[0]);
         if seg > 0 {
             let new = ArmModel::new(&ArmParams::new(arm.clone())?)?;
-            let n_old = model.n_modes();
-            let q = new.project_deflection(&model, &x[1..=n_old])?;
-            let qd = new.project_deflection(&model, &x[n_old + 2..])?;
-            let n = new.n_modes();
+            let q = new.project_deflection(&model, &x[1..=n])?;
+            let qd = new.project_deflection(&model, &x[n + 2..])?;
             let mut xn = vec![0.0; 2 * (n + 1)];
             xn[0] = x[0];
-            xn[n + 1] = x[n_old + 1];
+            xn[n + 1] = x[n + 1];
             xn[1..=n].copy_from_slice(&q);
             xn[n + 2..].copy_from_slice(&qd);
             x = xn;
@@ -475,15 +580,44 @@ pub fn run_varying(
             horizon_s: w[1] - w[0],
             start_time_s: w[0],
             record_every: scenario.record_every,
+            integrator: scenario.integrator,
             ..Default::default()
         };
-        let traj = simulate(&model, &mut ctrl, &x, &sim)?;
+        let mut parts = vec![];
+        let mut calls = 0usize;
+        let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), noise_seed, n, false);
+        let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
+            noisy.control(t, x, u);
+            if calls % scenario.record_every == 0 {
+                parts.push(noisy.inner.last_split());
+            }
+            calls += 1;
+            torque_full.push(u[0]);
+        };
+        let traj = simulate(&model, &mut wrapped, &x, &sim)?;
+        noise_seed = noise_seed.wrapping_add(1);
+        // The last record repeats the final held input, as the trajectory's inputs do.
+        let last = ctrl.last_split();
+        parts.resize(traj.len(), last);
+        let truth = Decomposition::new(&model)?;
+        let phi_tip = model.integrals().phi_tip.clone();
         let skip = usize::from(seg > 0);
         for k in skip..traj.len() {
+            let xk = traj.state(k);
             times.push(traj.times[k]);
-            theta.push(traj.state(k)[0]);
-            tip.push(model.tip_deflection(traj.state(k))?);
+            theta.push(xk[0]);
+            for (i, qi) in q.iter_mut().enumerate() {
+                qi.push(xk[1 + i]);
+            }
+            tip.push(model.tip_deflection(xk)?);
             torque.push(traj.input(k)[0]);
+            torque_slow.push(parts[k].slow);
+            torque_fast.push(parts[k].fast);
+            sliding.push(parts[k].s);
+            payload.push(arm.payload_kg);
+            // Vibration: q minus the true quasi-static deflection under the applied slow torque.
+            let zs = truth.quasi_steady_z(parts[k].slow, xk[n + 1])?;
+            vib.push((0..n).map(|i| phi_tip[i] * (xk[1 + i] - truth.epsilon() * zs[i])).sum());
         }
         x = traj.final_state().to_vec();
     }
@@ -502,6 +636,7 @@ pub fn run_varying(
         gain_checks.push((tc, k, crate::relative_gain_error(k, lqr_of(tc - 1e-9))));
     }
     let setpoint: Vec<f64> = times.iter().map(|&t| scenario.setpoint_at(t)).collect();
+    let gain: Vec<[f64; 2]> = times.iter().map(|&t| gain_at(t)).collect();
     let mut steps = vec![];
     let mut prev_sp = 0.0;
     for (i, &(ts, sp)) in scenario.setpoints.iter().enumerate() {
@@ -522,14 +657,23 @@ pub fn run_varying(
         let over = idx.iter().map(|&k| (theta[k] - sp) * step.signum()).fold(0.0f64, f64::max);
         steps.push((ts, settling, 100.0 * over / step.abs()));
     }
+    let final_setpoint = scenario.setpoints.last().map_or(0.0, |s| s.1);
+    let metrics = metrics::compute(&times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, final_setpoint);
     let final_gain = gain_at(scenario.horizon_s);
     let final_gain_error = crate::relative_gain_error(final_gain, lqr_of(scenario.horizon_s));
     Ok(VaryingResult {
         times,
         theta,
         setpoint,
+        q,
         tip,
         torque,
+        torque_slow,
+        torque_fast,
+        sliding,
+        payload,
+        gain,
+        metrics,
         gain_history: history,
         events,
         steps,

@@ -8,7 +8,10 @@ use serde::{Deserialize, Serialize};
 pub const MAX_MODES: usize = 20;
 
 /// Which Coriolis/centrifugal terms `S = [S1; S2]` of model (1) are kept (DESIGN.md §3).
+///
+/// In files: `"small-deflection"`, `"paper"`, `"full"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
 pub enum Nonlinearity {
     /// Linear small-deflection model: S = 0, constant M. Energy is conserved.
     SmallDeflection,
@@ -21,7 +24,11 @@ pub enum Nonlinearity {
 }
 
 /// Plain-data description of a one-link flexible arm; validate it with [`ArmParams::new`].
+///
+/// Deserialising it (e.g. the `[arm]` table of a scenario file) fills every omitted key from
+/// the default arm ([`ArmConfig::default_arm`] with no payload) and rejects unknown keys.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Link length L \[m\].
     pub length_m: f64,

@@ -47,7 +47,7 @@ pub trait Integrand {
     fn eval(&self, t: f64, x: &[f64], u: &[f64], out: &mut [f64]);
 }
 
-/// How the plant is integrated between samples.
+/// How the plant is integrated between samples (default: RK4, one step per sample).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Integrator {
     /// Classical 4th-order Runge-Kutta with `substeps` equal steps per sample.
@@ -62,6 +62,12 @@ pub enum Integrator {
         /// Absolute tolerance.
         atol: f64,
     },
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Self::Rk4 { substeps: 1 }
+    }
 }
 
 /// Options of [`simulate`].
@@ -86,7 +92,7 @@ impl Default for SimOptions {
         Self {
             sample_time_s: 1e-4,
             horizon_s: 10.0,
-            integrator: Integrator::Rk4 { substeps: 1 },
+            integrator: Integrator::default(),
             record_every: 1,
             divergence_limit: 1e6,
             start_time_s: 0.0,

@@ -1,18 +1,21 @@
 //! Line plots (plotters, SVG, embedded DejaVu Sans) and CSV files.
 
 use plotters::prelude::*;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// One line: legend label, x, y.
 pub struct Series<'a> {
+    /// Legend label.
     pub label: String,
+    /// Abscissae.
     pub x: &'a [f64],
+    /// Ordinates.
     pub y: &'a [f64],
 }
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
+/// Registers the embedded DejaVu Sans as `sans-serif` (once per process is enough).
 pub fn register_font() {
     let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
 }
@@ -111,20 +114,23 @@ where
     Ok(())
 }
 
-/// CSV with one x column per series (series may have different grids).
+/// CSV with one x column per series (series may have different grids), through the `csv`
+/// crate so that labels with commas or quotes stay one column.
 pub fn write_csv(path: &Path, xlabel: &str, series: &[Series<'_>]) -> Result<(), String> {
-    let mut out = String::new();
     let header: Vec<String> = series.iter().flat_map(|s| [format!("{xlabel} ({})", s.label), s.label.clone()]).collect();
-    writeln!(out, "{}", header.join(",")).unwrap();
     let rows = series.iter().map(|s| s.x.len()).max().unwrap_or(0);
+    let mut w = csv::Writer::from_writer(vec![]);
+    let err = |e: csv::Error| format!("{}: {e}", path.display());
+    w.write_record(&header).map_err(err)?;
     for r in 0..rows {
         let cells: Vec<String> = series
             .iter()
             .flat_map(|s| if r < s.x.len() { [format!("{}", s.x[r]), format!("{}", s.y[r])] } else { [String::new(), String::new()] })
             .collect();
-        writeln!(out, "{}", cells.join(",")).unwrap();
+        w.write_record(&cells).map_err(err)?;
     }
-    std::fs::write(path, out).map_err(|e| format!("{}: {e}", path.display()))
+    let bytes = w.into_inner().map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// A heat map of `values[i][j]` over x = `xs[i]`, y = `ys[j]` (SVG, and PNG unless turned off),

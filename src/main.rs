@@ -1,0 +1,586 @@
+//! `flexarm`: run scenario files from the shell (DESIGN.md §11).
+//!
+//! Exit codes: 0 done; 1 a run-time error (the typed error's message); 2 a usage or
+//! scenario-file error (`FILE:LINE:COLUMN: key.path: found …, expected …`).
+
+use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
+use flexarm::plot::{self, Series, line_plot};
+use flexarm::scenario_file::{self, FileError};
+use flexarm::sweep::{self, Sweep, metric_columns, num};
+use serde_json::{Value, json};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const HELP: &str = "\
+flexarm: learning control of a flexible arm with a varying payload (RADP + sliding mode),
+run from scenario files (TOML; every omitted key takes the default arm's value).
+
+usage: flexarm COMMAND [ARGS]
+
+commands:
+  run FILE.toml [--out DIR] [--force]
+        learning phase (if the controller learns), then the control run; writes
+        DIR/summary.json, DIR/trajectory.csv and DIR/{theta,tip,torque,gain}.svg
+        (default DIR: out/<file stem>)
+  learn FILE.toml
+        the learning phase only; JSON on stdout (k_learned, k_lqr, gain_error,
+        iterations, rank, required_rank, condition, every iterate)
+  modes FILE.toml
+        the arm's clamped-mass modal data and free frequencies; JSON on stdout
+  sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force]
+        a [grid] or [monte_carlo] over scenario keys, in parallel; writes
+        DIR/sweep.csv and DIR/sweep_summary.json (default DIR: out/<file stem>)
+  merge DIR... --out DIR [--force]
+        joins the sweep.csv/sweep_summary.json of shards into one unsharded sweep
+  check FILE.toml
+        validates a scenario and prints it resolved (all defaults filled) as TOML
+
+options:
+  -h, --help      this text (or `flexarm COMMAND --help`)
+  -V, --version   the version
+
+exit codes: 0 done; 1 run-time error; 2 usage or scenario-file error
+            (FILE:LINE:COLUMN: key.path: found ..., expected ...)";
+
+/// Why a command stopped.
+enum Failure {
+    /// Exit 2: a usage or file error.
+    Usage(String),
+    /// Exit 1: a run-time error.
+    Run(String),
+}
+
+impl From<FileError> for Failure {
+    fn from(e: FileError) -> Self {
+        Failure::Usage(e.to_string())
+    }
+}
+
+type Outcome = Result<(), Failure>;
+
+fn main() -> ExitCode {
+    let code = match dispatch() {
+        Ok(()) => 0,
+        Err(Failure::Usage(m)) => {
+            eprintln!("{m}");
+            2
+        }
+        Err(Failure::Run(m)) => {
+            eprintln!("error: {m}");
+            1
+        }
+    };
+    ExitCode::from(code)
+}
+
+fn usage(m: impl std::fmt::Display) -> Failure {
+    Failure::Usage(format!("error: {m}\n(see `flexarm --help`)"))
+}
+
+/// Parsed arguments of one command.
+#[derive(Default)]
+struct Args {
+    files: Vec<PathBuf>,
+    out: Option<PathBuf>,
+    force: bool,
+    shard: Option<(usize, usize)>,
+    jobs: Option<usize>,
+    help: bool,
+}
+
+fn parse_args(parser: &mut lexopt::Parser, allowed: &[&str]) -> Result<Args, Failure> {
+    use lexopt::prelude::*;
+    let mut a = Args::default();
+    while let Some(arg) = parser.next().map_err(usage)? {
+        let name = match &arg {
+            Long(l) => format!("--{l}"),
+            Short(s) => format!("-{s}"),
+            Value(_) => String::new(),
+        };
+        if !name.is_empty() && name != "--help" && name != "-h" && !allowed.contains(&name.as_str()) {
+            return Err(usage(format!("unknown option `{name}` for this command")));
+        }
+        match arg {
+            Long("help") | Short('h') => a.help = true,
+            Long("out") => a.out = Some(parser.value().map_err(usage)?.into()),
+            Long("force") => a.force = true,
+            Long("jobs") => {
+                let v: String = parser.value().map_err(usage)?.string().map_err(usage)?;
+                match v.parse::<usize>() {
+                    Ok(j) if j >= 1 => a.jobs = Some(j),
+                    _ => return Err(usage(format!("--jobs: found `{v}`, expected an integer >= 1"))),
+                }
+            }
+            Long("shard") => {
+                let v: String = parser.value().map_err(usage)?.string().map_err(usage)?;
+                let parsed = v.split_once('/').and_then(|(i, n)| Some((i.parse::<usize>().ok()?, n.parse::<usize>().ok()?)));
+                match parsed {
+                    Some((i, n)) if n >= 1 && (1..=n).contains(&i) => a.shard = Some((i, n)),
+                    _ => return Err(usage(format!("--shard: found `{v}`, expected I/N with 1 <= I <= N (1-based)"))),
+                }
+            }
+            Value(v) => a.files.push(v.into()),
+            other => return Err(usage(other.unexpected())),
+        }
+    }
+    Ok(a)
+}
+
+const SUB_HELP: &[(&str, &str)] = &[
+    (
+        "run",
+        "flexarm run FILE.toml [--out DIR] [--force]\n  reads FILE.toml; runs the learning phase if the controller learns (kind = composite, slow-only,\n  literal), then the control run; writes DIR/summary.json, DIR/trajectory.csv (header\n  t_s,theta_rad,theta_d_rad,q1..qN,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2) and\n  DIR/theta.svg, tip.svg, torque.svg, gain.svg (no gain.svg for the fuzzy law). DIR defaults to\n  out/<file stem>; existing files are kept unless --force.",
+    ),
+    (
+        "learn",
+        "flexarm learn FILE.toml\n  reads FILE.toml; runs the learning phase on the arm at t = 0 and prints JSON on stdout:\n  k_learned, k_lqr, gain_error, iterations, rank, required_rank, condition, iterates.",
+    ),
+    (
+        "modes",
+        "flexarm modes FILE.toml\n  reads FILE.toml; prints JSON on stdout: links (frequencies_hz, lambda, phi_tip, dphi_tip,\n  int_rho_phi, int_rho_x_phi), free_frequencies_hz, and truth_free_frequencies_hz with a\n  [truth] table that sets n_modes.",
+    ),
+    (
+        "sweep",
+        "flexarm sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force]\n  reads a sweep file (base = \"scenario.toml\" or an inline [scenario]; [grid] with\n  \"dotted.key\" = [values] or [monte_carlo] with samples, seed and per-key { uniform = [lo, hi] },\n  { normal = [mean, sd] } or { choice = [...] }); runs the points in parallel (J threads,\n  default all cores; a progress bar on a terminal); writes DIR/sweep.csv and\n  DIR/sweep_summary.json. --shard I/N runs the points whose index = I-1 (mod N).",
+    ),
+    (
+        "merge",
+        "flexarm merge DIR... --out DIR [--force]\n  reads DIR/sweep.csv and DIR/sweep_summary.json of every shard; writes the same two files as\n  the unsharded sweep (rows sorted by index; every point must be present exactly once).",
+    ),
+    (
+        "check",
+        "flexarm check FILE.toml\n  reads FILE.toml, validates it and prints the resolved scenario (every default filled) as TOML\n  on stdout; reading that output back gives the same scenario.",
+    ),
+];
+
+fn dispatch() -> Outcome {
+    use lexopt::prelude::*;
+    let mut parser = lexopt::Parser::from_env();
+    let cmd = match parser.next().map_err(usage)? {
+        None => return Err(Failure::Usage(HELP.to_string())),
+        Some(Long("help") | Short('h')) => {
+            println!("{HELP}");
+            return Ok(());
+        }
+        Some(Long("version") | Short('V')) => {
+            println!("flexarm {}", env!("CARGO_PKG_VERSION"));
+            return Ok(());
+        }
+        Some(Value(v)) => v.string().map_err(usage)?,
+        Some(other) => return Err(usage(other.unexpected())),
+    };
+    let allowed: &[&str] = match cmd.as_str() {
+        "run" => &["--out", "--force"],
+        "sweep" => &["--out", "--shard", "--jobs", "--force"],
+        "merge" => &["--out", "--force"],
+        "learn" | "modes" | "check" => &[],
+        "help" => {
+            println!("{HELP}");
+            return Ok(());
+        }
+        other => return Err(usage(format!("unknown command `{other}`; expected run, learn, modes, sweep, merge or check"))),
+    };
+    let args = parse_args(&mut parser, allowed)?;
+    if args.help {
+        let text = SUB_HELP.iter().find(|(c, _)| *c == cmd).map_or(HELP, |(_, t)| t);
+        println!("{text}");
+        return Ok(());
+    }
+    if cmd == "merge" {
+        return merge(&args);
+    }
+    let file = match args.files.as_slice() {
+        [f] => f.clone(),
+        [] => return Err(usage(format!("`{cmd}` needs a FILE.toml"))),
+        _ => return Err(usage(format!("`{cmd}` takes one FILE.toml, found {}", args.files.len()))),
+    };
+    match cmd.as_str() {
+        "run" => run(&file, &args),
+        "learn" => learn(&file),
+        "modes" => modes_cmd(&file),
+        "check" => check(&file),
+        "sweep" => sweep_cmd(&file, &args),
+        _ => unreachable!("the command list above is exhaustive"),
+    }
+}
+
+fn read(path: &Path) -> Result<String, Failure> {
+    std::fs::read_to_string(path).map_err(|e| Failure::Usage(format!("{}: cannot read: {e}", path.display())))
+}
+
+fn load(path: &Path) -> Result<ScenarioSpec, Failure> {
+    let text = read(path)?;
+    Ok(scenario_file::parse_scenario(&path.display().to_string(), &text)?)
+}
+
+fn stdout_json(v: &Value) -> Outcome {
+    let text = serde_json::to_string_pretty(v).map_err(|e| Failure::Run(e.to_string()))?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}").map_err(|e| Failure::Run(format!("stdout: {e}")))
+}
+
+fn check(file: &Path) -> Outcome {
+    let spec = load(file)?;
+    let text = scenario_file::to_toml(&spec).map_err(Failure::Run)?;
+    let mut out = std::io::stdout().lock();
+    write!(out, "{text}").map_err(|e| Failure::Run(format!("stdout: {e}")))
+}
+
+fn learn(file: &Path) -> Outcome {
+    let spec = load(file)?;
+    let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
+    let iterates: Vec<Value> = l
+        .radp
+        .iterates
+        .gains
+        .iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let p = l.radp.iterates.values.get(i).map(|p| json!([[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]]));
+            json!({"k": [k[(0, 0)], k[(0, 1)]], "p": p})
+        })
+        .collect();
+    stdout_json(&json!({
+        "name": spec.name,
+        "k_learned": l.k_learned,
+        "k_lqr": l.k_lqr,
+        "gain_error": l.relative_error,
+        "iterations": l.radp.iterates.iterations(),
+        "rank": l.radp.rank,
+        "required_rank": l.radp.required_rank,
+        "condition": l.radp.condition,
+        "scaled_condition": l.radp.scaled_condition,
+        "excitation_ratio": l.radp.excitation_ratio,
+        "rows": l.radp.n_rows,
+        "iterates": iterates,
+    }))
+}
+
+fn modes_cmd(file: &Path) -> Outcome {
+    let spec = load(file)?;
+    let m = modes(&spec, spec.truth.n_modes.is_some()).map_err(|e| Failure::Run(e.to_string()))?;
+    stdout_json(&serde_json::to_value(&m).map_err(|e| Failure::Run(e.to_string()))?)
+}
+
+fn default_out(file: &Path) -> PathBuf {
+    Path::new("out").join(file.file_stem().unwrap_or_default())
+}
+
+/// Creates `dir` and refuses to overwrite any of `files` in it without `force`.
+fn prepare_out(dir: &Path, files: &[&str], force: bool) -> Outcome {
+    if !force && let Some(f) = files.iter().map(|f| dir.join(f)).find(|p| p.exists()) {
+        return Err(usage(format!("{} exists; pass --force to overwrite", f.display())));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: cannot create: {e}", dir.display())))
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Outcome {
+    std::fs::write(path, bytes).map_err(|e| Failure::Run(format!("{}: {e}", path.display())))
+}
+
+fn run(file: &Path, args: &Args) -> Outcome {
+    let spec = load(file)?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(file));
+    let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"];
+    prepare_out(&out, &files, args.force)?;
+    let r = run_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
+    let summary = json!({
+        "scenario": spec,
+        "metrics": r.metrics,
+        "k_learned": r.k_learned,
+        "k_lqr": r.k_lqr,
+        "gain_error": r.gain_error,
+        "learning": r.learning,
+        "iterates": r.iterates,
+        "steps": r.steps.iter().map(|(t, s, o)| json!({"time_s": t, "settling_time_s": s, "overshoot_percent": o})).collect::<Vec<_>>(),
+        "relearn_events": r.relearn_events,
+    });
+    write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
+    write_file(&out.join("trajectory.csv"), &trajectory_csv(&r).map_err(Failure::Run)?)?;
+    plots(&out, &spec, &r).map_err(Failure::Run)?;
+    let m = &r.metrics;
+    eprintln!(
+        "{}: settling {:.2} s, overshoot {:.2} %, vibration < 1 % after {:.2} s, peak torque {:.3} N m{}; written under {}",
+        spec.name,
+        m.settling_time_s,
+        m.overshoot_percent,
+        m.vibration_decay_time_s,
+        m.peak_torque_n_m,
+        r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
+        out.display()
+    );
+    Ok(())
+}
+
+/// `trajectory.csv`: the header of DESIGN.md §11, one row per recorded sample.
+fn trajectory_csv(r: &ScenarioRun) -> Result<Vec<u8>, String> {
+    let t = &r.trajectory;
+    let n = t.q.len();
+    let mut header = vec!["t_s".to_string(), "theta_rad".into(), "theta_d_rad".into()];
+    header.extend((1..=n).map(|i| format!("q{i}")));
+    header.extend(["tip_m", "tau_n_m", "tau_s_n_m", "tau_f_n_m", "s", "payload_kg", "k1", "k2"].map(String::from));
+    let mut w = csv::Writer::from_writer(vec![]);
+    w.write_record(&header).map_err(|e| e.to_string())?;
+    for k in 0..t.times.len() {
+        let mut row = vec![num(t.times[k]), num(t.theta[k]), num(t.theta_d[k])];
+        row.extend(t.q.iter().map(|q| num(q[k])));
+        row.extend([t.tip[k], t.torque[k], t.torque_slow[k], t.torque_fast[k], t.sliding[k], t.payload_kg[k]].map(num));
+        match t.gain[k] {
+            Some(g) => row.extend([num(g[0]), num(g[1])]),
+            None => row.extend([String::new(), String::new()]),
+        }
+        w.write_record(&row).map_err(|e| e.to_string())?;
+    }
+    w.into_inner().map_err(|e| e.to_string())
+}
+
+fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String> {
+    plot::register_font();
+    plot::set_data_files(false);
+    let t = &r.trajectory;
+    let name = &spec.name;
+    line_plot(
+        &out.join("theta.svg"),
+        &format!("{name}: θ and θ_d"),
+        "t [s]",
+        "θ [rad]",
+        &[Series { label: "θ".into(), x: &t.times, y: &t.theta }, Series { label: "θ_d".into(), x: &t.times, y: &t.theta_d }],
+        false,
+    )?;
+    let tip_mm: Vec<f64> = t.tip.iter().map(|v| 1e3 * v).collect();
+    line_plot(
+        &out.join("tip.svg"),
+        &format!("{name}: tip deflection"),
+        "t [s]",
+        "w(L) [mm]",
+        &[Series { label: "w(L)".into(), x: &t.times, y: &tip_mm }],
+        false,
+    )?;
+    line_plot(
+        &out.join("torque.svg"),
+        &format!("{name}: hub torque"),
+        "t [s]",
+        "torque [N m]",
+        &[
+            Series { label: "τ".into(), x: &t.times, y: &t.torque },
+            Series { label: "τˢ".into(), x: &t.times, y: &t.torque_slow },
+            Series { label: "τᶠ".into(), x: &t.times, y: &t.torque_fast },
+        ],
+        false,
+    )?;
+    let gain_path = out.join("gain.svg");
+    if t.gain.iter().all(Option::is_some) {
+        let k1: Vec<f64> = t.gain.iter().map(|g| g.map_or(f64::NAN, |g| g[0])).collect();
+        let k2: Vec<f64> = t.gain.iter().map(|g| g.map_or(f64::NAN, |g| g[1])).collect();
+        // The LQR gain of the payload in force, for comparison (one CARE per distinct payload).
+        let mut cache: Vec<(f64, [f64; 2])> = vec![];
+        let mut lqr = |p: f64| -> [f64; 2] {
+            if let Some((_, k)) = cache.iter().find(|(q, _)| *q == p) {
+                return *k;
+            }
+            let arm = flex_model::ArmConfig { payload_kg: p, ..spec.arm.clone() };
+            let k = composite::lqr_gain(&arm, spec.controller.q, spec.controller.r).unwrap_or([f64::NAN; 2]);
+            cache.push((p, k));
+            k
+        };
+        let lqr_k: Vec<[f64; 2]> = t.payload_kg.iter().map(|&p| lqr(p)).collect();
+        let l1: Vec<f64> = lqr_k.iter().map(|k| k[0]).collect();
+        let l2: Vec<f64> = lqr_k.iter().map(|k| k[1]).collect();
+        line_plot(
+            &gain_path,
+            &format!("{name}: slow gain in force vs the LQR gain of the payload in force"),
+            "t [s]",
+            "gain",
+            &[
+                Series { label: "K1 in force".into(), x: &t.times, y: &k1 },
+                Series { label: "K2 in force".into(), x: &t.times, y: &k2 },
+                Series { label: "K1 LQR".into(), x: &t.times, y: &l1 },
+                Series { label: "K2 LQR".into(), x: &t.times, y: &l2 },
+            ],
+            false,
+        )?;
+    } else if gain_path.exists() {
+        std::fs::remove_file(&gain_path).map_err(|e| format!("{}: {e}", gain_path.display()))?;
+    }
+    Ok(())
+}
+
+fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
+    use rayon::prelude::*;
+    let text = read(file)?;
+    let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    let load_base = |rel: &str| -> Result<ScenarioSpec, FileError> {
+        let path = dir.join(rel);
+        let text = std::fs::read_to_string(&path).map_err(|e| FileError {
+            file: path.display().to_string(),
+            line: 1,
+            column: 1,
+            path: "base".into(),
+            message: format!("found an unreadable file ({e}), expected a scenario file"),
+        })?;
+        scenario_file::parse_scenario(&path.display().to_string(), &text)
+    };
+    let sw = sweep::parse_sweep(&file.display().to_string(), &text, &load_base)?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(file));
+    prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;
+    let (shard, of) = args.shard.unwrap_or((1, 1));
+    let indices: Vec<usize> = (0..sw.len()).filter(|i| i % of == shard - 1).collect();
+    let bar = indicatif::ProgressBar::new(indices.len() as u64);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points, {per_sec}, eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.unwrap_or(0)).build().map_err(|e| Failure::Run(e.to_string()))?;
+    let start = std::time::Instant::now();
+    let rows: Vec<Vec<String>> = pool.install(|| {
+        indices
+            .par_iter()
+            .map(|&i| {
+                let row = sweep::run_point(&sw.point(i));
+                bar.inc(1);
+                row
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let header = sweep_header(&sw);
+    write_sweep(&out, &sw.name, sw.len(), &header, &rows, args.shard)?;
+    let errors = rows.iter().filter(|r| r.last().is_some_and(|e| !e.is_empty())).count();
+    eprintln!(
+        "sweep {}: {} of {} points{} in {:.1} s ({:.1} points/s), {} with errors; written under {}",
+        sw.name,
+        rows.len(),
+        sw.len(),
+        args.shard.map_or(String::new(), |(i, n)| format!(" (shard {i}/{n})")),
+        wall,
+        rows.len() as f64 / wall.max(1e-9),
+        errors,
+        out.display()
+    );
+    Ok(())
+}
+
+fn sweep_header(sw: &Sweep) -> Vec<String> {
+    let mut h = vec!["index".to_string(), "seed".into()];
+    h.extend(sw.keys());
+    h.extend(metric_columns().iter().map(|s| s.to_string()));
+    h
+}
+
+/// Writes `sweep.csv` and `sweep_summary.json` (the summary is computed from the CSV cells, so
+/// that a merge, which reads them back, writes the same bytes).
+fn write_sweep(out: &Path, name: &str, points: usize, header: &[String], rows: &[Vec<String>], shard: Option<(usize, usize)>) -> Outcome {
+    let mut w = csv::Writer::from_writer(vec![]);
+    w.write_record(header).map_err(|e| Failure::Run(e.to_string()))?;
+    for r in rows {
+        w.write_record(r).map_err(|e| Failure::Run(e.to_string()))?;
+    }
+    let bytes = w.into_inner().map_err(|e| Failure::Run(e.to_string()))?;
+    write_file(&out.join("sweep.csv"), &bytes)?;
+    let n_keys = header.len() - 2 - metric_columns().len();
+    let mut stats = serde_json::Map::new();
+    for (c, col) in header.iter().enumerate().skip(2 + n_keys) {
+        if col == "error" {
+            continue;
+        }
+        let mut v: Vec<f64> = rows.iter().filter_map(|r| r.get(c)?.parse::<f64>().ok()).filter(|v| v.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            stats.insert(col.clone(), json!({"count": 0}));
+            continue;
+        }
+        let median = if v.len() % 2 == 1 { v[v.len() / 2] } else { 0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2]) };
+        stats.insert(
+            col.clone(),
+            json!({"count": v.len(), "min": v[0], "median": median, "mean": v.iter().sum::<f64>() / v.len() as f64, "max": v[v.len() - 1]}),
+        );
+    }
+    let errors: Vec<Value> = rows
+        .iter()
+        .filter(|r| r.last().is_some_and(|e| !e.is_empty()))
+        .map(|r| json!({"index": r[0].parse::<usize>().unwrap_or(usize::MAX), "error": r.last()}))
+        .collect();
+    let mut summary = json!({
+        "name": name,
+        "points": points,
+        "rows": rows.len(),
+        "keys": header[2..2 + n_keys],
+        "errors": errors.len(),
+        "error_rows": errors,
+        "metrics": stats,
+    });
+    if let Some((i, n)) = shard {
+        summary["shard"] = json!([i, n]);
+    }
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?;
+    write_file(&out.join("sweep_summary.json"), format!("{text}\n").as_bytes())
+}
+
+fn merge(args: &Args) -> Outcome {
+    let Some(out) = args.out.clone() else { return Err(usage("`merge` needs --out DIR")) };
+    if args.files.is_empty() {
+        return Err(usage("`merge` needs the shard folders: flexarm merge DIR... --out DIR"));
+    }
+    let mut header: Option<Vec<String>> = None;
+    let mut meta: Option<(String, usize)> = None;
+    let mut rows: Vec<(usize, Vec<String>)> = vec![];
+    for dir in &args.files {
+        let summary_path = dir.join("sweep_summary.json");
+        let s: Value = serde_json::from_str(&read(&summary_path)?)
+            .map_err(|e| Failure::Usage(format!("{}: not a sweep summary: {e}", summary_path.display())))?;
+        let name = s["name"].as_str().unwrap_or_default().to_string();
+        let points = s["points"].as_u64().ok_or_else(|| Failure::Usage(format!("{}: no `points`", summary_path.display())))? as usize;
+        match &meta {
+            None => meta = Some((name, points)),
+            Some(m) if *m != (name.clone(), points) => {
+                return Err(Failure::Usage(format!(
+                    "{}: sweep `{name}` of {points} points, expected the same sweep as the first shard (`{}` of {} points)",
+                    summary_path.display(),
+                    m.0,
+                    m.1
+                )));
+            }
+            Some(_) => {}
+        }
+        let csv_path = dir.join("sweep.csv");
+        let mut rdr = csv::Reader::from_path(&csv_path).map_err(|e| Failure::Usage(format!("{}: {e}", csv_path.display())))?;
+        let h: Vec<String> =
+            rdr.headers().map_err(|e| Failure::Usage(format!("{}: {e}", csv_path.display())))?.iter().map(String::from).collect();
+        match &header {
+            None => header = Some(h),
+            Some(first) if *first != h => {
+                return Err(Failure::Usage(format!("{}: header differs from the first shard's", csv_path.display())));
+            }
+            Some(_) => {}
+        }
+        for rec in rdr.records() {
+            let rec = rec.map_err(|e| Failure::Usage(format!("{}: {e}", csv_path.display())))?;
+            let idx = rec
+                .get(0)
+                .and_then(|v| v.parse::<usize>().ok())
+                .ok_or_else(|| Failure::Usage(format!("{}: a row without an index", csv_path.display())))?;
+            rows.push((idx, rec.iter().map(String::from).collect()));
+        }
+    }
+    let (Some(header), Some((name, points))) = (header, meta) else { return Err(usage("no shard read")) };
+    rows.sort_by_key(|r| r.0);
+    if let Some(w) = rows.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(Failure::Run(format!("point {} appears in two shards", w[0].0)));
+    }
+    let missing: Vec<usize> = (0..points).filter(|i| rows.binary_search_by_key(i, |r| r.0).is_err()).collect();
+    if !missing.is_empty() || rows.len() != points {
+        let shown: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
+        return Err(Failure::Run(format!("{} of {points} points missing (e.g. {}): merge every shard", missing.len(), shown.join(", "))));
+    }
+    prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;
+    let rows: Vec<Vec<String>> = rows.into_iter().map(|r| r.1).collect();
+    write_sweep(&out, &name, points, &header, &rows, None)?;
+    eprintln!("merged {} shards, {points} points, under {}", args.files.len(), out.display());
+    Ok(())
+}

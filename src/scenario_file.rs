@@ -1,0 +1,228 @@
+//! Scenario and sweep files (DESIGN.md §11): TOML text into [`ScenarioSpec`], with every error
+//! located as `FILE:LINE:COLUMN: key.path: found …, expected …`.
+//!
+//! Three kinds of mistakes are caught, each with the span of the offending key or value:
+//! TOML syntax (the parser's span), unknown keys and wrong types (serde with
+//! `deny_unknown_fields`, the key path from `serde_path_to_error`, the span from toml), and
+//! values out of range or bad schedules ([`ScenarioSpec::validate`], whose key path is looked up
+//! in the spanned document).
+
+use composite::spec::{ScenarioSpec, SpecError};
+use serde::de::DeserializeOwned;
+use std::fmt;
+use std::ops::Range;
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+/// A located error in a scenario or sweep file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileError {
+    /// The file as named by the user.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column (in characters).
+    pub column: usize,
+    /// The dotted key path (`arm.length_m`), or `toml` for a syntax error.
+    pub path: String,
+    /// `found …, expected …`.
+    pub message: String,
+}
+
+impl fmt::Display for FileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}: {}: {}", self.file, self.line, self.column, self.path, self.message)
+    }
+}
+
+impl std::error::Error for FileError {}
+
+/// A TOML document with the text it came from, for locating key paths.
+pub struct Located<'a> {
+    file: &'a str,
+    text: &'a str,
+    root: Spanned<DeTable<'a>>,
+}
+
+impl<'a> Located<'a> {
+    /// Parses `text` (named `file` in messages) as TOML.
+    pub fn parse(file: &'a str, text: &'a str) -> Result<Self, FileError> {
+        match DeTable::parse(text) {
+            Ok(root) => Ok(Self { file, text, root }),
+            Err(e) => {
+                let at = e.span().map_or(0, |s| s.start);
+                Err(error_at(file, text, at, "toml", &format!("found a syntax error, expected valid TOML ({})", e.message().trim())))
+            }
+        }
+    }
+
+    /// An error at the span of `path` (the deepest part of it present in the file).
+    pub fn error(&self, path: &str, message: &str) -> FileError {
+        error_at(self.file, self.text, self.span_of(path).start, path, message)
+    }
+
+    /// An error at the span of `parts`, shown as `shown`.
+    pub fn error_parts(&self, parts: &[PathPart], shown: &str, message: &str) -> FileError {
+        error_at(self.file, self.text, self.span_of_parts(parts).start, shown, message)
+    }
+
+    /// The span of the value at a dotted path (`a.b[2].c`), or of its deepest present parent.
+    pub fn span_of(&self, path: &str) -> Range<usize> {
+        self.span_of_parts(&split_path(path))
+    }
+
+    /// [`Self::span_of`] on a split path.
+    pub fn span_of_parts(&self, parts: &[PathPart]) -> Range<usize> {
+        let mut span = 0..0;
+        let mut table: Option<&DeTable<'_>> = Some(self.root.get_ref());
+        let mut value: Option<&Spanned<DeValue<'_>>> = None;
+        for part in parts {
+            let next = match (part, table, value.map(|v| v.get_ref())) {
+                (PathPart::Key(k), Some(t), _) => t.iter().find(|(key, _)| key.get_ref() == k).map(|(key, v)| {
+                    span = key.span();
+                    v
+                }),
+                (PathPart::Index(i), _, Some(DeValue::Array(a))) => a.get(*i),
+                _ => None,
+            };
+            let Some(v) = next else { break };
+            span = v.span();
+            value = Some(v);
+            table = match v.get_ref() {
+                DeValue::Table(t) => Some(t),
+                _ => None,
+            };
+        }
+        span
+    }
+
+    /// Deserialises the document into `T`, locating unknown keys and wrong types.
+    pub fn deserialize<T: DeserializeOwned>(&self) -> Result<T, FileError> {
+        let root = DeTable::parse(self.text).map_err(|e| error_at(self.file, self.text, 0, "toml", e.message()))?;
+        let de = toml::Deserializer::from(root);
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let message = serde_message(inner.message());
+            let path = if path == "." { String::from("(top level)") } else { path };
+            match inner.span() {
+                Some(s) => error_at(self.file, self.text, s.start, &path, &message),
+                None => self.error(&path, &message),
+            }
+        })
+    }
+
+    /// Whether the top-level table has `key`.
+    pub fn has_top_level(&self, key: &str) -> bool {
+        self.root.get_ref().iter().any(|(k, _)| k.get_ref() == key)
+    }
+}
+
+/// Reads a scenario file's text: unknown keys, wrong types, out-of-range values and bad
+/// schedules are [`FileError`]s.
+pub fn parse_scenario(file: &str, text: &str) -> Result<ScenarioSpec, FileError> {
+    let doc = Located::parse(file, text)?;
+    for (key, what) in [
+        ("links", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: describe one link in [arm]"),
+        ("tip", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: set the payload in [arm]"),
+        ("disturbance", "no [disturbance] table (friction and torque disturbances, DESIGN.md §13, are not implemented yet)"),
+        ("actuator", "no [actuator] table (torque and rate limits and delays, DESIGN.md §13, are not implemented yet)"),
+    ] {
+        if doc.has_top_level(key) {
+            return Err(doc.error(key, &format!("found a `{key}` table, expected {what}")));
+        }
+    }
+    let spec: ScenarioSpec = doc.deserialize()?;
+    spec.validate().map_err(|e| locate_spec_error(&doc, &e))?;
+    Ok(spec)
+}
+
+/// Locates a [`SpecError`] in the document it came from.
+pub fn locate_spec_error(doc: &Located<'_>, e: &SpecError) -> FileError {
+    doc.error(&e.path, &format!("found {}, expected {}", e.found, e.expected))
+}
+
+/// The resolved scenario (every default filled) as TOML, as `flexarm check` prints it.
+pub fn to_toml(spec: &ScenarioSpec) -> Result<String, String> {
+    toml::to_string(spec).map_err(|e| format!("cannot write the scenario as TOML: {e}"))
+}
+
+fn error_at(file: &str, text: &str, offset: usize, path: &str, message: &str) -> FileError {
+    let (line, column) = line_column(text, offset);
+    FileError { file: file.to_string(), line, column, path: path.to_string(), message: message.to_string() }
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..text.floor_char_boundary(offset)];
+    let line = before.matches('\n').count() + 1;
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    (line, before[start..].chars().count() + 1)
+}
+
+/// serde's "invalid type: string \"a\", expected f64" as "found string \"a\", expected f64".
+fn serde_message(m: &str) -> String {
+    let m = m.trim();
+    let m = m.strip_prefix("invalid type: ").or_else(|| m.strip_prefix("invalid value: ")).unwrap_or(m);
+    if let Some(rest) = m.strip_prefix("unknown field ") {
+        return match rest.split_once(", expected ") {
+            Some((key, expected)) => format!("found unknown key {key}, expected {expected}"),
+            None => format!("found unknown key {rest}, expected no other keys"),
+        };
+    }
+    if let Some(rest) = m.strip_prefix("unknown variant ") {
+        return match rest.split_once(", expected ") {
+            Some((v, expected)) => format!("found {v}, expected {expected}"),
+            None => format!("found {rest}, expected a known value"),
+        };
+    }
+    if let Some(rest) = m.strip_prefix("missing field ") {
+        return format!("found no {rest}, expected a {rest} key in this table");
+    }
+    match m.split_once(", expected ") {
+        Some((found, expected)) => format!("found {found}, expected {expected}"),
+        None => format!("found {m}, expected a valid value"),
+    }
+}
+
+/// One part of a dotted key path.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PathPart {
+    /// A table key.
+    Key(String),
+    /// An array index.
+    Index(usize),
+}
+
+/// Splits `a.b[2].c` into keys and indices (a key that is not a number in brackets stays a key).
+pub fn split_path(path: &str) -> Vec<PathPart> {
+    let mut out = vec![];
+    for seg in path.split('.') {
+        let mut rest = seg;
+        if let Some(open) = rest.find('[') {
+            if open > 0 {
+                out.push(PathPart::Key(rest[..open].to_string()));
+            }
+            rest = &rest[open..];
+            while let Some(stripped) = rest.strip_prefix('[') {
+                let Some(close) = stripped.find(']') else {
+                    out.push(PathPart::Key(rest.to_string()));
+                    rest = "";
+                    break;
+                };
+                match stripped[..close].parse() {
+                    Ok(i) => out.push(PathPart::Index(i)),
+                    Err(_) => out.push(PathPart::Key(stripped[..close].to_string())),
+                }
+                rest = &stripped[close + 1..];
+            }
+            if !rest.is_empty() {
+                out.push(PathPart::Key(rest.to_string()));
+            }
+        } else if !seg.is_empty() {
+            out.push(PathPart::Key(seg.to_string()));
+        }
+    }
+    out
+}

@@ -1,0 +1,393 @@
+//! Sweep files (DESIGN.md §11): a base scenario, a `[grid]` or a seeded `[monte_carlo]` over
+//! any scenario key by dotted path, shards, and the rows of `sweep.csv`.
+//!
+//! Point `i` of a sweep gets the seed [`point_seed`]`(seed, i)`: it depends on the sweep's seed
+//! and the index only, so a shard computes exactly the rows the unsharded run computes, and
+//! merged shards sorted by index are byte for byte the unsharded `sweep.csv`. The seed draws
+//! the point's Monte Carlo values and is written to `sensors.seed` (unless the sweep varies
+//! that key itself), so noisy points get independent noise.
+
+use crate::scenario_file::{FileError, Located, PathPart, locate_spec_error, split_path};
+use adp::radp::SplitMix64;
+use composite::spec::{ScenarioSpec, run_scenario};
+use serde::Deserialize;
+use toml::Value;
+
+/// A Monte Carlo distribution of one key.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Distribution {
+    /// Uniform on [lo, hi].
+    Uniform(f64, f64),
+    /// Normal with mean and standard deviation.
+    Normal(f64, f64),
+    /// One of the listed values, each equally likely.
+    Choice(Vec<Value>),
+}
+
+/// How the points of a sweep are made.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Design {
+    /// Every combination of the listed values (the first key varies slowest).
+    Grid(Vec<(String, Vec<Value>)>),
+    /// `samples` seeded draws of every key.
+    MonteCarlo {
+        /// Number of points.
+        samples: usize,
+        /// Per-key distributions.
+        keys: Vec<(String, Distribution)>,
+    },
+}
+
+/// A parsed sweep file.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// A label.
+    pub name: String,
+    /// The resolved base scenario.
+    pub base: ScenarioSpec,
+    /// The design.
+    pub design: Design,
+    /// The sweep seed.
+    pub seed: u64,
+}
+
+/// One point: its index, seed, the varied values (in key order) and its scenario, or the
+/// reason the values make no valid scenario (a Monte Carlo draw out of range).
+#[derive(Debug, Clone)]
+pub struct Point {
+    /// 0-based index.
+    pub index: usize,
+    /// The point's seed.
+    pub seed: u64,
+    /// The varied values, in the order of [`Sweep::keys`].
+    pub values: Vec<Value>,
+    /// The scenario, or why there is none.
+    pub scenario: Result<ScenarioSpec, String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSweep {
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    base: Option<String>,
+    #[serde(default)]
+    scenario: Option<ScenarioSpec>,
+    #[serde(default)]
+    grid: Option<toml::Table>,
+    #[serde(default)]
+    monte_carlo: Option<toml::Table>,
+    #[serde(default)]
+    seed: Option<u64>,
+}
+
+/// The seed of point `index` of a sweep seeded with `seed` (splitmix64 of both).
+pub fn point_seed(seed: u64, index: usize) -> u64 {
+    SplitMix64::new(seed ^ (index as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)).next_u64()
+}
+
+/// Parses a sweep file; `load_base` reads the `base` scenario (a path relative to the sweep file)
+/// and returns it parsed, or its located error.
+pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<ScenarioSpec, FileError>) -> Result<Sweep, FileError> {
+    let doc = Located::parse(file, text)?;
+    let raw: RawSweep = doc.deserialize()?;
+    let base = match (&raw.base, raw.scenario) {
+        (Some(_), Some(_)) => return Err(doc.error("scenario", "found both `base` and `[scenario]`, expected one of them")),
+        (None, None) => return Err(doc.error("", "found neither `base` nor `[scenario]`, expected a base scenario")),
+        (Some(path), None) => load_base(path).map_err(|e| {
+            let mut outer = doc.error("base", &format!("found an invalid base scenario, expected a valid one ({e})"));
+            outer.message = format!("found an invalid base scenario: {e}");
+            outer
+        })?,
+        (None, Some(spec)) => {
+            spec.validate().map_err(|e| {
+                let mut e = e;
+                e.path = format!("scenario.{}", e.path);
+                locate_spec_error(&doc, &e)
+            })?;
+            spec
+        }
+    };
+    let design = match (raw.grid, raw.monte_carlo) {
+        (Some(_), Some(_)) => return Err(doc.error("monte_carlo", "found both `[grid]` and `[monte_carlo]`, expected one of them")),
+        (None, None) => return Err(doc.error("", "found neither `[grid]` nor `[monte_carlo]`, expected one of them")),
+        (Some(grid), None) => {
+            let mut keys = vec![];
+            for (k, v) in grid {
+                match v {
+                    Value::Array(a) if !a.is_empty() => keys.push((k, a)),
+                    other => {
+                        return Err(located(
+                            &doc,
+                            &["grid", &k],
+                            &format!("found {}, expected a non-empty array of values", describe(&other)),
+                        ));
+                    }
+                }
+            }
+            if keys.is_empty() {
+                return Err(doc.error("grid", "found an empty [grid], expected at least one key"));
+            }
+            Design::Grid(keys)
+        }
+        (None, Some(mc)) => {
+            let mut samples = None;
+            let mut keys = vec![];
+            let mut seed = None;
+            for (k, v) in mc {
+                match k.as_str() {
+                    "samples" => match v.as_integer() {
+                        Some(n) if n >= 1 => samples = Some(n as usize),
+                        _ => {
+                            return Err(located(
+                                &doc,
+                                &["monte_carlo", "samples"],
+                                &format!("found {}, expected an integer >= 1", describe(&v)),
+                            ));
+                        }
+                    },
+                    "seed" => match v.as_integer() {
+                        Some(n) if n >= 0 => seed = Some(n as u64),
+                        _ => {
+                            return Err(located(
+                                &doc,
+                                &["monte_carlo", "seed"],
+                                &format!("found {}, expected an integer >= 0", describe(&v)),
+                            ));
+                        }
+                    },
+                    _ => keys.push((k.clone(), distribution(&v).map_err(|m| located(&doc, &["monte_carlo", &k], &m))?)),
+                }
+            }
+            let Some(samples) = samples else {
+                return Err(doc.error("monte_carlo", "found no `samples`, expected a `samples` key"));
+            };
+            if keys.is_empty() {
+                return Err(doc.error("monte_carlo", "found no varied key, expected at least one `\"key.path\" = { uniform = [lo, hi] }`"));
+            }
+            if raw.seed.is_some() {
+                return Err(doc.error("seed", "found a top-level `seed` with `[monte_carlo]`, expected the seed in `[monte_carlo]`"));
+            }
+            let sweep = Sweep {
+                name: raw.name.unwrap_or_else(|| base.name.clone()),
+                base,
+                design: Design::MonteCarlo { samples, keys },
+                seed: seed.unwrap_or(0),
+            };
+            return Ok(sweep);
+        }
+    };
+    let sweep = Sweep { name: raw.name.unwrap_or_else(|| base.name.clone()), base, design, seed: raw.seed.unwrap_or(0) };
+    // A grid value that makes no valid scenario is the file's mistake: say where.
+    if let Design::Grid(keys) = &sweep.design {
+        for (k, values) in keys {
+            for (i, v) in values.iter().enumerate() {
+                if let Err(m) = sweep.apply(&[(k.clone(), v.clone())], 0) {
+                    let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
+                    return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &m));
+                }
+            }
+        }
+    }
+    Ok(sweep)
+}
+
+fn located(doc: &Located<'_>, keys: &[&str], message: &str) -> FileError {
+    let parts: Vec<PathPart> = keys.iter().map(|k| PathPart::Key(k.to_string())).collect();
+    let shown = keys.iter().map(|k| if k.contains('.') { format!("\"{k}\"") } else { k.to_string() }).collect::<Vec<_>>().join(".");
+    doc.error_parts(&parts, &shown, message)
+}
+
+fn describe(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("the string {s:?}"),
+        Value::Integer(i) => format!("the integer {i}"),
+        Value::Float(f) => format!("the float {f}"),
+        Value::Boolean(b) => format!("the boolean {b}"),
+        Value::Datetime(d) => format!("the datetime {d}"),
+        Value::Array(a) => format!("an array of {}", a.len()),
+        Value::Table(_) => "a table".into(),
+    }
+}
+
+fn distribution(v: &Value) -> Result<Distribution, String> {
+    let expected = "expected { uniform = [lo, hi] }, { normal = [mean, sd] } or { choice = [a, b, …] }";
+    let Value::Table(t) = v else { return Err(format!("found {}, {expected}", describe(v))) };
+    if t.len() != 1 {
+        return Err(format!("found a table with {} keys, {expected}", t.len()));
+    }
+    let (kind, args) = t.iter().next().map(|(k, v)| (k.as_str(), v)).ok_or_else(|| format!("found an empty table, {expected}"))?;
+    let pair = || -> Result<(f64, f64), String> {
+        let a = args
+            .as_array()
+            .filter(|a| a.len() == 2)
+            .ok_or_else(|| format!("found {} for `{kind}`, expected two numbers", describe(args)))?;
+        let num = |v: &Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+        match (num(&a[0]), num(&a[1])) {
+            (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Ok((x, y)),
+            _ => Err(format!("found {} for `{kind}`, expected two finite numbers", describe(args))),
+        }
+    };
+    match kind {
+        "uniform" => {
+            let (lo, hi) = pair()?;
+            if !(hi >= lo) {
+                return Err(format!("found uniform = [{lo}, {hi}], expected lo <= hi"));
+            }
+            Ok(Distribution::Uniform(lo, hi))
+        }
+        "normal" => {
+            let (m, sd) = pair()?;
+            if !(sd >= 0.0) {
+                return Err(format!("found normal = [{m}, {sd}], expected a standard deviation >= 0"));
+            }
+            Ok(Distribution::Normal(m, sd))
+        }
+        "choice" => match args.as_array() {
+            Some(a) if !a.is_empty() => Ok(Distribution::Choice(a.clone())),
+            _ => Err(format!("found {} for `choice`, expected a non-empty array", describe(args))),
+        },
+        other => Err(format!("found `{other}`, {expected}")),
+    }
+}
+
+impl Sweep {
+    /// The varied keys, in order.
+    pub fn keys(&self) -> Vec<String> {
+        match &self.design {
+            Design::Grid(k) => k.iter().map(|(k, _)| k.clone()).collect(),
+            Design::MonteCarlo { keys, .. } => keys.iter().map(|(k, _)| k.clone()).collect(),
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        match &self.design {
+            Design::Grid(k) => k.iter().map(|(_, v)| v.len()).product(),
+            Design::MonteCarlo { samples, .. } => *samples,
+        }
+    }
+
+    /// Whether the sweep has no point.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point `index` (0-based, `< len()`).
+    pub fn point(&self, index: usize) -> Point {
+        let seed = point_seed(self.seed, index);
+        let values: Vec<Value> = match &self.design {
+            Design::Grid(keys) => {
+                let mut rest = index;
+                let mut vals = vec![Value::Boolean(false); keys.len()];
+                for (slot, (_, v)) in vals.iter_mut().zip(keys).rev() {
+                    *slot = v[rest % v.len()].clone();
+                    rest /= v.len();
+                }
+                vals
+            }
+            Design::MonteCarlo { keys, .. } => {
+                let mut rng = SplitMix64::new(seed);
+                keys.iter()
+                    .map(|(_, d)| match d {
+                        Distribution::Uniform(lo, hi) => Value::Float(lo + (hi - lo) * rng.next_f64()),
+                        Distribution::Normal(m, sd) => Value::Float(m + sd * rng.next_gaussian()),
+                        Distribution::Choice(c) => c[((rng.next_f64() * c.len() as f64) as usize).min(c.len() - 1)].clone(),
+                    })
+                    .collect()
+            }
+        };
+        let overrides: Vec<(String, Value)> = self.keys().into_iter().zip(values.iter().cloned()).collect();
+        Point { index, seed, scenario: self.apply(&overrides, seed), values }
+    }
+
+    /// The base scenario with `overrides` applied (and `sensors.seed` set to `seed` unless
+    /// overridden), checked.
+    pub fn apply(&self, overrides: &[(String, Value)], seed: u64) -> Result<ScenarioSpec, String> {
+        let mut root = Value::try_from(&self.base).map_err(|e| e.to_string())?;
+        if !overrides.iter().any(|(k, _)| k == "sensors.seed") {
+            set_path(&mut root, &split_path("sensors.seed"), Value::Integer(seed as i64 & i64::MAX))?;
+        }
+        for (k, v) in overrides {
+            set_path(&mut root, &split_path(k), v.clone()).map_err(|m| format!("{k}: {m}"))?;
+        }
+        let spec: ScenarioSpec = serde_path_to_error::deserialize(root).map_err(|e| {
+            let path = e.path().to_string();
+            format!("{path}: found {}", e.into_inner().message().trim_start_matches("invalid type: "))
+        })?;
+        spec.validate().map_err(|e| e.to_string())?;
+        Ok(spec)
+    }
+}
+
+fn set_path(root: &mut Value, parts: &[PathPart], value: Value) -> Result<(), String> {
+    let Some((last, init)) = parts.split_last() else { return Err("found an empty key path, expected a dotted key".into()) };
+    let mut cur = root;
+    for p in init {
+        cur = match (p, cur) {
+            (PathPart::Key(k), Value::Table(t)) => t.entry(k.clone()).or_insert_with(|| Value::Table(toml::Table::new())),
+            (PathPart::Index(i), Value::Array(a)) => {
+                let n = a.len();
+                a.get_mut(*i).ok_or_else(|| format!("found index {i}, expected an index below {n}"))?
+            }
+            (p, _) => return Err(format!("found {p:?}, expected a key of a table or an index of an array")),
+        };
+    }
+    match (last, cur) {
+        (PathPart::Key(k), Value::Table(t)) => {
+            t.insert(k.clone(), value);
+            Ok(())
+        }
+        (PathPart::Index(i), Value::Array(a)) => {
+            let n = a.len();
+            *a.get_mut(*i).ok_or_else(|| format!("found index {i}, expected an index below {n}"))? = value;
+            Ok(())
+        }
+        (p, _) => Err(format!("found {p:?}, expected a key of a table or an index of an array")),
+    }
+}
+
+/// A value as it appears in a CSV cell.
+pub fn cell(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Float(f) => num(*f),
+        other => other.to_string(),
+    }
+}
+
+/// A number as written in CSV cells: the shortest text that reads back to the same f64.
+pub fn num(v: f64) -> String {
+    format!("{v:?}")
+}
+
+/// The metric columns of `sweep.csv`, after `index`, `seed` and the varied keys.
+pub fn metric_columns() -> Vec<&'static str> {
+    let mut c = vec!["k1", "k2", "k_lqr1", "k_lqr2", "gain_error"];
+    c.extend(composite::Metrics::default_names());
+    c.push("error");
+    c
+}
+
+/// Runs one point and returns its CSV row.
+pub fn run_point(point: &Point) -> Vec<String> {
+    let mut row = vec![point.index.to_string(), point.seed.to_string()];
+    row.extend(point.values.iter().map(cell));
+    let n_metrics = metric_columns().len() - 1;
+    let result = point.scenario.clone().and_then(|s| run_scenario(&s).map_err(|e| e.to_string()));
+    match result {
+        Ok(r) => {
+            let k = r.k_learned.map_or([String::new(), String::new()], |k| [num(k[0]), num(k[1])]);
+            row.extend(k);
+            row.extend([num(r.k_lqr[0]), num(r.k_lqr[1]), r.gain_error.map_or(String::new(), num)]);
+            row.extend(r.metrics.named().iter().map(|(_, v)| num(*v)));
+            row.push(String::new());
+        }
+        Err(e) => {
+            row.extend(std::iter::repeat_n(String::new(), n_metrics));
+            row.push(e);
+        }
+    }
+    row
+}

@@ -1,0 +1,348 @@
+//! Scenario files and the `flexarm` command line (DESIGN.md §11): shipped scenarios, located
+//! errors, `check` round trips, the trajectory header, exit codes, shards and merge.
+
+use composite::spec::{ScenarioSpec, free_frequencies_hz, run_scenario};
+use flexarm::scenario_file::{parse_scenario, to_toml};
+use flexarm::sweep::{parse_sweep, run_point};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn flexarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexarm")).args(args).output().expect("the flexarm binary runs")
+}
+
+fn shipped(name: &str) -> ScenarioSpec {
+    let path = root().join("scenarios").join(name);
+    parse_scenario(name, &std::fs::read_to_string(&path).unwrap()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("flexarm-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SHIPPED: [&str; 6] =
+    ["paper_m0.toml", "paper_m0.1.toml", "paper_m0.2.toml", "grasp_release.toml", "heavy_payload.toml", "steel_ruler.toml"];
+
+#[test]
+fn every_shipped_scenario_runs_and_tracks() {
+    for name in SHIPPED {
+        let mut spec = shipped(name);
+        // Quick: the full learning phase, a shorter control run where no schedule needs the
+        // horizon (the schedules of grasp_release run as shipped), coarser records.
+        if !spec.has_schedule() {
+            spec.simulation.horizon_s = 12.0;
+        }
+        spec.simulation.record_every = 200;
+        let r = run_scenario(&spec).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let m = r.metrics;
+        // Every shipped arm tracks: measured settling 2.5-9.7 s, overshoot 3.2-4.2 % on the full
+        // horizons; 12 s covers the slowest (heavy payload, 9.7 s) and the bound of 10 % leaves
+        // room for the coarser records only.
+        if spec.has_schedule() {
+            // Each step of the schedule settles before the next (measured 8.7-9.2 s after each
+            // step of grasp_release, 3.4-4.2 % overshoot).
+            assert_eq!(r.steps.len(), spec.setpoint.len(), "{name}");
+            for &(t, settle, over) in &r.steps {
+                assert!(settle.is_finite() && settle < 12.0 && over < 10.0, "{name}: step at {t} s: {settle} s, {over} %");
+            }
+        } else {
+            assert!(m.settling_time_s.is_finite() && m.settling_time_s < 12.0, "{name}: settling {}", m.settling_time_s);
+            assert!(m.overshoot_percent < 10.0, "{name}: overshoot {}", m.overshoot_percent);
+        }
+        // Learned gains: measured errors 3.4e-4 … 5.5e-3 on the default arm, 3.2e-2 on the ruler
+        // (its first mode at 1 Hz lies closer to the exploration band); 5 % separates a right
+        // gain from a wrong one (K_0 = [3, 5] is 130 % away).
+        let err = r.gain_error.unwrap();
+        assert!(err < 0.05, "{name}: gain error {err}");
+        let t = &r.trajectory;
+        for series in [&t.theta, &t.theta_d, &t.tip, &t.torque, &t.torque_slow, &t.torque_fast, &t.sliding, &t.payload_kg] {
+            assert_eq!(series.len(), t.times.len(), "{name}");
+            assert!(series.iter().all(|v| v.is_finite()), "{name}: a non-finite recorded value");
+        }
+        // τ = τ^s + τ^f at every recorded sample (held input; no limits on the default plant).
+        for k in 0..t.times.len() {
+            assert!(
+                (t.torque[k] - t.torque_slow[k] - t.torque_fast[k]).abs() <= 1e-12 * (1.0 + t.torque[k].abs()),
+                "{name} at {k} of {}: {} vs {} + {}",
+                t.times.len(),
+                t.torque[k],
+                t.torque_slow[k],
+                t.torque_fast[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn paper_scenarios_reproduce_table_1() {
+    // The README's Table 1 (relative errors 3.394e-4, 8.842e-4, 1.651e-3): the scenario files
+    // define the same runs as `cargo xtask figures`, so the same numbers, to the printed digits.
+    for (name, expected) in [("paper_m0.toml", 3.394e-4), ("paper_m0.1.toml", 8.842e-4), ("paper_m0.2.toml", 1.651e-3)] {
+        let l = composite::spec::learn_scenario(&shipped(name)).unwrap();
+        assert!((l.relative_error - expected).abs() < 5e-7, "{name}: {} vs {expected}", l.relative_error);
+        assert_eq!(l.radp.rank, l.radp.required_rank);
+    }
+}
+
+#[test]
+fn check_round_trips_every_shipped_scenario() {
+    for name in SHIPPED {
+        let spec = shipped(name);
+        let text = to_toml(&spec).unwrap();
+        let again = parse_scenario("resolved.toml", &text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        assert_eq!(again, spec, "{name}");
+    }
+    // And through the binary: check's output, read back, prints the same text.
+    let dir = temp_dir("check");
+    let out = flexarm(&["check", root().join("scenarios/steel_ruler.toml").to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let first = dir.join("resolved.toml");
+    std::fs::write(&first, &out.stdout).unwrap();
+    let out2 = flexarm(&["check", first.to_str().unwrap()]);
+    assert_eq!(out2.stdout, out.stdout);
+    assert_eq!(parse_scenario("x", &String::from_utf8(out.stdout).unwrap()).unwrap(), shipped("steel_ruler.toml"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_empty_scenario_is_the_default_arm() {
+    let spec = parse_scenario("empty.toml", "").unwrap();
+    assert_eq!(spec, ScenarioSpec::default());
+    assert_eq!(spec.arm, flex_model::ArmConfig::default_arm(0.0));
+}
+
+/// (file text, the exact `FILE:LINE:COLUMN: key.path:` prefix of the message).
+const BAD: &[(&str, &str)] = &[
+    ("[arm]\nlength_m = -1.0\n", "bad.toml:2:12: arm.length_m: found -1, expected"),
+    ("[arm]\nlenght_m = 1.0\n", "bad.toml:2:1: arm.lenght_m: found unknown key `lenght_m`"),
+    ("[arm]\nlength_m = \"long\"\n", "bad.toml:2:12: arm.length_m: found string \"long\", expected f64"),
+    ("[arm]\nn_modes = 0\n", "bad.toml:2:11: arm.n_modes: found 0, expected"),
+    ("[arm]\nn_modes = 2.5\n", "bad.toml:2:11: arm.n_modes: found floating point `2.5`"),
+    ("[arm]\nnonlinearity = \"cubic\"\n", "bad.toml:2:16: arm.nonlinearity: found `cubic`, expected one of"),
+    ("[arm]\ndensity_kg_per_m = nan\n", "bad.toml:2:20: arm.density_kg_per_m: found nan, expected"),
+    ("[arm]\npayload_kg = -0.1\n", "bad.toml:2:14: arm.payload_kg: found -0.1, expected"),
+    (
+        "[[setpoint]]\ntime_s = 0.0\ntheta_rad = 1.0\n\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = 2.0\n",
+        "bad.toml:6:10: setpoint[1].time_s: found 0, expected a time after",
+    ),
+    ("[[setpoint]]\ntime_s = 30.0\ntheta_rad = 1.0\n", "bad.toml:2:10: setpoint[0].time_s: found 30, expected a time inside the horizon"),
+    ("[[setpoint]]\ntheta_rad = 1.0\n", "bad.toml:1:1: setpoint[0]: found no `time_s`"),
+    ("[[setpoint]]\ntime_s = 0.0\ntheta_rad = inf\n", "bad.toml:3:13: setpoint[0].theta_rad: found inf, expected a finite angle"),
+    ("[[payload]]\ntime_s = 25.0\npayload_kg = 0.2\n", "bad.toml:2:10: payload[0].time_s: found 25, expected a time inside the horizon"),
+    (
+        "[[payload]]\ntime_s = 5.0\npayload_kg = 0.2\n[[payload]]\ntime_s = 4.0\npayload_kg = 0.0\n",
+        "bad.toml:5:10: payload[1].time_s: found 4, expected a time after",
+    ),
+    ("[[payload]]\ntime_s = 5.0\npayload_kg = -1\n", "bad.toml:3:14: payload[0].payload_kg: found -1, expected"),
+    ("foo = 1\n", "bad.toml:1:1: foo: found unknown key `foo`"),
+    ("[controller]\nkind = \"magic\"\n", "bad.toml:2:8: controller.kind: found `magic`, expected one of"),
+    ("[controller]\nr = 0.0\n", "bad.toml:2:5: controller.r: found 0, expected a finite value > 0"),
+    ("[controller]\nq = [1.0]\n", "bad.toml:2:5: controller.q: found"),
+    ("[controller.fast]\nbandwidth = 2\n", "bad.toml:2:1: controller.fast.bandwidth: found unknown key `bandwidth`"),
+    ("[controller.fast]\nswitching = \"smooth\"\n", "bad.toml:2:13: controller.fast.switching: found `smooth`, expected one of"),
+    ("[simulation]\nsample_time_s = 0.0\n", "bad.toml:2:17: simulation.sample_time_s: found 0, expected a finite value > 0"),
+    ("[simulation]\nintegrator = \"euler\"\n", "bad.toml:2:14: simulation.integrator: found `euler`, expected `rk4` or `dopri5`"),
+    ("[simulation]\nrecord_every = 0\n", "bad.toml:2:16: simulation.record_every: found 0, expected an integer >= 1"),
+    ("[learning]\nk0 = [3.0, -5.0]\n", "bad.toml:2:12: learning.k0[1]: found -5, expected a finite gain > 0"),
+    ("[learning]\ninterval_s = 5.0\n", "bad.toml:1:1: learning.duration_s: found 10, expected at least 5 intervals"),
+    ("[learning.exploration]\nterms = 0\n", "bad.toml:2:9: learning.exploration.terms: found 0, expected an integer in 1..=1000"),
+    ("[relearning]\nenabled = \"yes\"\n", "bad.toml:2:11: relearning.enabled: found string \"yes\", expected a boolean"),
+    ("[relearning]\nwindow_s = 0.1\n", "bad.toml:2:12: relearning.window_s: found 0.1, expected at least 5 intervals"),
+    (
+        "[controller]\nkind = \"fuzzy\"\n[relearning]\nenabled = true\n",
+        "bad.toml:4:11: relearning.enabled: found true, expected false for kind = \"fuzzy\"",
+    ),
+    ("[sensors]\ntheta_noise_rad = -1e-4\n", "bad.toml:2:19: sensors.theta_noise_rad: found -0.0001, expected"),
+    ("[sensors]\nmeasured = \"tip\"\n", "bad.toml:2:12: sensors.measured: found \"tip\", expected \"modal\""),
+    ("[truth]\nmodel = \"finite-element\"\n", "bad.toml:2:9: truth.model: found \"finite-element\", expected \"assumed-modes\""),
+    ("[truth]\nn_modes = 40\n", "bad.toml:2:11: truth.n_modes: found 40, expected an integer in 1..=20"),
+    ("[[links]]\nlength_m = 0.5\n", "bad.toml:1:1: links: found a `links` table"),
+    ("[arm\nx = 1\n", "bad.toml:1:5: toml: found a syntax error"),
+];
+
+#[test]
+fn bad_scenarios_name_their_line_column_and_key() {
+    assert!(BAD.len() >= 20);
+    for (text, expected) in BAD {
+        let err = parse_scenario("bad.toml", text).expect_err(text).to_string();
+        assert!(err.starts_with(expected), "for\n{text}\n  got: {err}\n want: {expected}…");
+        assert!(err.contains("expected"), "{err}");
+    }
+}
+
+#[test]
+fn exit_codes_follow_the_design() {
+    let dir = temp_dir("exit");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[arm]\nlength_m = -1.0\n").unwrap();
+    let out = flexarm(&["run", bad.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.starts_with(&format!("{}:2:12: arm.length_m: found -1, expected", bad.display())), "{msg}");
+    // No exploration: the data cannot satisfy the rank condition, a run-time error (exit 1).
+    let silent = dir.join("silent.toml");
+    std::fs::write(&silent, "[learning.exploration]\namplitude_n_m = 0.0\n").unwrap();
+    let out = flexarm(&["learn", silent.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rank"), "{}", String::from_utf8_lossy(&out.stderr));
+    for args in [
+        vec!["frobnicate"],
+        vec!["run"],
+        vec!["run", "a.toml", "b.toml"],
+        vec!["sweep", "x.toml", "--shard", "4/3"],
+        vec!["check", "--jobs", "2", "x.toml"],
+    ] {
+        assert_eq!(flexarm(&args).status.code(), Some(2), "{args:?}");
+    }
+    assert_eq!(flexarm(&["check", dir.join("missing.toml").to_str().unwrap()]).status.code(), Some(2));
+    for cmd in ["run", "learn", "modes", "sweep", "merge", "check"] {
+        let out = flexarm(&[cmd, "--help"]);
+        assert!(out.status.success());
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(help.contains(&format!("flexarm {cmd}")) && help.contains("reads"), "{cmd}: {help}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn quick_file(dir: &Path) -> PathBuf {
+    let f = dir.join("quick.toml");
+    std::fs::write(&f, "name = \"quick\"\n[simulation]\nhorizon_s = 3.0\nrecord_every = 500\n[learning]\nduration_s = 4.0\n").unwrap();
+    f
+}
+
+#[test]
+fn run_writes_the_files_of_the_design_and_refuses_to_overwrite() {
+    let dir = temp_dir("run");
+    let file = quick_file(&dir);
+    let out_dir = dir.join("out");
+    let out = flexarm(&["run", file.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"] {
+        assert!(out_dir.join(f).exists(), "{f}");
+    }
+    let mut rdr = csv::Reader::from_path(out_dir.join("trajectory.csv")).unwrap();
+    let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header.join(","), "t_s,theta_rad,theta_d_rad,q1,q2,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2");
+    let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    // 3 s at 1e-4 s, every 500th sample: 60 records and the last one.
+    assert_eq!(rows.len(), 61);
+    assert!(rows.iter().all(|r| r.len() == header.len() && r.iter().all(|c| c.parse::<f64>().is_ok_and(f64::is_finite))));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    for key in ["scenario", "metrics", "k_learned", "k_lqr", "gain_error", "learning", "relearn_events"] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["scenario"]["name"], "quick");
+    assert_eq!(summary["learning"]["rank"], summary["learning"]["required_rank"]);
+    // Again without --force: refused, exit 2, the files untouched.
+    let before = std::fs::read(out_dir.join("trajectory.csv")).unwrap();
+    let again = flexarm(&["run", file.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert_eq!(std::fs::read(out_dir.join("trajectory.csv")).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_sweep_byte_for_byte() {
+    let dir = temp_dir("shards");
+    quick_file(&dir);
+    let sweep = dir.join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        "base = \"quick.toml\"\n[monte_carlo]\nsamples = 7\nseed = 11\n\"arm.payload_kg\" = { uniform = [0.0, 0.3] }\n\"sensors.theta_noise_rad\" = { choice = [0.0, 1e-5] }\n",
+    )
+    .unwrap();
+    let s = sweep.to_str().unwrap();
+    let full = dir.join("full");
+    let out = flexarm(&["sweep", s, "--out", full.to_str().unwrap(), "--jobs", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut shards = vec![];
+    for i in 1..=3 {
+        let d = dir.join(format!("shard{i}"));
+        let out = flexarm(&["sweep", s, "--out", d.to_str().unwrap(), "--shard", &format!("{i}/3"), "--jobs", "1"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        shards.push(d.to_str().unwrap().to_string());
+    }
+    let merged = dir.join("merged");
+    // An incomplete merge is refused.
+    let partial = flexarm(&["merge", &shards[0], &shards[1], "--out", merged.to_str().unwrap()]);
+    assert_eq!(partial.status.code(), Some(1));
+    let mut args: Vec<&str> = vec!["merge"];
+    args.extend(shards.iter().map(String::as_str));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let out = flexarm(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["sweep.csv", "sweep_summary.json"] {
+        assert_eq!(std::fs::read(merged.join(f)).unwrap(), std::fs::read(full.join(f)).unwrap(), "{f}");
+    }
+    let mut rdr = csv::Reader::from_path(full.join("sweep.csv")).unwrap();
+    let width = rdr.headers().unwrap().len();
+    let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 7);
+    assert!(rows.iter().all(|r| r.len() == width && r.get(width - 1) == Some("")), "a point failed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn shipped_sweeps_parse_and_their_first_points_run() {
+    let dir = root().join("scenarios");
+    let load = |rel: &str| {
+        let p = dir.join(rel);
+        parse_scenario(rel, &std::fs::read_to_string(p).unwrap())
+    };
+    for name in ["grid_sweep.toml", "monte_carlo.toml"] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let sw = parse_sweep(name, &text, &load).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(sw.len(), if name == "grid_sweep.toml" { 20 } else { 1000 });
+        // Seeds from the sweep seed and the index only: the same point twice is the same point.
+        assert_eq!(sw.point(3).values, sw.point(3).values);
+        let mut p = sw.point(1);
+        if let Ok(s) = p.scenario.as_mut() {
+            s.simulation.horizon_s = 2.0;
+            s.simulation.record_every = 1000;
+        }
+        let row = run_point(&p);
+        assert_eq!(row.last().map(String::as_str), Some(""), "{name}: {row:?}");
+    }
+    // A grid value that makes no valid scenario is located in the sweep file.
+    let bad = "base = \"paper_m0.toml\"\n[grid]\n\"arm.payload_kg\" = [0.0, -0.5]\n";
+    let err = parse_sweep("bad_sweep.toml", bad, &load).unwrap_err().to_string();
+    assert!(err.starts_with("bad_sweep.toml:3:26: grid.\"arm.payload_kg\"[1]: "), "{err}");
+    let unknown = "base = \"paper_m0.toml\"\n[grid]\n\"arm.colour\" = [1.0]\n";
+    assert!(parse_sweep("u.toml", unknown, &load).unwrap_err().to_string().contains("colour"));
+}
+
+#[test]
+fn free_frequencies_approach_the_exact_euler_bernoulli_values_from_above() {
+    // DESIGN.md §13: the default arm at 0 kg has exact free-hub frequencies 3.401792 and
+    // 20.49294 Hz. Assumed modes are a Rayleigh-Ritz discretisation: each frequency lies above
+    // the exact one and falls with N. Measured: N = 2 gives 3.4017924 and 20.492939 Hz (the
+    // clamped-mass modes of a 2.06 kg m² hub are nearly the free ones); 1e-6 relative is the
+    // references' printed precision.
+    let mut last = [f64::INFINITY; 2];
+    for n in [2, 4, 8] {
+        let model =
+            flex_model::ArmModel::new(&flex_model::ArmParams::new(flex_model::ArmConfig { n_modes: n, ..Default::default() }).unwrap())
+                .unwrap();
+        let f = free_frequencies_hz(&model).unwrap();
+        for (i, exact) in [3.401792, 20.49294].into_iter().enumerate() {
+            assert!((f[i] - exact).abs() / exact < 1e-6, "N = {n}, mode {i}: {} vs {exact}", f[i]);
+            assert!(f[i] <= last[i] * (1.0 + 1e-12), "N = {n}: mode {i} rose");
+            last[i] = f[i];
+        }
+    }
+    let out = flexarm(&["modes", root().join("scenarios/paper_m0.toml").to_str().unwrap()]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["frequencies_hz", "lambda", "phi_tip", "dphi_tip", "int_rho_phi", "int_rho_x_phi"] {
+        assert_eq!(v["links"][0][key].as_array().map(Vec::len), Some(2), "{key}");
+    }
+    assert!((v["free_frequencies_hz"][0].as_f64().unwrap() - 3.401792).abs() < 1e-5);
+}
