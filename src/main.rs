@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 done; 1 a run-time error (the typed error's message); 2 a usage or
 //! scenario-file error (`FILE:LINE:COLUMN: key.path: found …, expected …`).
+#![allow(clippy::print_stdout)] // a command-line tool: its results go to stdout
 
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
 use flexarm::plot::{self, Series, line_plot};

@@ -350,7 +350,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
         // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
-        if torque_full.len() % scenario.record_every == 0 {
+        if torque_full.len().is_multiple_of(scenario.record_every) {
             parts.push(noisy.inner.last_split());
         }
         torque_full.push(u[0]);

@@ -588,7 +588,7 @@ pub fn run_schedule(
         let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), noise_seed, n, false);
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
             noisy.control(t, x, u);
-            if calls % scenario.record_every == 0 {
+            if calls.is_multiple_of(scenario.record_every) {
                 parts.push(noisy.inner.last_split());
             }
             calls += 1;
