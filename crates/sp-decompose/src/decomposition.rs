@@ -31,6 +31,8 @@ pub struct Decomposition {
     h: DMatrix<f64>,
     d: DVector<f64>,
     centrifugal: DMatrix<f64>,
+    /// Whether any entry of N is non-zero (S2 ≠ 0), set once.
+    has_centrifugal: bool,
     slow_gain: f64,
     /// H22⁻¹H21 (N).
     h22_inv_h21: DVector<f64>,
@@ -99,6 +101,7 @@ impl Decomposition {
             h,
             d: stiffness.clone(),
             centrifugal: centrifugal.clone(),
+            has_centrifugal: centrifugal.iter().any(|v| *v != 0.0),
             slow_gain,
             h22_inv_h21,
             slow,
@@ -153,7 +156,7 @@ impl Decomposition {
             return Err(DecomposeError::Shape { name: "out", expected_rows: n, expected_cols: 1, found_rows: out.len(), found_cols: 1 });
         }
         let eps = self.epsilon;
-        if theta_dot == 0.0 || self.centrifugal.iter().all(|v| *v == 0.0) {
+        if theta_dot == 0.0 || !self.has_centrifugal {
             for i in 0..n {
                 out[i] = self.h22_inv_h21[i] * slow_torque / (self.d[i] * eps);
             }

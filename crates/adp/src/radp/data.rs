@@ -17,6 +17,11 @@ pub fn integrand_len(n: usize, m: usize) -> usize {
 #[track_caller]
 pub fn write_integrand(x: &[f64], u: &[f64], out: &mut [f64]) {
     let (n, m) = (x.len(), u.len());
+    // The slow subsystem of one link (n = 2, m = 1), on the RK4 stage chain of every learning run.
+    if let ([x0, x1], [u0], [o0, o1, o2, o3, o4]) = (x, u, &mut *out) {
+        (*o0, *o1, *o2, *o3, *o4) = (x0 * x0, x0 * x1, x1 * x1, x0 * u0, x1 * u0);
+        return;
+    }
     assert_eq!(out.len(), integrand_len(n, m), "integrand length");
     let mut k = 0;
     for i in 0..n {
