@@ -346,3 +346,21 @@ fn free_frequencies_approach_the_exact_euler_bernoulli_values_from_above() {
     }
     assert!((v["free_frequencies_hz"][0].as_f64().unwrap() - 3.401792).abs() < 1e-5);
 }
+
+#[test]
+fn a_two_mode_design_runs_on_an_eight_mode_truth() {
+    // The controller designed on [arm] (2 modes) measures the projection of the 8-mode truth's
+    // deflection; measured: the same settling (8.86 s) and learned gain (3.394e-4) as on the
+    // 2-mode plant, vibration below 1 % after 1.96 s. With a grasp at 6 s and re-learning.
+    let spec = parse_scenario(
+        "truth.toml",
+        "[truth]\nn_modes = 8\n[simulation]\nhorizon_s = 12.0\nrecord_every = 200\n[[payload]]\ntime_s = 6.0\npayload_kg = 0.2\n",
+    )
+    .unwrap();
+    let r = run_scenario(&spec).unwrap();
+    assert_eq!(r.trajectory.q.len(), 8);
+    assert!(r.gain_error.unwrap() < 1e-3, "{:?}", r.gain_error);
+    let m = r.metrics;
+    assert!(m.settling_time_s < 10.0 && m.overshoot_percent < 6.0, "{m:?}");
+    assert!(r.trajectory.tip.iter().all(|v| v.abs() < 0.05), "the tip stays within 5 cm");
+}

@@ -18,6 +18,7 @@ mod controller;
 mod error;
 mod fuzzy;
 mod metrics;
+mod projection;
 mod scenario;
 pub mod spec;
 mod sweep;

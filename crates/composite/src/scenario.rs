@@ -1,6 +1,7 @@
 //! Scenarios, the learning phase and the control phase.
 
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
+use crate::projection::{Projected, Projection};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
@@ -69,7 +70,9 @@ impl Scenario {
         [0.0, 0.1, 0.2]
     }
     /// The true plant and the decomposition the controller is designed on.
-    fn model(&self) -> Result<(ArmModel, Decomposition), CompositeError> {
+    /// The true plant, the decomposition the controller is designed on, and the projection
+    /// of the plant's state onto the design's modes when their numbers of modes differ.
+    fn model(&self) -> Result<(ArmModel, Decomposition, Option<Projection>), CompositeError> {
         if !(self.measurement_noise_rad.is_finite() && self.measurement_noise_rad >= 0.0) {
             return Err(CompositeError::InvalidParameter {
                 name: "measurement_noise_rad",
@@ -78,11 +81,21 @@ impl Scenario {
             });
         }
         let model = ArmModel::new(&ArmParams::new(self.arm.clone())?)?;
-        let dec = match &self.design_arm {
-            None => Decomposition::new(&model)?,
-            Some(d) => Decomposition::new(&ArmModel::new(&ArmParams::new(d.clone())?)?)?,
-        };
-        Ok((model, dec))
+        let (dec, map) = design(&model, self.design_arm.as_ref())?;
+        Ok((model, dec, map))
+    }
+}
+
+/// The design decomposition of `design` (`None`: the plant itself) and, when its modes differ
+/// in number from the plant's, the projection of plant states onto them.
+pub(crate) fn design(plant: &ArmModel, design: Option<&ArmConfig>) -> Result<(Decomposition, Option<Projection>), CompositeError> {
+    match design {
+        None => Ok((Decomposition::new(plant)?, None)),
+        Some(d) => {
+            let dm = ArmModel::new(&ArmParams::new(d.clone())?)?;
+            let map = if dm.n_modes() != plant.n_modes() { Some(Projection::new(&dm, plant)?) } else { None };
+            Ok((Decomposition::new(&dm)?, map))
+        }
     }
 }
 
@@ -185,10 +198,11 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
             expected: "0 < interval_s <= duration_s",
         });
     }
-    let (model, dec) = scenario.model()?;
+    let (model, dec, map) = scenario.model()?;
     let n = model.n_modes();
-    let mut ctrl =
+    let mut composite =
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
+    let mut ctrl = Projected::new(&mut composite, map);
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
     let sim = SimOptions {
         sample_time_s: scenario.sample_time_s,
@@ -338,10 +352,11 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     if scenario.record_every == 0 {
         return Err(CompositeError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
     }
-    let (model, dec) = scenario.model()?;
+    let (model, dec, map) = scenario.model()?;
     let n = model.n_modes();
     let ControllerKind::Composite { slow, fast } = *kind;
-    let mut ctrl = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
+    let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
+    let mut ctrl = Projected::new(&mut composite, map.clone());
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
@@ -351,7 +366,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
         // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
         if torque_full.len().is_multiple_of(scenario.record_every) {
-            parts.push(noisy.inner.last_split());
+            parts.push(noisy.inner.inner.last_split());
         }
         torque_full.push(u[0]);
     };
@@ -364,7 +379,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     };
     let traj = simulate(&model, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
     // The last record repeats the final held input, as the trajectory's inputs do.
-    let last = ctrl.last_split();
+    let last = ctrl.inner.last_split();
     parts.resize(traj.len(), last);
     let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());
@@ -373,10 +388,17 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     // the slow torque (not the design model's, which would count a model mismatch as vibration).
     let truth = Decomposition::new(&model)?;
     let mut slow_ctrl = CompositeController::new(dec, slow, FastLaw::None, scenario.setpoint_rad, None)?;
+    let mut seen = vec![0.0; map.as_ref().map_or(0, Projection::design_len)];
     for k in 0..traj.len() {
         let x = traj.state(k);
         tip.push(model.tip_deflection(x)?);
-        let (ts, _) = slow_ctrl.split(traj.times[k], x);
+        let (ts, _) = match &map {
+            None => slow_ctrl.split(traj.times[k], x),
+            Some(m) => {
+                m.apply(x, &mut seen);
+                slow_ctrl.split(traj.times[k], &seen)
+            }
+        };
         let zs = truth.quasi_steady_z(ts, x[n + 1])?;
         vib.push((0..n).map(|i| phi_tip[i] * (x[1 + i] - truth.epsilon() * zs[i])).sum());
     }

@@ -219,7 +219,11 @@ pub struct FastSpec {
     pub boundary_width: f64,
     /// R_f of the LQ fast law.
     pub lq_r: f64,
-    /// Super-twisting k1 (fast time).
+    /// Super-twisting k1 (fast time). The defaults (k1 = 0.03, k2 = 5e-4) match the reaching
+    /// law's linear gain at the measured |s| ≈ 1e-3; measured on the default arm: the arm does
+    /// not settle into the 2 % band within 20 s (the integral state v absorbs part of τ^s, as
+    /// the literal law's GA^f x^f term does), and larger k2 drifts further (295 % overshoot at
+    /// k2 = 5e-3). Provided for comparison, not as a working default.
     pub k1: f64,
     /// Super-twisting k2 (fast time).
     pub k2: f64,

@@ -11,6 +11,7 @@
 //! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
 
 use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
+use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
@@ -537,12 +538,10 @@ pub fn run_schedule(
 ) -> Result<VaryingResult, CompositeError> {
     scenario.validate()?;
     let nominal = ArmModel::new(&ArmParams::new(scenario.arm.clone())?)?;
-    let dec = match &scenario.design_arm {
-        None => Decomposition::new(&nominal)?,
-        Some(d) => Decomposition::new(&ArmModel::new(&ArmParams::new(d.clone())?)?)?,
-    };
-    let mut ctrl =
+    let (dec, map) = crate::scenario::design(&nominal, scenario.design_arm.as_ref())?;
+    let mut relearning =
         RelearningController::with_slow_law(dec, slow, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
+    let mut ctrl = Projected::new(&mut relearning, map);
     let k0 = match slow {
         SlowLaw::Gain(k) => k,
         SlowLaw::Fuzzy(_) => [f64::NAN; 2],
@@ -573,6 +572,11 @@ pub fn run_schedule(
             xn[n + 2..].copy_from_slice(&qd);
             x = xn;
             model = new;
+            // The design model keeps its t = 0 payload; the truth's modes moved with the payload.
+            if let Some(d) = scenario.design_arm.as_ref().filter(|d| d.n_modes != n) {
+                let dm = ArmModel::new(&ArmParams::new(d.clone())?)?;
+                ctrl.set_map(Some(crate::projection::Projection::new(&dm, &model)?));
+            }
         }
         lqr_at.push((w[0], crate::lqr_gain(&arm, options.q, options.r)?));
         let sim = SimOptions {
@@ -589,7 +593,7 @@ pub fn run_schedule(
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
             noisy.control(t, x, u);
             if calls.is_multiple_of(scenario.record_every) {
-                parts.push(noisy.inner.last_split());
+                parts.push(noisy.inner.inner.last_split());
             }
             calls += 1;
             torque_full.push(u[0]);
@@ -597,7 +601,7 @@ pub fn run_schedule(
         let traj = simulate(&model, &mut wrapped, &x, &sim)?;
         noise_seed = noise_seed.wrapping_add(1);
         // The last record repeats the final held input, as the trajectory's inputs do.
-        let last = ctrl.last_split();
+        let last = ctrl.inner.last_split();
         parts.resize(traj.len(), last);
         let truth = Decomposition::new(&model)?;
         let phi_tip = model.integrals().phi_tip.clone();
@@ -622,13 +626,13 @@ pub fn run_schedule(
         x = traj.final_state().to_vec();
     }
     let lqr_of = |t: f64| lqr_at.iter().rev().find(|(s, _)| *s <= t + 1e-12).map_or(lqr_at[0].1, |(_, k)| *k);
-    let mut events = ctrl.events().to_vec();
+    let mut events = ctrl.inner.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
         e.error_before = crate::relative_gain_error(e.k_before, e.k_lqr_current);
         e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::relative_gain_error(k, e.k_lqr_current));
     }
-    let history = ctrl.gain_history().to_vec();
+    let history = ctrl.inner.gain_history().to_vec();
     let gain_at = |t: f64| history.iter().rev().find(|(s, _)| *s <= t).map_or(k0, |(_, k)| *k);
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {

@@ -86,14 +86,16 @@ impl SumOfSines {
     pub fn eval(&self, t: f64, out: &mut [f64]) {
         for (j, o) in out.iter_mut().enumerate() {
             let (w, p) = (&self.frequencies_rad_s[j], &self.phases_rad[j]);
-            *o = self.amplitude_per_term * equally_spaced_sum(w, p, t).unwrap_or_else(|| w.iter().zip(p).map(|(w, p)| (w * t + p).sin()).sum());
+            *o = self.amplitude_per_term
+                * equally_spaced_sum(w, p, t).unwrap_or_else(|| w.iter().zip(p).map(|(w, p)| (w * t + p).sin()).sum());
         }
     }
 
     /// e(t) summed term by term (the definition; the reference of [`Self::eval`]).
     pub fn eval_direct(&self, t: f64, out: &mut [f64]) {
         for (j, o) in out.iter_mut().enumerate() {
-            *o = self.amplitude_per_term * self.frequencies_rad_s[j].iter().zip(&self.phases_rad[j]).map(|(w, p)| (w * t + p).sin()).sum::<f64>();
+            *o = self.amplitude_per_term
+                * self.frequencies_rad_s[j].iter().zip(&self.phases_rad[j]).map(|(w, p)| (w * t + p).sin()).sum::<f64>();
         }
     }
 }
