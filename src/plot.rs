@@ -114,6 +114,18 @@ where
     Ok(())
 }
 
+/// A CSV table through the `csv` crate (cells with commas or quotes are quoted).
+pub fn write_table(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<(), String> {
+    let err = |e: csv::Error| format!("{}: {e}", path.display());
+    let mut w = csv::Writer::from_writer(vec![]);
+    w.write_record(header).map_err(err)?;
+    for r in rows {
+        w.write_record(r).map_err(err)?;
+    }
+    let bytes = w.into_inner().map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// CSV with one x column per series (series may have different grids), through the `csv`
 /// crate so that labels with commas or quotes stay one column.
 pub fn write_csv(path: &Path, xlabel: &str, series: &[Series<'_>]) -> Result<(), String> {

@@ -72,7 +72,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let horizon = if quick { 4.0 } else { 20.0 };
 
     // Modes and frequencies.
-    let mut freq_csv = String::from("payload_kg,mode,lambda,omega_rad_s,frequency_hz\n");
+    let mut freq_rows: Vec<Vec<String>> = vec![];
     for &p in &payloads {
         let model = ArmModel::new(&ArmParams::default_arm(p).map_err(e)?).map_err(e)?;
         let xs: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
@@ -81,10 +81,16 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
         line_plot(&out.join(format!("modes_m{p}.svg")), &format!("Clamped-mass modes, m_p = {p} kg"), "x [m]", "φ(x)", &series, false)?;
         files += per;
         for (i, m) in model.modes().iter().enumerate() {
-            freq_csv += &format!("{p},{},{},{},{}\n", i + 1, m.lambda(), m.omega_rad_s(), m.omega_rad_s() / (2.0 * std::f64::consts::PI));
+            freq_rows.push(vec![
+                p.to_string(),
+                (i + 1).to_string(),
+                m.lambda().to_string(),
+                m.omega_rad_s().to_string(),
+                (m.omega_rad_s() / (2.0 * std::f64::consts::PI)).to_string(),
+            ]);
         }
     }
-    std::fs::write(out.join("frequencies.csv"), &freq_csv).map_err(e)?;
+    plot::write_table(&out.join("frequencies.csv"), &["payload_kg", "mode", "lambda", "omega_rad_s", "frequency_hz"], &freq_rows)?;
     files += 1;
 
     // Figures 1-3: Tikhonov check on the default arm (m_p = 0), and the ε sweep.
@@ -165,7 +171,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let laws_json: Vec<Value> = laws.iter().map(|(n, p, r)| json!({"fast_law": n, "payload_kg": p, "metrics": r.metrics})).collect();
     let mut table_md =
         String::from("| payload [kg] | RADP K | LQR K | rel. error | iterations | rank | condition |\n|---|---|---|---|---|---|---|\n");
-    let mut table_csv = String::from("payload_kg,k1_radp,k2_radp,k1_lqr,k2_lqr,rel_error,iterations,rank,condition\n");
+    let mut table_rows: Vec<Vec<String>> = vec![];
     let mut table1 = vec![];
     let mut runs_json = vec![];
     for r in results {
@@ -193,9 +199,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
             "| {p} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
             r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
         );
-        table_csv += &format!(
-            "{p},{},{},{},{},{},{},{},{}\n",
-            r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
+        table_rows.push(
+            [p, r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error]
+                .iter()
+                .map(f64::to_string)
+                .chain([r.iterations.to_string(), r.rank.to_string(), r.condition.to_string()])
+                .collect(),
         );
         table1.push(json!({"payload_kg": p, "k_radp": r.k_radp, "k_lqr": r.k_lqr, "rel_error": r.rel_error, "iterations": r.iterations, "rank": r.rank, "condition": r.condition}));
         let th: Vec<Series> = r.runs.iter().map(|(name, run)| Series { label: name.to_string(), x: &run.times, y: &run.theta }).collect();
@@ -227,7 +236,11 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
         }
     }
     std::fs::write(out.join("table1.md"), &table_md).map_err(e)?;
-    std::fs::write(out.join("table1.csv"), &table_csv).map_err(e)?;
+    plot::write_table(
+        &out.join("table1.csv"),
+        &["payload_kg", "k1_radp", "k2_radp", "k1_lqr", "k2_lqr", "rel_error", "iterations", "rank", "condition"],
+        &table_rows,
+    )?;
     files += 2;
 
     // The literal law (32) next to the corrected law.
@@ -488,45 +501,57 @@ fn sweep_json(rows: &[SweepRow]) -> Value {
 /// Writes `<name>.csv` and heat maps of settling time and learned-gain error over the
 /// payload-EI plane (at the first hub-inertia scale and noise level of the grid).
 pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), String> {
-    let mut csv = String::from(
-        "payload_kg,ei_scale,hub_inertia_scale,noise_rad,seed,k1,k2,k1_lqr,k2_lqr,gain_error,settling_time_s,overshoot_percent,steady_state_error_rad,vibration_decay_time_s,meets_limits,error\n",
-    );
-    for (p, r) in rows {
-        match r {
-            Ok(m) => {
-                csv += &format!(
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\n",
-                    p.payload_kg,
-                    p.ei_scale,
-                    p.hub_inertia_scale,
-                    p.noise_rad,
-                    p.seed,
-                    m.k_learned[0],
-                    m.k_learned[1],
-                    m.k_lqr_true[0],
-                    m.k_lqr_true[1],
-                    m.gain_error,
-                    m.settling_time_s,
-                    m.overshoot_percent,
-                    m.steady_state_error_rad,
-                    m.vibration_decay_time_s,
-                    m.meets_limits
-                )
+    let header = [
+        "payload_kg",
+        "ei_scale",
+        "hub_inertia_scale",
+        "noise_rad",
+        "seed",
+        "k1",
+        "k2",
+        "k1_lqr",
+        "k2_lqr",
+        "gain_error",
+        "settling_time_s",
+        "overshoot_percent",
+        "steady_state_error_rad",
+        "vibration_decay_time_s",
+        "meets_limits",
+        "error",
+    ];
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|(p, r)| {
+            let mut row: Vec<String> = [p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad].iter().map(f64::to_string).collect();
+            row.push(p.seed.to_string());
+            match r {
+                Ok(m) => {
+                    row.extend(
+                        [
+                            m.k_learned[0],
+                            m.k_learned[1],
+                            m.k_lqr_true[0],
+                            m.k_lqr_true[1],
+                            m.gain_error,
+                            m.settling_time_s,
+                            m.overshoot_percent,
+                            m.steady_state_error_rad,
+                            m.vibration_decay_time_s,
+                        ]
+                        .iter()
+                        .map(f64::to_string),
+                    );
+                    row.extend([m.meets_limits.to_string(), String::new()]);
+                }
+                Err(err) => {
+                    row.extend(std::iter::repeat_n(String::new(), 9));
+                    row.extend(["false".to_string(), err.clone()]);
+                }
             }
-            Err(err) => {
-                csv += &format!(
-                    "{},{},{},{},{},,,,,,,,,,false,\"{}\"\n",
-                    p.payload_kg,
-                    p.ei_scale,
-                    p.hub_inertia_scale,
-                    p.noise_rad,
-                    p.seed,
-                    err.replace('"', "'")
-                )
-            }
-        }
-    }
-    std::fs::write(out.join(format!("{name}.csv")), csv).map_err(e)?;
+            row
+        })
+        .collect();
+    plot::write_table(&out.join(format!("{name}.csv")), &header, &table)?;
     let Some(first) = rows.first() else { return Ok(()) };
     let slice: Vec<&SweepRow> =
         rows.iter().filter(|(p, _)| p.hub_inertia_scale == first.0.hub_inertia_scale && p.noise_rad == first.0.noise_rad).collect();
@@ -630,6 +655,25 @@ mod tests {
         assert_eq!(summary["table1"].as_array().unwrap().len(), 3);
         assert_eq!(summary["runs"].as_array().unwrap().len(), 15);
         assert!(n > 30);
+        // Every CSV reads with a standard reader and every row has the header's width (labels
+        // such as "PD (kp = 2, kd = 3)" once broke the columns of fig5_theta_m*.csv).
+        let mut csvs = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|x| x == "csv") {
+                let mut rdr = csv::ReaderBuilder::new().flexible(true).from_path(&path).unwrap();
+                let width = rdr.headers().unwrap().len();
+                let mut rows = 0;
+                for rec in rdr.records() {
+                    let rec = rec.unwrap();
+                    assert_eq!(rec.len(), width, "{}: row {rows} has {} cells, the header {width}", path.display(), rec.len());
+                    rows += 1;
+                }
+                assert!(rows > 0, "{}: no rows", path.display());
+                csvs += 1;
+            }
+        }
+        assert!(csvs >= 20, "only {csvs} CSV files");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
