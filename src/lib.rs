@@ -17,5 +17,6 @@ pub use smc;
 pub use sp_decompose;
 
 pub mod plot;
+pub mod report;
 pub mod scenario_file;
 pub mod sweep;

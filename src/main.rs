@@ -7,8 +7,9 @@
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
 use flexarm::plot::{self, Series, line_plot};
 use flexarm::scenario_file::{self, FileError};
-use flexarm::sweep::{self, Sweep, metric_columns, num};
-use serde_json::{Value, json};
+use flexarm::report;
+use flexarm::sweep::{self, Sweep, metric_columns};
+use serde_json::Value;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -231,31 +232,7 @@ fn check(file: &Path) -> Outcome {
 fn learn(file: &Path) -> Outcome {
     let spec = load(file)?;
     let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
-    let iterates: Vec<Value> = l
-        .radp
-        .iterates
-        .gains
-        .iter()
-        .enumerate()
-        .map(|(i, k)| {
-            let p = l.radp.iterates.values.get(i).map(|p| json!([[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]]));
-            json!({"k": [k[(0, 0)], k[(0, 1)]], "p": p})
-        })
-        .collect();
-    stdout_json(&json!({
-        "name": spec.name,
-        "k_learned": l.k_learned,
-        "k_lqr": l.k_lqr,
-        "gain_error": l.relative_error,
-        "iterations": l.radp.iterates.iterations(),
-        "rank": l.radp.rank,
-        "required_rank": l.radp.required_rank,
-        "condition": l.radp.condition,
-        "scaled_condition": l.radp.scaled_condition,
-        "excitation_ratio": l.radp.excitation_ratio,
-        "rows": l.radp.n_rows,
-        "iterates": iterates,
-    }))
+    stdout_json(&report::learn_json(&spec, &l))
 }
 
 fn modes_cmd(file: &Path) -> Outcome {
@@ -286,19 +263,9 @@ fn run(file: &Path, args: &Args) -> Outcome {
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"];
     prepare_out(&out, &files, args.force)?;
     let r = run_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
-    let summary = json!({
-        "scenario": spec,
-        "metrics": r.metrics,
-        "k_learned": r.k_learned,
-        "k_lqr": r.k_lqr,
-        "gain_error": r.gain_error,
-        "learning": r.learning,
-        "iterates": r.iterates,
-        "steps": r.steps.iter().map(|(t, s, o)| json!({"time_s": t, "settling_time_s": s, "overshoot_percent": o})).collect::<Vec<_>>(),
-        "relearn_events": r.relearn_events,
-    });
+    let summary = report::run_summary(&spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
-    write_file(&out.join("trajectory.csv"), &trajectory_csv(&r).map_err(Failure::Run)?)?;
+    write_file(&out.join("trajectory.csv"), &report::trajectory_csv(&r).map_err(Failure::Run)?)?;
     plots(&out, &spec, &r).map_err(Failure::Run)?;
     let m = &r.metrics;
     eprintln!(
@@ -312,28 +279,6 @@ fn run(file: &Path, args: &Args) -> Outcome {
         out.display()
     );
     Ok(())
-}
-
-/// `trajectory.csv`: the header of DESIGN.md §11, one row per recorded sample.
-fn trajectory_csv(r: &ScenarioRun) -> Result<Vec<u8>, String> {
-    let t = &r.trajectory;
-    let n = t.q.len();
-    let mut header = vec!["t_s".to_string(), "theta_rad".into(), "theta_d_rad".into()];
-    header.extend((1..=n).map(|i| format!("q{i}")));
-    header.extend(["tip_m", "tau_n_m", "tau_s_n_m", "tau_f_n_m", "s", "payload_kg", "k1", "k2"].map(String::from));
-    let mut w = csv::Writer::from_writer(vec![]);
-    w.write_record(&header).map_err(|e| e.to_string())?;
-    for k in 0..t.times.len() {
-        let mut row = vec![num(t.times[k]), num(t.theta[k]), num(t.theta_d[k])];
-        row.extend(t.q.iter().map(|q| num(q[k])));
-        row.extend([t.tip[k], t.torque[k], t.torque_slow[k], t.torque_fast[k], t.sliding[k], t.payload_kg[k]].map(num));
-        match t.gain[k] {
-            Some(g) => row.extend([num(g[0]), num(g[1])]),
-            None => row.extend([String::new(), String::new()]),
-        }
-        w.write_record(&row).map_err(|e| e.to_string())?;
-    }
-    w.into_inner().map_err(|e| e.to_string())
 }
 
 fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String> {
@@ -474,51 +419,10 @@ fn sweep_header(sw: &Sweep) -> Vec<String> {
     h
 }
 
-/// Writes `sweep.csv` and `sweep_summary.json` (the summary is computed from the CSV cells, so
-/// that a merge, which reads them back, writes the same bytes).
+/// Writes `sweep.csv` and `sweep_summary.json`.
 fn write_sweep(out: &Path, name: &str, points: usize, header: &[String], rows: &[Vec<String>], shard: Option<(usize, usize)>) -> Outcome {
-    let mut w = csv::Writer::from_writer(vec![]);
-    w.write_record(header).map_err(|e| Failure::Run(e.to_string()))?;
-    for r in rows {
-        w.write_record(r).map_err(|e| Failure::Run(e.to_string()))?;
-    }
-    let bytes = w.into_inner().map_err(|e| Failure::Run(e.to_string()))?;
-    write_file(&out.join("sweep.csv"), &bytes)?;
-    let n_keys = header.len() - 2 - metric_columns().len();
-    let mut stats = serde_json::Map::new();
-    for (c, col) in header.iter().enumerate().skip(2 + n_keys) {
-        if col == "error" {
-            continue;
-        }
-        let mut v: Vec<f64> = rows.iter().filter_map(|r| r.get(c)?.parse::<f64>().ok()).filter(|v| v.is_finite()).collect();
-        v.sort_by(f64::total_cmp);
-        if v.is_empty() {
-            stats.insert(col.clone(), json!({"count": 0}));
-            continue;
-        }
-        let median = if v.len() % 2 == 1 { v[v.len() / 2] } else { 0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2]) };
-        stats.insert(
-            col.clone(),
-            json!({"count": v.len(), "min": v[0], "median": median, "mean": v.iter().sum::<f64>() / v.len() as f64, "max": v[v.len() - 1]}),
-        );
-    }
-    let errors: Vec<Value> = rows
-        .iter()
-        .filter(|r| r.last().is_some_and(|e| !e.is_empty()))
-        .map(|r| json!({"index": r[0].parse::<usize>().unwrap_or(usize::MAX), "error": r.last()}))
-        .collect();
-    let mut summary = json!({
-        "name": name,
-        "points": points,
-        "rows": rows.len(),
-        "keys": header[2..2 + n_keys],
-        "errors": errors.len(),
-        "error_rows": errors,
-        "metrics": stats,
-    });
-    if let Some((i, n)) = shard {
-        summary["shard"] = json!([i, n]);
-    }
+    write_file(&out.join("sweep.csv"), &report::sweep_csv(header, rows).map_err(Failure::Run)?)?;
+    let summary = report::sweep_summary(name, points, header, rows, shard);
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?;
     write_file(&out.join("sweep_summary.json"), format!("{text}\n").as_bytes())
 }
