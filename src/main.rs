@@ -6,8 +6,8 @@
 
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
 use flexarm::plot::{self, Series, line_plot};
-use flexarm::scenario_file::{self, FileError};
 use flexarm::report;
+use flexarm::scenario_file::{self, FileError};
 use flexarm::sweep::{self, Sweep, metric_columns};
 use serde_json::Value;
 use std::io::{IsTerminal, Write};

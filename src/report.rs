@@ -27,7 +27,8 @@ pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
 /// an empty cell in the CSV).
 pub fn trajectory_columns(r: &ScenarioRun) -> Vec<(String, Vec<f64>)> {
     let t = &r.trajectory;
-    let mut cols = vec![("t_s".to_string(), t.times.clone()), ("theta_rad".into(), t.theta.clone()), ("theta_d_rad".into(), t.theta_d.clone())];
+    let mut cols =
+        vec![("t_s".to_string(), t.times.clone()), ("theta_rad".into(), t.theta.clone()), ("theta_d_rad".into(), t.theta_d.clone())];
     cols.extend(t.q.iter().enumerate().map(|(i, q)| (format!("q{}", i + 1), q.clone())));
     cols.extend([
         ("tip_m".to_string(), t.tip.clone()),

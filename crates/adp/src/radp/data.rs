@@ -138,9 +138,12 @@ impl RadpData {
         Ok(Self { n, m, delta_xx: d, i_xx: ixx, i_xu: ixu })
     }
 
-    /// From sampled data by the trapezoidal rule (the fallback for recorded data; error O(h²)
-    /// per interval, h the sampling step): `times` (N), `states` (N × n), `inputs` (N × m,
-    /// the total applied input), `boundaries` the sample indices t_0 < t_1 < … < t_l.
+    /// From sampled data by the trapezoidal rule (the fallback for recorded data): `times` (N,
+    /// strictly increasing), `states` (N × n), `inputs` (N × m, the total applied input, held
+    /// from each sample to the next: zero-order hold), `boundaries` the sample indices
+    /// t_0 < t_1 < … < t_l. On [t_{k−1}, t_k] the input is `inputs[k−1]` at both ends, so ∫x⊗u
+    /// is the trapezoid of x times the held input: error O(h²) per unit time for smooth x (h the
+    /// sampling step), like ∫x⊗x.
     pub fn from_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f64], boundaries: &[usize]) -> Result<Self, AdpError> {
         let len = times.len();
         if states.len() != len * n {
@@ -168,6 +171,13 @@ impl RadpData {
                 expected: "at least two strictly increasing sample indices within the data",
             });
         }
+        if let Some(k) = (1..len).find(|&k| !(times[k] > times[k - 1]) || !times[k].is_finite()) {
+            return Err(AdpError::InvalidParameter {
+                name: "times",
+                value: times[k],
+                expected: "finite, strictly increasing sample times",
+            });
+        }
         let w = integrand_len(n, m);
         let mut running = vec![0.0; w];
         let mut g0 = vec![0.0; w];
@@ -179,7 +189,8 @@ impl RadpData {
             if k > 0 {
                 let h = times[k] - times[k - 1];
                 write_integrand(&states[(k - 1) * n..k * n], &inputs[(k - 1) * m..k * m], &mut g0);
-                write_integrand(&states[k * n..(k + 1) * n], &inputs[k * m..(k + 1) * m], &mut g1);
+                // Zero-order hold: the input of [t_{k−1}, t_k] is the one held from t_{k−1}.
+                write_integrand(&states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m], &mut g1);
                 for c in 0..w {
                     running[c] += 0.5 * h * (g0[c] + g1[c]);
                 }
@@ -224,4 +235,39 @@ impl RadpData {
 pub(crate) fn sym_index(n: usize, i: usize, j: usize) -> usize {
     let (a, b) = if i <= j { (i, j) } else { (j, i) };
     a * n - a * (a + 1) / 2 + b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// x(t) = sin t and a held input u_k = cos t_k: the exact integrals on [0, 1] are
+    /// ∫x² = 1/2 − sin 2/4 and ∫xu = Σ_k u_k (cos t_k − cos t_{k+1}).
+    fn errors(h_count: usize) -> (f64, f64) {
+        let times: Vec<f64> = (0..=h_count).map(|k| k as f64 / h_count as f64).collect();
+        let states: Vec<f64> = times.iter().map(|t| t.sin()).collect();
+        let inputs: Vec<f64> = times.iter().map(|t| t.cos()).collect();
+        let d = RadpData::from_samples(1, 1, &times, &states, &inputs, &[0, h_count]).unwrap();
+        let ixx_exact = 0.5 - (2.0f64).sin() / 4.0;
+        let ixu_exact: f64 = (0..h_count).map(|k| inputs[k] * (times[k].cos() - times[k + 1].cos())).sum();
+        ((d.i_xx()[(0, 0)] - ixx_exact).abs(), (d.i_xu()[(0, 0)] - ixu_exact).abs())
+    }
+
+    #[test]
+    fn sampled_integrals_converge_at_second_order_under_zero_order_hold() {
+        // Halving h divides both errors by 4 (measured 3.99-4.01); with the input taken at the
+        // right end of each interval (the rule before), ∫xu's error only halves.
+        let (xx1, xu1) = errors(100);
+        let (xx2, xu2) = errors(200);
+        for (name, a, b) in [("I_xx", xx1, xx2), ("I_xu", xu1, xu2)] {
+            let ratio = a / b;
+            assert!((3.8..4.2).contains(&ratio), "{name}: error ratio {ratio} ({a:e} → {b:e})");
+        }
+    }
+
+    #[test]
+    fn sample_times_must_increase() {
+        let r = RadpData::from_samples(1, 1, &[0.0, 0.1, 0.1, 0.3], &[0.0; 4], &[0.0; 4], &[0, 3]);
+        assert!(matches!(r, Err(AdpError::InvalidParameter { name: "times", .. })), "{r:?}");
+    }
 }

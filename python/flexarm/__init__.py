@@ -1,0 +1,237 @@
+"""flexarm: learning control of a flexible manipulator with a varying payload, from numpy.
+
+The solvers of the Rust crate ``adp`` on float64 numpy arrays:
+
+- :func:`care` -- the stabilising solution of the continuous-time algebraic Riccati equation
+  AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (the paper's eq. (14)), by the matrix sign function with Newton
+  refinement;
+- :func:`lyap` -- the Lyapunov equation AᵀP + PA + Q = 0;
+- :func:`kleinman` -- Kleinman's policy iteration (the paper's eqs. (19)-(20));
+- :func:`radp` -- the data-driven off-policy RADP of Jiang & Jiang (2012) (the paper's eqs.
+  (21)-(29)), solved by column-pivoted QR, never the normal equations (28);
+
+and the scenario pipeline of the ``flexarm`` command line (DESIGN.md §11): :func:`modes`,
+:func:`learn`, :func:`run`, :func:`sweep`, :func:`check`, on a scenario given as TOML text, a
+path, or a dict with the keys of the scenario files. Results are dicts of numpy arrays and
+numbers (and small dataclasses for the solvers), all of which pickle, so they travel through
+``multiprocessing``, Ray and Dask. Every error is a :class:`FlexarmError` (a ``ValueError``)
+with the typed error's message. The GIL is released during every solve and run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _native
+from ._native import FlexarmError
+
+__all__ = [
+    "FlexarmError",
+    "CareResult",
+    "LyapResult",
+    "KleinmanResult",
+    "RadpResult",
+    "care",
+    "lyap",
+    "kleinman",
+    "radp",
+    "check",
+    "check_toml",
+    "modes",
+    "learn",
+    "run",
+    "sweep",
+]
+
+Scenario = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+
+
+def _mat(name: str, x: Any) -> np.ndarray:
+    """A float64 2-D array (lists, integer arrays and any memory order accepted)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 2:
+        return x
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise FlexarmError(f"{name}: expected a 2-D array of numbers ({e})") from None
+    if a.ndim != 2:
+        raise FlexarmError(f"{name}: expected a 2-D array, found {a.ndim}-D with shape {a.shape}")
+    return a
+
+
+def _vec(name: str, x: Any) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise FlexarmError(f"{name}: expected a 1-D array of numbers ({e})") from None
+    if a.ndim != 1:
+        raise FlexarmError(f"{name}: expected a 1-D array, found {a.ndim}-D with shape {a.shape}")
+    return a
+
+
+@dataclass(slots=True)
+class CareResult:
+    """The stabilising CARE solution: X = Xᵀ ⪰ 0, K = R⁻¹BᵀX (u = −Kx), the spectrum of A − BK."""
+
+    X: np.ndarray
+    K: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    closed_loop_max_real: float
+    relative_residual: float
+    normalised_residual: float
+    subspace_condition: float
+    sign_iterations: int
+    newton_steps: int
+    twofold_steps: int
+
+
+@dataclass
+class LyapResult:
+    """P solving AᵀP + PA + Q = 0, with its normalised residual."""
+
+    P: np.ndarray
+    normalised_residual: float
+    iterations: int
+
+
+@dataclass
+class KleinmanResult:
+    """Kleinman's iterates: K_0 … K_{k+1}, P_0 … P_k, the changes ‖P_j − P_{j−1}‖_F."""
+
+    K: np.ndarray
+    P: np.ndarray
+    gains: list
+    values: list
+    changes: np.ndarray
+    iterations: int
+
+
+@dataclass
+class RadpResult(KleinmanResult):
+    """RADP's iterates with the rank test and the condition of the least squares."""
+
+    rank: int = 0
+    required_rank: int = 0
+    condition: float = float("nan")
+    scaled_condition: float = float("nan")
+    excitation_ratio: float = float("nan")
+    residuals: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rows: int = 0
+
+
+def care(A: Any, B: Any, Q: Any, R: Any) -> CareResult:
+    """Solve AᵀX + XA − XBR⁻¹BᵀX + Q = 0 for its stabilising X (eq. (14)).
+
+    Raises FlexarmError on wrong shapes, non-finite entries, an unstabilisable pair or a
+    solution that fails its residual and stability checks.
+    """
+    return CareResult(*_native.care(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R)))
+
+
+def lyap(A: Any, Q: Any) -> LyapResult:
+    """Solve the Lyapunov equation AᵀP + PA + Q = 0."""
+    return LyapResult(**_native.lyap(_mat("A", A), _mat("Q", Q)))
+
+
+def kleinman(A: Any, B: Any, Q: Any, R: Any, K0: Any, tolerance: float = 1e-10, max_iterations: int = 50) -> KleinmanResult:
+    """Kleinman's iteration (19)-(20): (A − BK_k)ᵀP_k + P_k(A − BK_k) + Q + K_kᵀRK_k = 0, K_{k+1} = R⁻¹BᵀP_k."""
+    d = _native.kleinman(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _mat("K0", K0), tolerance, max_iterations)
+    return KleinmanResult(**d)
+
+
+def radp(
+    times: Any,
+    states: Any,
+    inputs: Any,
+    boundaries: Any,
+    Q: Any,
+    R: Any,
+    K0: Any,
+    tolerance: float = 1e-10,
+    max_iterations: int = 50,
+    rank_tolerance: float = 1e-10,
+) -> RadpResult:
+    """Learn the LQR gain from data by off-policy RADP (Jiang & Jiang 2012; eqs. (21)-(29)).
+
+    times (l,), states (l, n) and inputs (l, m) are samples, the input held from each sample to
+    the next; boundaries are the sample indices of the interval ends (increasing). The integrals
+    are formed by the trapezoidal rule; A and B are never used.
+    """
+    b = [int(i) for i in np.asarray(boundaries).ravel()]
+    d = _native.radp(
+        _vec("times", times), _mat("states", states), _mat("inputs", inputs), b,
+        _mat("Q", Q), _mat("R", R), _mat("K0", K0), tolerance, max_iterations, rank_tolerance,
+    )
+    return RadpResult(**d)
+
+
+def _scenario_args(scenario: Scenario) -> Tuple[str, str, bool]:
+    """(text, file name for messages, is_json)."""
+    if isinstance(scenario, Mapping):
+        return json.dumps(dict(scenario)), "<dict>", True
+    if isinstance(scenario, os.PathLike):
+        p = Path(scenario)
+        return _read(p), str(p), False
+    if isinstance(scenario, str):
+        looks_like_path = "\n" not in scenario and "=" not in scenario and "[" not in scenario and scenario.strip() != ""
+        if looks_like_path:
+            p = Path(scenario)
+            if not p.is_file():
+                raise FlexarmError(f"{scenario}: no such scenario file (give TOML text, a path or a dict)")
+            return _read(p), str(p), False
+        return scenario, "<toml>", False
+    raise FlexarmError(f"scenario: expected TOML text, a path or a dict, found {type(scenario).__name__}")
+
+
+def _read(p: Path) -> str:
+    try:
+        return p.read_text()
+    except OSError as e:
+        raise FlexarmError(f"{p}: cannot read: {e}") from None
+
+
+def check(scenario: Scenario) -> dict:
+    """The resolved scenario (every default filled) as a dict, as ``flexarm check`` prints it."""
+    return _native.check(*_scenario_args(scenario))
+
+
+def check_toml(scenario: Scenario) -> str:
+    """The resolved scenario as TOML text (``flexarm check``)."""
+    return _native.check_toml(*_scenario_args(scenario))
+
+
+def modes(scenario: Scenario) -> dict:
+    """Per link the clamped-mass modes (unit modal mass), and the free-joint frequencies (``flexarm modes``)."""
+    return _native.modes(*_scenario_args(scenario))
+
+
+def learn(scenario: Scenario) -> dict:
+    """The learning phase (``flexarm learn``): k_learned, k_lqr, gain_error, iterations, rank, required_rank, condition, iterates."""
+    return _native.learn(*_scenario_args(scenario))
+
+
+def run(scenario: Scenario) -> dict:
+    """Learning (if the controller learns) and the control run (``flexarm run``).
+
+    The keys of ``summary.json`` (scenario, metrics, k_learned, k_lqr, gain_error, learning,
+    relearn_events, …) and ``trajectory``: the columns of ``trajectory.csv`` as numpy arrays.
+    """
+    return _native.run(*_scenario_args(scenario))
+
+
+def sweep(sweep_file: Scenario, jobs: Optional[int] = None, shard: Optional[Tuple[int, int]] = None) -> dict:
+    """A ``[grid]`` or ``[monte_carlo]`` sweep (``flexarm sweep``) on all cores (or ``jobs``).
+
+    Returns ``columns`` (the columns of ``sweep.csv``), ``header``, ``csv`` (the file's text) and
+    ``summary`` (``sweep_summary.json``). A ``base = "…"`` path is relative to the sweep file
+    (to the current folder for TOML text or a dict).
+    """
+    text, name, is_json = _scenario_args(sweep_file)
+    base_dir = str(Path(name).parent) if not name.startswith("<") else "."
+    return _native.sweep(text, name, base_dir, jobs, shard, is_json)
