@@ -5,7 +5,7 @@
 #![allow(clippy::print_stdout)] // a command-line tool: its results go to stdout
 
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
-use flexarm::plot::{self, Series, line_plot};
+use flexarm::plot::{self, Figure, Series};
 use flexarm::report;
 use flexarm::scenario_file::{self, FileError};
 use flexarm::sweep::{self, Sweep, metric_columns};
@@ -286,35 +286,27 @@ fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String>
     plot::set_data_files(false);
     let t = &r.trajectory;
     let name = &spec.name;
-    line_plot(
-        &out.join("theta.svg"),
-        &format!("{name}: θ and θ_d"),
-        "t [s]",
-        "θ [rad]",
-        &[Series { label: "θ".into(), x: &t.times, y: &t.theta }, Series { label: "θ_d".into(), x: &t.times, y: &t.theta_d }],
-        false,
-    )?;
+    // Payload changes and setpoint steps as labelled vertical markers.
+    let mut events: Vec<(f64, String)> = spec.payload.iter().map(|p| (p.time_s, format!("m_p → {} kg", p.payload_kg))).collect();
+    events.extend(spec.setpoint.iter().filter(|s| s.time_s > 0.0).map(|s| (s.time_s, format!("θ_d → {}", s.theta_rad))));
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Figure::new(&format!("{name}: θ and θ_d"), "t [s]", "θ [rad]")
+        .lines(&[Series { label: "θ".into(), x: &t.times, y: &t.theta }, Series { label: "θ_d".into(), x: &t.times, y: &t.theta_d }])
+        .events(&events)
+        .draw(&out.join("theta.svg"))?;
     let tip_mm: Vec<f64> = t.tip.iter().map(|v| 1e3 * v).collect();
-    line_plot(
-        &out.join("tip.svg"),
-        &format!("{name}: tip deflection"),
-        "t [s]",
-        "w(L) [mm]",
-        &[Series { label: "w(L)".into(), x: &t.times, y: &tip_mm }],
-        false,
-    )?;
-    line_plot(
-        &out.join("torque.svg"),
-        &format!("{name}: hub torque"),
-        "t [s]",
-        "torque [N m]",
-        &[
+    Figure::new(&format!("{name}: tip deflection"), "t [s]", "w(L) [mm]")
+        .lines(&[Series { label: "w(L)".into(), x: &t.times, y: &tip_mm }])
+        .events(&events)
+        .draw(&out.join("tip.svg"))?;
+    Figure::new(&format!("{name}: hub torque"), "t [s]", "torque [N m]")
+        .lines(&[
             Series { label: "τ".into(), x: &t.times, y: &t.torque },
             Series { label: "τˢ".into(), x: &t.times, y: &t.torque_slow },
             Series { label: "τᶠ".into(), x: &t.times, y: &t.torque_fast },
-        ],
-        false,
-    )?;
+        ])
+        .events(&events)
+        .draw(&out.join("torque.svg"))?;
     let gain_path = out.join("gain.svg");
     if t.gain.iter().all(Option::is_some) {
         let k1: Vec<f64> = t.gain.iter().map(|g| g.map_or(f64::NAN, |g| g[0])).collect();
@@ -333,19 +325,15 @@ fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String>
         let lqr_k: Vec<[f64; 2]> = t.payload_kg.iter().map(|&p| lqr(p)).collect();
         let l1: Vec<f64> = lqr_k.iter().map(|k| k[0]).collect();
         let l2: Vec<f64> = lqr_k.iter().map(|k| k[1]).collect();
-        line_plot(
-            &gain_path,
-            &format!("{name}: slow gain in force vs the LQR gain of the payload in force"),
-            "t [s]",
-            "gain",
-            &[
+        Figure::new(&format!("{name}: slow gain in force vs the LQR gain of the payload in force"), "t [s]", "gain")
+            .lines(&[
                 Series { label: "K1 in force".into(), x: &t.times, y: &k1 },
                 Series { label: "K2 in force".into(), x: &t.times, y: &k2 },
-                Series { label: "K1 LQR".into(), x: &t.times, y: &l1 },
-                Series { label: "K2 LQR".into(), x: &t.times, y: &l2 },
-            ],
-            false,
-        )?;
+            ])
+            .reference(Series { label: "K1 LQR".into(), x: &t.times, y: &l1 }, 0)
+            .reference(Series { label: "K2 LQR".into(), x: &t.times, y: &l2 }, 1)
+            .events(&events)
+            .draw(&gain_path)?;
     } else if gain_path.exists() {
         std::fs::remove_file(&gain_path).map_err(|e| format!("{}: {e}", gain_path.display()))?;
     }

@@ -127,17 +127,33 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
         &TikhonovOptions { horizon_s: if quick { 1.0 } else { 4.0 }, record_every: 20, ..Default::default() },
     )
     .map_err(e)?;
-    line_plot(
-        &out.join("tikhonov_slope.svg"),
-        &format!("Tikhonov errors vs ε (slopes: θ {:.2}, q {:.2})", sweep.theta_slope, sweep.q_slope),
+    // Measured points as markers, the least-squares lines through them (the reported slopes),
+    // and a slope-1 reference (O(ε)) through the θ points' geometric mean.
+    let fit = |ys: &[f64], slope: f64| -> Vec<f64> {
+        let n = ys.len() as f64;
+        let c = ys.iter().zip(&sweep.epsilons).map(|(y, e)| y.ln() - slope * e.ln()).sum::<f64>() / n;
+        sweep.epsilons.iter().map(|e| (c + slope * e.ln()).exp()).collect()
+    };
+    let theta_fit = fit(&sweep.theta_errors, sweep.theta_slope);
+    let q_fit = fit(&sweep.q_errors, sweep.q_slope);
+    let slope_one: Vec<f64> = {
+        let g = sweep.theta_errors.iter().map(|v| v.ln()).sum::<f64>() / sweep.theta_errors.len() as f64;
+        let ge = sweep.epsilons.iter().map(|v| v.ln()).sum::<f64>() / sweep.epsilons.len() as f64;
+        sweep.epsilons.iter().map(|e| (g + (e.ln() - ge)).exp() * 0.5).collect()
+    };
+    plot::Figure::new(
+        &format!("Tikhonov errors vs ε (fitted slopes: θ {:.2}, q {:.2})", sweep.theta_slope, sweep.q_slope),
         "ε [s²]",
-        "max error",
-        &[
-            Series { label: "max|θ − θˢ| [rad]".into(), x: &sweep.epsilons, y: &sweep.theta_errors },
-            Series { label: "max|q − ε(zˢ+zᶠ)| [m]".into(), x: &sweep.epsilons, y: &sweep.q_errors },
-        ],
-        true,
-    )?;
+        "max error (θ in rad, q in m)",
+    )
+    .log(true)
+    .markers(Series { label: "max|θ − θˢ| [rad]".into(), x: &sweep.epsilons, y: &sweep.theta_errors }, 0)
+    .markers(Series { label: "max|q − ε(zˢ+zᶠ)| [m]".into(), x: &sweep.epsilons, y: &sweep.q_errors }, 1)
+    .reference(Series { label: format!("θ fit, slope {:.2}", sweep.theta_slope), x: &sweep.epsilons, y: &theta_fit }, 0)
+    .reference(Series { label: format!("q fit, slope {:.2}", sweep.q_slope), x: &sweep.epsilons, y: &q_fit }, 1)
+    .reference(Series { label: "slope 1 (O(ε))".into(), x: &sweep.epsilons, y: &slope_one }, 7)
+    .draw(&out.join("tikhonov_slope.svg"))?;
+
     files += 4 * per;
 
     // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
@@ -182,19 +198,14 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
         let k2: Vec<f64> = r.gains.iter().map(|g| g[1]).collect();
         let l1 = vec![r.k_lqr[0]; its.len()];
         let l2 = vec![r.k_lqr[1]; its.len()];
-        line_plot(
-            &out.join(format!("fig4_gains_m{p}.svg")),
-            &format!("Fig. 4: RADP iterates K_k vs the LQR gain, m_p = {p} kg"),
-            "iteration k",
-            "gain",
-            &[
-                Series { label: "K1 (RADP)".into(), x: &its, y: &k1 },
-                Series { label: "K2 (RADP)".into(), x: &its, y: &k2 },
-                Series { label: "K1 (LQR)".into(), x: &its, y: &l1 },
-                Series { label: "K2 (LQR)".into(), x: &its, y: &l2 },
-            ],
-            false,
-        )?;
+        plot::Figure::new(&format!("Fig. 4: RADP iterates K_k vs the LQR gain, m_p = {p} kg"), "iteration k", "gain")
+            .integer_x()
+            .markers(Series { label: "K1 (RADP)".into(), x: &its, y: &k1 }, 0)
+            .markers(Series { label: "K2 (RADP)".into(), x: &its, y: &k2 }, 1)
+            .reference(Series { label: "K1 (LQR)".into(), x: &its, y: &l1 }, 0)
+            .reference(Series { label: "K2 (LQR)".into(), x: &its, y: &l2 }, 1)
+            .draw(&out.join(format!("fig4_gains_m{p}.svg")))?;
+
         table_md += &format!(
             "| {p} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
             r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
@@ -390,35 +401,27 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     });
     let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
     let off = off.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
-    line_plot(
-        &out.join("varying_theta.svg"),
-        "Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ",
-        "t [s]",
-        "θ [rad]",
-        &[
+    // Payload switches and setpoint steps as labelled vertical markers on every figure.
+    let mut events: Vec<(f64, String)> = sc.switches.iter().map(|w| (w.time_s, format!("m_p → {} kg", w.payload_kg))).collect();
+    events.extend(sc.setpoints.iter().skip(1).map(|(t, v)| (*t, format!("θ_d → {v}"))));
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    plot::Figure::new("Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ", "t [s]", "θ [rad]")
+        .lines(&[
             Series { label: "θ_d".into(), x: &on.times, y: &on.setpoint },
             Series { label: "θ, re-learning".into(), x: &on.times, y: &on.theta },
             Series { label: "θ, fixed gain".into(), x: &off.times, y: &off.theta },
-        ],
-        false,
-    )?;
+        ])
+        .events(&events)
+        .draw(&out.join("varying_theta.svg"))?;
     let tip_mm: Vec<f64> = on.tip.iter().map(|v| 1e3 * v).collect();
-    line_plot(
-        &out.join("varying_tip.svg"),
-        "Grasp/release: tip deflection w(L)",
-        "t [s]",
-        "w(L) [mm]",
-        &[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }],
-        false,
-    )?;
-    line_plot(
-        &out.join("varying_torque.svg"),
-        "Grasp/release: hub torque",
-        "t [s]",
-        "τ [N m]",
-        &[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }],
-        false,
-    )?;
+    plot::Figure::new("Grasp/release: tip deflection w(L)", "t [s]", "w(L) [mm]")
+        .lines(&[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }])
+        .events(&events)
+        .draw(&out.join("varying_tip.svg"))?;
+    plot::Figure::new("Grasp/release: hub torque", "t [s]", "τ [N m]")
+        .lines(&[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }])
+        .events(&events)
+        .draw(&out.join("varying_torque.svg"))?;
     // Gain over time as a staircase, against the LQR gain of the payload in force.
     let stair = |h: &[(f64, [f64; 2])], i: usize| -> (Vec<f64>, Vec<f64>) {
         let mut t = vec![];
@@ -438,17 +441,14 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     let (t2, k2) = stair(&on.gain_history, 1);
     let lqr_t: Vec<f64> = (0..=600).map(|i| sc.horizon_s * i as f64 / 600.0).collect();
     let lqr_k2: Vec<f64> = lqr_t.iter().map(|&t| composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_or(f64::NAN, |k| k[1])).collect();
-    line_plot(
-        &out.join("varying_gain.svg"),
-        "Grasp/release: K2 over time (re-learning) vs the LQR K2 of the payload in force",
-        "t [s]",
-        "K2",
-        &[
+    plot::Figure::new("Grasp/release: K2 in force (re-learning) vs the LQR K2 of the payload in force", "t [s]", "K2")
+        .lines(&[
             Series { label: "K2 in force".into(), x: &t2, y: &k2 },
             Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 },
-        ],
-        false,
-    )?;
+        ])
+        .events(&events)
+        .draw(&out.join("varying_gain.svg"))?;
+
     Ok(json!({
         "scenario": sc,
         "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error},
@@ -578,21 +578,25 @@ pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), Stri
     };
     plot::heatmap(
         &out.join(format!("{name}_settling.svg")),
-        "2 % settling time [s]",
+        "2 % settling time after the step 0 → 1 rad",
         "payload [kg]",
         "EI / nominal",
         &xs,
         &ys,
         &cell(&|m| m.settling_time_s),
+        1.0,
+        "settling time [s]",
     )?;
     plot::heatmap(
         &out.join(format!("{name}_gain_error.svg")),
-        "learned-gain error vs LQR of the true arm",
+        "learned-gain error against the LQR gain of the true arm",
         "payload [kg]",
         "EI / nominal",
         &xs,
         &ys,
         &cell(&|m| m.gain_error),
+        100.0,
+        "gain error [%]",
     )?;
     Ok(())
 }
@@ -631,6 +635,9 @@ fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, St
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod svg_check;
 
 #[cfg(test)]
 mod tests {
@@ -674,6 +681,20 @@ mod tests {
             }
         }
         assert!(csvs >= 20, "only {csvs} CSV files");
+        // Every SVG: numeric labels with at most 6 significant digits, and no two labels of one
+        // axis (or one row of heat-map cells) overlapping.
+        let mut svgs = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|x| x == "svg") {
+                let text = std::fs::read_to_string(&path).unwrap();
+                if let Err(m) = super::svg_check::check_labels(&text) {
+                    panic!("{}: {m}", path.display());
+                }
+                svgs += 1;
+            }
+        }
+        assert!(svgs >= 25, "only {svgs} SVG files");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
