@@ -125,8 +125,6 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<ScenarioSpec, FileError>
     for (key, what) in [
         ("links", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: describe one link in [arm]"),
         ("tip", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: set the payload in [arm]"),
-        ("disturbance", "no [disturbance] table (friction and torque disturbances, DESIGN.md §13, are not implemented yet)"),
-        ("actuator", "no [actuator] table (torque and rate limits and delays, DESIGN.md §13, are not implemented yet)"),
     ] {
         if doc.has_top_level(key) {
             return Err(doc.error(key, &format!("found a `{key}` table, expected {what}")));

@@ -164,6 +164,13 @@ const BAD: &[(&str, &str)] = &[
     ("[truth]\nmodel = \"finite-element\"\n", "bad.toml:2:9: truth.model: found \"finite-element\", expected \"assumed-modes\""),
     ("[truth]\nn_modes = 40\n", "bad.toml:2:11: truth.n_modes: found 40, expected an integer in 1..=20"),
     ("[[links]]\nlength_m = 0.5\n", "bad.toml:1:1: links: found a `links` table"),
+    ("[actuator]\ntorque_limit_n_m = -1\n", "bad.toml:2:20: actuator.torque_limit_n_m: found -1, expected a finite limit > 0"),
+    (
+        "[disturbance]\ntorque = { kind = \"wobble\" }\n",
+        "bad.toml:2:19: disturbance.torque.kind: found `wobble`, expected one of `step`, `sine`, `noise`",
+    ),
+    ("[disturbance]\ntorque = { kind = \"step\", amplitude_n_m = 0.1 }\n", "bad.toml:2:10: disturbance.torque: found no `time_s`"),
+    ("[disturbance]\ncoulomb_n_m = -0.1\n", "bad.toml:2:15: disturbance.coulomb_n_m: found -0.1, expected a finite value >= 0"),
     ("[arm\nx = 1\n", "bad.toml:1:5: toml: found a syntax error"),
 ];
 
@@ -363,4 +370,43 @@ fn a_two_mode_design_runs_on_an_eight_mode_truth() {
     let m = r.metrics;
     assert!(m.settling_time_s < 10.0 && m.overshoot_percent < 6.0, "{m:?}");
     assert!(r.trajectory.tip.iter().all(|v| v.abs() < 0.05), "the tip stays within 5 cm");
+}
+
+#[test]
+fn imperfect_plants_limit_the_torque_and_refuse_a_broken_learning_phase() {
+    // A 0.5 N m torque limit: the applied torque never exceeds it (measured peak 0.500 N m),
+    // the commanded parts may; the arm still settles (measured 9.10 s).
+    let spec =
+        parse_scenario("limit.toml", "[actuator]\ntorque_limit_n_m = 0.5\n[simulation]\nhorizon_s = 12.0\nrecord_every = 200\n").unwrap();
+    let r = run_scenario(&spec).unwrap();
+    assert!(r.metrics.peak_torque_n_m <= 0.5 + 1e-15, "{}", r.metrics.peak_torque_n_m);
+    assert!(r.trajectory.torque_slow.iter().zip(&r.trajectory.torque_fast).any(|(s, f)| (s + f).abs() > 0.5), "the limit was active");
+    assert!(r.metrics.settling_time_s < 10.0);
+    // 0.05 N m of Coulomb friction at the hub is not in ẋ = Ax + Bu: the RADP iterates lose
+    // definiteness (measured at k = 6, λ_min(P_6) = −0.20) and the learning phase is refused
+    // instead of handing an indefinite "optimal" gain (it was K = [−0.40, 0.09]) to the run.
+    let spec = parse_scenario("friction.toml", "[disturbance]\ncoulomb_n_m = 0.05\n").unwrap();
+    match run_scenario(&spec) {
+        Err(composite::CompositeError::Adp(adp::AdpError::PolicyIteration { iteration, min_eigenvalue, .. })) => {
+            assert!(iteration >= 1 && min_eigenvalue < 0.0, "{iteration} {min_eigenvalue}");
+        }
+        other => panic!("expected a policy-iteration error, got {:?}", other.map(|r| r.k_learned)),
+    }
+    // Viscous friction is linear: RADP learns the LQR gain of the arm *with* it, 8 % from the
+    // frictionless LQR gain K_2 (measured 1.9505 against 2.1406), and the iterates stay monotone.
+    let spec = parse_scenario("viscous.toml", "[disturbance]\nviscous_n_m_s = 0.2\n").unwrap();
+    let l = composite::spec::learn_scenario(&spec).unwrap();
+    assert!(l.k_learned[1] < l.k_lqr[1] * 0.95 && l.k_learned[1] > l.k_lqr[1] * 0.85, "{:?}", l.k_learned);
+    // A second method: the CARE of the slow subsystem with the friction, A^s = [0 1; 0 −b/J_t],
+    // B^s = [0; 1/J_t]. The learned gain matches it as closely as the frictionless one matches
+    // its own LQR gain (3.4e-4, Table 1); 2e-3 allows the friction's coupling to the modes.
+    let jt = flex_model::ArmParams::default_arm(0.0).unwrap().total_inertia_kg_m2();
+    let a = adp::mat_from_row_major(&[0.0, 1.0, 0.0, -0.2 / jt], 2, 2);
+    let b = adp::mat_from_row_major(&[0.0, 1.0 / jt], 2, 1);
+    let q = adp::mat_from_row_major(&[1.0, 0.0, 0.0, 0.1], 2, 2);
+    let r = adp::mat_from_row_major(&[1.0], 1, 1);
+    let k = adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap().K;
+    let exact = [k[(0, 0)], k[(0, 1)]];
+    let err = composite::relative_gain_error(l.k_learned, exact);
+    assert!(err < 2e-3, "learned {:?} vs the CARE with friction {exact:?}: {err}", l.k_learned);
 }

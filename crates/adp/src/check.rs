@@ -55,21 +55,31 @@ pub(crate) fn symmetric(name: &'static str, m: MatRef<'_, f64>) -> Result<(), Ad
 pub(crate) fn symmetric_definite(name: &'static str, m: MatRef<'_, f64>, strict: bool) -> Result<(), AdpError> {
     symmetric(name, m)?;
     let tol = symmetry_tolerance(m);
-    let n = m.nrows();
-    let sym = symmetrize(m);
-    let min = if n <= crate::small::MAX_COLS {
-        // Cyclic Jacobi on the small weights: faer's eigensolver set-up costs more than the work.
-        crate::small::symmetric_eigenvalues(&mut crate::dense::col_major(sym.as_ref()), n).into_iter().fold(f64::INFINITY, f64::min)
-    } else {
-        let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
-        ev.iter().copied().fold(f64::INFINITY, f64::min)
-    };
+    let min = min_symmetric_eigenvalue(name, m)?;
     let ok = if strict { min > tol } else { min >= -tol };
     if ok {
         Ok(())
     } else {
         Err(AdpError::NotDefinite { name, kind: if strict { "definite" } else { "semi-definite" }, min_eigenvalue: min })
     }
+}
+
+/// The smallest eigenvalue of the symmetric part of a square matrix.
+pub(crate) fn min_symmetric_eigenvalue(name: &'static str, m: MatRef<'_, f64>) -> Result<f64, AdpError> {
+    let n = m.nrows();
+    let sym = symmetrize(m);
+    Ok(if n <= crate::small::MAX_COLS {
+        // Cyclic Jacobi on small matrices: faer's eigensolver set-up costs more than the work.
+        crate::small::symmetric_eigenvalues(&mut crate::dense::col_major(sym.as_ref()), n).into_iter().fold(f64::INFINITY, f64::min)
+    } else {
+        let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
+        ev.iter().copied().fold(f64::INFINITY, f64::min)
+    })
+}
+
+/// 100·n·ε·max|M_ij|: the round-off level of a symmetric check on `m`.
+pub(crate) fn roundoff_level(m: MatRef<'_, f64>) -> f64 {
+    symmetry_tolerance(m)
 }
 
 pub(crate) fn symmetrize(m: MatRef<'_, f64>) -> Mat<f64> {

@@ -108,6 +108,22 @@ pub enum AdpError {
         /// Relative tolerance used.
         tolerance: f64,
     },
+    /// A policy-iteration iterate broke Kleinman's theory: every P_k must be positive definite and
+    /// P_k ⪯ P_(k−1) (Loewner order). From data, this means the data do not fit ẋ = Ax + Bu
+    /// with the recorded input (a disturbance, friction, noise) or excite it too little.
+    #[error(
+        "{method} iteration {iteration}: {what} (smallest eigenvalue {min_eigenvalue:e}); Kleinman's iterates must have every P_k positive definite and P_k ⪯ P_(k−1), so the data do not fit ẋ = Ax + Bu with the recorded input (disturbance, friction, noise?) or excite it too little"
+    )]
+    PolicyIteration {
+        /// Which method.
+        method: &'static str,
+        /// k (P_k evaluates K_k; K_0 is the initial gain).
+        iteration: usize,
+        /// What failed.
+        what: &'static str,
+        /// The smallest eigenvalue of P_k, or of P_(k−1) − P_k.
+        min_eigenvalue: f64,
+    },
     /// An iteration hit its cap before meeting its stopping rule.
     #[error("{method} did not converge in {iterations} iterations: last ‖P_k − P_(k−1)‖ = {residual:e} (tolerance {tolerance:e})")]
     NotConverged {

@@ -17,6 +17,7 @@
 mod controller;
 mod error;
 mod fuzzy;
+pub mod imperfect;
 mod metrics;
 mod projection;
 mod scenario;

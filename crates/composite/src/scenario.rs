@@ -1,6 +1,7 @@
 //! Scenarios, the learning phase and the control phase.
 
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
+use crate::imperfect::{Actuated, Actuator, Disturbance, DisturbedArm};
 use crate::projection::{Projected, Projection};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
@@ -40,6 +41,12 @@ pub struct Scenario {
     /// Integrator between samples.
     #[serde(default)]
     pub integrator: Integrator,
+    /// The actuator between the controller and the hub (default: ideal).
+    #[serde(default)]
+    pub actuator: Actuator,
+    /// Friction and torque disturbances at the hub (default: none).
+    #[serde(default)]
+    pub disturbance: Disturbance,
 }
 
 impl Scenario {
@@ -56,6 +63,8 @@ impl Scenario {
             noise_seed: 0,
             encoder_counts_per_rev: 0,
             integrator: Integrator::default(),
+            actuator: Actuator::default(),
+            disturbance: Disturbance::default(),
         }
     }
     /// The measurement model of θ (noise and quantisation) of this scenario.
@@ -80,6 +89,8 @@ impl Scenario {
                 expected: "a finite standard deviation >= 0",
             });
         }
+        self.actuator.validate()?;
+        self.disturbance.validate()?;
         let model = ArmModel::new(&ArmParams::new(self.arm.clone())?)?;
         let (dec, map) = design(&model, self.design_arm.as_ref())?;
         Ok((model, dec, map))
@@ -202,7 +213,9 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let n = model.n_modes();
     let mut composite =
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
-    let mut ctrl = Projected::new(&mut composite, map);
+    let mut projected = Projected::new(&mut composite, map);
+    let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
+    let plant = DisturbedArm::new(&model, scenario.disturbance);
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
     let sim = SimOptions {
         sample_time_s: scenario.sample_time_s,
@@ -222,12 +235,12 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         // trapezoidal rule (the sampled-data fallback of adp).
         let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
         let full = SimOptions { record_every: 1, ..sim };
-        simulate(&model, &mut noisy, &x0, &full)?;
+        simulate(&plant, &mut noisy, &x0, &full)?;
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
         let boundaries: Vec<usize> = (0..times.len()).step_by(per.max(1)).collect();
         RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?
     } else {
-        let traj = simulate_with_integrals(&model, &mut ctrl, Some(&integrand), &x0, &sim)?;
+        let traj = simulate_with_integrals(&plant, &mut ctrl, Some(&integrand), &x0, &sim)?;
         let xs: Vec<f64> = (0..traj.len())
             .flat_map(|k| {
                 let x = traj.state(k);
@@ -356,7 +369,9 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let n = model.n_modes();
     let ControllerKind::Composite { slow, fast } = *kind;
     let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
-    let mut ctrl = Projected::new(&mut composite, map.clone());
+    let mut projected = Projected::new(&mut composite, map.clone());
+    let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
+    let plant = DisturbedArm::new(&model, scenario.disturbance);
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
@@ -366,7 +381,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
         // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
         if torque_full.len().is_multiple_of(scenario.record_every) {
-            parts.push(noisy.inner.inner.last_split());
+            parts.push(noisy.inner.inner.inner.last_split());
         }
         torque_full.push(u[0]);
     };
@@ -377,9 +392,9 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         integrator: scenario.integrator,
         ..Default::default()
     };
-    let traj = simulate(&model, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
+    let traj = simulate(&plant, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
     // The last record repeats the final held input, as the trajectory's inputs do.
-    let last = ctrl.inner.last_split();
+    let last = composite.last_split();
     parts.resize(traj.len(), last);
     let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());

@@ -9,6 +9,7 @@
 //! maps a [`SpecError`]'s path to a line and column.
 
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
+use crate::imperfect::{Actuator, Disturbance};
 use crate::varying::{PayloadSwitch, RelearnEvent, RelearnOptions, VaryingScenario, run_schedule};
 use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, relative_gain_error, run};
 use adp::KleinmanOptions;
@@ -40,6 +41,10 @@ pub struct ScenarioSpec {
     pub relearning: RelearningSpec,
     /// What is measured, and how well.
     pub sensors: SensorsSpec,
+    /// The actuator (torque and rate limits, delay; DESIGN.md §13).
+    pub actuator: Actuator,
+    /// Hub friction and torque disturbances (DESIGN.md §13).
+    pub disturbance: Disturbance,
     /// The plant the controller is judged on.
     pub truth: TruthSpec,
 }
@@ -56,6 +61,8 @@ impl Default for ScenarioSpec {
             learning: LearningSpec::default(),
             relearning: RelearningSpec::default(),
             sensors: SensorsSpec::default(),
+            actuator: Actuator::default(),
+            disturbance: Disturbance::default(),
             truth: TruthSpec::default(),
         }
     }
@@ -637,6 +644,11 @@ impl ScenarioSpec {
                 "\"modal\" (observers for tip or strain measurements are not implemented yet)",
             ));
         }
+        for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
+            if let Err(CompositeError::InvalidParameter { name, value, expected }) = r {
+                return Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected));
+            }
+        }
         let t = &self.truth;
         if t.model == TruthModel::FiniteElement {
             return Err(SpecError::new(
@@ -686,6 +698,8 @@ impl ScenarioSpec {
             noise_seed: self.sensors.seed,
             encoder_counts_per_rev: self.sensors.encoder_counts_per_rev,
             integrator: self.integrator(),
+            actuator: self.actuator,
+            disturbance: self.disturbance,
         }
     }
 
@@ -808,6 +822,8 @@ impl ScenarioSpec {
             measurement_noise_rad: self.sensors.theta_noise_rad,
             noise_seed: self.sensors.seed,
             encoder_counts_per_rev: self.sensors.encoder_counts_per_rev,
+            actuator: self.actuator,
+            disturbance: self.disturbance,
         }
     }
 

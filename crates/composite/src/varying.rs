@@ -11,6 +11,7 @@
 //! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
 
 use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
+use crate::imperfect::{Actuated, Actuator, Disturbance, DisturbedArm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
@@ -64,6 +65,12 @@ pub struct VaryingScenario {
     /// Encoder counts per revolution on the measured θ (0: continuous).
     #[serde(default)]
     pub encoder_counts_per_rev: u64,
+    /// The actuator between the controller and the hub (default: ideal).
+    #[serde(default)]
+    pub actuator: Actuator,
+    /// Friction and torque disturbances at the hub (default: none).
+    #[serde(default)]
+    pub disturbance: Disturbance,
 }
 
 impl VaryingScenario {
@@ -85,6 +92,8 @@ impl VaryingScenario {
             measurement_noise_rad: 0.0,
             noise_seed: 0,
             encoder_counts_per_rev: 0,
+            actuator: Actuator::default(),
+            disturbance: Disturbance::default(),
         }
     }
 
@@ -121,7 +130,8 @@ impl VaryingScenario {
         if !(self.measurement_noise_rad.is_finite() && self.measurement_noise_rad >= 0.0) {
             return bad("measurement_noise_rad", self.measurement_noise_rad, "a finite standard deviation >= 0");
         }
-        Ok(())
+        self.actuator.validate()?;
+        self.disturbance.validate()
     }
 
     /// θ_d at time t.
@@ -542,6 +552,7 @@ pub fn run_schedule(
     let mut relearning =
         RelearningController::with_slow_law(dec, slow, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
     let mut ctrl = Projected::new(&mut relearning, map);
+    let mut actuated_last = 0.0;
     let k0 = match slow {
         SlowLaw::Gain(k) => k,
         SlowLaw::Fuzzy(_) => [f64::NAN; 2],
@@ -589,16 +600,20 @@ pub fn run_schedule(
         };
         let mut parts = vec![];
         let mut calls = 0usize;
-        let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), noise_seed, n, false);
+        let mut act = Actuated::new(&mut ctrl, scenario.actuator, scenario.sample_time_s);
+        act.set_last(actuated_last);
+        let mut noisy = Noisy::new(&mut act, scenario.sensor(), noise_seed, n, false);
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
             noisy.control(t, x, u);
             if calls.is_multiple_of(scenario.record_every) {
-                parts.push(noisy.inner.inner.last_split());
+                parts.push(noisy.inner.inner.inner.last_split());
             }
             calls += 1;
             torque_full.push(u[0]);
         };
-        let traj = simulate(&model, &mut wrapped, &x, &sim)?;
+        let plant = DisturbedArm::new(&model, scenario.disturbance);
+        let traj = simulate(&plant, &mut wrapped, &x, &sim)?;
+        actuated_last = act.last();
         noise_seed = noise_seed.wrapping_add(1);
         // The last record repeats the final held input, as the trajectory's inputs do.
         let last = ctrl.inner.last_split();

@@ -25,7 +25,7 @@ mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};
 pub use explore::{SplitMix64, SumOfSines};
-pub use solve::{RadpOptions, RadpResult, radp};
+pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};
 
 /// Number of distinct quadratic monomials n(n+1)/2.
 pub fn n_quadratic(n: usize) -> usize {

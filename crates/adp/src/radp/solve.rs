@@ -59,6 +59,9 @@ impl RadpResult {
     }
 }
 
+/// Relative slack of the Loewner-order check P_k ⪯ P_(k−1) of [`radp`] (see its comment).
+pub const MONOTONE_SLACK: f64 = 5e-2;
+
 /// Learns the optimal gain from `data` by off-policy Kleinman iteration (module docs of
 /// [`crate::radp`]). Uses only the data, Q, R and K_0: never A or B.
 pub fn radp(
@@ -187,6 +190,36 @@ pub fn radp(
                 let v = if a == b { v } else { 0.5 * v };
                 p[(a, b)] = v;
                 p[(b, a)] = v;
+            }
+        }
+        // Kleinman's theory (Kleinman 1968; Jiang & Jiang 2012, Thm. 7): P_k ≻ 0 and P_k ⪯ P_(k−1).
+        // Positive definiteness is required to round-off. The Loewner order gets a slack of
+        // MONOTONE_SLACK·max|P_(k−1)|: measured on the default arm, exact data are monotone to
+        // 2e-13, 1e-4 rad of θ noise breaks the order by up to 1.4 % (gains still within 9.4 %),
+        // 0.01 N m of Coulomb friction by 1e-4; the broken iterations measured (0.05 N m Coulomb
+        // friction, 0.02 N m of band-limited torque noise) end in an indefinite P_k, which the
+        // first test refuses.
+        let k_index = iterates.values.len();
+        let min_p = crate::check::min_symmetric_eigenvalue("P_k", p.as_ref())?;
+        if !(min_p > crate::check::roundoff_level(p.as_ref())) {
+            return Err(AdpError::PolicyIteration {
+                method: "RADP",
+                iteration: k_index,
+                what: "P_k is not positive definite",
+                min_eigenvalue: min_p,
+            });
+        }
+        if let Some(prev) = iterates.values.last() {
+            let diff = prev - &p;
+            let min_d = crate::check::min_symmetric_eigenvalue("P_(k-1) - P_k", diff.as_ref())?;
+            let scale = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| prev[(i, j)].abs()).fold(0.0, f64::max);
+            if !(min_d >= -MONOTONE_SLACK * scale) {
+                return Err(AdpError::PolicyIteration {
+                    method: "RADP",
+                    iteration: k_index,
+                    what: "P_k is not below P_(k-1) in the Loewner order",
+                    min_eigenvalue: min_d,
+                });
             }
         }
         let k_next = Mat::from_fn(m, n, |c, j| y[s + c + j * m]);

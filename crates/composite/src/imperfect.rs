@@ -1,0 +1,307 @@
+//! Imperfect plants (DESIGN.md §13): an actuator with a torque limit, a rate limit and a delay,
+//! and hub friction and torque disturbances, as plain data (the `[actuator]` and
+//! `[disturbance]` tables of a scenario file) and as wrappers around the controller and the arm.
+//!
+//! The actuator acts on the controller's output: the command of sample k is applied at sample
+//! k + `delay_samples` (zero torque before), moved by at most `rate_limit_n_m_s`·T from the
+//! previous applied torque, then clipped to ±`torque_limit_n_m`. The recorded τ is the applied
+//! torque; τ^s and τ^f are the controller's command. RADP integrates the applied torque, as it
+//! must (DESIGN.md §5: the *total* input).
+//!
+//! The disturbance acts on the plant: the hub sees τ − F_c·tanh(θ̇/ω_c) − bθ̇ + d(t), with a
+//! Coulomb friction smoothed over ω_c (a discontinuous sgn(θ̇) inside an RK4 step is not a
+//! model of stiction either; ω_c = 1e-3 rad/s by default), viscous friction b and a torque
+//! disturbance d(t): a step, a sine, or band-limited noise (a sum of sines with seeded random
+//! frequencies below the bandwidth and random phases, scaled to the requested RMS).
+
+use crate::CompositeError;
+use adp::radp::SplitMix64;
+use flex_model::ArmModel;
+use flex_model::sim::{Controller, Plant};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// `[actuator]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Actuator {
+    /// |τ| ≤ this \[N m\] (omitted: no limit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_limit_n_m: Option<f64>,
+    /// |dτ/dt| ≤ this \[N m/s\] (omitted: no limit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rate_limit_n_m_s: Option<f64>,
+    /// Samples between a command and its application.
+    pub delay_samples: usize,
+}
+
+impl Actuator {
+    /// Whether the actuator is ideal.
+    pub fn is_ideal(&self) -> bool {
+        self.torque_limit_n_m.is_none() && self.rate_limit_n_m_s.is_none() && self.delay_samples == 0
+    }
+
+    /// Checks the values; the name of the first bad one.
+    pub fn validate(&self) -> Result<(), CompositeError> {
+        for (name, v) in [("torque_limit_n_m", self.torque_limit_n_m), ("rate_limit_n_m_s", self.rate_limit_n_m_s)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(CompositeError::InvalidParameter { name, value: v, expected: "a finite limit > 0" });
+            }
+        }
+        if self.delay_samples > 100_000 {
+            return Err(CompositeError::InvalidParameter {
+                name: "delay_samples",
+                value: self.delay_samples as f64,
+                expected: "at most 100000 samples",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The actuator between a controller and the plant.
+pub(crate) struct Actuated<'a, C: Controller> {
+    pub(crate) inner: &'a mut C,
+    spec: Actuator,
+    dt: f64,
+    queue: VecDeque<f64>,
+    last: f64,
+}
+
+impl<'a, C: Controller> Actuated<'a, C> {
+    pub(crate) fn new(inner: &'a mut C, spec: Actuator, dt: f64) -> Self {
+        Self { inner, spec, dt, queue: VecDeque::with_capacity(spec.delay_samples + 1), last: 0.0 }
+    }
+    /// The last applied torque.
+    pub(crate) fn last(&self) -> f64 {
+        self.last
+    }
+    /// Continues from an applied torque (a run in segments).
+    pub(crate) fn set_last(&mut self, v: f64) {
+        self.last = v;
+    }
+}
+
+impl<C: Controller> Controller for Actuated<'_, C> {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        self.inner.control(t, x, u);
+        if self.spec.is_ideal() {
+            return;
+        }
+        self.queue.push_back(u[0]);
+        let mut v = if self.queue.len() > self.spec.delay_samples { self.queue.pop_front().unwrap_or(0.0) } else { 0.0 };
+        if let Some(r) = self.spec.rate_limit_n_m_s {
+            let step = r * self.dt;
+            v = v.clamp(self.last - step, self.last + step);
+        }
+        if let Some(l) = self.spec.torque_limit_n_m {
+            v = v.clamp(-l, l);
+        }
+        self.last = v;
+        u[0] = v;
+    }
+}
+
+/// A torque disturbance d(t) on the hub.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum TorqueDisturbance {
+    /// d = amplitude for t ≥ time_s.
+    Step {
+        /// \[N m\].
+        amplitude_n_m: f64,
+        /// \[s\].
+        time_s: f64,
+    },
+    /// d = amplitude · sin(2π f t).
+    Sine {
+        /// \[N m\].
+        amplitude_n_m: f64,
+        /// \[Hz\].
+        frequency_hz: f64,
+    },
+    /// Band-limited noise of the given RMS: 64 sines with seeded frequencies in (0, bandwidth].
+    Noise {
+        /// \[N m\].
+        rms_n_m: f64,
+        /// \[Hz\].
+        bandwidth_hz: f64,
+        /// Seed of the frequencies and phases.
+        #[serde(default)]
+        seed: u64,
+    },
+}
+
+/// `[disturbance]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Disturbance {
+    /// Coulomb friction F_c on the hub \[N m\].
+    pub coulomb_n_m: f64,
+    /// Viscous friction b \[N m s\].
+    pub viscous_n_m_s: f64,
+    /// The hub rate over which the Coulomb friction is smoothed (tanh(θ̇/ω_c)) \[rad/s\].
+    pub coulomb_smoothing_rad_s: f64,
+    /// A torque disturbance (omitted: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque: Option<TorqueDisturbance>,
+}
+
+impl Default for Disturbance {
+    fn default() -> Self {
+        Self { coulomb_n_m: 0.0, viscous_n_m_s: 0.0, coulomb_smoothing_rad_s: 1e-3, torque: None }
+    }
+}
+
+impl Disturbance {
+    /// Whether the plant is undisturbed.
+    pub fn is_none(&self) -> bool {
+        self.coulomb_n_m == 0.0 && self.viscous_n_m_s == 0.0 && self.torque.is_none()
+    }
+
+    /// Checks the values; the name of the first bad one.
+    pub fn validate(&self) -> Result<(), CompositeError> {
+        let bad = |name, value, expected| Err(CompositeError::InvalidParameter { name, value, expected });
+        for (name, v) in [("coulomb_n_m", self.coulomb_n_m), ("viscous_n_m_s", self.viscous_n_m_s)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v, "a finite value >= 0");
+            }
+        }
+        if !(self.coulomb_smoothing_rad_s.is_finite() && self.coulomb_smoothing_rad_s > 0.0) {
+            return bad("coulomb_smoothing_rad_s", self.coulomb_smoothing_rad_s, "a finite rate > 0");
+        }
+        match self.torque {
+            Some(TorqueDisturbance::Step { amplitude_n_m, time_s }) => {
+                if !amplitude_n_m.is_finite() {
+                    return bad("torque.amplitude_n_m", amplitude_n_m, "a finite torque");
+                }
+                if !(time_s.is_finite() && time_s >= 0.0) {
+                    return bad("torque.time_s", time_s, "a finite time >= 0");
+                }
+            }
+            Some(TorqueDisturbance::Sine { amplitude_n_m, frequency_hz }) => {
+                if !amplitude_n_m.is_finite() {
+                    return bad("torque.amplitude_n_m", amplitude_n_m, "a finite torque");
+                }
+                if !(frequency_hz.is_finite() && frequency_hz > 0.0) {
+                    return bad("torque.frequency_hz", frequency_hz, "a finite frequency > 0");
+                }
+            }
+            Some(TorqueDisturbance::Noise { rms_n_m, bandwidth_hz, .. }) => {
+                if !(rms_n_m.is_finite() && rms_n_m >= 0.0) {
+                    return bad("torque.rms_n_m", rms_n_m, "a finite RMS >= 0");
+                }
+                if !(bandwidth_hz.is_finite() && bandwidth_hz > 0.0) {
+                    return bad("torque.bandwidth_hz", bandwidth_hz, "a finite bandwidth > 0");
+                }
+            }
+            None => {}
+        }
+        Ok(())
+    }
+}
+
+/// Terms of the band-limited noise.
+const NOISE_TERMS: usize = 64;
+
+/// The arm with friction and a torque disturbance at its hub.
+pub(crate) struct DisturbedArm<'a> {
+    model: &'a ArmModel,
+    spec: Disturbance,
+    active: bool,
+    /// (ω, φ) of the noise terms and their amplitude.
+    noise: Vec<(f64, f64)>,
+    noise_amplitude: f64,
+}
+
+impl<'a> DisturbedArm<'a> {
+    pub(crate) fn new(model: &'a ArmModel, spec: Disturbance) -> Self {
+        let (mut noise, mut noise_amplitude) = (vec![], 0.0);
+        if let Some(TorqueDisturbance::Noise { rms_n_m, bandwidth_hz, seed }) = spec.torque {
+            let mut rng = SplitMix64::new(seed);
+            let two_pi = 2.0 * std::f64::consts::PI;
+            noise = (0..NOISE_TERMS).map(|_| (two_pi * bandwidth_hz * (1.0 - rng.next_f64()), two_pi * rng.next_f64())).collect();
+            // Each sine has mean square a²/2: N terms give the RMS a·√(N/2).
+            noise_amplitude = rms_n_m * (2.0 / NOISE_TERMS as f64).sqrt();
+        }
+        Self { model, spec, active: !spec.is_none(), noise, noise_amplitude }
+    }
+
+    /// The hub torque of the disturbance and friction at (t, θ̇).
+    #[inline]
+    fn extra(&self, t: f64, theta_dot: f64) -> f64 {
+        let s = &self.spec;
+        let mut d = -s.coulomb_n_m * (theta_dot / s.coulomb_smoothing_rad_s).tanh() - s.viscous_n_m_s * theta_dot;
+        d += match s.torque {
+            Some(TorqueDisturbance::Step { amplitude_n_m, time_s }) if t >= time_s => amplitude_n_m,
+            None | Some(TorqueDisturbance::Step { .. }) => 0.0,
+            Some(TorqueDisturbance::Sine { amplitude_n_m, frequency_hz }) => {
+                amplitude_n_m * (2.0 * std::f64::consts::PI * frequency_hz * t).sin()
+            }
+            Some(TorqueDisturbance::Noise { .. }) => self.noise_amplitude * self.noise.iter().map(|(w, p)| (w * t + p).sin()).sum::<f64>(),
+        };
+        d
+    }
+}
+
+impl Plant for DisturbedArm<'_> {
+    fn n_states(&self) -> usize {
+        self.model.n_states()
+    }
+    fn n_inputs(&self) -> usize {
+        1
+    }
+    #[inline(always)]
+    fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        if !self.active {
+            return self.model.dynamics(x, u[0], dx);
+        }
+        let n = self.model.n_modes();
+        self.model.dynamics(x, u[0] + self.extra(t, x[n + 1]), dx);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flex_model::ArmParams;
+
+    #[test]
+    fn the_actuator_delays_limits_and_clips() {
+        // A controller that commands 10 N m from the first sample: with a 2-sample delay, a
+        // 1000 N m/s rate limit at T = 1 ms (1 N m per sample) and a 2.5 N m limit, the applied
+        // torque is 0, 0, 1, 2, 2.5, 2.5.
+        let mut c = |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 10.0;
+        let spec = Actuator { torque_limit_n_m: Some(2.5), rate_limit_n_m_s: Some(1000.0), delay_samples: 2 };
+        let mut a = Actuated::new(&mut c, spec, 1e-3);
+        let mut u = [0.0];
+        let applied: Vec<f64> = (0..6)
+            .map(|k| {
+                a.control(k as f64 * 1e-3, &[], &mut u);
+                u[0]
+            })
+            .collect();
+        assert_eq!(applied, [0.0, 0.0, 1.0, 2.0, 2.5, 2.5]);
+    }
+
+    #[test]
+    fn band_limited_noise_has_the_requested_rms() {
+        // The mean square of a sum of sines with distinct frequencies is Σa²/2 over a long
+        // window; 64 terms below 2 Hz averaged over 2000 s: within 3 % (the cross terms decay
+        // like 1/(Δω T), Δω ≳ 1e-3 rad/s for these seeded frequencies).
+        let model = ArmModel::new(&ArmParams::default_arm(0.0).unwrap()).unwrap();
+        let spec =
+            Disturbance { torque: Some(TorqueDisturbance::Noise { rms_n_m: 0.2, bandwidth_hz: 2.0, seed: 5 }), ..Disturbance::default() };
+        let arm = DisturbedArm::new(&model, spec);
+        let n = 400_000;
+        let ms: f64 = (0..n).map(|k| arm.extra(k as f64 * 5e-3, 0.0).powi(2)).sum::<f64>() / n as f64;
+        assert!((ms.sqrt() / 0.2 - 1.0).abs() < 0.03, "RMS {}", ms.sqrt());
+        // Friction opposes the motion and saturates at F_c.
+        let f = DisturbedArm::new(&model, Disturbance { coulomb_n_m: 0.3, viscous_n_m_s: 0.1, ..Disturbance::default() });
+        assert!((f.extra(0.0, 1.0) + 0.3 + 0.1).abs() < 1e-12);
+        assert!((f.extra(0.0, -2.0) - 0.3 - 0.2).abs() < 1e-12);
+        assert_eq!(f.extra(0.0, 0.0), 0.0);
+    }
+}
