@@ -1,7 +1,7 @@
 //! The composite controller τ = τ^s + τ^f.
 
 use crate::{CompositeError, FuzzyPd};
-use adp::radp::SumOfSines;
+use adp::radp::{SinesTracker, SumOfSines};
 use flex_model::sim::Controller;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
@@ -113,7 +113,7 @@ pub struct CompositeController {
     slow: SlowLaw,
     fast: FastImpl,
     setpoint_rad: f64,
-    exploration: Option<SumOfSines>,
+    exploration: Option<SinesTracker>,
     ebuf: [f64; 1],
     xf: DVector<f64>,
     last: Split,
@@ -138,6 +138,7 @@ impl CompositeController {
         }
         let fast = build_fast(&dec, fast)?;
         let xf = DVector::zeros(2 * dec.n_modes());
+        let exploration = exploration.map(SinesTracker::new);
         Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default() })
     }
 
@@ -180,7 +181,7 @@ impl CompositeController {
             SlowLaw::Gain(k) => -k[0] * e1 - k[1] * e2,
             SlowLaw::Fuzzy(f) => f.control(e1, e2),
         };
-        if let Some(e) = &self.exploration {
+        if let Some(e) = &mut self.exploration {
             e.eval(t, &mut self.ebuf);
             ts += self.ebuf[0];
         }

@@ -203,6 +203,24 @@ impl Disturbance {
     }
 }
 
+/// [`simulate_with_integrals`](flex_model::sim::simulate_with_integrals) on the arm, or on the
+/// disturbed arm when `disturbance` is not empty (so that the undisturbed case keeps the bare
+/// arm's kernel in the integrator, without a per-stage branch).
+pub(crate) fn simulate_arm<C: Controller + ?Sized>(
+    model: &ArmModel,
+    disturbance: &Disturbance,
+    controller: &mut C,
+    integrand: Option<&dyn flex_model::sim::Integrand>,
+    x0: &[f64],
+    options: &flex_model::sim::SimOptions,
+) -> Result<flex_model::sim::Trajectory, flex_model::ModelError> {
+    if disturbance.is_none() {
+        flex_model::sim::simulate_with_integrals(model, controller, integrand, x0, options)
+    } else {
+        flex_model::sim::simulate_with_integrals(&DisturbedArm::new(model, *disturbance), controller, integrand, x0, options)
+    }
+}
+
 /// Terms of the band-limited noise.
 const NOISE_TERMS: usize = 64;
 
@@ -210,7 +228,6 @@ const NOISE_TERMS: usize = 64;
 pub(crate) struct DisturbedArm<'a> {
     model: &'a ArmModel,
     spec: Disturbance,
-    active: bool,
     /// (ω, φ) of the noise terms and their amplitude.
     noise: Vec<(f64, f64)>,
     noise_amplitude: f64,
@@ -226,7 +243,7 @@ impl<'a> DisturbedArm<'a> {
             // Each sine has mean square a²/2: N terms give the RMS a·√(N/2).
             noise_amplitude = rms_n_m * (2.0 / NOISE_TERMS as f64).sqrt();
         }
-        Self { model, spec, active: !spec.is_none(), noise, noise_amplitude }
+        Self { model, spec, noise, noise_amplitude }
     }
 
     /// The hub torque of the disturbance and friction at (t, θ̇).
@@ -255,9 +272,6 @@ impl Plant for DisturbedArm<'_> {
     }
     #[inline(always)]
     fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        if !self.active {
-            return self.model.dynamics(x, u[0], dx);
-        }
         let n = self.model.n_modes();
         self.model.dynamics(x, u[0] + self.extra(t, x[n + 1]), dx);
     }

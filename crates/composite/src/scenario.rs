@@ -1,12 +1,12 @@
 //! Scenarios, the learning phase and the control phase.
 
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
-use crate::imperfect::{Actuated, Actuator, Disturbance, DisturbedArm};
+use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::{Projected, Projection};
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
-use flex_model::sim::{Controller, Integrand, Integrator, SimOptions, simulate, simulate_with_integrals};
+use flex_model::sim::{Controller, Integrand, Integrator, SimOptions};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
@@ -215,7 +215,6 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
     let mut projected = Projected::new(&mut composite, map);
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
-    let plant = DisturbedArm::new(&model, scenario.disturbance);
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
     let sim = SimOptions {
         sample_time_s: scenario.sample_time_s,
@@ -235,12 +234,12 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         // trapezoidal rule (the sampled-data fallback of adp).
         let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
         let full = SimOptions { record_every: 1, ..sim };
-        simulate(&plant, &mut noisy, &x0, &full)?;
+        simulate_arm(&model, &scenario.disturbance, &mut noisy, None, &x0, &full)?;
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
         let boundaries: Vec<usize> = (0..times.len()).step_by(per.max(1)).collect();
         RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?
     } else {
-        let traj = simulate_with_integrals(&plant, &mut ctrl, Some(&integrand), &x0, &sim)?;
+        let traj = simulate_arm(&model, &scenario.disturbance, &mut ctrl, Some(&integrand), &x0, &sim)?;
         let xs: Vec<f64> = (0..traj.len())
             .flat_map(|k| {
                 let x = traj.state(k);
@@ -371,7 +370,6 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
     let mut projected = Projected::new(&mut composite, map.clone());
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
-    let plant = DisturbedArm::new(&model, scenario.disturbance);
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
@@ -392,7 +390,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         integrator: scenario.integrator,
         ..Default::default()
     };
-    let traj = simulate(&plant, &mut wrapped, &vec![0.0; model.n_states()], &sim)?;
+    let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &vec![0.0; model.n_states()], &sim)?;
     // The last record repeats the final held input, as the trajectory's inputs do.
     let last = composite.last_split();
     parts.resize(traj.len(), last);

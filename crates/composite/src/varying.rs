@@ -11,13 +11,13 @@
 //! switch unless the tip is at rest, which is how the scenarios grasp: on a settled arm.)
 
 use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
-use crate::imperfect::{Actuated, Actuator, Disturbance, DisturbedArm};
+use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
+use adp::radp::{RadpData, RadpOptions, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
-use flex_model::sim::{Controller, Integrator, SimOptions, simulate};
+use flex_model::sim::{Controller, Integrator, SimOptions};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
@@ -292,6 +292,7 @@ pub struct RelearningController {
     events: Vec<RelearnEvent>,
     gain_history: Vec<(f64, [f64; 2])>,
     ebuf: [f64; 1],
+    exploration: SinesTracker,
     last: Split,
 }
 
@@ -349,6 +350,7 @@ impl RelearningController {
             events: vec![],
             gain_history: vec![(0.0, k0)],
             ebuf: [0.0],
+            exploration: SinesTracker::new(options.exploration.clone()),
             last: Split::default(),
             options,
         })
@@ -478,7 +480,7 @@ impl Controller for RelearningController {
             self.row_start = Some(xs);
         }
         let parts = self.inner.evaluate(t, x);
-        self.options.exploration.eval(t, &mut self.ebuf);
+        self.exploration.eval(t, &mut self.ebuf);
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
         u[0] = self.last.slow + parts.fast;
         self.prev = Some((xs, u[0], sp));
@@ -611,8 +613,7 @@ pub fn run_schedule(
             calls += 1;
             torque_full.push(u[0]);
         };
-        let plant = DisturbedArm::new(&model, scenario.disturbance);
-        let traj = simulate(&plant, &mut wrapped, &x, &sim)?;
+        let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim)?;
         actuated_last = act.last();
         noise_seed = noise_seed.wrapping_add(1);
         // The last record repeats the final held input, as the trajectory's inputs do.

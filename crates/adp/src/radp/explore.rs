@@ -100,6 +100,104 @@ impl SumOfSines {
     }
 }
 
+/// A [`SumOfSines`] evaluated along a uniform time grid t_k = t_0 + kΔt, as a sampled-data
+/// controller calls it: each term's (sin, cos) is rotated by the constant angle ω_iΔt from one
+/// sample to the next (one complex multiplication, no `sin_cos`). The first
+/// [`SinesTracker::RESYNC`] samples of a uniform run are evaluated directly and give Δt as the
+/// mean spacing (so its rounding is ulp(t)/RESYNC, not ulp(t)); after that every RESYNC-th
+/// sample is evaluated directly and re-estimates Δt, and any t off the grid restarts the run.
+/// The rotation's rounding thus stays at a few ulps (tested to 1e-12 over 200 000 samples).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SinesTracker {
+    sines: SumOfSines,
+    /// Per channel and term: (sin, cos) of ω t + φ at `last_t`.
+    state: Vec<Vec<(f64, f64)>>,
+    /// Per channel and term: (sin, cos) of ω Δt.
+    rotation: Vec<Vec<(f64, f64)>>,
+    last_t: f64,
+    /// Start of the current uniform run and samples since.
+    origin_t: f64,
+    origin_n: usize,
+    /// Δt estimate (NaN before the second sample of a run).
+    dt: f64,
+    since_sync: usize,
+}
+
+impl SinesTracker {
+    /// Samples between direct evaluations (and the length of the directly evaluated start).
+    pub const RESYNC: usize = 1024;
+
+    /// A tracker of `sines`.
+    pub fn new(sines: SumOfSines) -> Self {
+        let shape: Vec<Vec<(f64, f64)>> = sines.frequencies_rad_s.iter().map(|w| vec![(0.0, 1.0); w.len()]).collect();
+        Self {
+            state: shape.clone(),
+            rotation: shape,
+            sines,
+            last_t: f64::NAN,
+            origin_t: f64::NAN,
+            origin_n: 0,
+            dt: f64::NAN,
+            since_sync: 0,
+        }
+    }
+
+    /// The signal tracked.
+    pub fn sines(&self) -> &SumOfSines {
+        &self.sines
+    }
+
+    fn direct(&mut self, t: f64) {
+        for ((state, w), p) in self.state.iter_mut().zip(&self.sines.frequencies_rad_s).zip(&self.sines.phases_rad) {
+            for ((st, w), p) in state.iter_mut().zip(w).zip(p) {
+                *st = (w * t + p).sin_cos();
+            }
+        }
+    }
+
+    /// Writes e(t) into `out` (length = channels).
+    pub fn eval(&mut self, t: f64, out: &mut [f64]) {
+        let d = t - self.last_t;
+        // On the grid: the next sample of the current run (NaN comparisons are false: restart).
+        let on_grid = if self.dt.is_nan() { d > 0.0 } else { (d - self.dt).abs() <= 1e-6 * self.dt };
+        if !on_grid {
+            self.origin_t = t;
+            self.origin_n = 0;
+            self.dt = f64::NAN;
+            self.direct(t);
+        } else {
+            self.origin_n += 1;
+            if self.origin_n < Self::RESYNC {
+                if self.dt.is_nan() {
+                    self.dt = d;
+                }
+                self.direct(t);
+            } else if self.since_sync + 1 >= Self::RESYNC || self.origin_n == Self::RESYNC {
+                self.dt = (t - self.origin_t) / self.origin_n as f64;
+                let dt = self.dt;
+                for (rot, w) in self.rotation.iter_mut().zip(&self.sines.frequencies_rad_s) {
+                    for (r, w) in rot.iter_mut().zip(w) {
+                        *r = (w * dt).sin_cos();
+                    }
+                }
+                self.direct(t);
+                self.since_sync = 0;
+            } else {
+                for (state, rot) in self.state.iter_mut().zip(&self.rotation) {
+                    for ((s, c), (sd, cd)) in state.iter_mut().zip(rot) {
+                        (*s, *c) = (*s * cd + *c * sd, *c * cd - *s * sd);
+                    }
+                }
+                self.since_sync += 1;
+            }
+        }
+        self.last_t = t;
+        for (o, state) in out.iter_mut().zip(&self.state) {
+            *o = self.sines.amplitude_per_term * state.iter().map(|(s, _)| s).sum::<f64>();
+        }
+    }
+}
+
 /// Σ sin(ω_i t + φ_i) by angle addition when ω_i = ω_0 + iΔ exactly as `multisine` computes
 /// them (Δ = (ω_last − ω_0)/(n − 1)); `None` otherwise.
 fn equally_spaced_sum(w: &[f64], p: &[f64], t: f64) -> Option<f64> {
@@ -148,6 +246,31 @@ mod tests {
         // Unequal spacing falls back to the direct sum exactly.
         let s = SumOfSines::seeded(1, 5, 0.2, 0.2, 2.2, 7);
         assert!(equally_spaced_sum(&s.frequencies_rad_s[0], &s.phases_rad[0], 1.0).is_none());
+        let mut tracker = SinesTracker::new(s.clone());
+        let (mut a, mut b) = ([0.0], [0.0]);
+        // A sampled-data run: 200 000 samples of 1e-4 s (with a jump in the middle, which the
+        // tracker must notice): the rotated terms stay within 1e-12 of the direct sum.
+        let mut worst = 0.0f64;
+        for k in 0..200_000u32 {
+            let t = if k < 100_000 { f64::from(k) * 1e-4 } else { 3.0 + f64::from(k) * 1e-4 };
+            tracker.eval(t, &mut a);
+            s.eval_direct(t, &mut b);
+            worst = worst.max((a[0] - b[0]).abs());
+        }
+        assert!(worst < 1e-12, "tracker error {worst:e}");
+        // With phases (the multisine), and a second method: the tracker of the equally spaced
+        // `sines` against `eval`'s angle addition.
+        for s in [SumOfSines::multisine(7, 0.5, 0.3, 2.0), SumOfSines::sines(10, 1.0, 0.2, 2.2)] {
+            let mut tr = SinesTracker::new(s.clone());
+            let mut worst = 0.0f64;
+            for k in 0..100_000u32 {
+                let t = f64::from(k) * 1e-4;
+                tr.eval(t, &mut a);
+                s.eval_direct(t, &mut b);
+                worst = worst.max((a[0] - b[0]).abs());
+            }
+            assert!(worst < 1e-12, "tracker error {worst:e}");
+        }
         let (mut a, mut b) = ([0.0], [0.0]);
         s.eval(3.7, &mut a);
         s.eval_direct(3.7, &mut b);

@@ -24,7 +24,7 @@ mod explore;
 mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};
-pub use explore::{SplitMix64, SumOfSines};
+pub use explore::{SinesTracker, SplitMix64, SumOfSines};
 pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};
 
 /// Number of distinct quadratic monomials n(n+1)/2.
