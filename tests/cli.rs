@@ -84,10 +84,33 @@ fn every_shipped_scenario_runs_and_tracks() {
 fn paper_scenarios_reproduce_table_1() {
     // The README's Table 1 (relative errors 3.394e-4, 8.842e-4, 1.651e-3): the scenario files
     // define the same runs as `cargo xtask figures`, so the same numbers, to the printed digits.
-    for (name, expected) in [("paper_m0.toml", 3.394e-4), ("paper_m0.1.toml", 8.842e-4), ("paper_m0.2.toml", 1.651e-3)] {
+    // And the README's Table 1 and docs/figures/table1.md hold exactly the rows these runs give
+    // (formatted as `cargo xtask figures` formats them): neither can drift from the code.
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let committed = std::fs::read_to_string(root().join("docs/figures/table1.md")).unwrap();
+    for (name, p, expected) in
+        [("paper_m0.toml", "0", 3.394e-4), ("paper_m0.1.toml", "0.1", 8.842e-4), ("paper_m0.2.toml", "0.2", 1.651e-3)]
+    {
         let l = composite::spec::learn_scenario(&shipped(name)).unwrap();
         assert!((l.relative_error - expected).abs() < 5e-7, "{name}: {} vs {expected}", l.relative_error);
         assert_eq!(l.radp.rank, l.radp.required_rank);
+        let (k, q) = (l.k_learned, l.k_lqr);
+        let row = format!(
+            "| {p} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |",
+            k[0],
+            k[1],
+            q[0],
+            q[1],
+            l.relative_error,
+            l.radp.iterates.iterations(),
+            l.radp.rank,
+            l.radp.condition
+        );
+        assert!(
+            committed.contains(&row),
+            "docs/figures/table1.md lacks `{row}`: regenerate with `cargo xtask figures --out docs/figures --no-data`"
+        );
+        assert!(readme.contains(&row), "README.md's Table 1 lacks `{row}`");
     }
 }
 

@@ -441,11 +441,15 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     let (t2, k2) = stair(&on.gain_history, 1);
     let lqr_t: Vec<f64> = (0..=600).map(|i| sc.horizon_s * i as f64 / 600.0).collect();
     let lqr_k2: Vec<f64> = lqr_t.iter().map(|&t| composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_or(f64::NAN, |k| k[1])).collect();
+    // Each accepted re-learned gain as a marker at the time it took over.
+    let accepted_t: Vec<f64> = on.gain_history.iter().skip(1).map(|(t, _)| *t).collect();
+    let accepted_k2: Vec<f64> = on.gain_history.iter().skip(1).map(|(_, k)| k[1]).collect();
     plot::Figure::new("Grasp/release: K2 in force (re-learning) vs the LQR K2 of the payload in force", "t [s]", "K2")
         .lines(&[
             Series { label: "K2 in force".into(), x: &t2, y: &k2 },
             Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 },
         ])
+        .markers(Series { label: "re-learned gain accepted".into(), x: &accepted_t, y: &accepted_k2 }, 0)
         .events(&events)
         .draw(&out.join("varying_gain.svg"))?;
 

@@ -10,6 +10,8 @@ use faer::prelude::*;
 use faer::{Mat, MatRef};
 
 const MAX_SIGN_ITERATIONS: usize = 100;
+/// The normalised residual of a returned CARE solution is at most this · n · ε.
+pub const RESIDUAL_BOUND_PER_N_EPS: f64 = 1e3;
 const MAX_NEWTON_STEPS: usize = 6;
 /// Each twofold correction contracts the error by the relative accuracy of its Lyapunov solve (CAREX
 /// 2.4, with max Re λ = −1.4e-7: by 1e-2 to 1e-4 a step, four steps); ten leave room for harder cases.
@@ -247,9 +249,16 @@ fn solve(
     }
     let xn = x.norm_l2();
     let den = scale(xn);
+    let normalised_residual = if den == 0.0 { 0.0 } else { res / den };
+    // The backward-error check: measured ≤ 0.2·nε on every CAREX case and the benches' random
+    // problems (n ≤ 50); 1000·nε leaves room for badly scaled data and still refuses a wrong X.
+    let bound = RESIDUAL_BOUND_PER_N_EPS * n as f64 * f64::EPSILON;
+    if !(normalised_residual <= bound) {
+        return Err(AdpError::ResidualTooLarge { what: "CARE solution", residual: normalised_residual, bound });
+    }
     Ok(CareSolution {
         relative_residual: if xn == 0.0 { res } else { res / xn },
-        normalised_residual: if den == 0.0 { 0.0 } else { res / den },
+        normalised_residual,
         X: x,
         K: k,
         closed_loop_eigenvalues,
@@ -403,12 +412,14 @@ fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
             return Ok((z, it));
         }
     }
-    if change < 1e-8 {
-        // Stagnation at round-off level (typical of badly scaled Hamiltonians): accept, the
-        // Newton-Kleinman refinement polishes the result.
-        return Ok((z, MAX_SIGN_ITERATIONS));
-    }
-    Err(AdpError::ImaginaryAxisEigenvalues { iterations: MAX_SIGN_ITERATIONS, change })
+    // The cap reached: not converged, whatever the last change (no iterate is accepted as if
+    // it had met the stopping rule).
+    Err(AdpError::NotConverged {
+        method: "CARE sign iteration",
+        iterations: MAX_SIGN_ITERATIONS,
+        residual: change,
+        tolerance: 1e-14 * n2 as f64,
+    })
 }
 
 /// PBH test: every eigenvalue λ of A with Re λ ≥ 0 must have rank [A − λI, B] = n.

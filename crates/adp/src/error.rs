@@ -124,6 +124,27 @@ pub enum AdpError {
         /// The smallest eigenvalue of P_k, or of P_(k−1) − P_k.
         min_eigenvalue: f64,
     },
+    /// A policy-iteration gain K_k whose closed loop A − BK_k is not Hurwitz (Kleinman's theory
+    /// keeps every iterate stabilising from a stabilising K_0; this is a numerical breakdown).
+    #[error("{method} iteration {iteration}: A − BK_k is not Hurwitz (max Re λ = {max_real:e})")]
+    IterateNotStabilising {
+        /// Which method.
+        method: &'static str,
+        /// k.
+        iteration: usize,
+        /// max Re λ(A − BK_k).
+        max_real: f64,
+    },
+    /// A result whose residual is above the bound it is checked against.
+    #[error("{what}: normalised residual {residual:e} above the bound {bound:e}")]
+    ResidualTooLarge {
+        /// Which result.
+        what: &'static str,
+        /// The residual found.
+        residual: f64,
+        /// The bound.
+        bound: f64,
+    },
     /// An iteration hit its cap before meeting its stopping rule.
     #[error("{method} did not converge in {iterations} iterations: last ‖P_k − P_(k−1)‖ = {residual:e} (tolerance {tolerance:e})")]
     NotConverged {

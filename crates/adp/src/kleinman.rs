@@ -92,9 +92,17 @@ pub fn kleinman(
     }
     let rinv = R.partial_piv_lu().inverse();
     let mut result = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
-    for _ in 0..options.max_iterations {
+    for it in 0..options.max_iterations {
         let k = result.K().clone();
         let acl = A - B * &k;
+        // Every iterate must stabilise (Kleinman 1968): a breakdown is an error naming k, never
+        // a silent switch to the Kronecker solve of a non-Hurwitz Lyapunov equation.
+        if it > 0 {
+            let max_real = max_real_eig(acl.as_ref())?;
+            if !(max_real < 0.0) {
+                return Err(AdpError::IterateNotStabilising { method: "Kleinman iteration", iteration: it, max_real });
+            }
+        }
         let qk = Q + k.transpose() * R * &k;
         let p = symmetrize(lyap(acl.as_ref(), qk.as_ref())?.P.as_ref());
         let change = result.values.last().map(|prev| (&p - prev).norm_l2());

@@ -31,7 +31,7 @@ pub mod radp;
 mod small;
 mod twofold;
 
-pub use care::{CareOptions, CareSolution, care, care_with};
+pub use care::{CareOptions, CareSolution, RESIDUAL_BOUND_PER_N_EPS, care, care_with};
 pub use error::AdpError;
 pub use kleinman::{KleinmanOptions, KleinmanResult, kleinman};
 pub use lyap::{LyapSolution, MAX_KRONECKER_N, lyap, lyap_residual};
