@@ -35,6 +35,21 @@ fn grasp_and_release_with_relearning() {
     // With re-learning off, the fixed gain is ~2 % off while the payload is held.
     assert!(off.gain_checks[1].2 > 0.015, "{:?}", off.gain_checks);
     assert!(on.events.iter().any(|e| e.accepted));
+    // The whole-run measures (every sample) that the README and docs/figures/varying.md state
+    // come from this code: the same table, to its printed digits.
+    let opts = RelearnOptions::default();
+    let a_on = composite::adaptation(&on, &sc, opts.q, opts.r).unwrap();
+    let a_off = composite::adaptation(&off, &sc, opts.q, opts.r).unwrap();
+    let excess = composite::longest_excess_s(&on.times, &a_on, &a_off, 0.01);
+    let table = composite::adaptation_table(sc.horizon_s, &a_on, &a_off, excess);
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let committed = std::fs::read_to_string(root.join("docs/figures/varying.md")).unwrap();
+    assert_eq!(committed, table, "regenerate docs/figures with `cargo xtask figures --out docs/figures --no-data`");
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let rows = &table[table.find("| | re-learning").unwrap()..];
+    assert!(readme.contains(rows), "README.md's varying-load table differs from:\n{rows}");
+    // Integral of the error over time: the trapezoid of the recorded errors, bounded by the largest.
+    assert!(a_on.integral_s <= a_on.max_error * sc.horizon_s && a_on.integral_s > 0.0);
 }
 
 #[test]

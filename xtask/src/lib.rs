@@ -271,7 +271,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
 
     // Varying loads: grasp at 20 s, release at 40 s, with and without re-learning.
     let vary = varying_figures(out, quick)?;
-    files += 4 * per;
+    files += 5 * per + 1;
     // A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask sweep`).
     let coarse = if quick {
         sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0])
@@ -453,10 +453,28 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
         .events(&events)
         .draw(&out.join("varying_gain.svg"))?;
 
+    // Whole-run measures (every recorded sample), and the gain error over time.
+    let (q, r) = (relearn.q, relearn.r);
+    let a_on = composite::adaptation(&on, &sc, q, r).map_err(e)?;
+    let a_off = composite::adaptation(&off, &sc, q, r).map_err(e)?;
+    let excess = composite::longest_excess_s(&on.times, &a_on, &a_off, 0.01);
+    let pct = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| 100.0 * x).collect() };
+    let (e_on, e_off) = (pct(&a_on.error), pct(&a_off.error));
+    plot::Figure::new("Grasp/release: gain error against the LQR gain of the payload in force", "t [s]", "gain error [%]")
+        .lines(&[
+            Series { label: "re-learning".into(), x: &on.times, y: &e_on },
+            Series { label: "fixed gain".into(), x: &off.times, y: &e_off },
+        ])
+        .events(&events)
+        .draw(&out.join("varying_gain_error.svg"))?;
+    let md = composite::adaptation_table(sc.horizon_s, &a_on, &a_off, excess);
+    std::fs::write(out.join("varying.md"), &md).map_err(e)?;
+    let measures = |a: &composite::Adaptation| json!({"integral_s": a.integral_s, "share_within_1_percent": a.share_within_1_percent, "max_error": a.max_error, "recovery_s": a.recovery_s});
     Ok(json!({
         "scenario": sc,
-        "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error},
-        "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks},
+        "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error, "adaptation": measures(&a_on)},
+        "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks, "adaptation": measures(&a_off)},
+        "longest_excess_over_fixed_s": excess,
     }))
 }
 

@@ -702,3 +702,108 @@ pub fn run_schedule(
         gain_checks,
     })
 }
+
+/// Whole-run measures of how well the slow gain in force follows the payload in force
+/// (every recorded sample, not chosen instants).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Adaptation {
+    /// ‖K(t) − K_lqr(payload(t))‖/‖K_lqr‖ at each recorded sample.
+    pub error: Vec<f64>,
+    /// ∫ error dt over the run \[s\] (trapezoidal rule on the recorded samples).
+    pub integral_s: f64,
+    /// Share of the run's duration with error ≤ 1 %.
+    pub share_within_1_percent: f64,
+    /// Largest error over the run.
+    pub max_error: f64,
+    /// Per payload switch: the time after it from which the error stays ≤ 1 % until the next
+    /// switch (0 if it never exceeds 1 %, NaN if it is above 1 % at the segment's end) \[s\].
+    pub recovery_s: Vec<f64>,
+}
+
+/// The [`Adaptation`] of a run of `scenario` with LQ weights (q, r).
+pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2], r: f64) -> Result<Adaptation, CompositeError> {
+    let mut lqr: Vec<(f64, [f64; 2])> = vec![];
+    let mut error = Vec::with_capacity(result.times.len());
+    for (k, &t) in result.times.iter().enumerate() {
+        let p = result.payload[k];
+        let kl = match lqr.iter().find(|(m, _)| *m == p) {
+            Some((_, kl)) => *kl,
+            None => {
+                let kl = crate::lqr_gain(&scenario.arm_at(t), q, r)?;
+                lqr.push((p, kl));
+                kl
+            }
+        };
+        error.push(crate::relative_gain_error(result.gain[k], kl));
+    }
+    let t = &result.times;
+    let (mut integral, mut within, mut total) = (0.0, 0.0, 0.0);
+    for k in 1..t.len() {
+        let dt = t[k] - t[k - 1];
+        integral += 0.5 * dt * (error[k] + error[k - 1]);
+        total += dt;
+        if error[k - 1] <= 0.01 {
+            within += dt;
+        }
+    }
+    let mut bounds: Vec<f64> = scenario.switches.iter().map(|s| s.time_s).collect();
+    bounds.push(scenario.horizon_s + 1.0);
+    let recovery_s = bounds
+        .windows(2)
+        .map(|w| {
+            let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= w[0] && t[k] < w[1]).collect();
+            match idx.iter().rposition(|&k| error[k] > 0.01) {
+                None => 0.0,
+                Some(j) if j + 1 < idx.len() => t[idx[j + 1]] - w[0],
+                Some(_) => f64::NAN,
+            }
+        })
+        .collect();
+    Ok(Adaptation {
+        integral_s: integral,
+        share_within_1_percent: if total > 0.0 { within / total } else { 0.0 },
+        max_error: error.iter().fold(0.0f64, |m, e| m.max(*e)),
+        recovery_s,
+        error,
+    })
+}
+
+/// The longest stretch \[s\] during which `a`'s error exceeds `b`'s by more than `margin`
+/// (both on the same recorded times).
+pub fn longest_excess_s(times: &[f64], a: &Adaptation, b: &Adaptation, margin: f64) -> f64 {
+    let (mut best, mut start) = (0.0f64, None);
+    for (k, &t) in times.iter().enumerate() {
+        let worse = a.error[k] > b.error[k] + margin;
+        match (worse, start) {
+            (true, None) => start = Some(t),
+            (false, Some(s)) => {
+                best = best.max(t - s);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let (Some(s), Some(&end)) = (start, times.last()) {
+        best = best.max(end - s);
+    }
+    best
+}
+
+/// The whole-run comparison of re-learning (`on`) and the fixed gain (`off`) as a markdown
+/// table (what `docs/figures/varying.md` and the README show).
+pub fn adaptation_table(horizon_s: f64, on: &Adaptation, off: &Adaptation, longest_excess_s: f64) -> String {
+    let rec = |v: &[f64]| {
+        v.iter().map(|x| if x.is_finite() { format!("{x:.2}") } else { "not within the segment".into() }).collect::<Vec<_>>().join(" / ")
+    };
+    format!(
+        "Whole-run adaptation of the grasp/release run ({horizon_s} s, every recorded sample; `cargo xtask figures`).\n\n| | re-learning | fixed gain |\n|---|---|---|\n| ∫ gain error dt [% s] | {:.1} | {:.1} |\n| share of the run within 1 % | {:.1} % | {:.1} % |\n| largest gain error | {:.2} % | {:.2} % |\n| from each switch until within 1 % for good [s] | {} | {} |\n| longest stretch with re-learning > 1 % worse than fixed [s] | {longest_excess_s:.2} | |\n",
+        100.0 * on.integral_s,
+        100.0 * off.integral_s,
+        100.0 * on.share_within_1_percent,
+        100.0 * off.share_within_1_percent,
+        100.0 * on.max_error,
+        100.0 * off.max_error,
+        rec(&on.recovery_s),
+        rec(&off.recovery_s),
+    )
+}
