@@ -19,6 +19,8 @@ pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
         "iterates": r.iterates,
         "steps": r.steps.iter().map(|(t, s, o)| json!({"time_s": t, "settling_time_s": s, "overshoot_percent": o})).collect::<Vec<_>>(),
         "relearn_events": r.relearn_events,
+        "detections": r.detections,
+        "detection_statistic": r.detection_statistic,
     })
 }
 

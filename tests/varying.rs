@@ -100,3 +100,22 @@ fn sweep_points_end_with_a_result_and_finite_metrics() {
     let bad = composite::SweepPoint { payload_kg: 0.1, ei_scale: 1.0, hub_inertia_scale: 1.0, noise_rad: -1.0, seed: 0 };
     assert!(matches!(composite::sweep_point(&bad, 5.0), Err(CompositeError::InvalidParameter { name: "measurement_noise_rad", .. })));
 }
+
+#[test]
+fn the_bellman_residual_detects_the_grasp_and_the_release_and_nothing_else() {
+    // Measured: the grasp (20 s) is detected at 20.30 s and the release (40 s) at 40.15 s; the
+    // same schedule without a payload change raises no alarm in 60 s. The bound of 0.5 s is
+    // the detector's 4-row average (0.2 s) plus the rows the change needs to show in the data.
+    let k0 = initial_gain();
+    let options = RelearnOptions { detection: composite::ChangeDetection { enabled: true, ..Default::default() }, ..RelearnOptions::default() };
+    let sc = VaryingScenario::grasp_release();
+    let on = run_varying(&sc, k0, FastLaw::DEFAULT, &options).unwrap();
+    for switch in [20.0, 40.0] {
+        let d = on.detections.iter().find(|&&t| t >= switch).copied();
+        assert!(d.is_some_and(|t| t - switch < 0.5), "switch at {switch}: detections {:?}", on.detections);
+    }
+    let quiet = VaryingScenario { switches: vec![], ..VaryingScenario::grasp_release() };
+    let r = run_varying(&quiet, k0, FastLaw::DEFAULT, &options).unwrap();
+    assert!(r.detections.is_empty(), "false alarms at {:?}", r.detections);
+    assert!(!r.detection_statistic.is_empty(), "the detector ran");
+}

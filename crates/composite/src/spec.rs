@@ -10,7 +10,7 @@
 
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuator, Disturbance};
-use crate::varying::{PayloadSwitch, RelearnEvent, RelearnOptions, VaryingScenario, run_schedule};
+use crate::varying::{ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, VaryingScenario, run_schedule};
 use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, relative_gain_error, run};
 use adp::KleinmanOptions;
 use adp::radp::{RadpOptions, SumOfSines};
@@ -376,6 +376,8 @@ pub struct RelearningSpec {
     pub rank_tolerance: f64,
     /// The persistent exploration (used only while re-learning is enabled).
     pub exploration: ExplorationSpec,
+    /// Change detection and the exploration boost after a detected change.
+    pub detection: ChangeDetection,
 }
 
 impl Default for RelearningSpec {
@@ -390,6 +392,7 @@ impl Default for RelearningSpec {
             max_relative_change: d.max_relative_change,
             rank_tolerance: d.radp.rank_tolerance,
             exploration: ExplorationSpec::RELEARNING,
+            detection: d.detection,
         }
     }
 }
@@ -631,6 +634,16 @@ impl ScenarioSpec {
             "a relative tolerance in (0, 1)",
         )?;
         r.exploration.validate("relearning.exploration")?;
+        let dd = &r.detection;
+        positive("relearning.detection.threshold", dd.threshold)?;
+        if dd.rows == 0 {
+            return Err(SpecError::new("relearning.detection.rows", "0", "an integer >= 1"));
+        }
+        if dd.min_rows < 5 {
+            return Err(SpecError::new("relearning.detection.min_rows", dd.min_rows.to_string(), "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)"));
+        }
+        non_negative("relearning.detection.boost_amplitude_n_m", dd.boost_amplitude_n_m)?;
+        non_negative("relearning.detection.boost_duration_s", dd.boost_duration_s)?;
         if r.enabled && c.kind == ControllerKindSpec::Fuzzy {
             return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
         }
@@ -743,6 +756,7 @@ impl ScenarioSpec {
             radp: RadpOptions { rank_tolerance: r.rank_tolerance, ..d.radp },
             guard_after_setpoint_s: r.guard_after_setpoint_s,
             max_relative_change: r.max_relative_change,
+            detection: r.detection,
         }
     }
 
@@ -897,6 +911,10 @@ pub struct ScenarioRun {
     pub steps: Vec<(f64, f64, f64)>,
     /// Re-learning events (with re-learning on).
     pub relearn_events: Vec<RelearnEvent>,
+    /// Times of the payload changes the detector found (with detection on).
+    pub detections: Vec<f64>,
+    /// (time, ρ/baseline) of every row the detector checked.
+    pub detection_statistic: Vec<(f64, f64)>,
     /// The recorded series.
     pub trajectory: ScenarioTrajectory,
 }
@@ -915,6 +933,7 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
         SlowLaw::Gain(k) => Some(k),
         SlowLaw::Fuzzy(_) => None,
     };
+    let (mut detections, mut detection_statistic) = (vec![], vec![]);
     let (metrics, steps, relearn_events, trajectory) = if spec.has_schedule() {
         let r = run_schedule(&spec.varying(), slow, fast, &spec.relearn_options())?;
         let gain = r.gain.iter().map(|k| gain_of(slow).map(|_| *k)).collect();
@@ -932,6 +951,8 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
             theta: r.theta,
         };
         let events = if spec.relearning.enabled { r.events } else { vec![] };
+        detections = r.detections;
+        detection_statistic = r.detection_statistic;
         (r.metrics, r.steps, events, t)
     } else {
         let r = run(&scenario, &kind)?;
@@ -965,6 +986,8 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
         metrics,
         steps,
         relearn_events,
+        detections,
+        detection_statistic,
         trajectory,
     })
 }

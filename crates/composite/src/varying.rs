@@ -176,6 +176,43 @@ pub struct RelearnOptions {
     /// A new gain is rejected if it differs from the current one by more than this relative
     /// amount (a learned gain that moves further is treated as an outlier).
     pub max_relative_change: f64,
+    /// Change detection from the Bellman residual of the gain in force.
+    #[serde(default)]
+    pub detection: ChangeDetection,
+}
+
+/// Change detection from data (no knowledge of the payload): with the (P, K) of the last
+/// accepted solve, each new data row's off-policy Bellman equation
+/// δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx = 0 holds while the plant is the one the data came from;
+/// its relative residual ρ (the residual over the sum of the terms' magnitudes) is compared
+/// with its RMS over the accepted window (the baseline). When the mean |ρ| of the last `rows`
+/// rows exceeds `threshold` × baseline, a change is detected: the rows from before it are
+/// dropped, the exploration is raised to `boost_amplitude_n_m` for `boost_duration_s`, and RADP
+/// re-solves as soon as `min_rows` new rows are in (then on the growing window).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChangeDetection {
+    /// Detection on.
+    pub enabled: bool,
+    /// Alarm threshold, in multiples of the baseline RMS of ρ.
+    pub threshold: f64,
+    /// Rows averaged by the alarm.
+    pub rows: usize,
+    /// Rows after a detection before the first re-solve.
+    pub min_rows: usize,
+    /// Total exploration amplitude during the boost \[N m\].
+    pub boost_amplitude_n_m: f64,
+    /// Boost duration \[s\].
+    pub boost_duration_s: f64,
+}
+
+impl Default for ChangeDetection {
+    fn default() -> Self {
+        // Threshold 15: measured on the grasp/release schedule without a payload change, the
+        // statistic's 4-row mean peaked at 9.6 (a false alarm at 59.3 s with 8) and none above 15;
+        // the grasp and the release raise it past 20 and 40 within 0.3 s.
+        Self { enabled: false, threshold: 15.0, rows: 4, min_rows: 30, boost_amplitude_n_m: 0.2, boost_duration_s: 3.0 }
+    }
 }
 
 impl Default for RelearnOptions {
@@ -194,6 +231,7 @@ impl Default for RelearnOptions {
             radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
             max_relative_change: 0.5,
             guard_after_setpoint_s: 3.0,
+            detection: ChangeDetection::default(),
         }
     }
 }
@@ -294,6 +332,14 @@ pub struct RelearningController {
     ebuf: [f64; 1],
     exploration: SinesTracker,
     last: Split,
+    /// (P11, P12, P22) of the last accepted solve and the baseline RMS of ρ on its window.
+    value: Option<([f64; 3], f64)>,
+    recent: VecDeque<f64>,
+    boost_until: f64,
+    boost_factor: f64,
+    after_detection: bool,
+    detections: Vec<f64>,
+    residuals: Vec<(f64, f64)>,
 }
 
 impl RelearningController {
@@ -352,6 +398,16 @@ impl RelearningController {
             ebuf: [0.0],
             exploration: SinesTracker::new(options.exploration.clone()),
             last: Split::default(),
+            value: None,
+            recent: VecDeque::new(),
+            boost_until: f64::NEG_INFINITY,
+            boost_factor: {
+                let total = options.exploration.amplitude_per_term * options.exploration.frequencies_rad_s.first().map_or(0, Vec::len) as f64;
+                if total > 0.0 { options.detection.boost_amplitude_n_m / total } else { 0.0 }
+            },
+            after_detection: false,
+            detections: vec![],
+            residuals: vec![],
             options,
         })
     }
@@ -364,6 +420,44 @@ impl RelearningController {
     /// The slow law in force.
     pub fn slow(&self) -> SlowLaw {
         self.inner.slow()
+    }
+
+    /// Times of the detected changes.
+    pub fn detections(&self) -> &[f64] {
+        &self.detections
+    }
+
+    /// (time, ρ/baseline) of every row checked by the detector.
+    pub fn detection_statistic(&self) -> &[(f64, f64)] {
+        &self.residuals
+    }
+
+    /// The relative Bellman residual ρ of a row under (P, K) (see [`ChangeDetection`]).
+    fn bellman(&self, p: &[f64; 3], row: &Row) -> f64 {
+        let k = self.k;
+        let (q, r) = (self.options.q, self.options.r);
+        let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
+        let d = quad(&row.x1) - quad(&row.x0);
+        let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
+        let xqx = q[0] * i[0] + q[1] * i[2];
+        let xkrkx = r * (k[0] * k[0] * i[0] + 2.0 * k[0] * k[1] * i[1] + k[1] * k[1] * i[2]);
+        let urkx = r * (k[0] * i[3] + k[1] * i[4]);
+        let res = d + xqx - xkrkx - 2.0 * urkx;
+        let scale = d.abs() + xqx.abs() + xkrkx.abs() + 2.0 * urkx.abs();
+        if scale > 0.0 { res / scale } else { 0.0 }
+    }
+
+    /// Checks a new row against the value of the gain in force; true on a detected change.
+    fn detect(&mut self, t: f64, row: &Row) -> bool {
+        let opts = self.options.detection;
+        let Some((p, baseline)) = self.value.filter(|_| opts.enabled) else { return false };
+        let z = self.bellman(&p, row).abs() / baseline;
+        self.residuals.push((t, z));
+        self.recent.push_back(z);
+        if self.recent.len() > opts.rows.max(1) {
+            self.recent.pop_front();
+        }
+        self.recent.len() == opts.rows.max(1) && self.recent.iter().sum::<f64>() / self.recent.len() as f64 > opts.threshold
     }
 
     /// The re-solve events.
@@ -421,6 +515,12 @@ impl RelearningController {
                     self.k = kn;
                     self.inner.set_slow(SlowLaw::Gain(kn));
                     self.gain_history.push((t, kn));
+                    let pv = [p[(0, 0)], 0.5 * (p[(0, 1)] + p[(1, 0)]), p[(1, 1)]];
+                    let n = self.window.len().max(1) as f64;
+                    let rms = (self.window.iter().map(|row| self.bellman(&pv, row).powi(2)).sum::<f64>() / n).sqrt();
+                    self.value = Some((pv, rms.max(1e-9)));
+                    self.recent.clear();
+                    self.after_detection = false;
                 }
             }
         }
@@ -457,7 +557,20 @@ impl Controller for RelearningController {
                     && self.options.enabled
                     && let Some(start) = self.row_start
                 {
-                    self.window.push_back(Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints });
+                    let row = Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints };
+                    if self.detect(t, &row) {
+                        // A change: never learn from a window that straddles it.
+                        self.detections.push(t);
+                        self.window.clear();
+                        self.rows_since_solve = 0;
+                        self.value = None;
+                        self.recent.clear();
+                        self.after_detection = true;
+                        self.boost_until = t + self.options.detection.boost_duration_s;
+                        tracing::debug!(time = t, "payload change detected");
+                    } else {
+                        self.window.push_back(row);
+                    }
                     if self.window.len() > self.options.window_rows {
                         self.window.pop_front();
                     }
@@ -468,10 +581,12 @@ impl Controller for RelearningController {
                 self.row_ints = [0.0; 5];
                 self.row_samples = 0;
                 self.row_valid = true;
-                if self.options.enabled
-                    && self.window.len() == self.options.window_rows
-                    && self.rows_since_solve >= self.options.resolve_every_rows
-                {
+                let enough = if self.after_detection {
+                    self.window.len() >= self.options.detection.min_rows.max(adp::radp::n_quadratic(2) + 2)
+                } else {
+                    self.window.len() == self.options.window_rows
+                };
+                if self.options.enabled && enough && self.rows_since_solve >= self.options.resolve_every_rows.min(self.window.len()) {
                     self.rows_since_solve = 0;
                     self.solve(t);
                 }
@@ -481,6 +596,9 @@ impl Controller for RelearningController {
         }
         let parts = self.inner.evaluate(t, x);
         self.exploration.eval(t, &mut self.ebuf);
+        if t < self.boost_until {
+            self.ebuf[0] *= self.boost_factor;
+        }
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
         u[0] = self.last.slow + parts.fast;
         self.prev = Some((xs, u[0], sp));
@@ -519,6 +637,10 @@ pub struct VaryingResult {
     pub gain_history: Vec<(f64, [f64; 2])>,
     /// Every re-solve, with the LQR gain of the payload in force.
     pub events: Vec<RelearnEvent>,
+    /// Times of the changes the detector found.
+    pub detections: Vec<f64>,
+    /// (time, ρ/baseline) of every row the detector checked.
+    pub detection_statistic: Vec<(f64, f64)>,
     /// Per setpoint step: (step time, settling time after it \[s\] (NaN if not settled before the
     /// next step), overshoot \[%\]).
     pub steps: Vec<(f64, f64, f64)>,
@@ -649,6 +771,8 @@ pub fn run_schedule(
         e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::relative_gain_error(k, e.k_lqr_current));
     }
     let history = ctrl.inner.gain_history().to_vec();
+    let detections = ctrl.inner.detections().to_vec();
+    let detection_statistic = ctrl.inner.detection_statistic().to_vec();
     let gain_at = |t: f64| history.iter().rev().find(|(s, _)| *s <= t).map_or(k0, |(_, k)| *k);
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
@@ -696,6 +820,8 @@ pub fn run_schedule(
         metrics,
         gain_history: history,
         events,
+        detections,
+        detection_statistic,
         steps,
         final_gain,
         final_gain_error,
