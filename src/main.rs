@@ -245,15 +245,22 @@ fn default_out(file: &Path) -> PathBuf {
     Path::new("out").join(file.file_stem().unwrap_or_default())
 }
 
-/// Creates `dir` and refuses to overwrite any of `files` in it without `force`.
+/// Refuses an output folder that is a file, or that holds any of `files`, without `force`
+/// (the folder is created when the first file is written, after the run succeeded).
 fn prepare_out(dir: &Path, files: &[&str], force: bool) -> Outcome {
+    if dir.exists() && !dir.is_dir() {
+        return Err(usage(format!("--out {}: exists and is not a folder", dir.display())));
+    }
     if !force && let Some(f) = files.iter().map(|f| dir.join(f)).find(|p| p.exists()) {
         return Err(usage(format!("{} exists; pass --force to overwrite", f.display())));
     }
-    std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: cannot create: {e}", dir.display())))
+    Ok(())
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Outcome {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: cannot create: {e}", dir.display())))?;
+    }
     std::fs::write(path, bytes).map_err(|e| Failure::Run(format!("{}: {e}", path.display())))
 }
 
@@ -384,7 +391,7 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let header = sweep_header(&sw);
-    write_sweep(&out, &sw.name, sw.len(), &header, &rows, args.shard)?;
+    write_sweep(&out, &sw.name, &sw.id(), sw.len(), &header, &rows, args.shard)?;
     let errors = rows.iter().filter(|r| r.last().is_some_and(|e| !e.is_empty())).count();
     eprintln!(
         "sweep {}: {} of {} points{} in {:.1} s ({:.1} points/s), {} with errors; written under {}",
@@ -408,9 +415,18 @@ fn sweep_header(sw: &Sweep) -> Vec<String> {
 }
 
 /// Writes `sweep.csv` and `sweep_summary.json`.
-fn write_sweep(out: &Path, name: &str, points: usize, header: &[String], rows: &[Vec<String>], shard: Option<(usize, usize)>) -> Outcome {
+fn write_sweep(
+    out: &Path,
+    name: &str,
+    id: &str,
+    points: usize,
+    header: &[String],
+    rows: &[Vec<String>],
+    shard: Option<(usize, usize)>,
+) -> Outcome {
+    let mut summary = report::sweep_summary(name, points, header, rows, shard);
+    summary["sweep_id"] = Value::String(id.to_string());
     write_file(&out.join("sweep.csv"), &report::sweep_csv(header, rows).map_err(Failure::Run)?)?;
-    let summary = report::sweep_summary(name, points, header, rows, shard);
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?;
     write_file(&out.join("sweep_summary.json"), format!("{text}\n").as_bytes())
 }
@@ -427,7 +443,7 @@ fn merge(args: &Args) -> Outcome {
         let summary_path = dir.join("sweep_summary.json");
         let s: Value = serde_json::from_str(&read(&summary_path)?)
             .map_err(|e| Failure::Usage(format!("{}: not a sweep summary: {e}", summary_path.display())))?;
-        let name = s["name"].as_str().unwrap_or_default().to_string();
+        let name = format!("{}\u{0}{}", s["name"].as_str().unwrap_or_default(), s["sweep_id"].as_str().unwrap_or_default());
         let points = s["points"].as_u64().ok_or_else(|| Failure::Usage(format!("{}: no `points`", summary_path.display())))? as usize;
         match &meta {
             None => meta = Some((name, points)),
@@ -462,18 +478,30 @@ fn merge(args: &Args) -> Outcome {
         }
     }
     let (Some(header), Some((name, points))) = (header, meta) else { return Err(usage("no shard read")) };
+    let metrics = metric_columns();
+    if header.len() < 2 + metrics.len() || header[..2] != ["index", "seed"] || header[header.len() - metrics.len()..] != metrics[..] {
+        return Err(Failure::Usage(format!("{}: not the header of a flexarm sweep.csv", args.files[0].join("sweep.csv").display())));
+    }
+    if rows.iter().any(|r| r.1.len() != header.len()) {
+        return Err(Failure::Usage("a row of a shard's sweep.csv does not have the header's width".into()));
+    }
     rows.sort_by_key(|r| r.0);
     if let Some(w) = rows.windows(2).find(|w| w[0].0 == w[1].0) {
         return Err(Failure::Run(format!("point {} appears in two shards", w[0].0)));
     }
-    let missing: Vec<usize> = (0..points).filter(|i| rows.binary_search_by_key(i, |r| r.0).is_err()).collect();
-    if !missing.is_empty() || rows.len() != points {
-        let shown: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
-        return Err(Failure::Run(format!("{} of {points} points missing (e.g. {}): merge every shard", missing.len(), shown.join(", "))));
+    // Sorted and distinct: complete exactly when the k-th row has index k.
+    if let Some(k) =
+        (0..rows.len().min(points)).find(|&k| rows[k].0 != k).or_else(|| (rows.len() != points).then_some(rows.len().min(points)))
+    {
+        return Err(Failure::Run(format!(
+            "{} rows for {points} points, point {k} missing or out of range: merge every shard of one sweep",
+            rows.len()
+        )));
     }
     prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;
     let rows: Vec<Vec<String>> = rows.into_iter().map(|r| r.1).collect();
-    write_sweep(&out, &name, points, &header, &rows, None)?;
+    let (name, id) = name.split_once('\u{0}').unwrap_or((name.as_str(), ""));
+    write_sweep(&out, name, id, points, &header, &rows, None)?;
     eprintln!("merged {} shards, {points} points, under {}", args.files.len(), out.display());
     Ok(())
 }

@@ -104,7 +104,7 @@ impl<'a> Located<'a> {
             let path = e.path().to_string();
             let inner = e.into_inner();
             let message = serde_message(inner.message());
-            let path = if path == "." { String::from("(top level)") } else { path };
+            let path = if path == "." || path.is_empty() { String::from("(top level)") } else { path };
             match inner.span() {
                 Some(s) => error_at(self.file, self.text, s.start, &path, &message),
                 None => self.error(&path, &message),
@@ -173,6 +173,12 @@ fn serde_message(m: &str) -> String {
         return match rest.split_once(", expected ") {
             Some((v, expected)) => format!("found {v}, expected {expected}"),
             None => format!("found {rest}, expected a known value"),
+        };
+    }
+    if let Some(rest) = m.strip_prefix("invalid length ") {
+        return match rest.split_once(", expected ") {
+            Some((n, expected)) => format!("found an array of {n}, expected {expected}"),
+            None => format!("found an array of {rest}, expected another length"),
         };
     }
     if let Some(rest) = m.strip_prefix("missing field ") {

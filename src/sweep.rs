@@ -175,17 +175,53 @@ pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<Sc
                 design: Design::MonteCarlo { samples, keys },
                 seed: seed.unwrap_or(0),
             };
+            // Every key must exist and take the distribution's values: try a typical value of
+            // each (the middle of a uniform, the mean of a normal, every choice). Draws that fall
+            // out of range stay per-point errors (their row's `error` column).
+            if let Design::MonteCarlo { keys, .. } = &sweep.design {
+                for (k, d) in keys {
+                    let tries: Vec<Value> = match d {
+                        Distribution::Uniform(lo, hi) => vec![Value::Float(0.5 * (lo + hi))],
+                        Distribution::Normal(m, _) => vec![Value::Float(m.to_owned())],
+                        Distribution::Choice(c) => c.clone(),
+                    };
+                    for v in tries {
+                        if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v)]) {
+                            return Err(located(&doc, &["monte_carlo", k], &m));
+                        }
+                    }
+                }
+            }
             return Ok(sweep);
         }
     };
     let sweep = Sweep { name: raw.name.unwrap_or_else(|| base.name.clone()), base, design, seed: raw.seed.unwrap_or(0) };
-    // A grid value that makes no valid scenario is the file's mistake: say where.
+    // A grid value of the wrong type or for an unknown key is the file's mistake: say where.
+    // Then every combination must make a valid scenario (values may be valid only together).
     if let Design::Grid(keys) = &sweep.design {
         for (k, values) in keys {
             for (i, v) in values.iter().enumerate() {
-                if let Err(m) = sweep.apply(&[(k.clone(), v.clone())], 0) {
+                if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v.clone())]) {
                     let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
                     return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &m));
+                }
+            }
+        }
+        if sweep.len() <= 1_000_000 {
+            for index in 0..sweep.len() {
+                let p = sweep.point(index);
+                if let Err(m) = &p.scenario {
+                    // A value invalid on its own is located at the value; a combination of valid
+                    // values that is invalid together, at the [grid] table.
+                    for ((k, v), (_, values)) in sweep.keys().iter().zip(&p.values).zip(keys) {
+                        if let Err(alone) = sweep.apply(&[(k.clone(), v.clone())], 0) {
+                            let i = values.iter().position(|x| x == v).unwrap_or(0);
+                            let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
+                            return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &alone));
+                        }
+                    }
+                    let at: Vec<String> = sweep.keys().iter().zip(&p.values).map(|(k, v)| format!("{k} = {v}")).collect();
+                    return Err(doc.error("grid", &format!("found point {index} ({}) invalid: {m}", at.join(", "))));
                 }
             }
         }
@@ -261,6 +297,18 @@ impl Sweep {
         }
     }
 
+    /// A fingerprint of the sweep (its resolved base, design and seed; FNV-1a, hex): shards of
+    /// one sweep share it, so `merge` refuses shards of different sweeps.
+    pub fn id(&self) -> String {
+        let text = format!("{:?}|{:?}|{}|{}", self.base, self.design, self.seed, self.name);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
     /// Number of points.
     pub fn len(&self) -> usize {
         match &self.design {
@@ -300,6 +348,19 @@ impl Sweep {
         };
         let overrides: Vec<(String, Value)> = self.keys().into_iter().zip(values.iter().cloned()).collect();
         Point { index, seed, scenario: self.apply(&overrides, seed), values }
+    }
+
+    /// The base scenario with `overrides` applied, deserialised (unknown keys and wrong types
+    /// are errors) but not range-checked.
+    pub fn apply_unchecked(&self, overrides: &[(String, Value)]) -> Result<ScenarioSpec, String> {
+        let mut root = Value::try_from(&self.base).map_err(|e| e.to_string())?;
+        for (k, v) in overrides {
+            set_path(&mut root, &split_path(k), v.clone()).map_err(|m| format!("{k}: {m}"))?;
+        }
+        serde_path_to_error::deserialize(root).map_err(|e| {
+            let path = e.path().to_string();
+            format!("{path}: found {}", e.into_inner().message().trim_start_matches("invalid type: "))
+        })
     }
 
     /// The base scenario with `overrides` applied (and `sensors.seed` set to `seed` unless

@@ -195,6 +195,14 @@ const BAD: &[(&str, &str)] = &[
     ("[disturbance]\ntorque = { kind = \"step\", amplitude_n_m = 0.1 }\n", "bad.toml:2:10: disturbance.torque: found no `time_s`"),
     ("[disturbance]\ncoulomb_n_m = -0.1\n", "bad.toml:2:15: disturbance.coulomb_n_m: found -0.1, expected a finite value >= 0"),
     ("[arm\nx = 1\n", "bad.toml:1:5: toml: found a syntax error"),
+    ("[controller]\nq = [1.0, 2.0, 3.0]\n", "bad.toml:2:5: controller.q: found an array of 3, expected an array of 2 numbers"),
+    ("[learning]\nk0 = [3.0, 5.0, 7.0]\n", "bad.toml:2:6: learning.k0: found an array of 3"),
+    ("[simulation]\nhorizon_s = 1.00005\n", "bad.toml:2:13: simulation.horizon_s: found 1.00005, expected a whole number of sample times"),
+    (
+        "[[payload]]\ntime_s = 5.00005\npayload_kg = 0.1\n",
+        "bad.toml:2:10: payload[0].time_s: found 5.00005, expected a whole number of sample times",
+    ),
+    ("[learning]\nduration_s = 1e12\n", "bad.toml:2:14: learning.duration_s: found 1000000000000, expected at most 1e9 sample times"),
 ];
 
 #[test]
@@ -331,8 +339,12 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
         let text = std::fs::read_to_string(dir.join(name)).unwrap();
         let sw = parse_sweep(name, &text, &load).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(sw.len(), if name == "grid_sweep.toml" { 20 } else { 1000 });
-        // Seeds from the sweep seed and the index only: the same point twice is the same point.
-        assert_eq!(sw.point(3).values, sw.point(3).values);
+        // Seeds from the sweep seed and the index only: a second parse of the file gives the
+        // same point 3, and different points get different seeds.
+        let again = parse_sweep(name, &text, &load).unwrap();
+        assert_eq!(sw.point(3).values, again.point(3).values);
+        assert_eq!(sw.point(3).seed, flexarm::sweep::point_seed(sw.seed, 3));
+        assert_ne!(sw.point(3).seed, sw.point(4).seed);
         let mut p = sw.point(1);
         if let Ok(s) = p.scenario.as_mut() {
             s.simulation.horizon_s = 2.0;
@@ -347,6 +359,27 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
     assert!(err.starts_with("bad_sweep.toml:3:26: grid.\"arm.payload_kg\"[1]: "), "{err}");
     let unknown = "base = \"paper_m0.toml\"\n[grid]\n\"arm.colour\" = [1.0]\n";
     assert!(parse_sweep("u.toml", unknown, &load).unwrap_err().to_string().contains("colour"));
+    // Monte Carlo keys are checked at parse time too: an unknown key, and a uniform draw for an
+    // integer key, are located errors.
+    for (text, want) in [
+        (
+            "base = \"paper_m0.toml\"\n[monte_carlo]\nsamples = 3\n\"arm.colour\" = { uniform = [1, 4] }\n",
+            "mc.toml:4:16: monte_carlo.\"arm.colour\": ",
+        ),
+        (
+            "base = \"paper_m0.toml\"\n[monte_carlo]\nsamples = 3\n\"arm.n_modes\" = { uniform = [1, 4] }\n",
+            "mc.toml:4:17: monte_carlo.\"arm.n_modes\": ",
+        ),
+    ] {
+        let err = parse_sweep("mc.toml", text, &load).unwrap_err().to_string();
+        assert!(err.starts_with(want), "{err}");
+    }
+    // Grid values valid only together are accepted; combinations that are invalid are refused.
+    let together =
+        "[scenario]\n[grid]\n\"learning.interval_s\" = [0.2]\n\"simulation.sample_time_s\" = [0.1]\n\"simulation.horizon_s\" = [2.0]\n";
+    assert!(parse_sweep("g.toml", together, &load).is_ok(), "{:?}", parse_sweep("g.toml", together, &load).err());
+    let clash = "[scenario]\n[grid]\n\"simulation.sample_time_s\" = [0.1]\n";
+    assert!(parse_sweep("g.toml", clash, &load).unwrap_err().to_string().contains("learning.interval_s"));
 }
 
 #[test]

@@ -107,7 +107,8 @@ fn the_bellman_residual_detects_the_grasp_and_the_release_and_nothing_else() {
     // same schedule without a payload change raises no alarm in 60 s. The bound of 0.5 s is
     // the detector's 4-row average (0.2 s) plus the rows the change needs to show in the data.
     let k0 = initial_gain();
-    let options = RelearnOptions { detection: composite::ChangeDetection { enabled: true, ..Default::default() }, ..RelearnOptions::default() };
+    let options =
+        RelearnOptions { detection: composite::ChangeDetection { enabled: true, ..Default::default() }, ..RelearnOptions::default() };
     let sc = VaryingScenario::grasp_release();
     let on = run_varying(&sc, k0, FastLaw::DEFAULT, &options).unwrap();
     for switch in [20.0, 40.0] {

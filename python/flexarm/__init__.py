@@ -31,6 +31,9 @@ import numpy as np
 from . import _native
 from ._native import FlexarmError
 
+# Pickle finds the exception here (errors raised in multiprocessing workers travel back).
+FlexarmError.__module__ = "flexarm"
+
 __all__ = [
     "FlexarmError",
     "CareResult",
@@ -125,6 +128,11 @@ class RadpResult(KleinmanResult):
     rows: int = 0
 
 
+def _count(name: str, v: Any) -> None:
+    if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1):
+        raise FlexarmError(f"{name}: found {v!r}, expected an integer >= 1")
+
+
 def care(A: Any, B: Any, Q: Any, R: Any) -> CareResult:
     """Solve AᵀX + XA − XBR⁻¹BᵀX + Q = 0 for its stabilising X (eq. (14)).
 
@@ -141,7 +149,8 @@ def lyap(A: Any, Q: Any) -> LyapResult:
 
 def kleinman(A: Any, B: Any, Q: Any, R: Any, K0: Any, tolerance: float = 1e-10, max_iterations: int = 50) -> KleinmanResult:
     """Kleinman's iteration (19)-(20): (A − BK_k)ᵀP_k + P_k(A − BK_k) + Q + K_kᵀRK_k = 0, K_{k+1} = R⁻¹BᵀP_k."""
-    d = _native.kleinman(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _mat("K0", K0), tolerance, max_iterations)
+    _count("max_iterations", max_iterations)
+    d = _native.kleinman(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _mat("K0", K0), float(tolerance), max_iterations)
     return KleinmanResult(**d)
 
 
@@ -163,7 +172,11 @@ def radp(
     the next; boundaries are the sample indices of the interval ends (increasing). The integrals
     are formed by the trapezoidal rule; A and B are never used.
     """
-    b = [int(i) for i in np.asarray(boundaries).ravel()]
+    _count("max_iterations", max_iterations)
+    raw = np.asarray(boundaries).ravel()
+    if raw.size and not (np.issubdtype(raw.dtype, np.integer) and (raw >= 0).all()):
+        raise FlexarmError(f"boundaries: expected non-negative integer sample indices, found {raw[:5]!r}")
+    b = [int(i) for i in raw]
     d = _native.radp(
         _vec("times", times), _mat("states", states), _mat("inputs", inputs), b,
         _mat("Q", Q), _mat("R", R), _mat("K0", K0), tolerance, max_iterations, rank_tolerance,
@@ -171,15 +184,28 @@ def radp(
     return RadpResult(**d)
 
 
+def _json_default(v: Any) -> Any:
+    """numpy scalars and arrays in a scenario dict."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"{type(v).__name__} is not a scenario value")
+
+
 def _scenario_args(scenario: Scenario) -> Tuple[str, str, bool]:
-    """(text, file name for messages, is_json)."""
+    """(text, file name for messages, is_json): a dict, a path (os.PathLike, or a one-line string
+    ending in .toml), or TOML text."""
     if isinstance(scenario, Mapping):
-        return json.dumps(dict(scenario)), "<dict>", True
+        try:
+            return json.dumps(dict(scenario), default=_json_default, allow_nan=False), "<dict>", True
+        except (TypeError, ValueError) as e:
+            raise FlexarmError(f"scenario dict: {e} (values must be numbers, strings, booleans, lists and tables; no NaN)") from None
     if isinstance(scenario, os.PathLike):
         p = Path(scenario)
         return _read(p), str(p), False
     if isinstance(scenario, str):
-        looks_like_path = "\n" not in scenario and "=" not in scenario and "[" not in scenario and scenario.strip() != ""
+        looks_like_path = "\n" not in scenario and scenario.strip().endswith(".toml")
         if looks_like_path:
             p = Path(scenario)
             if not p.is_file():
@@ -196,6 +222,23 @@ def _read(p: Path) -> str:
         raise FlexarmError(f"{p}: cannot read: {e}") from None
 
 
+def _arrays(v: Any, key: str = "") -> Any:
+    """Lists of numbers (and rectangular lists of them) as numpy arrays, recursively; the
+    resolved `scenario` stays plain data (so it can be passed back as a scenario)."""
+    if key == "scenario":
+        return v
+    if isinstance(v, dict):
+        return {k: _arrays(x, k) for k, x in v.items()}
+    if isinstance(v, list) and v:
+        num = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        if all(num(x) for x in v):
+            return np.asarray(v, dtype=np.float64)
+        if all(isinstance(x, list) and x and all(num(y) for y in x) for x in v) and len({len(x) for x in v}) == 1:
+            return np.asarray(v, dtype=np.float64)
+        return [_arrays(x) for x in v]
+    return v
+
+
 def check(scenario: Scenario) -> dict:
     """The resolved scenario (every default filled) as a dict, as ``flexarm check`` prints it."""
     return _native.check(*_scenario_args(scenario))
@@ -208,12 +251,12 @@ def check_toml(scenario: Scenario) -> str:
 
 def modes(scenario: Scenario) -> dict:
     """Per link the clamped-mass modes (unit modal mass), and the free-joint frequencies (``flexarm modes``)."""
-    return _native.modes(*_scenario_args(scenario))
+    return _arrays(_native.modes(*_scenario_args(scenario)))
 
 
 def learn(scenario: Scenario) -> dict:
     """The learning phase (``flexarm learn``): k_learned, k_lqr, gain_error, iterations, rank, required_rank, condition, iterates."""
-    return _native.learn(*_scenario_args(scenario))
+    return _arrays(_native.learn(*_scenario_args(scenario)))
 
 
 def run(scenario: Scenario) -> dict:
@@ -222,7 +265,7 @@ def run(scenario: Scenario) -> dict:
     The keys of ``summary.json`` (scenario, metrics, k_learned, k_lqr, gain_error, learning,
     relearn_events, …) and ``trajectory``: the columns of ``trajectory.csv`` as numpy arrays.
     """
-    return _native.run(*_scenario_args(scenario))
+    return _arrays(_native.run(*_scenario_args(scenario)))
 
 
 def sweep(sweep_file: Scenario, jobs: Optional[int] = None, shard: Optional[Tuple[int, int]] = None) -> dict:
@@ -234,4 +277,10 @@ def sweep(sweep_file: Scenario, jobs: Optional[int] = None, shard: Optional[Tupl
     """
     text, name, is_json = _scenario_args(sweep_file)
     base_dir = str(Path(name).parent) if not name.startswith("<") else "."
-    return _native.sweep(text, name, base_dir, jobs, shard, is_json)
+    if jobs is not None and not (isinstance(jobs, int) and jobs >= 1):
+        raise FlexarmError(f"jobs: found {jobs!r}, expected an integer >= 1")
+    if shard is not None and not (len(shard) == 2 and all(isinstance(x, int) and x >= 1 for x in shard)):
+        raise FlexarmError(f"shard: found {shard!r}, expected (I, N) with 1 <= I <= N")
+    out = _native.sweep(text, name, base_dir, jobs, shard, is_json)
+    out["summary"] = _arrays(out["summary"])
+    return out

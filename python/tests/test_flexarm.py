@@ -144,7 +144,12 @@ BAD = [
     ("scenario unknown key", lambda: flexarm.check({"arm": {"colour": "red"}})),
     ("scenario bad value", lambda: flexarm.check("[arm]\nlength_m = -1.0\n")),
     ("scenario missing file", lambda: flexarm.check("no_such_file.toml")),
-    ("sweep bad shard", lambda: flexarm.sweep("base = \"x.toml\"\n[grid]\n\"arm.payload_kg\" = [0.0]\n", shard=(3, 2))),
+    ("sweep bad shard", lambda: flexarm.sweep("[scenario]\n[grid]\n\"arm.payload_kg\" = [0.0]\n", shard=(3, 2))),
+    ("sweep bad jobs", lambda: flexarm.sweep("[scenario]\n[grid]\n\"arm.payload_kg\" = [0.0]\n", jobs=0)),
+    ("negative boundaries", lambda: flexarm.radp([0, 1, 2], np.zeros((3, 2)), np.zeros((3, 1)), [-1, 2], np.eye(2), [[1]], [[1, 1]])),
+    ("negative max_iterations", lambda: flexarm.kleinman([[0, 1], [0, 0]], [[0], [1]], np.eye(2), [[1]], [[1, 1]], max_iterations=-1)),
+    ("dict with NaN", lambda: flexarm.check({"arm": {"length_m": float("nan")}})),
+    ("too long pair", lambda: flexarm.check({"controller": {"q": [1.0, 2.0, 3.0]}})),
 ]
 
 
@@ -198,7 +203,8 @@ def test_run_equals_the_command_line_on_the_same_file(tmp_path):
         assert np.array_equal(cli, py["trajectory"][name], equal_nan=True), name
     summary = json.loads((out / "summary.json").read_text())
     for key in ("metrics", "k_learned", "k_lqr", "gain_error", "learning", "relearn_events", "scenario"):
-        assert json.dumps(summary[key], sort_keys=True) == json.dumps(py[key], sort_keys=True), key
+        plain = json.dumps(py[key], sort_keys=True, default=lambda a: a.tolist())
+        assert json.dumps(summary[key], sort_keys=True) == plain, key
 
 
 def test_results_and_configurations_pickle():
@@ -238,18 +244,41 @@ def test_a_multiprocessing_pool_sweep_equals_the_serial_sweep():
 
 
 def test_the_gil_is_released_during_a_run():
-    # While one thread runs a scenario in Rust, Python code in another keeps running: a counter
-    # advanced by the main thread moves during the call (with the GIL held it could not).
+    # While one thread is inside the Rust call, Python code in another keeps running: the main
+    # thread stamps its loop iterations, the worker stamps the call's entry and exit, and many
+    # stamps must fall in the middle 60 % of the call (with the GIL held, none could: the
+    # interpreter cannot switch threads while a C call holds it).
+    span = {}
     done = threading.Event()
-    counter = 0
 
     def work():
-        flexarm.run(QUICK)
+        span["enter"] = time.perf_counter()
+        flexarm.run(QUICK.replace("horizon_s = 3.0", "horizon_s = 8.0"))
+        span["exit"] = time.perf_counter()
         done.set()
 
+    stamps = []
     th = threading.Thread(target=work)
     th.start()
     while not done.is_set():
-        counter += 1
+        stamps.append(time.perf_counter())
     th.join()
-    assert counter > 1000, counter
+    a, b = span["enter"], span["exit"]
+    inside = sum(1 for t in stamps if a + 0.2 * (b - a) < t < b - 0.2 * (b - a))
+    assert b - a > 0.02, "the call was too short to test"
+    assert inside > 1000, (inside, b - a)
+
+
+def test_errors_pickle():
+    with pytest.raises(flexarm.FlexarmError) as e:
+        flexarm.check("[arm]\nlength_m = -1.0\n")
+    back = pickle.loads(pickle.dumps(e.value))
+    assert isinstance(back, flexarm.FlexarmError) and str(back) == str(e.value)
+
+
+def test_results_are_numpy_arrays():
+    r = flexarm.learn(QUICK)
+    assert isinstance(r["k_learned"], np.ndarray) and r["k_learned"].shape == (2,)
+    m = flexarm.modes(QUICK)
+    assert isinstance(m["free_frequencies_hz"], np.ndarray)
+    assert isinstance(m["links"][0]["phi_tip"], np.ndarray)

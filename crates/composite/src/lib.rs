@@ -32,6 +32,6 @@ pub use metrics::Metrics;
 pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
-    Adaptation, ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario, adaptation,
-    adaptation_table, longest_excess_s, run_schedule, run_varying,
+    Adaptation, ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario,
+    adaptation, adaptation_table, longest_excess_s, run_schedule, run_varying,
 };

@@ -74,9 +74,11 @@ pub(crate) fn compute(
     first_mode_hz: f64,
     setpoint: f64,
 ) -> Metrics {
-    let step = setpoint.abs().max(f64::MIN_POSITIVE);
+    // From rest at θ = 0: the step is |θ_d|. A zero step has no overshoot and settles into a
+    // band of 0.02 rad (2 % of 1 rad) instead of 2 % of nothing.
+    let step = setpoint.abs();
     let err: Vec<f64> = theta.iter().map(|t| t - setpoint).collect();
-    let band = 0.02 * step;
+    let band = if step > 0.0 { 0.02 * step } else { 0.02 };
     let settling_time_s = match err.iter().rposition(|e| e.abs() > band) {
         None => 0.0,
         Some(k) if k + 1 < times.len() => times[k + 1],
@@ -84,11 +86,12 @@ pub(crate) fn compute(
     };
     let over = err.iter().map(|e| e * setpoint.signum()).fold(0.0f64, f64::max);
     let peak_vib = vibration.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let decay = vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]);
+    // No vibration at all has decayed from the start.
+    let decay = if peak_vib > 0.0 { vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]) } else { 0.0 };
     let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz).ok();
     Metrics {
         settling_time_s,
-        overshoot_percent: 100.0 * over / step,
+        overshoot_percent: if step > 0.0 { 100.0 * over / step } else { 0.0 },
         steady_state_error_rad: err.last().copied().unwrap_or(f64::NAN).abs(),
         rms_error_rad: (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt(),
         peak_tip_deflection_m: tip.iter().fold(0.0f64, |m, v| m.max(v.abs())),

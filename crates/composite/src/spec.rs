@@ -167,10 +167,12 @@ pub struct ControllerSpec {
     /// Which controller.
     pub kind: ControllerKindSpec,
     /// Q = diag(q1, q2) of the slow LQ problem.
+    #[serde(deserialize_with = "pair")]
     pub q: [f64; 2],
     /// R of the slow LQ problem.
     pub r: f64,
     /// [k_p, k_d] of the `pd` kind.
+    #[serde(deserialize_with = "pair")]
     pub pd_gains: [f64; 2],
     /// The fast law.
     pub fast: FastSpec,
@@ -244,8 +246,8 @@ impl Default for FastSpec {
             bandwidth_hz: 1.0,
             boundary_width: 1.0,
             lq_r: 1.0,
-            k1: 1.5,
-            k2: 1.1,
+            k1: 0.03,
+            k2: 5e-4,
         }
     }
 }
@@ -323,6 +325,7 @@ impl Default for ExplorationSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct LearningSpec {
     /// The initial stabilising gain K_0.
+    #[serde(deserialize_with = "pair")]
     pub k0: [f64; 2],
     /// Data length \[s\].
     pub duration_s: f64,
@@ -477,6 +480,16 @@ impl SpecError {
     }
 }
 
+/// A pair of numbers: exactly two, never silently cut (serde's fixed-size arrays ignore extra
+/// elements of a longer sequence).
+fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    match v.as_slice() {
+        [a, b] => Ok([*a, *b]),
+        _ => Err(serde::de::Error::invalid_length(v.len(), &"an array of 2 numbers")),
+    }
+}
+
 fn check(path: &str, value: f64, ok: bool, expected: &str) -> Result<(), SpecError> {
     if ok { Ok(()) } else { Err(SpecError::new(path, fmt_value(value), expected)) }
 }
@@ -511,6 +524,10 @@ impl ScenarioSpec {
         check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
         let samples = sim.horizon_s / sim.sample_time_s;
         check("simulation.horizon_s", sim.horizon_s, samples <= 1e9, "at most 1e9 sample times (horizon_s / sample_time_s)")?;
+        // The simulator runs whole samples: a horizon or a payload change between two samples
+        // would be moved to the nearest one without a word.
+        let on_grid = |t: f64| ((t / sim.sample_time_s) - (t / sim.sample_time_s).round()).abs() <= 1e-6;
+        check("simulation.horizon_s", sim.horizon_s, on_grid(sim.horizon_s), "a whole number of sample times (simulation.sample_time_s)")?;
         if sim.record_every == 0 {
             return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
         }
@@ -551,6 +568,7 @@ impl ScenarioSpec {
                 p.time_s < sim.horizon_s,
                 &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s),
             )?;
+            check(&path, p.time_s, on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
             non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
             non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
             last = p.time_s;
@@ -583,12 +601,20 @@ impl ScenarioSpec {
             )?;
         }
         positive("learning.interval_s", l.interval_s)?;
-        check(
-            "learning.interval_s",
-            l.interval_s,
-            l.interval_s >= sim.sample_time_s,
-            "at least one sample time (simulation.sample_time_s)",
-        )?;
+        if c.kind.learns() {
+            check(
+                "learning.interval_s",
+                l.interval_s,
+                l.interval_s >= sim.sample_time_s,
+                "at least one sample time (simulation.sample_time_s)",
+            )?;
+            check(
+                "learning.duration_s",
+                l.duration_s,
+                !(l.duration_s / sim.sample_time_s > 1e9),
+                "at most 1e9 sample times (duration_s / simulation.sample_time_s)",
+            )?;
+        }
         positive("learning.duration_s", l.duration_s)?;
         check(
             "learning.duration_s",
@@ -610,12 +636,14 @@ impl ScenarioSpec {
         l.exploration.validate("learning.exploration")?;
         let r = &self.relearning;
         positive("relearning.interval_s", r.interval_s)?;
-        check(
-            "relearning.interval_s",
-            r.interval_s,
-            r.interval_s >= sim.sample_time_s,
-            "at least one sample time (simulation.sample_time_s)",
-        )?;
+        if r.enabled {
+            check(
+                "relearning.interval_s",
+                r.interval_s,
+                r.interval_s >= sim.sample_time_s,
+                "at least one sample time (simulation.sample_time_s)",
+            )?;
+        }
         positive("relearning.window_s", r.window_s)?;
         check("relearning.window_s", r.window_s, r.window_s >= 5.0 * r.interval_s, "at least 5 intervals (relearning.interval_s)")?;
         positive("relearning.resolve_every_s", r.resolve_every_s)?;
@@ -640,7 +668,11 @@ impl ScenarioSpec {
             return Err(SpecError::new("relearning.detection.rows", "0", "an integer >= 1"));
         }
         if dd.min_rows < 5 {
-            return Err(SpecError::new("relearning.detection.min_rows", dd.min_rows.to_string(), "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)"));
+            return Err(SpecError::new(
+                "relearning.detection.min_rows",
+                dd.min_rows.to_string(),
+                "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)",
+            ));
         }
         non_negative("relearning.detection.boost_amplitude_n_m", dd.boost_amplitude_n_m)?;
         non_negative("relearning.detection.boost_duration_s", dd.boost_duration_s)?;

@@ -402,7 +402,8 @@ impl RelearningController {
             recent: VecDeque::new(),
             boost_until: f64::NEG_INFINITY,
             boost_factor: {
-                let total = options.exploration.amplitude_per_term * options.exploration.frequencies_rad_s.first().map_or(0, Vec::len) as f64;
+                let total =
+                    options.exploration.amplitude_per_term * options.exploration.frequencies_rad_s.first().map_or(0, Vec::len) as f64;
                 if total > 0.0 { options.detection.boost_amplitude_n_m / total } else { 0.0 }
             },
             after_detection: false,
@@ -495,7 +496,12 @@ impl RelearningController {
         let result = RadpData::from_interval_rows(2, 1, &x0, &x1, &ints)
             .and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
         match result {
-            Err(e) => event.reason = e.to_string(),
+            Err(e) => {
+                if let adp::AdpError::InsufficientExcitation { rank, .. } = e {
+                    event.rank = rank;
+                }
+                event.reason = e.to_string();
+            }
             Ok(res) => {
                 let kn = [res.K()[(0, 0)], res.K()[(0, 1)]];
                 event.k_learned = Some(kn);
