@@ -296,6 +296,7 @@ fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String>
     // Payload changes and setpoint steps as labelled vertical markers.
     let mut events: Vec<(f64, String)> = spec.payload.iter().map(|p| (p.time_s, format!("m_p → {} kg", p.payload_kg))).collect();
     events.extend(spec.setpoint.iter().filter(|s| s.time_s > 0.0).map(|s| (s.time_s, format!("θ_d → {}", s.theta_rad))));
+    events.extend(r.detections.iter().map(|t| (*t, "change detected".to_string())));
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     Figure::new(&format!("{name}: θ and θ_d"), "t [s]", "θ [rad]")
         .lines(&[Series { label: "θ".into(), x: &t.times, y: &t.theta }, Series { label: "θ_d".into(), x: &t.times, y: &t.theta_d }])
@@ -351,17 +352,7 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
     use rayon::prelude::*;
     let text = read(file)?;
     let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    let load_base = |rel: &str| -> Result<ScenarioSpec, FileError> {
-        let path = dir.join(rel);
-        let text = std::fs::read_to_string(&path).map_err(|e| FileError {
-            file: path.display().to_string(),
-            line: 1,
-            column: 1,
-            path: "base".into(),
-            message: format!("found an unreadable file ({e}), expected a scenario file"),
-        })?;
-        scenario_file::parse_scenario(&path.display().to_string(), &text)
-    };
+    let load_base = |rel: &str| scenario_file::load_scenario(&dir.join(rel));
     let sw = sweep::parse_sweep(&file.display().to_string(), &text, &load_base)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
     prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;

@@ -135,6 +135,19 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<ScenarioSpec, FileError>
     Ok(spec)
 }
 
+/// Reads and parses the scenario file at `path` (a sweep's `base`).
+pub fn load_scenario(path: &std::path::Path) -> Result<ScenarioSpec, FileError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| FileError {
+        file: file.clone(),
+        line: 1,
+        column: 1,
+        path: "(file)".into(),
+        message: format!("found an unreadable file ({e}), expected a UTF-8 scenario file"),
+    })?;
+    parse_scenario(&file, &text)
+}
+
 /// Locates a [`SpecError`] in the document it came from.
 pub fn locate_spec_error(doc: &Located<'_>, e: &SpecError) -> FileError {
     doc.error(&e.path, &format!("found {}, expected {}", e.found, e.expected))

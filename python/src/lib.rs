@@ -303,17 +303,7 @@ fn sweep<'py>(
         text
     };
     let dir = std::path::PathBuf::from(base_dir);
-    let load = |rel: &str| {
-        let path = dir.join(rel);
-        let text = std::fs::read_to_string(&path).map_err(|e| flexarm::scenario_file::FileError {
-            file: path.display().to_string(),
-            line: 1,
-            column: 1,
-            path: "base".into(),
-            message: format!("found an unreadable file ({e}), expected a scenario file"),
-        })?;
-        flexarm::scenario_file::parse_scenario(&path.display().to_string(), &text)
-    };
+    let load = |rel: &str| flexarm::scenario_file::load_scenario(&dir.join(rel));
     let sw = flexarm::sweep::parse_sweep(file, text, &load).map_err(err)?;
     let (i, n) = shard.unwrap_or((1, 1));
     if !(n >= 1 && (1..=n).contains(&i)) {

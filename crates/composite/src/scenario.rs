@@ -69,10 +69,7 @@ impl Scenario {
     }
     /// The measurement model of θ (noise and quantisation) of this scenario.
     pub(crate) fn sensor(&self) -> Sensor {
-        Sensor {
-            sigma: self.measurement_noise_rad,
-            step: if self.encoder_counts_per_rev == 0 { 0.0 } else { 2.0 * std::f64::consts::PI / self.encoder_counts_per_rev as f64 },
-        }
+        Sensor::new(self.measurement_noise_rad, self.encoder_counts_per_rev)
     }
     /// The paper's three payloads 0, 0.1, 0.2 kg.
     pub fn paper_payloads() -> [f64; 3] {
@@ -268,6 +265,12 @@ pub(crate) struct Sensor {
 }
 
 impl Sensor {
+    /// Noise of standard deviation `sigma` \[rad\], then an encoder of `counts` per revolution
+    /// (0: continuous).
+    pub(crate) fn new(sigma: f64, counts: u64) -> Self {
+        Self { sigma, step: if counts == 0 { 0.0 } else { 2.0 * std::f64::consts::PI / counts as f64 } }
+    }
+
     pub(crate) fn is_active(&self) -> bool {
         self.sigma > 0.0 || self.step > 0.0
     }

@@ -98,10 +98,7 @@ impl VaryingScenario {
     }
 
     fn sensor(&self) -> Sensor {
-        Sensor {
-            sigma: self.measurement_noise_rad,
-            step: if self.encoder_counts_per_rev == 0 { 0.0 } else { 2.0 * std::f64::consts::PI / self.encoder_counts_per_rev as f64 },
-        }
+        Sensor::new(self.measurement_noise_rad, self.encoder_counts_per_rev)
     }
 
     fn validate(&self) -> Result<(), CompositeError> {
