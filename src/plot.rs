@@ -45,6 +45,9 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 0, 0),
 ];
 
+/// Rows of event labels above the frame.
+const EVENT_ROWS: usize = 3;
+
 /// Largest number of points drawn per series (the CSV keeps every point).
 const MAX_DRAWN: usize = 3000;
 const WIDTH: u32 = 900;
@@ -338,7 +341,7 @@ where
     } else {
         (labels.iter().map(|l| text_width(l, LEGEND_PX)).fold(0.0, f64::max) + 48.0).clamp(110.0, 330.0)
     };
-    let top = if f.events.is_empty() { 44.0 } else { 74.0 };
+    let top = if f.events.is_empty() { 44.0 } else { 44.0 + 16.0 * EVENT_ROWS as f64 };
     let (left, right, bottom) = (14.0 + DESC_PX + 10.0 + ylab_w + 8.0, WIDTH as f64 - 14.0 - legend_w, HEIGHT as f64 - 52.0);
     let xa = Axis { lo: x0, hi: x1, p0: left, p1: right, log };
     let ya = Axis { lo: y0, hi: y1, p0: bottom, p1: top, log };
@@ -390,8 +393,9 @@ where
     let ydesc = font(DESC_PX).transform(FontTransform::Rotate270).pos(Pos::new(HPos::Center, VPos::Top));
     root.draw(&Text::new(f.ylabel.clone(), ((left - ylab_w - 8.0 - 10.0 - DESC_PX) as i32, (0.5 * (top + bottom)) as i32), ydesc))
         .map_err(err)?;
-    // Events: dashed verticals, labels above the frame (alternating rows when close).
-    let mut last_label_end = [f64::NEG_INFINITY; 2];
+    // Events: dashed verticals, labels above the frame, each in the lowest row where it does
+    // not run into the previous label of that row.
+    let mut last_label_end = [f64::NEG_INFINITY; EVENT_ROWS];
     for (t, label) in &f.events {
         if !(*t >= x0 && *t <= x1) {
             continue;
@@ -404,7 +408,9 @@ where
             y += 10;
         }
         let w = text_width(label, TICK_PX);
-        let row = usize::from(p - 0.5 * w < last_label_end[0] + 6.0);
+        let row = (0..EVENT_ROWS)
+            .find(|&r| p - 0.5 * w >= last_label_end[r] + 6.0)
+            .unwrap_or_else(|| (0..EVENT_ROWS).min_by(|&a, &b| last_label_end[a].total_cmp(&last_label_end[b])).unwrap_or(0));
         last_label_end[row] = p + 0.5 * w;
         root.draw(&Text::new(
             label.clone(),

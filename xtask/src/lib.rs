@@ -394,16 +394,22 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
     // The fixed-gain comparison keeps the persistent exploration, so both runs see the same input.
     let fixed = RelearnOptions { enabled: false, ..relearn.clone() };
     let fast = spec.fast_law();
-    let (on, off) = std::thread::scope(|s| {
+    // The change detector on the same run (off in the shipped options: see README), for its
+    // detections on the figures.
+    let detecting = RelearnOptions { detection: composite::ChangeDetection { enabled: true, ..relearn.detection }, ..relearn.clone() };
+    let (on, off, det) = std::thread::scope(|s| {
         let a = s.spawn(|| run_varying(&sc, k0, fast, &relearn));
         let b = s.spawn(|| run_varying(&sc, k0, fast, &fixed));
-        (a.join(), b.join())
+        let c = run_varying(&sc, k0, fast, &detecting);
+        (a.join(), b.join(), c)
     });
     let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
     let off = off.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
+    let det = det.map_err(e)?;
     // Payload switches and setpoint steps as labelled vertical markers on every figure.
     let mut events: Vec<(f64, String)> = sc.switches.iter().map(|w| (w.time_s, format!("m_p → {} kg", w.payload_kg))).collect();
     events.extend(sc.setpoints.iter().skip(1).map(|(t, v)| (*t, format!("θ_d → {v}"))));
+    events.extend(det.detections.iter().map(|t| (*t, "detected".to_string())));
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     plot::Figure::new("Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ", "t [s]", "θ [rad]")
         .lines(&[
@@ -475,6 +481,7 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
         "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error, "adaptation": measures(&a_on)},
         "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks, "adaptation": measures(&a_off)},
         "longest_excess_over_fixed_s": excess,
+        "detections": det.detections,
     }))
 }
 
