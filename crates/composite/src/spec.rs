@@ -795,11 +795,6 @@ impl ScenarioSpec {
     /// The fast law of `[controller.fast]` (what the composite kinds use).
     pub fn fast_law(&self) -> FastLaw {
         let f = &self.controller.fast;
-        let width = |w: f64| match f.switching {
-            SwitchingKind::Sgn => Switching::Sign,
-            SwitchingKind::Sat => Switching::Saturation { width: w },
-            SwitchingKind::Tanh => Switching::Tanh { width: w },
-        };
         match f.law {
             FastLawKind::Reaching => match f.switching {
                 SwitchingKind::Sat => FastLaw::Reaching { bandwidth_hz: f.bandwidth_hz },
@@ -807,10 +802,20 @@ impl ScenarioSpec {
                 SwitchingKind::Sgn => FastLaw::ReachingSign,
             },
             FastLawKind::LqSurface => FastLaw::LqSurface { bandwidth_hz: f.bandwidth_hz },
-            FastLawKind::Paper => FastLaw::PaperLiteral(width(f.boundary_width)),
+            FastLawKind::Paper => FastLaw::PaperLiteral(self.paper_switching()),
             FastLawKind::SuperTwisting => FastLaw::SuperTwisting { k1: f.k1, k2: f.k2 },
             FastLawKind::Lq => FastLaw::Lq { r: f.lq_r },
             FastLawKind::None => FastLaw::None,
+        }
+    }
+
+    /// The switching function of the paper's law (32): `switching` with `boundary_width`.
+    fn paper_switching(&self) -> Switching {
+        let f = &self.controller.fast;
+        match f.switching {
+            SwitchingKind::Sgn => Switching::Sign,
+            SwitchingKind::Sat => Switching::Saturation { width: f.boundary_width },
+            SwitchingKind::Tanh => Switching::Tanh { width: f.boundary_width },
         }
     }
 
@@ -825,17 +830,7 @@ impl ScenarioSpec {
             ControllerKindSpec::Pd => (SlowLaw::Gain(self.controller.pd_gains), fast),
             ControllerKindSpec::Fuzzy => (SlowLaw::Fuzzy(FuzzyPd::default()), fast),
             ControllerKindSpec::SlowOnly => (SlowLaw::Gain(learned), FastLaw::None),
-            ControllerKindSpec::Literal => {
-                let sw = match self.fast_law() {
-                    FastLaw::PaperLiteral(sw) => sw,
-                    _ => match self.controller.fast.switching {
-                        SwitchingKind::Sgn => Switching::Sign,
-                        SwitchingKind::Sat => Switching::Saturation { width: self.controller.fast.boundary_width },
-                        SwitchingKind::Tanh => Switching::Tanh { width: self.controller.fast.boundary_width },
-                    },
-                };
-                (SlowLaw::Gain(learned), FastLaw::PaperLiteral(sw))
-            }
+            ControllerKindSpec::Literal => (SlowLaw::Gain(learned), FastLaw::PaperLiteral(self.paper_switching())),
         };
         ControllerKind::Composite { slow, fast }
     }

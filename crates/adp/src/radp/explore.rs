@@ -77,22 +77,9 @@ impl SumOfSines {
         self.frequencies_rad_s.len()
     }
 
-    /// Writes e(t) into `out` (length = channels).
-    ///
-    /// A channel whose frequencies are equally spaced (as [`Self::sines`] and
-    /// [`Self::multisine`] make them) is evaluated by angle addition from two `sin_cos` calls:
-    /// sin((ω_0 + iΔ)t) by rotating by Δt, which differs from the direct sum by a few ulps per
-    /// term (tested to 1e-13) and costs one tenth of it. Other channels are summed directly.
+    /// Writes e(t) into `out` (length = channels), term by term. A sampled-data controller
+    /// evaluates it along its sample grid with [`SinesTracker`] instead.
     pub fn eval(&self, t: f64, out: &mut [f64]) {
-        for (j, o) in out.iter_mut().enumerate() {
-            let (w, p) = (&self.frequencies_rad_s[j], &self.phases_rad[j]);
-            *o = self.amplitude_per_term
-                * equally_spaced_sum(w, p, t).unwrap_or_else(|| w.iter().zip(p).map(|(w, p)| (w * t + p).sin()).sum());
-        }
-    }
-
-    /// e(t) summed term by term (the definition; the reference of [`Self::eval`]).
-    pub fn eval_direct(&self, t: f64, out: &mut [f64]) {
         for (j, o) in out.iter_mut().enumerate() {
             *o = self.amplitude_per_term
                 * self.frequencies_rad_s[j].iter().zip(&self.phases_rad[j]).map(|(w, p)| (w * t + p).sin()).sum::<f64>();
@@ -198,54 +185,13 @@ impl SinesTracker {
     }
 }
 
-/// Σ sin(ω_i t + φ_i) by angle addition when ω_i = ω_0 + iΔ exactly as `multisine` computes
-/// them (Δ = (ω_last − ω_0)/(n − 1)); `None` otherwise.
-fn equally_spaced_sum(w: &[f64], p: &[f64], t: f64) -> Option<f64> {
-    let n = w.len();
-    if n < 3 || p.len() != n {
-        return None;
-    }
-    let step = (w[n - 1] - w[0]) / (n - 1) as f64;
-    if w.iter().enumerate().any(|(i, wi)| *wi != w[0] + step * i as f64) {
-        return None;
-    }
-    let (mut s, mut c) = (w[0] * t).sin_cos();
-    let (sd, cd) = (step * t).sin_cos();
-    let zero_phase = p.iter().all(|v| *v == 0.0);
-    let mut sum = 0.0;
-    for phase in p {
-        sum += if zero_phase {
-            s
-        } else {
-            let (sp, cp) = phase.sin_cos();
-            s * cp + c * sp
-        };
-        (s, c) = (s * cd + c * sd, c * cd - s * sd);
-    }
-    Some(sum)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn angle_addition_equals_the_direct_sum() {
-        // The recurrence rotates by Δt once per term: its error grows like (terms)·ε·|terms|,
-        // measured ≤ 3e-15 here over t ∈ [0, 600] s (arguments up to ~1300 rad); 1e-13 bounds it.
-        for s in [SumOfSines::sines(10, 1.0, 0.2, 2.2), SumOfSines::multisine(7, 0.5, 0.3, 2.0), SumOfSines::sines(25, 0.015, 0.3, 2.0)] {
-            assert!(equally_spaced_sum(&s.frequencies_rad_s[0], &s.phases_rad[0], 1.0).is_some(), "the fast path is taken");
-            let (mut a, mut b) = ([0.0], [0.0]);
-            for k in 0..60_000 {
-                let t = k as f64 * 0.01;
-                s.eval(t, &mut a);
-                s.eval_direct(t, &mut b);
-                assert!((a[0] - b[0]).abs() < 1e-13, "t = {t}: {} vs {}", a[0], b[0]);
-            }
-        }
-        // Unequal spacing falls back to the direct sum exactly.
+    fn the_tracker_equals_the_direct_sum() {
         let s = SumOfSines::seeded(1, 5, 0.2, 0.2, 2.2, 7);
-        assert!(equally_spaced_sum(&s.frequencies_rad_s[0], &s.phases_rad[0], 1.0).is_none());
         let mut tracker = SinesTracker::new(s.clone());
         let (mut a, mut b) = ([0.0], [0.0]);
         // A sampled-data run: 200 000 samples of 1e-4 s (with a jump in the middle, which the
@@ -254,26 +200,21 @@ mod tests {
         for k in 0..200_000u32 {
             let t = if k < 100_000 { f64::from(k) * 1e-4 } else { 3.0 + f64::from(k) * 1e-4 };
             tracker.eval(t, &mut a);
-            s.eval_direct(t, &mut b);
+            s.eval(t, &mut b);
             worst = worst.max((a[0] - b[0]).abs());
         }
         assert!(worst < 1e-12, "tracker error {worst:e}");
-        // With phases (the multisine), and a second method: the tracker of the equally spaced
-        // `sines` against `eval`'s angle addition.
+        // With phases (the multisine) and with equally spaced frequencies.
         for s in [SumOfSines::multisine(7, 0.5, 0.3, 2.0), SumOfSines::sines(10, 1.0, 0.2, 2.2)] {
             let mut tr = SinesTracker::new(s.clone());
             let mut worst = 0.0f64;
             for k in 0..100_000u32 {
                 let t = f64::from(k) * 1e-4;
                 tr.eval(t, &mut a);
-                s.eval_direct(t, &mut b);
+                s.eval(t, &mut b);
                 worst = worst.max((a[0] - b[0]).abs());
             }
             assert!(worst < 1e-12, "tracker error {worst:e}");
         }
-        let (mut a, mut b) = ([0.0], [0.0]);
-        s.eval(3.7, &mut a);
-        s.eval_direct(3.7, &mut b);
-        assert_eq!(a, b);
     }
 }
