@@ -16,4 +16,5 @@ mod composite;
 mod flex_model;
 mod smc;
 mod sp_decompose;
+mod two_link;
 mod varying;

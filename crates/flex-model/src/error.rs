@@ -14,6 +14,18 @@ pub enum ModelError {
         /// What would have been accepted.
         expected: &'static str,
     },
+    /// A parameter of one link of a [`crate::ChainConfig`] is out of its admissible range.
+    #[error("invalid parameter `links[{link}].{name}` = {value}: expected {expected}")]
+    InvalidLinkParameter {
+        /// Index of the link (0-based, as in the `[[links]]` array of a scenario file).
+        link: usize,
+        /// Parameter name, as in [`crate::LinkConfig`].
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What would have been accepted.
+        expected: &'static str,
+    },
     /// The root finder of the characteristic equation did not find as many roots as requested.
     #[error("found {found} roots of the clamped-mass characteristic equation, {requested} requested (search up to λ = {lambda_max})")]
     RootsNotFound {

@@ -24,6 +24,7 @@
 
 #![allow(non_snake_case)]
 
+pub mod chain;
 mod error;
 mod model;
 pub mod modes;
@@ -31,6 +32,7 @@ mod params;
 mod quadrature;
 pub mod sim;
 
+pub use chain::{ChainConfig, ChainModel, LinkConfig, TipConfig};
 pub use error::ModelError;
 pub use model::{ArmModel, ModalIntegrals};
 pub use params::{ArmConfig, ArmParams, MAX_MODES, Nonlinearity};

@@ -1,0 +1,275 @@
+//! The n-link arm (`flex_model::chain`) against De Luca & Siciliano's printed modal data, the
+//! one-link model (n = 1), a textbook rigid arm, Lagrange's equations by finite differences of
+//! M(q), energy conservation and a dense LU solve of the public matrices.
+
+use crate::common::{load, vec_f64};
+use flex_model::sim::{Integrator, SimOptions, simulate};
+use flex_model::{ArmConfig, ArmModel, ArmParams, ChainConfig, ChainModel, LinkConfig, ModelError, TipConfig};
+use nalgebra::{DMatrix, DVector};
+
+fn dls() -> ChainModel {
+    ChainModel::new(&ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() }).unwrap()
+}
+
+fn three_link() -> ChainModel {
+    let mut third = LinkConfig {
+        length_m: 0.3,
+        density_kg_per_m: 0.15,
+        flexural_rigidity_n_m2: Some(0.6),
+        joint_inertia_kg_m2: 0.02,
+        joint_mass_kg: 0.4,
+        ..LinkConfig::default()
+    };
+    third.n_modes = Some(2);
+    let rigid_middle = LinkConfig { rigid: true, joint_inertia_kg_m2: 0.05, joint_mass_kg: 0.6, ..LinkConfig::default() };
+    ChainModel::new(&ChainConfig { links: vec![LinkConfig::default(), rigid_middle, third], tip: TipConfig::default() }).unwrap()
+}
+
+/// A deterministic "large" state: deflections of a few cm at the tips, rates of rad/s.
+fn wild_state(model: &ChainModel, seed: u64) -> Vec<f64> {
+    let mut rng = adp::radp::SplitMix64::new(seed);
+    let nc = model.n_coords();
+    (0..2 * nc)
+        .map(|i| {
+            let u = 2.0 * rng.next_f64() - 1.0;
+            let modal = (i % nc) >= model.n_links();
+            match (i < nc, modal) {
+                (true, false) => 1.5 * u,
+                (true, true) => 0.05 * u,
+                (false, false) => 3.0 * u,
+                (false, true) => 1.0 * u,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn dls_link2_modal_data_match_the_printed_values() {
+    // Link 2 of DLS's arm carries only the payload: its clamped-mass modes are DLS's printed ones.
+    let anchors = load("modal_anchors.json");
+    let ds = &anchors["de_luca_siciliano_link2"];
+    let model = dls();
+    let link2 = model.link_model(1).unwrap();
+    let ints = link2.integrals();
+    // Their modes have modal mass ρL instead of 1: φ_DS = √(ρL)·φ.
+    let s = ds["normalisation_mass_kg"].as_f64().unwrap().sqrt();
+    let freq: Vec<f64> = link2.omegas_rad_s().iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
+    // Printed to 3 significant digits: half a unit of the last printed digit, plus 1e-9.
+    let check = |name: &str, ours: &[f64], scale: f64, half_ulp: f64| {
+        for (o, p) in ours.iter().zip(&vec_f64(&ds[name])) {
+            assert!((o * scale - p).abs() <= half_ulp + 1e-9, "{name}: {} vs printed {p}", o * scale);
+        }
+    };
+    check("frequency_hz", &freq, 1.0, 0.005);
+    check("phi_tip", &ints.phi_tip, s, 0.0005);
+    check("dphi_tip", &ints.dphi_tip, s, 0.0005);
+    check("int_rho_phi", &ints.int_rho_phi, s, 0.0005);
+    check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
+}
+
+#[test]
+fn dls_link1_modes_equal_a_one_link_arm_with_dls_tip_body() {
+    // DESIGN.md §12: link 1's tip body is m = m_h2 + ρ2L2 + m_p, J = J_h2 + ρ2L2³/3 + J_p + m_pL2².
+    let model = dls();
+    let (mh2, jh2, rho, l2, mp, jp): (f64, f64, f64, f64, f64, f64) = (1.0, 0.1, 0.2, 0.5, 0.1, 5e-4);
+    let (m, j) = (mh2 + rho * l2 + mp, jh2 + rho * l2.powi(3) / 3.0 + jp + mp * l2 * l2);
+    let (tm, tj) = model.tip_body(0);
+    assert!((tm - m).abs() < 1e-15 && (tj - j).abs() < 1e-15, "tip body {tm}, {tj} vs {m}, {j}");
+    let one = ArmModel::new(
+        &ArmParams::new(ArmConfig {
+            length_m: 0.5,
+            density_kg_per_m: 0.2,
+            flexural_rigidity_n_m2: 1.0,
+            hub_inertia_kg_m2: 0.1,
+            payload_kg: m,
+            payload_inertia_kg_m2: j,
+            n_modes: 2,
+            ..ArmConfig::default_arm(0.0)
+        })
+        .unwrap(),
+    )
+    .unwrap();
+    let link1 = model.link_model(0).unwrap();
+    let (a, b) = (link1.integrals(), one.integrals());
+    let hz = |w: &f64| w / (2.0 * std::f64::consts::PI);
+    // The same computation on the same inputs: equal to the last bit.
+    assert_eq!(link1.omegas_rad_s(), one.omegas_rad_s());
+    assert_eq!(a.phi_tip, b.phi_tip);
+    assert_eq!(a.int_rho_x_phi, b.int_rho_x_phi);
+    println!(
+        "DLS link 1 (tip body {m:.6} kg, {j:.6} kg m²): f = {:?} Hz, phi_tip = {:?}, dphi_tip = {:?}, int_rho_phi = {:?}, int_rho_x_phi = {:?}",
+        link1.omegas_rad_s().iter().map(hz).collect::<Vec<_>>(),
+        a.phi_tip,
+        a.dphi_tip,
+        a.int_rho_phi,
+        a.int_rho_x_phi
+    );
+}
+
+#[test]
+fn one_link_chain_equals_the_one_link_model() {
+    for payload in [0.0, 0.1, 0.5] {
+        let arm = ArmConfig { payload_inertia_kg_m2: 0.01 * payload, damping_ratio: 0.01, n_modes: 3, ..ArmConfig::default_arm(payload) };
+        let one = ArmModel::new(&ArmParams::new(arm.clone()).unwrap()).unwrap();
+        let chain = ChainModel::new(&ChainConfig::from_one_link(&arm)).unwrap();
+        let x = [0.3, 0.02, -0.004, 0.001, 1.7, 0.4, -0.3, 0.2];
+        let (mut d1, mut d2) = ([0.0; 8], [0.0; 8]);
+        one.dynamics(&x, 0.7, &mut d1);
+        chain.dynamics(&x, &[0.7], &mut d2);
+        // Same model, different summation order: a few ulp of the largest acceleration (O(10²)).
+        for (a, b) in d1.iter().zip(&d2) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "m_p {payload}: {d1:?} vs {d2:?}");
+        }
+        let e1 = one.kinetic_energy(&x).unwrap() + one.potential_energy(&x).unwrap();
+        let e2 = chain.kinetic_energy(&x).unwrap() + chain.potential_energy(&x).unwrap();
+        assert!((e1 - e2).abs() < 1e-13 * e1, "energy {e1} vs {e2}");
+    }
+}
+
+/// h = Ṁq̇ − ½∇_q(q̇ᵀMq̇) by central differences of the public M(q) (Lagrange's equations).
+fn lagrange_h(model: &ChainModel, x: &[f64]) -> DVector<f64> {
+    let nc = model.n_coords();
+    let (q, qd) = x.split_at(nc);
+    let v = DVector::from_column_slice(qd);
+    let step = 1e-5;
+    let mut mdot = DMatrix::zeros(nc, nc);
+    let mut grad = DVector::zeros(nc);
+    for k in 0..nc {
+        let (mut qp, mut qm) = (q.to_vec(), q.to_vec());
+        qp[k] += step;
+        qm[k] -= step;
+        let dm = (model.mass_matrix(&qp).unwrap() - model.mass_matrix(&qm).unwrap()) / (2.0 * step);
+        grad[k] = 0.5 * v.dot(&(&dm * &v));
+        mdot += dm * qd[k];
+    }
+    mdot * v - grad
+}
+
+#[test]
+fn nonlinear_terms_are_lagrange_equations_of_the_mass_matrix() {
+    for (name, model) in [("DLS 2 links", dls()), ("3 links", three_link())] {
+        for seed in 0..4 {
+            let x = wild_state(&model, seed);
+            let h = model.nonlinear_terms(&x).unwrap();
+            let fd = lagrange_h(&model, &x);
+            // Central differences with step 1e-5 on M (entries O(1), third derivatives O(1)):
+            // truncation ~1e-10·|q̇|², round-off ~1e-16/1e-5·|q̇|²: 1e-8 relative to the largest term.
+            let scale = h.amax().max(1.0);
+            assert!((&h - &fd).amax() < 1e-8 * scale, "{name} seed {seed}: h {h} vs Lagrange {fd}");
+        }
+    }
+}
+
+#[test]
+fn dense_lu_solve_of_the_public_matrices_equals_the_kernel() {
+    for (name, model) in [("DLS 2 links", dls()), ("3 links", three_link())] {
+        let nc = model.n_coords();
+        let k = model.stiffness_matrix();
+        let d = model.damping_matrix();
+        for seed in 10..14 {
+            let x = wild_state(&model, seed);
+            let tau: Vec<f64> = (0..model.n_links()).map(|i| 0.5 - 0.3 * i as f64).collect();
+            let mut dx = vec![0.0; 2 * nc];
+            model.dynamics(&x, &tau, &mut dx);
+            let m = model.mass_matrix(&x[..nc]).unwrap();
+            let h = model.nonlinear_terms(&x).unwrap();
+            let (q, qd) = (DVector::from_column_slice(&x[..nc]), DVector::from_column_slice(&x[nc..]));
+            let mut f = -h - &k * q - &d * qd;
+            for (i, t) in tau.iter().enumerate() {
+                f[i] += t;
+            }
+            let acc = m.lu().solve(&f).unwrap();
+            // Cholesky vs LU of a well-conditioned (κ ≲ 1e4) M: 1e-11 of the largest acceleration.
+            let scale = acc.amax().max(1.0);
+            for i in 0..nc {
+                assert!((dx[nc + i] - acc[i]).abs() < 1e-11 * scale, "{name}: q̈_{i} {} vs LU {}", dx[nc + i], acc[i]);
+                assert_eq!(dx[i], x[nc + i]);
+            }
+        }
+    }
+}
+
+fn energy(model: &ChainModel, x: &[f64]) -> f64 {
+    model.kinetic_energy(x).unwrap() + model.potential_energy(x).unwrap()
+}
+
+#[test]
+fn energy_is_conserved_for_two_and_three_links() {
+    for (name, model) in [("DLS 2 links", dls()), ("3 links", three_link())] {
+        let nc = model.n_coords();
+        let mut x0 = vec![0.0; 2 * nc];
+        // Spinning joints with vibrating links.
+        for i in 0..model.n_links() {
+            x0[nc + i] = 1.0 - 0.4 * i as f64;
+        }
+        for i in model.n_links()..nc {
+            x0[i] = 2e-3;
+        }
+        let opts = SimOptions {
+            sample_time_s: 1e-3,
+            horizon_s: 10.0,
+            integrator: Integrator::Rk4 { substeps: 40 },
+            record_every: 100,
+            ..Default::default()
+        };
+        let zero = vec![0.0; model.n_links()];
+        let traj = simulate(&model, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u.copy_from_slice(&zero), &x0, &opts).unwrap();
+        let e0 = energy(&model, &x0);
+        let drift = (0..traj.len()).map(|k| (energy(&model, traj.state(k)) - e0).abs() / e0).fold(0.0, f64::max);
+        println!("{name}: energy {e0:.6e} J, largest relative drift over 10 s {drift:.2e}");
+        // DESIGN target 1e-8. RK4 at 2.5e-5 s (ωh ≈ 0.01 for the stiffest mode, ~60 Hz on link 3):
+        // measured 8.3e-14 (2 links) and 2.6e-13 (3 links); at 2.5e-4 s the 3-link arm drifted 1e-3.
+        assert!(drift < 1e-8, "{name}: drift {drift:e}");
+    }
+}
+
+#[test]
+fn free_frequencies_fall_with_the_number_of_modes_and_bound_the_converged_ones() {
+    let build = |n: usize| {
+        let link = LinkConfig { n_modes: Some(n), ..LinkConfig::default() };
+        ChainModel::new(&ChainConfig { links: vec![link.clone(), link], tip: TipConfig::default() }).unwrap()
+    };
+    let reference = build(10).free_frequencies_hz(&[0.0, 0.4]).unwrap();
+    let mut previous: Option<Vec<f64>> = None;
+    for n in 1..=5 {
+        let f = build(n).free_frequencies_hz(&[0.0, 0.4]).unwrap();
+        assert_eq!(f.len(), 2 * n);
+        for (i, v) in f.iter().enumerate() {
+            // Rayleigh-Ritz on nested bases: never below the 10-mode values (to round-off).
+            assert!(*v >= reference[i] * (1.0 - 1e-12), "N = {n}: f{i} = {v} below the converged {}", reference[i]);
+        }
+        if let Some(p) = &previous {
+            for i in 0..p.len() {
+                assert!(f[i] <= p[i] * (1.0 + 1e-12), "N = {n}: f{i} rose from {} to {}", p[i], f[i]);
+            }
+        }
+        previous = Some(f);
+    }
+    println!("DLS free frequencies at θ = [0, 0.4] (10 modes per link): {:?} Hz", &reference[..4]);
+}
+
+#[test]
+fn bad_arms_are_typed_errors() {
+    let base = ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() };
+    let err = |cfg: ChainConfig| ChainModel::new(&cfg).unwrap_err();
+    assert!(matches!(err(ChainConfig { links: vec![], ..base.clone() }), ModelError::InvalidParameter { name: "links", .. }));
+    let mut c = base.clone();
+    c.links[1].n_modes = Some(0);
+    assert!(matches!(err(c), ModelError::InvalidLinkParameter { link: 1, name: "n_modes", .. }));
+    let mut c = base.clone();
+    c.links[0].length_m = -0.5;
+    assert!(matches!(err(c), ModelError::InvalidLinkParameter { link: 0, name: "length_m", .. }));
+    let mut c = base.clone();
+    c.links[1].flexural_rigidity_n_m2 = Some(f64::NAN);
+    assert!(matches!(err(c), ModelError::InvalidLinkParameter { link: 1, name: "flexural_rigidity_n_m2", .. }));
+    let mut c = base.clone();
+    c.links[1].rigid = true;
+    c.links[1].n_modes = Some(2);
+    assert!(matches!(err(c), ModelError::InvalidLinkParameter { link: 1, name: "n_modes", .. }));
+    let mut c = base.clone();
+    c.tip.payload_kg = -1.0;
+    assert!(matches!(err(c), ModelError::InvalidParameter { name: "tip.payload_kg", .. }));
+    let model = dls();
+    assert!(matches!(model.mass_matrix(&[0.0; 3]), Err(ModelError::ShapeMismatch { .. })));
+    assert!(matches!(model.free_frequencies_hz(&[0.0]), Err(ModelError::ShapeMismatch { .. })));
+}
