@@ -273,3 +273,55 @@ fn bad_arms_are_typed_errors() {
     assert!(matches!(model.mass_matrix(&[0.0; 3]), Err(ModelError::ShapeMismatch { .. })));
     assert!(matches!(model.free_frequencies_hz(&[0.0]), Err(ModelError::ShapeMismatch { .. })));
 }
+
+#[test]
+fn decomposition_of_two_links_schur_identity_and_fast_spectrum() {
+    use sp_decompose::ChainDecomposition;
+    let model = dls();
+    let theta = [0.6, 0.4];
+    let dec = ChainDecomposition::new(&model, &theta).unwrap();
+    let n = 2;
+    let nm = model.n_modes_total();
+    // Schur identity: H_θθ − H_θδH_δδ⁻¹H_δθ = M_θθ⁻¹ (two routes: blocks of M⁻¹, inverse of M_θθ).
+    let h = dec.H();
+    let (htt, htd, hdd) = (h.view((0, 0), (n, n)).into_owned(), h.view((0, n), (n, nm)).into_owned(), h.view((n, n), (nm, nm)).into_owned());
+    let schur = &htt - &htd * hdd.clone().try_inverse().unwrap() * htd.transpose();
+    let direct = model.rigid_mass_matrix(&theta).unwrap().try_inverse().unwrap();
+    // Measured 2.4e-12: the Schur route inverts M, then H_δδ again (each κ ≈ 1e2-1e3); 1e-10.
+    let gap = (&schur - &direct).amax() / direct.amax();
+    println!("Schur identity: relative gap {gap:.2e}");
+    assert!(gap < 1e-10, "{schur} vs {direct}");
+    let (_, bs) = dec.slow();
+    assert!((bs.view((n, 0), (n, n)).into_owned() - &direct).amax() < 1e-12 * direct.amax());
+    // eig(A^f) = ±i√ε ω_free: the fast subsystem's frequencies in real time are the free-joint
+    // frequencies of the arm linearised at θ_d (a second route: the Schur complement of M in flex-model).
+    let (af, _) = dec.fast();
+    let mut fast_hz: Vec<f64> =
+        af.complex_eigenvalues().iter().filter(|z| z.im > 0.0).map(|z| z.im / dec.epsilon().sqrt() / (2.0 * std::f64::consts::PI)).collect();
+    fast_hz.sort_by(f64::total_cmp);
+    let free = model.free_frequencies_hz(&theta).unwrap();
+    for (a, b) in fast_hz.iter().zip(&free) {
+        // Two eigensolvers (nalgebra's Schur on a non-symmetric 8×8, symmetric QR): 1e-9 relative.
+        assert!((a - b).abs() < 1e-9 * b, "fast {a} Hz vs free {b} Hz");
+    }
+    println!("DLS at θ = {theta:?}: ε = {:.5} s², fast-subsystem frequencies {fast_hz:?} Hz", dec.epsilon());
+    // Shapes are errors.
+    assert!(ChainDecomposition::new(&model, &[0.0]).is_err());
+    let mut out = [0.0; 4];
+    assert!(dec.slow_state_into(&[0.0; 3], &theta, &mut out).is_err());
+}
+
+#[test]
+fn tikhonov_error_of_two_links_falls_as_epsilon() {
+    let cfg = ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() };
+    // A soft joint PD (closed-loop ≈ 1 rad/s, well below the 3 rad/s lowest mode at scale 1).
+    let gain = [1.0, 0.0, 1.0, 0.0, 0.0, 0.3, 0.0, 0.3];
+    let pts = sp_decompose::chain_tikhonov(&cfg, &gain, &[0.6, 0.4], &[4.0, 16.0, 64.0, 256.0], 4.0).unwrap();
+    let eps: Vec<f64> = pts.iter().map(|p| p.epsilon).collect();
+    let err: Vec<f64> = pts.iter().map(|p| p.max_theta_error).collect();
+    let slope = sp_decompose::chain::loglog_slope_of(&eps, &err).unwrap();
+    println!("two-link Tikhonov: ε {eps:?}, max|θ − θ^s| {err:?}, slope {slope:.3}");
+    // O(ε) convergence: measured slope 0.89 (the first point, ε = 0.028, is not yet asymptotic;
+    // over the last three 0.93); 1 within 0.15 separates O(ε) from O(√ε) (0.5) and O(ε²) (2).
+    assert!((slope - 1.0).abs() < 0.15, "slope {slope}");
+}

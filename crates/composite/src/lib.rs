@@ -14,6 +14,7 @@
 
 #![allow(non_snake_case)]
 
+pub mod chain;
 mod controller;
 mod error;
 mod fuzzy;

@@ -21,6 +21,8 @@
 pub mod chattering;
 mod error;
 mod laws;
+pub mod multi;
 
 pub use error::SmcError;
+pub use multi::{MultiReachingLaw, MultiSuperTwisting, MultiSurface};
 pub use laws::{PaperLaw, ReachingLaw, SlidingSurface, SuperTwisting, Switching, sliding_motion_eigenvalues};

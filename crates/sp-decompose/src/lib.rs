@@ -11,10 +11,12 @@
 
 #![allow(non_snake_case)]
 
+pub mod chain;
 mod decomposition;
 mod error;
 mod tikhonov;
 
+pub use chain::{ChainDecomposition, ChainTikhonovPoint, chain_tikhonov};
 pub use decomposition::{Decomposition, FastSubsystem, SlowSubsystem};
 pub use error::DecomposeError;
 pub use tikhonov::{TikhonovOptions, TikhonovReport, TikhonovSweep, tikhonov, tikhonov_sweep};

@@ -1,0 +1,741 @@
+//! The composite controller on the n-link arm (DESIGN.md §12): τ = −Kx^s + τ^f with x^s =
+//! [θ − θ_d, θ̇] (2n) and the multi-input fast law on x^f (2ΣN), learning K (n × 2n) by RADP
+//! from full-arm data with an exploration signal on every joint.
+//!
+//! The fast laws act on an LQ-designed surface S = K_f x^f (K_f from the CARE of (A^f, B^f)
+//! with Q_f = I, R_f = I): then GB = B^fᵀPB^f ≻ 0 is invertible by construction and the sliding
+//! motion is Hurwitz (the paper's G is for one link with two modes and has no n-link analogue).
+//! The reaching law is −(GB)⁻¹k sat(S/Φ) per channel with Φ = k/ω_r from the reaching bandwidth.
+
+use crate::CompositeError;
+use adp::radp::{RadpData, RadpOptions, RadpResult, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
+use flex_model::sim::{Controller, Integrand, Integrator, SimOptions, simulate, simulate_with_integrals};
+
+use flex_model::{ChainConfig, ChainModel};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use smc::{MultiReachingLaw, MultiSuperTwisting, MultiSurface, Switching};
+use sp_decompose::ChainDecomposition;
+
+/// The fast law of the n-link composite controller, as plain data.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum ChainFastLaw {
+    /// No fast control.
+    None,
+    /// −(GB)⁻¹k sw(S) per channel on the LQ surface; `switching` None: sat with Φ from the bandwidth.
+    Reaching {
+        /// Reaching bandwidth inside the boundary layer \[Hz\].
+        bandwidth_hz: f64,
+        /// sat (false) or tanh (true) boundary layer.
+        tanh: bool,
+    },
+    /// −(GB)⁻¹k sgn(S): no boundary layer (chatters at the sample rate).
+    ReachingSign {
+        /// Switching gain k (fast time).
+        gain: f64,
+    },
+    /// Super-twisting per channel on the LQ surface (gains in fast time).
+    SuperTwisting {
+        /// k1.
+        k1: f64,
+        /// k2.
+        k2: f64,
+    },
+    /// Linear τ^f = −K_f x^f, R_f = r I.
+    Lq {
+        /// R_f.
+        r: f64,
+    },
+}
+
+impl ChainFastLaw {
+    /// The default: the reaching law with a 1 Hz bandwidth (as the one-link default).
+    pub const DEFAULT: ChainFastLaw = ChainFastLaw::Reaching { bandwidth_hz: 1.0, tanh: false };
+}
+
+#[derive(Debug, Clone)]
+enum FastImpl {
+    None,
+    Reaching(MultiReachingLaw),
+    SuperTwisting { law: MultiSuperTwisting, last_t: Option<f64> },
+    Lq(DMatrix<f64>),
+}
+
+/// Largest torque \[N m\] of the saturated reaching law on any joint.
+pub const TORQUE_BOUND: f64 = 1.0;
+
+/// The passive surface S = [0, B_vᵀH_δδ⁻¹] x^f (B_v = H_δθ, the velocity rows of B^f): with the
+/// fast energy E = ½z'ᵀH_δδ⁻¹z' + ½zᵀD̃z, dE/dξ = Sᵀu, so any u = −WS with W ≻ 0 (the
+/// reaching law inside its boundary layer, W = (k/Φ)(GB)⁻¹) removes energy from every mode
+/// the joints observe; GB = B_vᵀH_δδ⁻¹B_v ≻ 0 when B_v has full column rank.
+fn passive_surface(dec: &ChainDecomposition) -> Result<DMatrix<f64>, CompositeError> {
+    let n = dec.n_links();
+    let nm = dec.n_modes();
+    let h = dec.H();
+    let h_dd = h.view((n, n), (nm, nm)).into_owned();
+    let h_dt = h.view((n, 0), (nm, n)).into_owned();
+    let y = h_dd.cholesky().ok_or(CompositeError::InvalidParameter { name: "H_δδ", value: 0.0, expected: "positive definite" })?.solve(&h_dt);
+    let mut g = DMatrix::zeros(n, 2 * nm);
+    g.view_mut((0, nm), (n, nm)).copy_from(&y.transpose());
+    Ok(g)
+}
+
+/// K_f = R_f⁻¹B^fᵀP of the fast CARE with Q_f = I, R_f = rI.
+fn lq_fast_gain(dec: &ChainDecomposition, r: f64) -> Result<DMatrix<f64>, CompositeError> {
+    let (af, bf) = dec.fast();
+    let (nf, m) = (af.nrows(), bf.ncols());
+    let a = faer::Mat::from_fn(nf, nf, |i, j| af[(i, j)]);
+    let b = faer::Mat::from_fn(nf, m, |i, j| bf[(i, j)]);
+    let q = faer::Mat::<f64>::identity(nf, nf);
+    let rm = faer::Mat::from_fn(m, m, |i, j| if i == j { r } else { 0.0 });
+    let sol = adp::care(a.as_ref(), b.as_ref(), q.as_ref(), rm.as_ref())?;
+    Ok(DMatrix::from_fn(m, nf, |i, j| sol.K[(i, j)]))
+}
+
+fn build_fast(dec: &ChainDecomposition, law: ChainFastLaw) -> Result<FastImpl, CompositeError> {
+    let (af, bf) = dec.fast();
+    let m = bf.ncols();
+    if dec.n_modes() == 0 && law != ChainFastLaw::None {
+        return Err(CompositeError::InvalidParameter {
+            name: "controller.fast.law",
+            value: 0.0,
+            expected: "\"none\" on an arm without flexible links (there is no fast subsystem)",
+        });
+    }
+    let surface = || -> Result<MultiSurface, CompositeError> { Ok(MultiSurface::new(passive_surface(dec)?, af.clone(), bf.clone())?) };
+    Ok(match law {
+        ChainFastLaw::None => FastImpl::None,
+        ChainFastLaw::Reaching { bandwidth_hz, tanh } => {
+            if !(bandwidth_hz.is_finite() && bandwidth_hz > 0.0) {
+                return Err(CompositeError::InvalidParameter { name: "bandwidth_hz", value: bandwidth_hz, expected: "a finite value > 0" });
+            }
+            // k per channel such that the saturated law's torque is at most TORQUE_BOUND on every
+            // joint (‖(GB)⁻¹‖_∞ k); Φ = k/ω_r with ω_r in fast time ξ = t/√ε.
+            let surf = surface()?;
+            let gb_inv_norm = (0..m).map(|i| (0..m).map(|j| surf.gb_inverse()[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max);
+            let k = TORQUE_BOUND / gb_inv_norm;
+            let width = k / (2.0 * std::f64::consts::PI * bandwidth_hz * dec.epsilon().sqrt());
+            let sw = if tanh { Switching::Tanh { width } } else { Switching::Saturation { width } };
+            FastImpl::Reaching(MultiReachingLaw::new(surf, vec![k; m], sw)?)
+        }
+        ChainFastLaw::ReachingSign { gain } => FastImpl::Reaching(MultiReachingLaw::new(surface()?, vec![gain; m], Switching::Sign)?),
+        ChainFastLaw::SuperTwisting { k1, k2 } => {
+            FastImpl::SuperTwisting { law: MultiSuperTwisting::new(surface()?, k1, k2, 0.0)?, last_t: None }
+        }
+        ChainFastLaw::Lq { r } => {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(CompositeError::InvalidParameter { name: "lq_r", value: r, expected: "a finite value > 0" });
+            }
+            FastImpl::Lq(lq_fast_gain(dec, r)?)
+        }
+    })
+}
+
+/// The slow law of the n-link controller.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ChainSlowLaw {
+    /// τ^s = −K x^s with K n × 2n (row-major).
+    Gain(Vec<f64>),
+}
+
+/// One sample of the controller's parts.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChainSplit {
+    /// τ^s (exploration included), per joint.
+    pub slow: Vec<f64>,
+    /// τ^f, per joint.
+    pub fast: Vec<f64>,
+    /// The sliding variables S (per channel; K_f x^f for the LQ law, 0 without fast law).
+    pub s: Vec<f64>,
+}
+
+/// The n-link composite controller (a [`Controller`] of [`ChainModel`]).
+#[derive(Debug, Clone)]
+pub struct ChainController {
+    model_n: usize,
+    n_modes: usize,
+    dec: ChainDecomposition,
+    gain: Vec<f64>,
+    fast: FastImpl,
+    fast_law: ChainFastLaw,
+    setpoint: Vec<f64>,
+    exploration: Option<SinesTracker>,
+    xs: Vec<f64>,
+    xf: Vec<f64>,
+    e: Vec<f64>,
+    last: ChainSplit,
+    /// (t, τ^s, τ^f, S) of every sample, when recording.
+    log: Option<Vec<(f64, ChainSplit)>>,
+}
+
+impl ChainController {
+    /// Builds the controller for `model` with slow gain `gain` (n × 2n row-major), the fast law,
+    /// the setpoint θ_d (the decomposition is linearised there) and an optional exploration
+    /// (one channel per joint).
+    pub fn new(
+        model: &ChainModel,
+        gain: &[f64],
+        fast: ChainFastLaw,
+        setpoint: &[f64],
+        exploration: Option<SumOfSines>,
+    ) -> Result<Self, CompositeError> {
+        let n = model.n_links();
+        check_len("gain", gain.len(), 2 * n * n)?;
+        check_len("setpoint", setpoint.len(), n)?;
+        if let Some(v) = gain.iter().chain(setpoint).find(|v| !v.is_finite()) {
+            return Err(CompositeError::InvalidParameter { name: "gain/setpoint", value: *v, expected: "finite values" });
+        }
+        if let Some(e) = &exploration {
+            check_len("exploration channels", e.channels(), n)?;
+        }
+        let dec = ChainDecomposition::new(model, setpoint)?;
+        let fast_impl = build_fast(&dec, fast)?;
+        let nm = model.n_modes_total();
+        Ok(Self {
+            model_n: n,
+            n_modes: nm,
+            dec,
+            gain: gain.to_vec(),
+            fast: fast_impl,
+            fast_law: fast,
+            setpoint: setpoint.to_vec(),
+            exploration: exploration.map(SinesTracker::new),
+            xs: vec![0.0; 2 * n],
+            xf: vec![0.0; 2 * nm],
+            e: vec![0.0; n],
+            last: ChainSplit { slow: vec![0.0; n], fast: vec![0.0; n], s: vec![0.0; n] },
+            log: None,
+        })
+    }
+
+    /// Moves the setpoint; the decomposition and the fast law are rebuilt there.
+    pub fn set_setpoint(&mut self, model: &ChainModel, setpoint: &[f64]) -> Result<(), CompositeError> {
+        check_len("setpoint", setpoint.len(), self.model_n)?;
+        if setpoint != self.setpoint.as_slice() {
+            self.dec = ChainDecomposition::new(model, setpoint)?;
+            self.fast = build_fast(&self.dec, self.fast_law)?;
+            self.setpoint = setpoint.to_vec();
+        }
+        Ok(())
+    }
+
+    /// Records every sample's split from now on.
+    pub fn start_log(&mut self) {
+        self.log = Some(Vec::new());
+    }
+    /// The recorded samples.
+    pub fn take_log(&mut self) -> Vec<(f64, ChainSplit)> {
+        self.log.take().unwrap_or_default()
+    }
+    /// The last evaluation.
+    pub fn last_split(&self) -> &ChainSplit {
+        &self.last
+    }
+    /// The decomposition in force.
+    pub fn decomposition(&self) -> &ChainDecomposition {
+        &self.dec
+    }
+
+    /// Evaluates the law at `x` (length 2(n + ΣN)) into `u` (length n).
+    pub fn evaluate(&mut self, t: f64, x: &[f64], u: &mut [f64]) -> Result<(), CompositeError> {
+        let n = self.model_n;
+        check_len("u", u.len(), n)?;
+        self.dec.slow_state_into(x, &self.setpoint, &mut self.xs)?;
+        if let Some(e) = &mut self.exploration {
+            e.eval(t, &mut self.e);
+        }
+        for i in 0..n {
+            let row = &self.gain[i * 2 * n..(i + 1) * 2 * n];
+            self.last.slow[i] = -row.iter().zip(&self.xs).map(|(k, v)| k * v).sum::<f64>() + self.e[i];
+        }
+        let slow = self.last.slow.clone();
+        self.dec.fast_state_into(x, &slow, &mut self.xf)?;
+        let (s, f) = (&mut self.last.s, &mut self.last.fast);
+        match &mut self.fast {
+            FastImpl::None => {
+                f.iter_mut().for_each(|v| *v = 0.0);
+                s.iter_mut().for_each(|v| *v = 0.0);
+            }
+            FastImpl::Reaching(law) => law.control_into(&self.xf, s, f)?,
+            FastImpl::SuperTwisting { law, last_t } => {
+                let dt = last_t.map_or(0.0, |p| (t - p).max(0.0)) / self.dec.epsilon().sqrt();
+                *last_t = Some(t);
+                law.control_into(&self.xf, dt, s, f)?;
+            }
+            FastImpl::Lq(k) => {
+                for i in 0..n {
+                    s[i] = (0..2 * self.n_modes).map(|j| k[(i, j)] * self.xf[j]).sum();
+                    f[i] = -s[i];
+                }
+            }
+        }
+        for i in 0..n {
+            u[i] = self.last.slow[i] + self.last.fast[i];
+        }
+        if let Some(log) = &mut self.log {
+            log.push((t, self.last.clone()));
+        }
+        Ok(())
+    }
+}
+
+impl Controller for ChainController {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        // The sizes were checked at construction against the model the simulator runs; a failure
+        // here is a non-finite state, which the simulator reports as divergence.
+        if self.evaluate(t, x, u).is_err() {
+            u.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+    }
+}
+
+fn check_len(name: &'static str, found: usize, expected: usize) -> Result<(), CompositeError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(CompositeError::InvalidParameter { name, value: found as f64, expected: "the length set by the number of links" })
+    }
+}
+
+/// The slow LQR gain (n × 2n row-major) of the slow subsystem linearised at `theta`.
+pub fn chain_lqr_gain(model: &ChainModel, theta: &[f64], q: &[f64], r: &[f64]) -> Result<Vec<f64>, CompositeError> {
+    let n = model.n_links();
+    check_len("q", q.len(), 2 * n)?;
+    check_len("r", r.len(), n)?;
+    let dec = ChainDecomposition::new(model, theta)?;
+    let (a, b) = dec.slow();
+    let am = faer::Mat::from_fn(2 * n, 2 * n, |i, j| a[(i, j)]);
+    let bm = faer::Mat::from_fn(2 * n, n, |i, j| b[(i, j)]);
+    let qm = faer::Mat::from_fn(2 * n, 2 * n, |i, j| if i == j { q[i] } else { 0.0 });
+    let rm = faer::Mat::from_fn(n, n, |i, j| if i == j { r[i] } else { 0.0 });
+    let sol = adp::care(am.as_ref(), bm.as_ref(), qm.as_ref(), rm.as_ref())?;
+    Ok((0..n * 2 * n).map(|k| sol.K[(k / (2 * n), k % (2 * n))]).collect())
+}
+
+/// ‖K − K_ref‖_F / ‖K_ref‖_F.
+pub fn relative_gain_error_of(k: &[f64], reference: &[f64]) -> f64 {
+    let num: f64 = k.iter().zip(reference).map(|(a, b)| (a - b).powi(2)).sum();
+    let den: f64 = reference.iter().map(|b| b * b).sum();
+    (num / den).sqrt()
+}
+
+/// Options of the n-link learning phase.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainLearning {
+    /// K_0 (n × 2n row-major), stabilising for the slow subsystem.
+    pub k0: Vec<f64>,
+    /// Q (diagonal, 2n) and R (diagonal, n).
+    pub q: Vec<f64>,
+    /// R diagonal.
+    pub r: Vec<f64>,
+    /// Data length \[s\].
+    pub duration_s: f64,
+    /// One data row per interval \[s\].
+    pub interval_s: f64,
+    /// The exploration (n channels).
+    pub exploration: SumOfSines,
+    /// The fast law during learning.
+    pub fast: ChainFastLaw,
+    /// RADP options.
+    pub radp: RadpOptions,
+    /// ZOH sample time and integrator of the learning run.
+    pub sample_time_s: f64,
+    /// Integrator.
+    pub integrator: Integrator,
+}
+
+impl ChainLearning {
+    /// Defaults for `n` joints: K_0 = [I, I], Q = diag(10 I, I), R = I, 10 s of data in
+    /// 0.05 s rows, 10 sines per joint of 0.05 N m each in 0.3-3 rad/s (seeded per joint).
+    pub fn default_for(n: usize) -> Self {
+        let mut k0 = vec![0.0; 2 * n * n];
+        for i in 0..n {
+            k0[i * 2 * n + i] = 1.0;
+            k0[i * 2 * n + n + i] = 1.0;
+        }
+        let mut q = vec![10.0; n];
+        q.extend(vec![1.0; n]);
+        Self {
+            k0,
+            q,
+            r: vec![1.0; n],
+            duration_s: 10.0,
+            interval_s: 0.05,
+            exploration: SumOfSines::seeded(n, 10, 0.003, 0.3, 3.0, 7),
+            fast: ChainFastLaw::DEFAULT,
+            radp: RadpOptions::default(),
+            sample_time_s: 1e-4,
+            integrator: Integrator::Rk4 { substeps: 1 },
+        }
+    }
+}
+
+/// What the n-link learning measured.
+#[derive(Debug, Clone)]
+pub struct ChainLearnResult {
+    /// The RADP run.
+    pub radp: RadpResult,
+    /// Learned K (n × 2n row-major).
+    pub k_learned: Vec<f64>,
+    /// LQR gain of the slow subsystem linearised at the learning setpoint.
+    pub k_lqr: Vec<f64>,
+    /// ‖K − K_lqr‖_F/‖K_lqr‖_F.
+    pub relative_error: f64,
+}
+
+struct ChainIntegrand {
+    n: usize,
+    dec: ChainDecomposition,
+    setpoint: Vec<f64>,
+}
+
+impl Integrand for ChainIntegrand {
+    fn n_integrals(&self) -> usize {
+        integrand_len(2 * self.n, self.n)
+    }
+    fn eval(&self, _t: f64, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let mut xs = [0.0; 2 * flex_model::chain::MAX_LINKS];
+        let xs = &mut xs[..2 * self.n];
+        // Lengths fixed at construction; the simulator hands states of the model's size.
+        if self.dec.slow_state_into(x, &self.setpoint, xs).is_err() {
+            xs.fill(f64::NAN);
+        }
+        write_integrand(xs, u, out);
+    }
+}
+
+/// The n-link learning phase: the full arm from rest at `setpoint` under
+/// τ = −K_0x^s + e + τ^f, the RADP integrals carried exactly as simulation states; K from the
+/// data alone, then compared with the LQR gain of the slow subsystem linearised at `setpoint`.
+pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning) -> Result<ChainLearnResult, CompositeError> {
+    let n = model.n_links();
+    let nc = model.n_coords();
+    check_len("setpoint", setpoint.len(), n)?;
+    check_len("q", options.q.len(), 2 * n)?;
+    check_len("r", options.r.len(), n)?;
+    if !(options.interval_s > 0.0 && options.duration_s >= options.interval_s && options.interval_s >= options.sample_time_s) {
+        return Err(CompositeError::InvalidParameter {
+            name: "interval_s",
+            value: options.interval_s,
+            expected: "sample_time_s <= interval_s <= duration_s",
+        });
+    }
+    let mut ctrl = ChainController::new(model, &options.k0, options.fast, setpoint, Some(options.exploration.clone()))?;
+    let per = (options.interval_s / options.sample_time_s).round() as usize;
+    let sim = SimOptions {
+        sample_time_s: options.sample_time_s,
+        horizon_s: options.duration_s,
+        record_every: per.max(1),
+        integrator: options.integrator,
+        ..Default::default()
+    };
+    let dec = ctrl.decomposition().clone();
+    let integrand = ChainIntegrand { n, dec: dec.clone(), setpoint: setpoint.to_vec() };
+    let mut x0 = vec![0.0; 2 * nc];
+    x0[..n].copy_from_slice(setpoint);
+    let traj = simulate_with_integrals(model, &mut ctrl, Some(&integrand), &x0, &sim)?;
+    let mut xs = vec![0.0; traj.len() * 2 * n];
+    for k in 0..traj.len() {
+        dec.slow_state_into(traj.state(k), setpoint, &mut xs[k * 2 * n..(k + 1) * 2 * n])?;
+    }
+    let data = RadpData::from_integrals(2 * n, n, &xs, &traj.integrals)?;
+    let diag = |v: &[f64]| faer::Mat::from_fn(v.len(), v.len(), |i, j| if i == j { v[i] } else { 0.0 });
+    let k0 = faer::Mat::from_fn(n, 2 * n, |i, j| options.k0[i * 2 * n + j]);
+    let res = radp(&data, diag(&options.q).as_ref(), diag(&options.r).as_ref(), k0.as_ref(), &options.radp)?;
+    let k_learned: Vec<f64> = (0..2 * n * n).map(|k| res.K()[(k / (2 * n), k % (2 * n))]).collect();
+    let k_lqr = chain_lqr_gain(model, setpoint, &options.q, &options.r)?;
+    let relative_error = relative_gain_error_of(&k_learned, &k_lqr);
+    tracing::info!(?k_learned, ?k_lqr, relative_error, "n-link RADP learned");
+    Ok(ChainLearnResult { radp: res, k_learned, k_lqr, relative_error })
+}
+
+/// Per-joint and per-link measures of an n-link run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChainMetrics {
+    /// Per joint: last time |θ_i − θ_d,i| > 2 % of the step (or 2 mrad for a zero step) after the last setpoint change \[s\]; NaN if never inside.
+    pub settling_time_s: Vec<f64>,
+    /// Per joint: overshoot beyond the setpoint in percent of the step.
+    pub overshoot_percent: Vec<f64>,
+    /// Per joint: |θ_i(T) − θ_d,i|.
+    pub steady_state_error_rad: Vec<f64>,
+    /// Per link: max |w_i(L_i)| \[m\].
+    pub peak_tip_deflection_m: Vec<f64>,
+    /// Per link: last time |w_i(L_i)| ≥ 1 % of its peak \[s\].
+    pub vibration_decay_time_s: Vec<f64>,
+    /// Per joint: max |τ_i| \[N m\].
+    pub peak_torque_n_m: Vec<f64>,
+    /// Per joint: Σ|τ_i,k+1 − τ_i,k| \[N m\].
+    pub torque_total_variation: Vec<f64>,
+}
+
+/// The recorded series of an n-link run (at the recorded samples).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChainTrajectory {
+    /// Times \[s\].
+    pub times: Vec<f64>,
+    /// θ_i, one series per joint.
+    pub theta: Vec<Vec<f64>>,
+    /// θ_d,i.
+    pub theta_d: Vec<Vec<f64>>,
+    /// Modal coordinates, one series per mode (link by link).
+    pub q: Vec<Vec<f64>>,
+    /// w_i(L_i), one series per link.
+    pub tip: Vec<Vec<f64>>,
+    /// τ_i, τ^s_i, τ^f_i per joint.
+    pub torque: Vec<Vec<f64>>,
+    /// τ^s per joint.
+    pub torque_slow: Vec<Vec<f64>>,
+    /// τ^f per joint.
+    pub torque_fast: Vec<Vec<f64>>,
+    /// Sliding variables per channel.
+    pub sliding: Vec<Vec<f64>>,
+    /// Payload in force \[kg\].
+    pub payload_kg: Vec<f64>,
+}
+
+/// A control run of the n-link arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainControl {
+    /// The slow gain K (n × 2n row-major).
+    pub gain: Vec<f64>,
+    /// Fast law.
+    pub fast: ChainFastLaw,
+    /// Setpoint schedule (time, θ_d), first at 0.
+    pub setpoints: Vec<(f64, Vec<f64>)>,
+    /// Payload schedule (time, m_p, J_p) after t = 0 (the arm's own payload before).
+    pub payloads: Vec<(f64, f64, f64)>,
+    /// Sample time, horizon \[s\], integrator, record every k-th sample.
+    pub sample_time_s: f64,
+    /// Horizon \[s\].
+    pub horizon_s: f64,
+    /// Integrator.
+    pub integrator: Integrator,
+    /// Record every k-th sample.
+    pub record_every: usize,
+}
+
+/// Runs the composite law (or any gain + fast law) on the n-link arm from rest at θ = 0,
+/// switching setpoints and payloads on schedule (the deflection of every link is projected
+/// onto the new payload's modes at a payload change, in the new mass inner product, so that
+/// w_i(ξ) and ẇ_i(ξ) are continuous), and measures it.
+pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainMetrics, ChainTrajectory), CompositeError> {
+    let mut model = ChainModel::new(config)?;
+    let n = model.n_links();
+    let nc = model.n_coords();
+    if control.setpoints.is_empty() {
+        return Err(CompositeError::InvalidParameter { name: "setpoint", value: 0.0, expected: "at least one setpoint" });
+    }
+    let first = &control.setpoints[0].1;
+    let mut ctrl = ChainController::new(&model, &control.gain, control.fast, first, None)?;
+    ctrl.start_log();
+    // Segment boundaries: every setpoint or payload time.
+    let mut events: Vec<f64> = control.setpoints.iter().map(|s| s.0).chain(control.payloads.iter().map(|p| p.0)).filter(|t| *t > 0.0).collect();
+    events.push(control.horizon_s);
+    events.sort_by(f64::total_cmp);
+    events.dedup();
+    let mut x = vec![0.0; 2 * nc];
+    let mut t0 = 0.0;
+    let mut traj = ChainTrajectory {
+        times: vec![],
+        theta: vec![vec![]; n],
+        theta_d: vec![vec![]; n],
+        q: vec![vec![]; nc - n],
+        tip: vec![vec![]; n],
+        torque: vec![vec![]; n],
+        torque_slow: vec![vec![]; n],
+        torque_fast: vec![vec![]; n],
+        sliding: vec![vec![]; n],
+        payload_kg: vec![],
+    };
+    let mut cfg = config.clone();
+    for &t1 in &events {
+        if t1 <= t0 {
+            continue;
+        }
+        let sp = control.setpoints.iter().rev().find(|s| s.0 <= t0 + 1e-12).map_or(first, |s| &s.1).clone();
+        ctrl.set_setpoint(&model, &sp)?;
+        let opts = SimOptions {
+            sample_time_s: control.sample_time_s,
+            horizon_s: t1 - t0,
+            integrator: control.integrator,
+            record_every: control.record_every,
+            start_time_s: t0,
+            ..Default::default()
+        };
+        let seg = simulate(&model, &mut ctrl, &x, &opts)?;
+        let log = ctrl.take_log();
+        ctrl.start_log();
+        let last = seg.len() - 1;
+        for k in 0..seg.len() {
+            // The segment's last sample is the next segment's first: record it once.
+            if k == last && t1 < control.horizon_s {
+                continue;
+            }
+            let s = seg.state(k);
+            let t = seg.times[k];
+            traj.times.push(t);
+            let tips = model.tip_deflections(s)?;
+            for i in 0..n {
+                traj.theta[i].push(s[i]);
+                traj.theta_d[i].push(sp[i]);
+                traj.tip[i].push(tips[i]);
+            }
+            for j in 0..nc - n {
+                traj.q[j].push(s[n + j]);
+            }
+            traj.payload_kg.push(cfg.tip.payload_kg);
+            // The split logged at this sample (one log entry per sample from t0; the final
+            // state of the run has none and shows the last one).
+            let idx = ((t - t0) / control.sample_time_s).round() as usize;
+            let split = log.get(idx).or(log.last()).map_or_else(|| ctrl.last_split().clone(), |(_, s)| s.clone());
+            for i in 0..n {
+                traj.torque[i].push(split.slow[i] + split.fast[i]);
+                traj.torque_slow[i].push(split.slow[i]);
+                traj.torque_fast[i].push(split.fast[i]);
+                traj.sliding[i].push(split.s[i]);
+            }
+        }
+        x = seg.final_state().to_vec();
+        t0 = t1;
+        // Payload change at t1?
+        if let Some(p) = control.payloads.iter().find(|p| (p.0 - t1).abs() < 1e-12) {
+            let mut next_cfg = cfg.clone();
+            next_cfg.tip.payload_kg = p.1;
+            next_cfg.tip.payload_inertia_kg_m2 = p.2;
+            let next = ChainModel::new(&next_cfg)?;
+            x = project_chain_state(&model, &next, &x)?;
+            model = next;
+            cfg = next_cfg;
+            // The controller is rebuilt on the new arm with the same gain (no re-learning).
+            let sp = ctrl.setpoint.clone();
+            let mut fresh = ChainController::new(&model, &control.gain, control.fast, &sp, None)?;
+            fresh.start_log();
+            ctrl = fresh;
+        }
+    }
+    let metrics = chain_metrics(&traj, control)?;
+    Ok((metrics, traj))
+}
+
+/// Projects every link's deflection and deflection rate onto the modes of `to`.
+fn project_chain_state(from: &ChainModel, to: &ChainModel, x: &[f64]) -> Result<Vec<f64>, CompositeError> {
+    let (n, nc) = (from.n_links(), from.n_coords());
+    let mut y = x.to_vec();
+    for i in 0..n {
+        if let (Some(a), Some(b)) = (from.link_model(i), to.link_model(i)) {
+            let (o, nm) = (from.link_offset(i), from.link_modes(i));
+            let q = b.project_deflection(a, &x[o..o + nm])?;
+            let qd = b.project_deflection(a, &x[nc + o..nc + o + nm])?;
+            y[o..o + nm].copy_from_slice(&q);
+            y[nc + o..nc + o + nm].copy_from_slice(&qd);
+        }
+    }
+    Ok(y)
+}
+
+fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<ChainMetrics, CompositeError> {
+    let n = traj.theta.len();
+    let t = &traj.times;
+    if t.is_empty() {
+        return Err(CompositeError::InvalidParameter { name: "horizon_s", value: control.horizon_s, expected: "a run with samples" });
+    }
+    let (t_last_change, last_sp) = control.setpoints.last().map(|s| (s.0, s.1.clone())).unwrap_or_default();
+    let previous_sp = if control.setpoints.len() >= 2 { control.setpoints[control.setpoints.len() - 2].1.clone() } else { vec![0.0; n] };
+    let mut m = ChainMetrics {
+        settling_time_s: vec![],
+        overshoot_percent: vec![],
+        steady_state_error_rad: vec![],
+        peak_tip_deflection_m: vec![],
+        vibration_decay_time_s: vec![],
+        peak_torque_n_m: vec![],
+        torque_total_variation: vec![],
+    };
+    for i in 0..n {
+        let step = last_sp[i] - previous_sp[i];
+        let band = (0.02 * step.abs()).max(2e-3);
+        let mut settle = t_last_change;
+        let mut over: f64 = 0.0;
+        for (k, &tk) in t.iter().enumerate() {
+            if tk < t_last_change {
+                continue;
+            }
+            let e = traj.theta[i][k] - last_sp[i];
+            if e.abs() > band {
+                settle = tk;
+            }
+            if step != 0.0 {
+                over = over.max(e * step.signum() / step.abs() * 100.0);
+            }
+        }
+        let end_err = (traj.theta[i][t.len() - 1] - last_sp[i]).abs();
+        m.settling_time_s.push(if end_err > band { f64::NAN } else { settle - t_last_change });
+        m.overshoot_percent.push(over.max(0.0));
+        m.steady_state_error_rad.push(end_err);
+        let peak = traj.tip[i].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        m.peak_tip_deflection_m.push(peak);
+        let decay = t.iter().zip(&traj.tip[i]).filter(|(_, w)| w.abs() >= 0.01 * peak && peak > 0.0).map(|(tk, _)| *tk).fold(0.0, f64::max);
+        m.vibration_decay_time_s.push(decay);
+        m.peak_torque_n_m.push(traj.torque[i].iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        m.torque_total_variation.push(traj.torque[i].windows(2).map(|w| (w[1] - w[0]).abs()).sum());
+    }
+    Ok(m)
+}
+
+/// The closed loop of the arm linearised at the controller's setpoint (δ = 0, at rest) under
+/// τ = −Kx^s + τ^f with the fast law in its linear regime (inside the boundary layer: τ^f =
+/// −(k/Φ)(GB)⁻¹S for the reaching laws, −K_fx^f for the LQ law; 0 for none, super-twisting or
+/// sgn, which have no linear regime): ẋ = A_cl x on x = [q, q̇] (continuous time, the ZOH
+/// ignored). Its eigenvalues show which modes the design damps.
+pub fn chain_linear_closed_loop(model: &ChainModel, controller: &ChainController) -> Result<DMatrix<f64>, CompositeError> {
+    let dec = controller.decomposition();
+    let (n, nm, nc) = (model.n_links(), model.n_modes_total(), model.n_coords());
+    let ns = 2 * nc;
+    // τ^s = −K S_s x with S_s = [[I, C, 0, 0], [0, 0, I, C]].
+    let c = dec.rigid_coupling();
+    let mut ss = DMatrix::zeros(2 * n, ns);
+    for i in 0..n {
+        ss[(i, i)] = 1.0;
+        ss[(n + i, nc + i)] = 1.0;
+        for j in 0..nm {
+            ss[(i, n + j)] = c[(i, j)];
+            ss[(n + i, nc + n + j)] = c[(i, j)];
+        }
+    }
+    let k = DMatrix::from_row_slice(n, 2 * n, &controller.gain);
+    let ls = -(&k * &ss);
+    // x^f = F x − [Q_s τ^s; 0].
+    let eps = dec.epsilon();
+    let mut f = DMatrix::zeros(2 * nm, ns);
+    for j in 0..nm {
+        f[(j, n + j)] = 1.0 / eps;
+        f[(nm + j, nc + n + j)] = eps.sqrt();
+    }
+    let mut qs = DMatrix::zeros(2 * nm, n);
+    qs.view_mut((0, 0), (nm, n)).copy_from(&dec.quasi_steady_map());
+    let xf = &f - &qs * &ls;
+    let lf = match &controller.fast {
+        FastImpl::None | FastImpl::SuperTwisting { .. } => DMatrix::zeros(n, ns),
+        FastImpl::Reaching(law) => match law.switching() {
+            Switching::Saturation { width } | Switching::Tanh { width } => {
+                let gain = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(n, law.gain().iter().map(|g| g / width)));
+                -(law.surface().gb_inverse() * gain * law.surface().G() * &xf)
+            }
+            Switching::Sign => DMatrix::zeros(n, ns),
+        },
+        FastImpl::Lq(kf) => -(kf * &xf),
+    };
+    let l = ls + lf;
+    let m = model.mass_matrix(&{
+        let mut q = vec![0.0; nc];
+        q[..n].copy_from_slice(dec.theta());
+        q
+    })?;
+    let minv = m.cholesky().ok_or(CompositeError::InvalidParameter { name: "M", value: 0.0, expected: "positive definite" })?.inverse();
+    let mut a = DMatrix::zeros(ns, ns);
+    a.view_mut((0, nc), (nc, nc)).fill_with_identity();
+    a.view_mut((nc, 0), (nc, nc)).copy_from(&(-(&minv * model.stiffness_matrix())));
+    a.view_mut((nc, nc), (nc, nc)).copy_from(&(-(&minv * model.damping_matrix())));
+    let mut b = DMatrix::zeros(ns, n);
+    b.view_mut((nc, 0), (nc, n)).copy_from(&minv.view((0, 0), (nc, n)));
+    Ok(a + b * l)
+}
