@@ -4,10 +4,11 @@
 //! scenario-file error (`FILE:LINE:COLUMN: key.path: found …, expected …`).
 #![allow(clippy::print_stdout)] // a command-line tool: its results go to stdout
 
+use composite::chain_spec::{ChainKindSpec, ChainRun, ChainSpec};
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
 use flexarm::plot::{self, Figure, Series};
 use flexarm::report;
-use flexarm::scenario_file::{self, FileError};
+use flexarm::scenario_file::{self, AnyScenario, FileError};
 use flexarm::sweep::{self, Sweep, metric_columns};
 use serde_json::Value;
 use std::io::{IsTerminal, Write};
@@ -211,9 +212,9 @@ fn read(path: &Path) -> Result<String, Failure> {
     std::fs::read_to_string(path).map_err(|e| Failure::Usage(format!("{}: cannot read: {e}", path.display())))
 }
 
-fn load(path: &Path) -> Result<ScenarioSpec, Failure> {
+fn load(path: &Path) -> Result<AnyScenario, Failure> {
     let text = read(path)?;
-    Ok(scenario_file::parse_scenario(&path.display().to_string(), &text)?)
+    Ok(scenario_file::parse_any(&path.display().to_string(), &text)?)
 }
 
 fn stdout_json(v: &Value) -> Outcome {
@@ -223,21 +224,33 @@ fn stdout_json(v: &Value) -> Outcome {
 }
 
 fn check(file: &Path) -> Outcome {
-    let spec = load(file)?;
-    let text = scenario_file::to_toml(&spec).map_err(Failure::Run)?;
+    let text = match load(file)? {
+        AnyScenario::One(spec) => scenario_file::to_toml(&spec).map_err(Failure::Run)?,
+        AnyScenario::Chain(spec) => scenario_file::chain_to_toml(&spec).map_err(Failure::Run)?,
+    };
     let mut out = std::io::stdout().lock();
     write!(out, "{text}").map_err(|e| Failure::Run(format!("stdout: {e}")))
 }
 
 fn learn(file: &Path) -> Outcome {
-    let spec = load(file)?;
-    let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
-    stdout_json(&report::learn_json(&spec, &l))
+    match load(file)? {
+        AnyScenario::One(spec) => {
+            let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
+            stdout_json(&report::learn_json(&spec, &l))
+        }
+        AnyScenario::Chain(spec) => {
+            let l = spec.learn().map_err(|e| Failure::Run(e.to_string()))?;
+            stdout_json(&serde_json::to_value(&l).map_err(|e| Failure::Run(e.to_string()))?)
+        }
+    }
 }
 
 fn modes_cmd(file: &Path) -> Outcome {
-    let spec = load(file)?;
-    let m = modes(&spec, spec.truth.n_modes.is_some()).map_err(|e| Failure::Run(e.to_string()))?;
+    let m = match load(file)? {
+        AnyScenario::One(spec) => modes(&spec, spec.truth.n_modes.is_some()),
+        AnyScenario::Chain(spec) => spec.modes(),
+    }
+    .map_err(|e| Failure::Run(e.to_string()))?;
     stdout_json(&serde_json::to_value(&m).map_err(|e| Failure::Run(e.to_string()))?)
 }
 
@@ -265,7 +278,10 @@ fn write_file(path: &Path, bytes: &[u8]) -> Outcome {
 }
 
 fn run(file: &Path, args: &Args) -> Outcome {
-    let spec = load(file)?;
+    let spec = match load(file)? {
+        AnyScenario::One(spec) => spec,
+        AnyScenario::Chain(spec) => return run_chain(file, &spec, args),
+    };
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"];
     prepare_out(&out, &files, args.force)?;
@@ -285,6 +301,82 @@ fn run(file: &Path, args: &Args) -> Outcome {
         r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
         out.display()
     );
+    Ok(())
+}
+
+fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
+    let out = args.out.clone().unwrap_or_else(|| default_out(file));
+    let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg"];
+    prepare_out(&out, &files, args.force)?;
+    let r = spec.run().map_err(|e| Failure::Run(e.to_string()))?;
+    let summary = report::chain_summary(spec, &r);
+    write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
+    let gain = r.k_learned.clone().unwrap_or_else(|| match spec.controller.kind {
+        ChainKindSpec::LqrComposite => r.k_lqr.clone(),
+        _ => {
+            let n = spec.n();
+            (0..n)
+                .map(|i| {
+                    (0..2 * n)
+                        .map(|j| {
+                            if j == i {
+                                spec.controller.pd_gains[0]
+                            } else if j == n + i {
+                                spec.controller.pd_gains[1]
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+    });
+    let cols = report::chain_trajectory_columns(&r, spec, &gain);
+    write_file(&out.join("trajectory.csv"), &report::columns_csv(&cols).map_err(Failure::Run)?)?;
+    chain_plots(&out, spec, &r).map_err(Failure::Run)?;
+    let m = &r.metrics;
+    eprintln!(
+        "{}: settling {:?} s, overshoot {:?} %, vibration < 1 % after {:?} s, peak torque {:?} N m{}; written under {}",
+        spec.name,
+        m.settling_time_s,
+        m.overshoot_percent,
+        m.vibration_decay_time_s,
+        m.peak_torque_n_m,
+        r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
+        out.display()
+    );
+    Ok(())
+}
+
+fn chain_plots(out: &Path, spec: &ChainSpec, r: &ChainRun) -> Result<(), String> {
+    plot::register_font();
+    plot::set_data_files(false);
+    let t = &r.trajectory;
+    let name = &spec.name;
+    let mut events: Vec<(f64, String)> = spec.payload.iter().map(|p| (p.time_s, format!("m_p → {} kg", p.payload_kg))).collect();
+    events.extend(spec.setpoints().iter().filter(|s| s.0 > 0.0).map(|s| (s.0, format!("θ_d → {:?}", s.1))));
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = spec.n();
+    let labels: Vec<(String, String)> = (0..n).map(|i| (format!("θ{}", i + 1), format!("θ{}_d", i + 1))).collect();
+    let mut series = vec![];
+    for i in 0..n {
+        series.push(Series { label: labels[i].0.clone(), x: &t.times, y: &t.theta[i] });
+        series.push(Series { label: labels[i].1.clone(), x: &t.times, y: &t.theta_d[i] });
+    }
+    Figure::new(&format!("{name}: joint angles and setpoints"), "t [s]", "θ [rad]")
+        .lines(&series)
+        .events(&events)
+        .draw(&out.join("theta.svg"))?;
+    let tips: Vec<Vec<f64>> = t.tip.iter().map(|w| w.iter().map(|v| 1e3 * v).collect()).collect();
+    let series: Vec<Series> = (0..n).map(|i| Series { label: format!("w{}(L{})", i + 1, i + 1), x: &t.times, y: &tips[i] }).collect();
+    Figure::new(&format!("{name}: tip deflections"), "t [s]", "w [mm]").lines(&series).events(&events).draw(&out.join("tip.svg"))?;
+    let mut series = vec![];
+    for i in 0..n {
+        series.push(Series { label: format!("τ{}", i + 1), x: &t.times, y: &t.torque[i] });
+        series.push(Series { label: format!("τ{}ᶠ", i + 1), x: &t.times, y: &t.torque_fast[i] });
+    }
+    Figure::new(&format!("{name}: joint torques"), "t [s]", "torque [N m]").lines(&series).events(&events).draw(&out.join("torque.svg"))?;
     Ok(())
 }
 

@@ -4,6 +4,7 @@
 
 use crate::sweep::{metric_columns, num};
 use composite::LearnResult;
+use composite::chain_spec::{ChainRun, ChainSpec};
 use composite::spec::{ScenarioRun, ScenarioSpec};
 use serde_json::{Value, json};
 
@@ -48,7 +49,71 @@ pub fn trajectory_columns(r: &ScenarioRun) -> Vec<(String, Vec<f64>)> {
 
 /// `trajectory.csv` (through the `csv` crate; numbers in their shortest round-trip form).
 pub fn trajectory_csv(r: &ScenarioRun) -> Result<Vec<u8>, String> {
-    let cols = trajectory_columns(r);
+    columns_csv(&trajectory_columns(r))
+}
+
+/// `summary.json` of `flexarm run` on an n-link scenario: the one-link names, per joint and
+/// per link where the one-link value is a number (metrics are arrays), gains as n rows of 2n.
+pub fn chain_summary(spec: &ChainSpec, r: &ChainRun) -> Value {
+    json!({
+        "scenario": spec,
+        "metrics": r.metrics,
+        "k_learned": r.k_learned,
+        "k_lqr": r.k_lqr,
+        "gain_error": r.gain_error,
+        "learning": r.learning,
+        "iterates": r.iterates,
+        "relearn_events": [],
+    })
+}
+
+/// The columns of an n-link run's `trajectory.csv`: `t_s`, then per joint i `theta{i}_rad`,
+/// `theta{i}_d_rad`, per mode j of link i `q{i}_{j}`, per link `tip{i}_m` and `tip_fast{i}_m`,
+/// per joint `tau{i}_n_m`, `tau_s{i}_n_m`, `tau_f{i}_n_m`, `s{i}`, then `payload_kg` and the gain
+/// in force `k{i}_{j}` (row i, column j of K, 1-based).
+pub fn chain_trajectory_columns(r: &ChainRun, spec: &ChainSpec, gain: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
+    let t = &r.trajectory;
+    let n = t.theta.len();
+    let len = t.times.len();
+    let mut cols = vec![("t_s".to_string(), t.times.clone())];
+    for i in 0..n {
+        cols.push((format!("theta{}_rad", i + 1), t.theta[i].clone()));
+    }
+    for i in 0..n {
+        cols.push((format!("theta{}_d_rad", i + 1), t.theta_d[i].clone()));
+    }
+    let mut k = 0;
+    for (i, l) in spec.links.iter().enumerate() {
+        for j in 0..l.modes() {
+            cols.push((format!("q{}_{}", i + 1, j + 1), t.q[k].clone()));
+            k += 1;
+        }
+    }
+    for i in 0..n {
+        cols.push((format!("tip{}_m", i + 1), t.tip[i].clone()));
+    }
+    for i in 0..n {
+        cols.push((format!("tip_fast{}_m", i + 1), t.tip_fast[i].clone()));
+    }
+    for (name, series) in [("tau", &t.torque), ("tau_s", &t.torque_slow), ("tau_f", &t.torque_fast)] {
+        for i in 0..n {
+            cols.push((format!("{name}{}_n_m", i + 1), series[i].clone()));
+        }
+    }
+    for i in 0..n {
+        cols.push((format!("s{}", i + 1), t.sliding[i].clone()));
+    }
+    cols.push(("payload_kg".into(), t.payload_kg.clone()));
+    for (i, row) in gain.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            cols.push((format!("k{}_{}", i + 1, j + 1), vec![*v; len]));
+        }
+    }
+    cols
+}
+
+/// Any set of named columns as CSV.
+pub fn columns_csv(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, String> {
     let mut w = csv::Writer::from_writer(vec![]);
     w.write_record(cols.iter().map(|c| c.0.as_str())).map_err(|e| e.to_string())?;
     let len = cols.first().map_or(0, |c| c.1.len());

@@ -7,6 +7,7 @@
 //! values out of range or bad schedules ([`ScenarioSpec::validate`], whose key path is looked up
 //! in the spanned document).
 
+use composite::chain_spec::{ChainSetpointEntry, ChainSpec};
 use composite::spec::{ScenarioSpec, SpecError};
 use serde::de::DeserializeOwned;
 use std::fmt;
@@ -122,17 +123,71 @@ impl<'a> Located<'a> {
 /// schedules are [`FileError`]s.
 pub fn parse_scenario(file: &str, text: &str) -> Result<ScenarioSpec, FileError> {
     let doc = Located::parse(file, text)?;
-    for (key, what) in [
-        ("links", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: describe one link in [arm]"),
-        ("tip", "two-link arms ([[links]], [tip]; DESIGN.md §12) are not implemented yet: set the payload in [arm]"),
-    ] {
+    for key in ["links", "tip"] {
         if doc.has_top_level(key) {
-            return Err(doc.error(key, &format!("found a `{key}` table, expected {what}")));
+            return Err(doc.error(
+                key,
+                &format!(
+                    "found a `{key}` table (an n-link arm), expected a one-link scenario here: sweeps over [[links]] \
+                     scenarios are not implemented yet (`flexarm run`, `learn`, `modes` and `check` take them)"
+                ),
+            ));
         }
     }
     let spec: ScenarioSpec = doc.deserialize()?;
     spec.validate().map_err(|e| locate_spec_error(&doc, &e))?;
     Ok(spec)
+}
+
+/// A scenario file of either kind: one link (`[arm]`) or n links (`[[links]]`, DESIGN.md §12).
+#[derive(Debug, Clone)]
+pub enum AnyScenario {
+    /// One link.
+    One(Box<ScenarioSpec>),
+    /// n links.
+    Chain(Box<ChainSpec>),
+}
+
+/// Reads a scenario file of either kind: a top-level `[[links]]` makes it an n-link scenario
+/// (`[arm]` is then an error, as are the one-link-only tables).
+pub fn parse_any(file: &str, text: &str) -> Result<AnyScenario, FileError> {
+    let doc = Located::parse(file, text)?;
+    if !doc.has_top_level("links") {
+        if doc.has_top_level("tip") {
+            return Err(
+                doc.error("tip", "found a [tip] table without [[links]], expected the payload in [arm] (one link) or [[links]] tables")
+            );
+        }
+        return parse_scenario(file, text).map(|s| AnyScenario::One(Box::new(s)));
+    }
+    for key in ["arm", "relearning", "sensors", "actuator", "disturbance", "truth"] {
+        if doc.has_top_level(key) {
+            return Err(doc.error(
+                key,
+                &format!("found [{key}] in an n-link scenario, expected only name, [[links]], [tip], [[payload]], [[setpoint]], [simulation], [controller], [learning]"),
+            ));
+        }
+    }
+    let spec: ChainSpec = doc.deserialize()?;
+    spec.validate().map_err(|e| locate_spec_error(&doc, &e))?;
+    Ok(AnyScenario::Chain(Box::new(spec)))
+}
+
+/// The resolved n-link scenario as TOML (`flexarm check`), with the defaults that depend on
+/// the number of links (setpoint, Q, R, K_0) written out.
+pub fn chain_to_toml(spec: &ChainSpec) -> Result<String, String> {
+    let mut s = spec.clone();
+    s.setpoint = spec.setpoints().into_iter().map(|(time_s, theta_rad)| ChainSetpointEntry { time_s, theta_rad }).collect();
+    s.controller.q = Some(spec.q());
+    s.controller.r = Some(spec.r());
+    s.learning.k0 = Some(spec.k0());
+    for l in &mut s.links {
+        if !l.rigid {
+            l.flexural_rigidity_n_m2 = Some(l.rigidity());
+        }
+        l.n_modes = Some(l.modes());
+    }
+    toml::to_string(&s).map_err(|e| format!("cannot write the scenario as TOML: {e}"))
 }
 
 /// Reads and parses the scenario file at `path` (a sweep's `base`).

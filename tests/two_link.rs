@@ -284,7 +284,8 @@ fn decomposition_of_two_links_schur_identity_and_fast_spectrum() {
     let nm = model.n_modes_total();
     // Schur identity: H_θθ − H_θδH_δδ⁻¹H_δθ = M_θθ⁻¹ (two routes: blocks of M⁻¹, inverse of M_θθ).
     let h = dec.H();
-    let (htt, htd, hdd) = (h.view((0, 0), (n, n)).into_owned(), h.view((0, n), (n, nm)).into_owned(), h.view((n, n), (nm, nm)).into_owned());
+    let (htt, htd, hdd) =
+        (h.view((0, 0), (n, n)).into_owned(), h.view((0, n), (n, nm)).into_owned(), h.view((n, n), (nm, nm)).into_owned());
     let schur = &htt - &htd * hdd.clone().try_inverse().unwrap() * htd.transpose();
     let direct = model.rigid_mass_matrix(&theta).unwrap().try_inverse().unwrap();
     // Measured 2.4e-12: the Schur route inverts M, then H_δδ again (each κ ≈ 1e2-1e3); 1e-10.
@@ -296,8 +297,12 @@ fn decomposition_of_two_links_schur_identity_and_fast_spectrum() {
     // eig(A^f) = ±i√ε ω_free: the fast subsystem's frequencies in real time are the free-joint
     // frequencies of the arm linearised at θ_d (a second route: the Schur complement of M in flex-model).
     let (af, _) = dec.fast();
-    let mut fast_hz: Vec<f64> =
-        af.complex_eigenvalues().iter().filter(|z| z.im > 0.0).map(|z| z.im / dec.epsilon().sqrt() / (2.0 * std::f64::consts::PI)).collect();
+    let mut fast_hz: Vec<f64> = af
+        .complex_eigenvalues()
+        .iter()
+        .filter(|z| z.im > 0.0)
+        .map(|z| z.im / dec.epsilon().sqrt() / (2.0 * std::f64::consts::PI))
+        .collect();
     fast_hz.sort_by(f64::total_cmp);
     let free = model.free_frequencies_hz(&theta).unwrap();
     for (a, b) in fast_hz.iter().zip(&free) {

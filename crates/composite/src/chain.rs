@@ -2,10 +2,8 @@
 //! [θ − θ_d, θ̇] (2n) and the multi-input fast law on x^f (2ΣN), learning K (n × 2n) by RADP
 //! from full-arm data with an exploration signal on every joint.
 //!
-//! The fast laws act on an LQ-designed surface S = K_f x^f (K_f from the CARE of (A^f, B^f)
-//! with Q_f = I, R_f = I): then GB = B^fᵀPB^f ≻ 0 is invertible by construction and the sliding
-//! motion is Hurwitz (the paper's G is for one link with two modes and has no n-link analogue).
-//! The reaching law is −(GB)⁻¹k sat(S/Φ) per channel with Φ = k/ω_r from the reaching bandwidth.
+//! The fast laws act on an LQ-designed surface S = K_f x^f ([`ChainFastLaw`]); the paper's G
+//! is for one link with two modes and has no n-link analogue.
 
 use crate::CompositeError;
 use adp::radp::{RadpData, RadpOptions, RadpResult, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
@@ -18,30 +16,38 @@ use smc::{MultiReachingLaw, MultiSuperTwisting, MultiSurface, Switching};
 use sp_decompose::ChainDecomposition;
 
 /// The fast law of the n-link composite controller, as plain data.
+///
+/// Every law acts on one sliding surface S = K_f x^f (n channels, a torque each): K_f =
+/// R_f⁻¹B^fᵀP of the CARE of the fast subsystem *with the slow law's fast-time action*
+/// (A' = A^f − B^f[K_pCε, K_dC/√ε], module docs of `sp_decompose::chain`), Q_f = I, R_f = `r`·I.
+/// Designing on A^f alone leaves the composite loop unstable on DLS's arm (a 16 Hz mode at
+/// Re λ = +0.30 for R_f = 1, measured by [`chain_linear_closed_loop`]); on A' it is stable.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum ChainFastLaw {
     /// No fast control.
     None,
-    /// −(GB)⁻¹k sw(S) per channel on the LQ surface; `switching` None: sat with Φ from the bandwidth.
+    /// The sliding-mode law per channel u_i = −k sw(S_i/Φ), k = `torque_bound_n_m`: inside the
+    /// boundary layer the linear feedback −(k/Φ)S, outside it the switching action ±k.
     Reaching {
-        /// Reaching bandwidth inside the boundary layer \[Hz\].
-        bandwidth_hz: f64,
-        /// sat (false) or tanh (true) boundary layer.
-        tanh: bool,
+        /// R_f of the surface design.
+        r: f64,
+        /// k \[N m\] per joint.
+        torque_bound_n_m: f64,
+        /// Φ \[N m\] (the layer gain k/Φ = 1 reproduces the LQ law inside it).
+        boundary_width: f64,
+        /// The switching function: 0 sat, 1 tanh, 2 sgn (no layer).
+        switching: u8,
     },
-    /// −(GB)⁻¹k sgn(S): no boundary layer (chatters at the sample rate).
-    ReachingSign {
-        /// Switching gain k (fast time).
-        gain: f64,
-    },
-    /// Super-twisting per channel on the LQ surface (gains in fast time).
+    /// Super-twisting per channel on S (gains in real time): u = −k1|S|^½ sgn S + v, v̇ = −k2 sgn S.
     SuperTwisting {
+        /// R_f of the surface design.
+        r: f64,
         /// k1.
         k1: f64,
         /// k2.
         k2: f64,
     },
-    /// Linear τ^f = −K_f x^f, R_f = r I.
+    /// The linear limit τ^f = −S = −K_f x^f.
     Lq {
         /// R_f.
         r: f64,
@@ -49,8 +55,9 @@ pub enum ChainFastLaw {
 }
 
 impl ChainFastLaw {
-    /// The default: the reaching law with a 1 Hz bandwidth (as the one-link default).
-    pub const DEFAULT: ChainFastLaw = ChainFastLaw::Reaching { bandwidth_hz: 1.0, tanh: false };
+    /// The default: the sat reaching law on the R_f = 0.1 surface, k = Φ = 1 N m. Chosen on
+    /// DLS's arm by the linear closed-loop spectrum at [0.6, 0.4] rad (see `docs/two_link.md`).
+    pub const DEFAULT: ChainFastLaw = ChainFastLaw::Reaching { r: 0.1, torque_bound_n_m: 1.0, boundary_width: 1.0, switching: 0 };
 }
 
 #[derive(Debug, Clone)]
@@ -61,28 +68,30 @@ enum FastImpl {
     Lq(DMatrix<f64>),
 }
 
-/// Largest torque \[N m\] of the saturated reaching law on any joint.
-pub const TORQUE_BOUND: f64 = 1.0;
-
-/// The passive surface S = [0, B_vᵀH_δδ⁻¹] x^f (B_v = H_δθ, the velocity rows of B^f): with the
-/// fast energy E = ½z'ᵀH_δδ⁻¹z' + ½zᵀD̃z, dE/dξ = Sᵀu, so any u = −WS with W ≻ 0 (the
-/// reaching law inside its boundary layer, W = (k/Φ)(GB)⁻¹) removes energy from every mode
-/// the joints observe; GB = B_vᵀH_δδ⁻¹B_v ≻ 0 when B_v has full column rank.
-fn passive_surface(dec: &ChainDecomposition) -> Result<DMatrix<f64>, CompositeError> {
-    let n = dec.n_links();
-    let nm = dec.n_modes();
-    let h = dec.H();
-    let h_dd = h.view((n, n), (nm, nm)).into_owned();
-    let h_dt = h.view((n, 0), (nm, n)).into_owned();
-    let y = h_dd.cholesky().ok_or(CompositeError::InvalidParameter { name: "H_δδ", value: 0.0, expected: "positive definite" })?.solve(&h_dt);
-    let mut g = DMatrix::zeros(n, 2 * nm);
-    g.view_mut((0, nm), (n, nm)).copy_from(&y.transpose());
-    Ok(g)
+/// A^f with the fast-time action of the slow law on the deflections: τ^s ∋ −K_pCδ − K_dCδ̇,
+/// i.e. −K_pCεz − K_dCz'/√ε in the fast variables (z = δ/ε, z' = √εδ̇).
+pub fn fast_with_slow_action(dec: &ChainDecomposition, slow: &[f64]) -> DMatrix<f64> {
+    let (af, bf) = dec.fast();
+    let (n, nm) = (dec.n_links(), dec.n_modes());
+    let k = DMatrix::from_row_slice(n, 2 * n, slow);
+    let (kp, kd) = (k.view((0, 0), (n, n)).into_owned(), k.view((0, n), (n, n)).into_owned());
+    let c = dec.rigid_coupling();
+    let eps = dec.epsilon();
+    let bv = bf.view((nm, 0), (nm, n)).into_owned();
+    let mut a = af.clone();
+    let lower = a.view((nm, 0), (nm, nm)).into_owned() - (&bv * &kp * c) * eps;
+    a.view_mut((nm, 0), (nm, nm)).copy_from(&lower);
+    a.view_mut((nm, nm), (nm, nm)).copy_from(&(-(&bv * &kd * c) / eps.sqrt()));
+    a
 }
 
-/// K_f = R_f⁻¹B^fᵀP of the fast CARE with Q_f = I, R_f = rI.
-fn lq_fast_gain(dec: &ChainDecomposition, r: f64) -> Result<DMatrix<f64>, CompositeError> {
-    let (af, bf) = dec.fast();
+/// K_f = R_f⁻¹B^fᵀP of the CARE of (A', B^f) with Q_f = I, R_f = rI (n × 2ΣN).
+pub fn chain_fast_gain(dec: &ChainDecomposition, slow: &[f64], r: f64) -> Result<DMatrix<f64>, CompositeError> {
+    if !(r.is_finite() && r > 0.0) {
+        return Err(CompositeError::InvalidParameter { name: "controller.fast.lq_r", value: r, expected: "a finite R_f > 0" });
+    }
+    let af = fast_with_slow_action(dec, slow);
+    let (_, bf) = dec.fast();
     let (nf, m) = (af.nrows(), bf.ncols());
     let a = faer::Mat::from_fn(nf, nf, |i, j| af[(i, j)]);
     let b = faer::Mat::from_fn(nf, m, |i, j| bf[(i, j)]);
@@ -92,9 +101,7 @@ fn lq_fast_gain(dec: &ChainDecomposition, r: f64) -> Result<DMatrix<f64>, Compos
     Ok(DMatrix::from_fn(m, nf, |i, j| sol.K[(i, j)]))
 }
 
-fn build_fast(dec: &ChainDecomposition, law: ChainFastLaw) -> Result<FastImpl, CompositeError> {
-    let (af, bf) = dec.fast();
-    let m = bf.ncols();
+fn build_fast(dec: &ChainDecomposition, law: ChainFastLaw, slow: &[f64]) -> Result<FastImpl, CompositeError> {
     if dec.n_modes() == 0 && law != ChainFastLaw::None {
         return Err(CompositeError::InvalidParameter {
             name: "controller.fast.law",
@@ -102,32 +109,31 @@ fn build_fast(dec: &ChainDecomposition, law: ChainFastLaw) -> Result<FastImpl, C
             expected: "\"none\" on an arm without flexible links (there is no fast subsystem)",
         });
     }
-    let surface = || -> Result<MultiSurface, CompositeError> { Ok(MultiSurface::new(passive_surface(dec)?, af.clone(), bf.clone())?) };
+    let (af, bf) = dec.fast();
+    let m = bf.ncols();
+    let surface =
+        |r: f64| -> Result<MultiSurface, CompositeError> { Ok(MultiSurface::new(chain_fast_gain(dec, slow, r)?, af.clone(), bf.clone())?) };
     Ok(match law {
         ChainFastLaw::None => FastImpl::None,
-        ChainFastLaw::Reaching { bandwidth_hz, tanh } => {
-            if !(bandwidth_hz.is_finite() && bandwidth_hz > 0.0) {
-                return Err(CompositeError::InvalidParameter { name: "bandwidth_hz", value: bandwidth_hz, expected: "a finite value > 0" });
-            }
-            // k per channel such that the saturated law's torque is at most TORQUE_BOUND on every
-            // joint (‖(GB)⁻¹‖_∞ k); Φ = k/ω_r with ω_r in fast time ξ = t/√ε.
-            let surf = surface()?;
-            let gb_inv_norm = (0..m).map(|i| (0..m).map(|j| surf.gb_inverse()[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max);
-            let k = TORQUE_BOUND / gb_inv_norm;
-            let width = k / (2.0 * std::f64::consts::PI * bandwidth_hz * dec.epsilon().sqrt());
-            let sw = if tanh { Switching::Tanh { width } } else { Switching::Saturation { width } };
-            FastImpl::Reaching(MultiReachingLaw::new(surf, vec![k; m], sw)?)
+        ChainFastLaw::Reaching { r, torque_bound_n_m, boundary_width, switching } => {
+            let sw = match switching {
+                0 => Switching::Saturation { width: boundary_width },
+                1 => Switching::Tanh { width: boundary_width },
+                2 => Switching::Sign,
+                other => {
+                    return Err(CompositeError::InvalidParameter {
+                        name: "controller.fast.switching",
+                        value: other as f64,
+                        expected: "0 (sat), 1 (tanh) or 2 (sgn)",
+                    });
+                }
+            };
+            FastImpl::Reaching(MultiReachingLaw::unit_vector(surface(r)?, vec![torque_bound_n_m; m], sw)?)
         }
-        ChainFastLaw::ReachingSign { gain } => FastImpl::Reaching(MultiReachingLaw::new(surface()?, vec![gain; m], Switching::Sign)?),
-        ChainFastLaw::SuperTwisting { k1, k2 } => {
-            FastImpl::SuperTwisting { law: MultiSuperTwisting::new(surface()?, k1, k2, 0.0)?, last_t: None }
+        ChainFastLaw::SuperTwisting { r, k1, k2 } => {
+            FastImpl::SuperTwisting { law: MultiSuperTwisting::unit_vector(surface(r)?, k1, k2, 0.0)?, last_t: None }
         }
-        ChainFastLaw::Lq { r } => {
-            if !(r.is_finite() && r > 0.0) {
-                return Err(CompositeError::InvalidParameter { name: "lq_r", value: r, expected: "a finite value > 0" });
-            }
-            FastImpl::Lq(lq_fast_gain(dec, r)?)
-        }
+        ChainFastLaw::Lq { r } => FastImpl::Lq(chain_fast_gain(dec, slow, r)?),
     })
 }
 
@@ -147,6 +153,8 @@ pub struct ChainSplit {
     pub fast: Vec<f64>,
     /// The sliding variables S (per channel; K_f x^f for the LQ law, 0 without fast law).
     pub s: Vec<f64>,
+    /// Per link, the fast part of the tip deflection w^f_i = φ_i(L_i)ᵀ(δ_i − εz^s_i) \[m\].
+    pub tip_fast: Vec<f64>,
 }
 
 /// The n-link composite controller (a [`Controller`] of [`ChainModel`]).
@@ -164,6 +172,8 @@ pub struct ChainController {
     xf: Vec<f64>,
     e: Vec<f64>,
     last: ChainSplit,
+    /// (offset in x^f, φ(L)) per link, for w^f.
+    tips: Vec<(usize, Vec<f64>)>,
     /// (t, τ^s, τ^f, S) of every sample, when recording.
     log: Option<Vec<(f64, ChainSplit)>>,
 }
@@ -189,7 +199,7 @@ impl ChainController {
             check_len("exploration channels", e.channels(), n)?;
         }
         let dec = ChainDecomposition::new(model, setpoint)?;
-        let fast_impl = build_fast(&dec, fast)?;
+        let fast_impl = build_fast(&dec, fast, gain)?;
         let nm = model.n_modes_total();
         Ok(Self {
             model_n: n,
@@ -203,7 +213,10 @@ impl ChainController {
             xs: vec![0.0; 2 * n],
             xf: vec![0.0; 2 * nm],
             e: vec![0.0; n],
-            last: ChainSplit { slow: vec![0.0; n], fast: vec![0.0; n], s: vec![0.0; n] },
+            last: ChainSplit { slow: vec![0.0; n], fast: vec![0.0; n], s: vec![0.0; n], tip_fast: vec![0.0; n] },
+            tips: (0..n)
+                .map(|i| (model.link_offset(i) - n, model.link_model(i).map_or(vec![], |m| m.integrals().phi_tip.clone())))
+                .collect(),
             log: None,
         })
     }
@@ -213,7 +226,7 @@ impl ChainController {
         check_len("setpoint", setpoint.len(), self.model_n)?;
         if setpoint != self.setpoint.as_slice() {
             self.dec = ChainDecomposition::new(model, setpoint)?;
-            self.fast = build_fast(&self.dec, self.fast_law)?;
+            self.fast = build_fast(&self.dec, self.fast_law, &self.gain)?;
             self.setpoint = setpoint.to_vec();
         }
         Ok(())
@@ -258,7 +271,7 @@ impl ChainController {
             }
             FastImpl::Reaching(law) => law.control_into(&self.xf, s, f)?,
             FastImpl::SuperTwisting { law, last_t } => {
-                let dt = last_t.map_or(0.0, |p| (t - p).max(0.0)) / self.dec.epsilon().sqrt();
+                let dt = last_t.map_or(0.0, |p| (t - p).max(0.0));
                 *last_t = Some(t);
                 law.control_into(&self.xf, dt, s, f)?;
             }
@@ -271,6 +284,8 @@ impl ChainController {
         }
         for i in 0..n {
             u[i] = self.last.slow[i] + self.last.fast[i];
+            let (o, phi) = &self.tips[i];
+            self.last.tip_fast[i] = self.dec.epsilon() * phi.iter().enumerate().map(|(j, p)| p * self.xf[o + j]).sum::<f64>();
         }
         if let Some(log) = &mut self.log {
             log.push((t, self.last.clone()));
@@ -460,8 +475,12 @@ pub struct ChainMetrics {
     pub steady_state_error_rad: Vec<f64>,
     /// Per link: max |w_i(L_i)| \[m\].
     pub peak_tip_deflection_m: Vec<f64>,
-    /// Per link: last time |w_i(L_i)| ≥ 1 % of its peak \[s\].
+    /// Per link: max |w^f_i(L_i)| (the vibration, the fast part of the tip deflection) \[m\].
+    pub peak_vibration_m: Vec<f64>,
+    /// Per link: last time |w^f_i(L_i)| ≥ 1 % of its peak, after the last setpoint change \[s\].
     pub vibration_decay_time_s: Vec<f64>,
+    /// Per link: last time the total tip deflection |w_i(L_i)| ≥ 1 % of its peak, after the last setpoint change \[s\].
+    pub deflection_decay_time_s: Vec<f64>,
     /// Per joint: max |τ_i| \[N m\].
     pub peak_torque_n_m: Vec<f64>,
     /// Per joint: Σ|τ_i,k+1 − τ_i,k| \[N m\].
@@ -481,6 +500,8 @@ pub struct ChainTrajectory {
     pub q: Vec<Vec<f64>>,
     /// w_i(L_i), one series per link.
     pub tip: Vec<Vec<f64>>,
+    /// w^f_i(L_i), the fast part (deflection less its quasi-steady part under τ^s), per link.
+    pub tip_fast: Vec<Vec<f64>>,
     /// τ_i, τ^s_i, τ^f_i per joint.
     pub torque: Vec<Vec<f64>>,
     /// τ^s per joint.
@@ -529,7 +550,8 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     let mut ctrl = ChainController::new(&model, &control.gain, control.fast, first, None)?;
     ctrl.start_log();
     // Segment boundaries: every setpoint or payload time.
-    let mut events: Vec<f64> = control.setpoints.iter().map(|s| s.0).chain(control.payloads.iter().map(|p| p.0)).filter(|t| *t > 0.0).collect();
+    let mut events: Vec<f64> =
+        control.setpoints.iter().map(|s| s.0).chain(control.payloads.iter().map(|p| p.0)).filter(|t| *t > 0.0).collect();
     events.push(control.horizon_s);
     events.sort_by(f64::total_cmp);
     events.dedup();
@@ -541,6 +563,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
         theta_d: vec![vec![]; n],
         q: vec![vec![]; nc - n],
         tip: vec![vec![]; n],
+        tip_fast: vec![vec![]; n],
         torque: vec![vec![]; n],
         torque_slow: vec![vec![]; n],
         torque_fast: vec![vec![]; n],
@@ -593,6 +616,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
                 traj.torque_slow[i].push(split.slow[i]);
                 traj.torque_fast[i].push(split.fast[i]);
                 traj.sliding[i].push(split.s[i]);
+                traj.tip_fast[i].push(split.tip_fast[i]);
             }
         }
         x = seg.final_state().to_vec();
@@ -646,7 +670,9 @@ fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<Chain
         overshoot_percent: vec![],
         steady_state_error_rad: vec![],
         peak_tip_deflection_m: vec![],
+        peak_vibration_m: vec![],
         vibration_decay_time_s: vec![],
+        deflection_decay_time_s: vec![],
         peak_torque_n_m: vec![],
         torque_total_variation: vec![],
     };
@@ -671,10 +697,18 @@ fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<Chain
         m.settling_time_s.push(if end_err > band { f64::NAN } else { settle - t_last_change });
         m.overshoot_percent.push(over.max(0.0));
         m.steady_state_error_rad.push(end_err);
-        let peak = traj.tip[i].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let decay = |series: &[f64]| {
+            let peak = series.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let last =
+                t.iter().zip(series).filter(|(_, w)| w.abs() >= 0.01 * peak && peak > 0.0).map(|(tk, _)| *tk).fold(t_last_change, f64::max);
+            (peak, last - t_last_change)
+        };
+        let (peak, d) = decay(&traj.tip[i]);
         m.peak_tip_deflection_m.push(peak);
-        let decay = t.iter().zip(&traj.tip[i]).filter(|(_, w)| w.abs() >= 0.01 * peak && peak > 0.0).map(|(tk, _)| *tk).fold(0.0, f64::max);
-        m.vibration_decay_time_s.push(decay);
+        m.deflection_decay_time_s.push(d);
+        let (peak_f, df) = decay(&traj.tip_fast[i]);
+        m.peak_vibration_m.push(peak_f);
+        m.vibration_decay_time_s.push(df);
         m.peak_torque_n_m.push(traj.torque[i].iter().fold(0.0f64, |a, v| a.max(v.abs())));
         m.torque_total_variation.push(traj.torque[i].windows(2).map(|w| (w[1] - w[0]).abs()).sum());
     }
@@ -711,14 +745,14 @@ pub fn chain_linear_closed_loop(model: &ChainModel, controller: &ChainController
         f[(nm + j, nc + n + j)] = eps.sqrt();
     }
     let mut qs = DMatrix::zeros(2 * nm, n);
-    qs.view_mut((0, 0), (nm, n)).copy_from(&dec.quasi_steady_map());
+    qs.view_mut((0, 0), (nm, n)).copy_from(dec.quasi_steady_map());
     let xf = &f - &qs * &ls;
     let lf = match &controller.fast {
         FastImpl::None | FastImpl::SuperTwisting { .. } => DMatrix::zeros(n, ns),
         FastImpl::Reaching(law) => match law.switching() {
             Switching::Saturation { width } | Switching::Tanh { width } => {
                 let gain = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(n, law.gain().iter().map(|g| g / width)));
-                -(law.surface().gb_inverse() * gain * law.surface().G() * &xf)
+                -(law.decoupling() * gain * law.surface().G() * &xf)
             }
             Switching::Sign => DMatrix::zeros(n, ns),
         },

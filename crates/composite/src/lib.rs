@@ -15,6 +15,7 @@
 #![allow(non_snake_case)]
 
 pub mod chain;
+pub mod chain_spec;
 mod controller;
 mod error;
 mod fuzzy;

@@ -475,14 +475,14 @@ pub struct SpecError {
 }
 
 impl SpecError {
-    fn new(path: impl Into<String>, found: impl Into<String>, expected: impl Into<String>) -> Self {
+    pub(crate) fn new(path: impl Into<String>, found: impl Into<String>, expected: impl Into<String>) -> Self {
         Self { path: path.into(), found: found.into(), expected: expected.into() }
     }
 }
 
 /// A pair of numbers: exactly two, never silently cut (serde's fixed-size arrays ignore extra
 /// elements of a longer sequence).
-fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+pub(crate) fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
     let v: Vec<f64> = Vec::deserialize(d)?;
     match v.as_slice() {
         [a, b] => Ok([*a, *b]),
@@ -490,11 +490,11 @@ fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
     }
 }
 
-fn check(path: &str, value: f64, ok: bool, expected: &str) -> Result<(), SpecError> {
+pub(crate) fn check(path: &str, value: f64, ok: bool, expected: &str) -> Result<(), SpecError> {
     if ok { Ok(()) } else { Err(SpecError::new(path, fmt_value(value), expected)) }
 }
 
-fn fmt_value(v: f64) -> String {
+pub(crate) fn fmt_value(v: f64) -> String {
     if v.is_nan() {
         "nan".into()
     } else if v.is_infinite() {
@@ -504,11 +504,11 @@ fn fmt_value(v: f64) -> String {
     }
 }
 
-fn positive(path: &str, v: f64) -> Result<(), SpecError> {
+pub(crate) fn positive(path: &str, v: f64) -> Result<(), SpecError> {
     check(path, v, v.is_finite() && v > 0.0, "a finite value > 0")
 }
 
-fn non_negative(path: &str, v: f64) -> Result<(), SpecError> {
+pub(crate) fn non_negative(path: &str, v: f64) -> Result<(), SpecError> {
     check(path, v, v.is_finite() && v >= 0.0, "a finite value >= 0")
 }
 
@@ -1034,6 +1034,13 @@ pub struct LinkModes {
     pub int_rho_phi: Vec<f64>,
     /// ∫ρxφ_i dx \[kg m\].
     pub int_rho_x_phi: Vec<f64>,
+    /// Mass of the tip body the modes carry (the payload for one link; everything beyond the
+    /// link for a chain) \[kg\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_body_kg: Option<f64>,
+    /// Its inertia about the link tip \[kg m²\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_body_inertia_kg_m2: Option<f64>,
 }
 
 /// `flexarm modes`: per link the clamped-mass modes, and the free frequencies of the arm.
@@ -1062,6 +1069,8 @@ pub fn modes(spec: &ScenarioSpec, with_truth: bool) -> Result<ModesReport, Compo
         dphi_tip: ints.dphi_tip.clone(),
         int_rho_phi: ints.int_rho_phi.clone(),
         int_rho_x_phi: ints.int_rho_x_phi.clone(),
+        tip_body_kg: Some(spec.arm.payload_kg),
+        tip_body_inertia_kg_m2: Some(spec.arm.payload_inertia_kg_m2),
     };
     let truth = if with_truth { Some(free_frequencies_hz(&ArmModel::new(&ArmParams::new(spec.truth_arm())?)?)?) } else { None };
     Ok(ModesReport { links: vec![link], free_frequencies_hz: free_frequencies_hz(&model)?, truth_free_frequencies_hz: truth })

@@ -24,5 +24,5 @@ mod laws;
 pub mod multi;
 
 pub use error::SmcError;
-pub use multi::{MultiReachingLaw, MultiSuperTwisting, MultiSurface};
 pub use laws::{PaperLaw, ReachingLaw, SlidingSurface, SuperTwisting, Switching, sliding_motion_eigenvalues};
+pub use multi::{MultiReachingLaw, MultiSuperTwisting, MultiSurface};

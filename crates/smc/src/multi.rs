@@ -118,6 +118,8 @@ pub struct MultiReachingLaw {
     surface: MultiSurface,
     gain: Vec<f64>,
     switching: Switching,
+    /// (GB)⁻¹ for the decoupled law, I for the unit-vector law.
+    decoupling: DMatrix<f64>,
 }
 
 impl MultiReachingLaw {
@@ -130,7 +132,26 @@ impl MultiReachingLaw {
             return Err(SmcError::InvalidParameter { name: "gain", value: *g, expected: "finite gains > 0" });
         }
         switching.validate()?;
-        Ok(Self { surface, gain, switching })
+        let decoupling = surface.gb_inv.clone();
+        Ok(Self { surface, gain, switching, decoupling })
+    }
+    /// The law without decoupling, u = −k ∘ sw(S) (Utkin's unit-vector form per channel): for a
+    /// surface S = K_fx whose rows are already torques (an LQ gain), the layer gain k/Φ = 1
+    /// reproduces u = −K_fx inside the layer. The reaching condition then needs GB ≻ 0 (checked).
+    pub fn unit_vector(surface: MultiSurface, gain: Vec<f64>, switching: Switching) -> Result<Self, SmcError> {
+        let mut law = Self::new(surface, gain, switching)?;
+        let gb = law.surface.G() * &law.surface.B;
+        let sym = (&gb + gb.transpose()) * 0.5;
+        let min = sym.symmetric_eigen().eigenvalues.min();
+        if !(min > 0.0) {
+            return Err(SmcError::NoControlAuthority { value: min, tolerance: 0.0 });
+        }
+        law.decoupling = DMatrix::identity(law.gain.len(), law.gain.len());
+        Ok(law)
+    }
+    /// (GB)⁻¹, or I for [`Self::unit_vector`].
+    pub fn decoupling(&self) -> &DMatrix<f64> {
+        &self.decoupling
     }
     /// u(x) into `u` (length m), and S into `s` (length m).
     pub fn control_into(&self, x: &[f64], s: &mut [f64], u: &mut [f64]) -> Result<(), SmcError> {
@@ -146,7 +167,9 @@ impl MultiReachingLaw {
         for i in 0..s.len() {
             v[i] = -self.gain[i] * self.switching.apply(s[i]);
         }
-        self.surface.decouple(v, u);
+        for (i, o) in u.iter_mut().enumerate() {
+            *o = (0..v.len()).map(|j| self.decoupling[(i, j)] * v[j]).sum();
+        }
         Ok(())
     }
     /// The surface.
@@ -170,6 +193,7 @@ pub struct MultiSuperTwisting {
     k1: f64,
     k2: f64,
     v: Vec<f64>,
+    decouple: bool,
 }
 
 impl MultiSuperTwisting {
@@ -187,7 +211,13 @@ impl MultiSuperTwisting {
             return Err(SmcError::SuperTwistingGains { k1, k2, bound });
         }
         let m = surface.channels();
-        Ok(Self { surface, k1, k2, v: vec![0.0; m] })
+        Ok(Self { surface, k1, k2, v: vec![0.0; m], decouple: true })
+    }
+    /// Without the (GB)⁻¹ decoupling (see [`MultiReachingLaw::unit_vector`]).
+    pub fn unit_vector(surface: MultiSurface, k1: f64, k2: f64, bound: f64) -> Result<Self, SmcError> {
+        let mut law = Self::new(surface, k1, k2, bound)?;
+        law.decouple = false;
+        Ok(law)
     }
     /// u(x) into `u`, S into `s`, advancing the integral states by `dt`.
     pub fn control_into(&mut self, x: &[f64], dt: f64, s: &mut [f64], u: &mut [f64]) -> Result<(), SmcError> {
@@ -208,7 +238,11 @@ impl MultiSuperTwisting {
             w[i] = -self.k1 * s[i].abs().sqrt() * sg + self.v[i];
             self.v[i] -= self.k2 * sg * dt;
         }
-        self.surface.decouple(w, u);
+        if self.decouple {
+            self.surface.decouple(w, u);
+        } else {
+            u.copy_from_slice(w);
+        }
         Ok(())
     }
     /// Resets the integral states.

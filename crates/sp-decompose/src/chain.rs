@@ -53,7 +53,13 @@ impl ChainDecomposition {
         let n = model.n_links();
         let nm = model.n_modes_total();
         if theta.len() != n {
-            return Err(DecomposeError::Shape { name: "theta", expected_rows: n, expected_cols: 1, found_rows: theta.len(), found_cols: 1 });
+            return Err(DecomposeError::Shape {
+                name: "theta",
+                expected_rows: n,
+                expected_cols: 1,
+                found_rows: theta.len(),
+                found_cols: 1,
+            });
         }
         if let Some(bad) = theta.iter().find(|t| !t.is_finite()) {
             return Err(DecomposeError::InvalidParameter { name: "theta", value: *bad, expected: "finite joint angles" });
@@ -239,7 +245,13 @@ pub fn chain_tikhonov(
         return Err(DecomposeError::Shape { name: "gain", expected_rows: n, expected_cols: 2 * n, found_rows: gain.len(), found_cols: 1 });
     }
     if theta_d.len() != n {
-        return Err(DecomposeError::Shape { name: "theta_d", expected_rows: n, expected_cols: 1, found_rows: theta_d.len(), found_cols: 1 });
+        return Err(DecomposeError::Shape {
+            name: "theta_d",
+            expected_rows: n,
+            expected_cols: 1,
+            found_rows: theta_d.len(),
+            found_cols: 1,
+        });
     }
     let mut rigid = config.clone();
     for l in &mut rigid.links {

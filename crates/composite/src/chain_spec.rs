@@ -1,0 +1,606 @@
+//! Scenario files of n-link arms (DESIGN.md §12): `[[links]]` and `[tip]` replace `[arm]`.
+//!
+//! ```toml
+//! name = "DLS two-link arm"
+//! [[links]]            # flex_model::LinkConfig: length_m, density_kg_per_m, flexural_rigidity_n_m2
+//! [[links]]            # or rigid = true, n_modes, joint_inertia_kg_m2, joint_mass_kg, damping_ratio
+//! [tip]                # payload_kg, payload_inertia_kg_m2
+//! [[payload]]          # time_s, payload_kg, payload_inertia_kg_m2 (a change of the tip payload)
+//! [[setpoint]]         # time_s, theta_rad = [θ_1, …, θ_n]
+//! [simulation]         # as for one link
+//! [controller]         # kind = "composite" | "lqr-composite" | "pd" | "slow-only"; q (2n), r (n), pd_gains
+//! [controller.fast]    # law = "reaching" | "super-twisting" | "lq" | "none"; switching, lq_r,
+//!                      # torque_bound_n_m, boundary_width, k1, k2
+//! [learning]           # k0 (n × 2n, row-major), duration_s, interval_s, rank_tolerance, tolerance,
+//!                      # max_iterations; [learning.exploration] amplitude_n_m, freq_min_rad_s,
+//!                      # freq_max_rad_s, terms, seed
+//! ```
+//! Omitted keys take DLS's example arm (two links of L = 0.5 m, ρ = 0.2 kg/m, EI = 1 N m², two
+//! modes each, J_h = 0.1 kg m², m_h = 1 kg; payload 0.1 kg, 5e-4 kg m²), a step to
+//! θ_d = [0.6, 0.4] rad (0.2 rad for any further joint), Q = diag(4 I, 0.4 I), R = I.
+
+use crate::CompositeError;
+use crate::chain::{ChainControl, ChainFastLaw, ChainLearning, ChainMetrics, ChainTrajectory, chain_learn, chain_lqr_gain, chain_run};
+use crate::spec::{
+    IntegratorKind, LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, non_negative, pair, positive,
+};
+use adp::radp::SumOfSines;
+use flex_model::sim::Integrator;
+use flex_model::{ChainConfig, ChainModel, LinkConfig, ModelError, TipConfig};
+use serde::{Deserialize, Serialize};
+
+/// One `[[setpoint]]` of an n-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainSetpointEntry {
+    /// From when \[s\].
+    pub time_s: f64,
+    /// θ_d per joint \[rad\].
+    pub theta_rad: Vec<f64>,
+}
+
+/// The controller kinds of an n-link scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ChainKindSpec {
+    /// RADP-learned slow gain + the fast law.
+    Composite,
+    /// LQR slow gain of the linearised slow subsystem + the fast law.
+    LqrComposite,
+    /// Joint PD τ^s = −k_p(ψ − θ_d) − k_dψ̇ per joint + the fast law.
+    Pd,
+    /// The learned slow gain alone.
+    SlowOnly,
+}
+
+/// The fast laws of an n-link scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ChainFastKind {
+    /// Sliding mode per channel on the LQ surface (the default).
+    Reaching,
+    /// Super-twisting per channel on the same surface.
+    SuperTwisting,
+    /// The linear limit −K_f x^f.
+    Lq,
+    /// No fast control.
+    None,
+}
+
+/// `[controller.fast]` of an n-link scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainFastSpec {
+    /// Which law.
+    pub law: ChainFastKind,
+    /// sgn, sat or tanh (reaching law).
+    pub switching: SwitchingKind,
+    /// R_f of the surface design.
+    pub lq_r: f64,
+    /// k \[N m\] of the reaching law.
+    pub torque_bound_n_m: f64,
+    /// Φ \[N m\] of the reaching law's boundary layer.
+    pub boundary_width: f64,
+    /// Super-twisting k1 (real time).
+    pub k1: f64,
+    /// Super-twisting k2 (real time).
+    pub k2: f64,
+}
+
+impl Default for ChainFastSpec {
+    fn default() -> Self {
+        Self {
+            law: ChainFastKind::Reaching,
+            switching: SwitchingKind::Sat,
+            lq_r: 0.1,
+            torque_bound_n_m: 1.0,
+            boundary_width: 1.0,
+            k1: 1.0,
+            k2: 1.0,
+        }
+    }
+}
+
+impl ChainFastSpec {
+    /// The law as plain data.
+    pub fn law(&self) -> ChainFastLaw {
+        match self.law {
+            ChainFastKind::None => ChainFastLaw::None,
+            ChainFastKind::Lq => ChainFastLaw::Lq { r: self.lq_r },
+            ChainFastKind::SuperTwisting => ChainFastLaw::SuperTwisting { r: self.lq_r, k1: self.k1, k2: self.k2 },
+            ChainFastKind::Reaching => ChainFastLaw::Reaching {
+                r: self.lq_r,
+                torque_bound_n_m: self.torque_bound_n_m,
+                boundary_width: self.boundary_width,
+                switching: match self.switching {
+                    SwitchingKind::Sat => 0,
+                    SwitchingKind::Tanh => 1,
+                    SwitchingKind::Sgn => 2,
+                },
+            },
+        }
+    }
+}
+
+/// `[controller]` of an n-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainControllerSpec {
+    /// Which controller.
+    pub kind: ChainKindSpec,
+    /// diag(Q) of the slow LQ problem (2n; omitted: 4 per joint angle, 0.4 per rate).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<f64>>,
+    /// diag(R) (n; omitted: 1 per joint).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub r: Option<Vec<f64>>,
+    /// [k_p, k_d] per joint of the `pd` kind.
+    #[serde(deserialize_with = "pair")]
+    pub pd_gains: [f64; 2],
+    /// The fast law.
+    pub fast: ChainFastSpec,
+}
+
+impl Default for ChainControllerSpec {
+    fn default() -> Self {
+        Self { kind: ChainKindSpec::Composite, q: None, r: None, pd_gains: [2.0, 1.0], fast: ChainFastSpec::default() }
+    }
+}
+
+/// `[learning.exploration]` of an n-link scenario: `terms` sines per joint, frequencies drawn per
+/// joint from `seed` (distinct frequencies on every joint, which the rank condition needs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainExplorationSpec {
+    /// Total amplitude per joint, split evenly over the terms \[N m\].
+    pub amplitude_n_m: f64,
+    /// Lowest frequency \[rad/s\].
+    pub freq_min_rad_s: f64,
+    /// Highest frequency \[rad/s\].
+    pub freq_max_rad_s: f64,
+    /// Sines per joint.
+    pub terms: usize,
+    /// Seed of the frequencies.
+    pub seed: u64,
+}
+
+impl Default for ChainExplorationSpec {
+    fn default() -> Self {
+        Self { amplitude_n_m: 0.03, freq_min_rad_s: 0.3, freq_max_rad_s: 3.0, terms: 10, seed: 7 }
+    }
+}
+
+/// `[learning]` of an n-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainLearningSpec {
+    /// K_0 (n × 2n, row-major; omitted: [I, I]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k0: Option<Vec<f64>>,
+    /// Data length \[s\].
+    pub duration_s: f64,
+    /// One data row per interval \[s\].
+    pub interval_s: f64,
+    /// Rank tolerance of [I_xx, I_xu].
+    pub rank_tolerance: f64,
+    /// Stop when ‖P_k − P_{k−1}‖ is below this.
+    pub tolerance: f64,
+    /// Iteration cap.
+    pub max_iterations: usize,
+    /// The exploration.
+    pub exploration: ChainExplorationSpec,
+}
+
+impl Default for ChainLearningSpec {
+    fn default() -> Self {
+        let d = adp::radp::RadpOptions::default();
+        Self {
+            k0: None,
+            duration_s: 10.0,
+            interval_s: 0.05,
+            rank_tolerance: d.rank_tolerance,
+            tolerance: d.stop.tolerance,
+            max_iterations: d.stop.max_iterations,
+            exploration: ChainExplorationSpec::default(),
+        }
+    }
+}
+
+/// A scenario of an n-link arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainSpec {
+    /// A label for outputs.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// The links, joint 1 first.
+    pub links: Vec<LinkConfig>,
+    /// The payload at the last tip.
+    #[serde(default)]
+    pub tip: TipConfig,
+    /// Payload changes during the control run.
+    #[serde(default)]
+    pub payload: Vec<PayloadEntry>,
+    /// θ_d schedule (omitted: one step at 0 s to [0.6, 0.4, 0.2, …] rad).
+    #[serde(default)]
+    pub setpoint: Vec<ChainSetpointEntry>,
+    /// Sampling, horizon and integrator.
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+    /// The controller.
+    #[serde(default)]
+    pub controller: ChainControllerSpec,
+    /// The learning phase.
+    #[serde(default)]
+    pub learning: ChainLearningSpec,
+}
+
+fn default_name() -> String {
+    "two-link arm".into()
+}
+
+/// Learning and run results of an n-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChainRun {
+    /// Learned K (n rows of 2n), when the controller learns.
+    pub k_learned: Option<Vec<Vec<f64>>>,
+    /// LQR gain of the slow subsystem linearised at the first setpoint.
+    pub k_lqr: Vec<Vec<f64>>,
+    /// ‖K − K_lqr‖_F/‖K_lqr‖_F.
+    pub gain_error: Option<f64>,
+    /// RADP diagnostics.
+    pub learning: Option<LearningSummary>,
+    /// Every RADP iterate K_k (n rows of 2n).
+    pub iterates: Vec<Vec<Vec<f64>>>,
+    /// Per-joint and per-link measures.
+    pub metrics: ChainMetrics,
+    /// The recorded run.
+    #[serde(skip)]
+    pub trajectory: ChainTrajectory,
+}
+
+/// The learning phase of an n-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChainLearnReport {
+    /// Learned K (n rows of 2n).
+    pub k_learned: Vec<Vec<f64>>,
+    /// LQR gain at the first setpoint.
+    pub k_lqr: Vec<Vec<f64>>,
+    /// Relative error.
+    pub gain_error: f64,
+    /// RADP diagnostics.
+    pub iterations: usize,
+    /// Rank of [I_xx, I_xu].
+    pub rank: usize,
+    /// Required rank.
+    pub required_rank: usize,
+    /// Condition of the last Θ_k.
+    pub condition: f64,
+    /// Every iterate.
+    pub iterates: Vec<Vec<Vec<f64>>>,
+}
+
+fn rows(k: &[f64], n: usize) -> Vec<Vec<f64>> {
+    k.chunks(2 * n).map(<[f64]>::to_vec).collect()
+}
+
+impl ChainSpec {
+    /// Number of links.
+    pub fn n(&self) -> usize {
+        self.links.len()
+    }
+
+    /// The setpoint schedule with the default filled in.
+    pub fn setpoints(&self) -> Vec<(f64, Vec<f64>)> {
+        if self.setpoint.is_empty() {
+            let theta = (0..self.n()).map(|i| [0.6, 0.4].get(i).copied().unwrap_or(0.2)).collect();
+            vec![(0.0, theta)]
+        } else {
+            self.setpoint.iter().map(|s| (s.time_s, s.theta_rad.clone())).collect()
+        }
+    }
+    /// diag(Q) in force.
+    pub fn q(&self) -> Vec<f64> {
+        self.controller.q.clone().unwrap_or_else(|| {
+            let mut q = vec![4.0; self.n()];
+            q.extend(vec![0.4; self.n()]);
+            q
+        })
+    }
+    /// diag(R) in force.
+    pub fn r(&self) -> Vec<f64> {
+        self.controller.r.clone().unwrap_or_else(|| vec![1.0; self.n()])
+    }
+    /// K_0 in force.
+    pub fn k0(&self) -> Vec<f64> {
+        self.learning.k0.clone().unwrap_or_else(|| {
+            let n = self.n();
+            let mut k = vec![0.0; 2 * n * n];
+            for i in 0..n {
+                k[i * 2 * n + i] = 1.0;
+                k[i * 2 * n + n + i] = 1.0;
+            }
+            k
+        })
+    }
+    /// The arm at t = 0.
+    pub fn arm(&self) -> ChainConfig {
+        ChainConfig { links: self.links.clone(), tip: self.tip }
+    }
+    fn integrator(&self) -> Integrator {
+        match self.simulation.integrator {
+            IntegratorKind::Rk4 => Integrator::Rk4 { substeps: self.simulation.substeps },
+            IntegratorKind::Dopri5 => Integrator::DormandPrince { rtol: self.simulation.rtol, atol: self.simulation.atol },
+        }
+    }
+
+    /// Checks every value and returns the first that is out of range, with its key path.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        let n = self.n();
+        match ChainModel::new(&self.arm()) {
+            Ok(_) => {}
+            Err(ModelError::InvalidLinkParameter { link, name, value, expected }) => {
+                return Err(SpecError::new(format!("links[{link}].{name}"), fmt_value(value), expected));
+            }
+            Err(ModelError::InvalidParameter { name, value, expected }) => {
+                return Err(SpecError::new(name.to_string(), fmt_value(value), expected));
+            }
+            Err(e) => return Err(SpecError::new("links", "an arm the model refuses", e.to_string())),
+        }
+        let sim = &self.simulation;
+        positive("simulation.horizon_s", sim.horizon_s)?;
+        positive("simulation.sample_time_s", sim.sample_time_s)?;
+        check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
+        let on_grid = |t: f64| ((t / sim.sample_time_s) - (t / sim.sample_time_s).round()).abs() <= 1e-6;
+        check("simulation.horizon_s", sim.horizon_s, on_grid(sim.horizon_s), "a whole number of sample times (simulation.sample_time_s)")?;
+        check("simulation.horizon_s", sim.horizon_s, sim.horizon_s / sim.sample_time_s <= 1e9, "at most 1e9 sample times")?;
+        if sim.record_every == 0 {
+            return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
+        }
+        if sim.substeps == 0 {
+            return Err(SpecError::new("simulation.substeps", "0", "an integer >= 1"));
+        }
+        positive("simulation.rtol", sim.rtol)?;
+        positive("simulation.atol", sim.atol)?;
+        let mut last = f64::NEG_INFINITY;
+        for (i, s) in self.setpoint.iter().enumerate() {
+            let p = format!("setpoint[{i}].time_s");
+            check(&p, s.time_s, s.time_s.is_finite() && s.time_s >= 0.0, "a finite time >= 0")?;
+            if i == 0 {
+                check(&p, s.time_s, s.time_s == 0.0, "0 for the first setpoint (the run starts on it)")?;
+            }
+            check(&p, s.time_s, s.time_s > last, &format!("a time after the previous entry's ({})", fmt_value(last)))?;
+            check(&p, s.time_s, s.time_s < sim.horizon_s, &format!("a time inside the horizon (< {})", sim.horizon_s))?;
+            check(&p, s.time_s, on_grid(s.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
+            let path = format!("setpoint[{i}].theta_rad");
+            if s.theta_rad.len() != n {
+                return Err(SpecError::new(path, format!("{} angles", s.theta_rad.len()), format!("one angle per link ({n})")));
+            }
+            for (j, v) in s.theta_rad.iter().enumerate() {
+                check(&format!("setpoint[{i}].theta_rad[{j}]"), *v, v.is_finite(), "a finite angle")?;
+            }
+            last = s.time_s;
+        }
+        let mut last = 0.0;
+        for (i, p) in self.payload.iter().enumerate() {
+            let path = format!("payload[{i}].time_s");
+            check(
+                &path,
+                p.time_s,
+                p.time_s.is_finite() && p.time_s > last,
+                &format!("a time after the previous change ({last}) and after 0"),
+            )?;
+            check(&path, p.time_s, p.time_s < sim.horizon_s, &format!("a time inside the horizon (< {})", sim.horizon_s))?;
+            check(&path, p.time_s, on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
+            non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
+            non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
+            last = p.time_s;
+        }
+        let c = &self.controller;
+        let vector = |path: &str, v: &Option<Vec<f64>>, len: usize, ok: &dyn Fn(f64) -> bool, expected: &str| -> Result<(), SpecError> {
+            if let Some(v) = v {
+                if v.len() != len {
+                    return Err(SpecError::new(path, format!("{} numbers", v.len()), format!("{len} numbers")));
+                }
+                for (i, x) in v.iter().enumerate() {
+                    check(&format!("{path}[{i}]"), *x, ok(*x), expected)?;
+                }
+            }
+            Ok(())
+        };
+        vector("controller.q", &c.q, 2 * n, &|x| x.is_finite() && x > 0.0, "a finite weight > 0")?;
+        vector("controller.r", &c.r, n, &|x| x.is_finite() && x > 0.0, "a finite weight > 0")?;
+        for (i, g) in c.pd_gains.iter().enumerate() {
+            check(&format!("controller.pd_gains[{i}]"), *g, g.is_finite() && *g > 0.0, "a finite gain > 0")?;
+        }
+        let f = &c.fast;
+        positive("controller.fast.lq_r", f.lq_r)?;
+        positive("controller.fast.torque_bound_n_m", f.torque_bound_n_m)?;
+        positive("controller.fast.boundary_width", f.boundary_width)?;
+        positive("controller.fast.k1", f.k1)?;
+        positive("controller.fast.k2", f.k2)?;
+        let l = &self.learning;
+        vector("learning.k0", &l.k0, 2 * n * n, &|x| x.is_finite(), "a finite gain")?;
+        positive("learning.duration_s", l.duration_s)?;
+        check("learning.duration_s", l.duration_s, l.duration_s <= 1e4, "at most 1e4 s of data")?;
+        positive("learning.interval_s", l.interval_s)?;
+        check("learning.interval_s", l.interval_s, l.interval_s <= l.duration_s, "an interval <= learning.duration_s")?;
+        check(
+            "learning.interval_s",
+            l.interval_s,
+            l.interval_s >= sim.sample_time_s && on_grid(l.interval_s),
+            "a whole number (>= 1) of sample times",
+        )?;
+        check("learning.rank_tolerance", l.rank_tolerance, l.rank_tolerance > 0.0 && l.rank_tolerance < 1.0, "a value in (0, 1)")?;
+        positive("learning.tolerance", l.tolerance)?;
+        if l.max_iterations == 0 {
+            return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
+        }
+        let e = &l.exploration;
+        check(
+            "learning.exploration.amplitude_n_m",
+            e.amplitude_n_m,
+            e.amplitude_n_m.is_finite() && e.amplitude_n_m >= 0.0,
+            "a finite amplitude >= 0",
+        )?;
+        positive("learning.exploration.freq_min_rad_s", e.freq_min_rad_s)?;
+        check(
+            "learning.exploration.freq_max_rad_s",
+            e.freq_max_rad_s,
+            e.freq_max_rad_s.is_finite() && e.freq_max_rad_s >= e.freq_min_rad_s,
+            "a finite frequency >= freq_min_rad_s",
+        )?;
+        if !(1..=1000).contains(&e.terms) {
+            return Err(SpecError::new("learning.exploration.terms", e.terms.to_string(), "an integer in 1..=1000"));
+        }
+        if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
+            return Err(SpecError::new(
+                "controller.fast.law",
+                format!("{:?}", c.fast.law).to_lowercase(),
+                "\"none\" on an arm whose links are all rigid",
+            ));
+        }
+        Ok(())
+    }
+
+    fn model_free_links(&self) -> bool {
+        self.links.iter().all(|l| l.rigid)
+    }
+
+    fn learning_options(&self) -> ChainLearning {
+        let n = self.n();
+        let l = &self.learning;
+        let e = &l.exploration;
+        let mut o = ChainLearning::default_for(n);
+        o.k0 = self.k0();
+        o.q = self.q();
+        o.r = self.r();
+        o.duration_s = l.duration_s;
+        o.interval_s = l.interval_s;
+        o.exploration = SumOfSines::seeded(n, e.terms, e.amplitude_n_m / e.terms as f64, e.freq_min_rad_s, e.freq_max_rad_s, e.seed);
+        o.fast = self.controller.fast.law();
+        o.radp.rank_tolerance = l.rank_tolerance;
+        o.radp.stop.tolerance = l.tolerance;
+        o.radp.stop.max_iterations = l.max_iterations;
+        o.sample_time_s = self.simulation.sample_time_s;
+        o.integrator = self.integrator();
+        o
+    }
+
+    /// The learning phase (from rest at the first setpoint, on the arm at t = 0).
+    pub fn learn(&self) -> Result<ChainLearnReport, CompositeError> {
+        self.validate()?;
+        let model = ChainModel::new(&self.arm())?;
+        let sp = self.setpoints()[0].1.clone();
+        let l = chain_learn(&model, &sp, &self.learning_options())?;
+        let n = self.n();
+        Ok(ChainLearnReport {
+            k_learned: rows(&l.k_learned, n),
+            k_lqr: rows(&l.k_lqr, n),
+            gain_error: l.relative_error,
+            iterations: l.radp.iterates.iterations(),
+            rank: l.radp.rank,
+            required_rank: l.radp.required_rank,
+            condition: l.radp.condition,
+            iterates: l
+                .radp
+                .iterates
+                .gains
+                .iter()
+                .map(|g| (0..g.nrows()).map(|i| (0..g.ncols()).map(|j| g[(i, j)]).collect()).collect())
+                .collect(),
+        })
+    }
+
+    /// Learning (when the controller learns), then the control run.
+    pub fn run(&self) -> Result<ChainRun, CompositeError> {
+        self.validate()?;
+        let n = self.n();
+        let model = ChainModel::new(&self.arm())?;
+        let setpoints = self.setpoints();
+        let k_lqr = chain_lqr_gain(&model, &setpoints[0].1, &self.q(), &self.r())?;
+        let learns = matches!(self.controller.kind, ChainKindSpec::Composite | ChainKindSpec::SlowOnly);
+        let learned = if learns { Some(self.learn()?) } else { None };
+        let gain: Vec<f64> = match self.controller.kind {
+            ChainKindSpec::Composite | ChainKindSpec::SlowOnly => learned.as_ref().map(|l| l.k_learned.concat()).unwrap_or_default(),
+            ChainKindSpec::LqrComposite => k_lqr.clone(),
+            ChainKindSpec::Pd => {
+                let mut k = vec![0.0; 2 * n * n];
+                for i in 0..n {
+                    k[i * 2 * n + i] = self.controller.pd_gains[0];
+                    k[i * 2 * n + n + i] = self.controller.pd_gains[1];
+                }
+                k
+            }
+        };
+        let fast = if self.controller.kind == ChainKindSpec::SlowOnly { ChainFastLaw::None } else { self.controller.fast.law() };
+        let control = ChainControl {
+            gain,
+            fast,
+            setpoints,
+            payloads: self.payload.iter().map(|p| (p.time_s, p.payload_kg, p.payload_inertia_kg_m2)).collect(),
+            sample_time_s: self.simulation.sample_time_s,
+            horizon_s: self.simulation.horizon_s,
+            integrator: self.integrator(),
+            record_every: self.simulation.record_every,
+        };
+        let (metrics, trajectory) = chain_run(&self.arm(), &control)?;
+        Ok(ChainRun {
+            gain_error: learned.as_ref().map(|l| l.gain_error),
+            k_learned: learned.as_ref().map(|l| l.k_learned.clone()),
+            k_lqr: rows(&k_lqr, n),
+            learning: learned.as_ref().map(|l| LearningSummary {
+                iterations: l.iterations,
+                rank: l.rank,
+                required_rank: l.required_rank,
+                condition: l.condition,
+            }),
+            iterates: learned.map(|l| l.iterates).unwrap_or_default(),
+            metrics,
+            trajectory,
+        })
+    }
+
+    /// `flexarm modes`: every link's clamped-mass modes (with its tip body) and the free
+    /// frequencies of the whole arm linearised at rest, straight (θ = 0), with free joints.
+    pub fn modes(&self) -> Result<crate::spec::ModesReport, CompositeError> {
+        self.validate()?;
+        let model = ChainModel::new(&self.arm())?;
+        let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
+        let links = (0..self.n())
+            .map(|i| {
+                let (m, j) = model.tip_body(i);
+                match model.link_model(i) {
+                    Some(lm) => {
+                        let ints = lm.integrals();
+                        crate::spec::LinkModes {
+                            frequencies_hz: lm.omegas_rad_s().into_iter().map(hz).collect(),
+                            lambda: lm.modes().iter().map(|m| m.lambda()).collect(),
+                            phi_tip: ints.phi_tip.clone(),
+                            dphi_tip: ints.dphi_tip.clone(),
+                            int_rho_phi: ints.int_rho_phi.clone(),
+                            int_rho_x_phi: ints.int_rho_x_phi.clone(),
+                            tip_body_kg: Some(m),
+                            tip_body_inertia_kg_m2: Some(j),
+                        }
+                    }
+                    None => crate::spec::LinkModes {
+                        frequencies_hz: vec![],
+                        lambda: vec![],
+                        phi_tip: vec![],
+                        dphi_tip: vec![],
+                        int_rho_phi: vec![],
+                        int_rho_x_phi: vec![],
+                        tip_body_kg: Some(m),
+                        tip_body_inertia_kg_m2: Some(j),
+                    },
+                }
+            })
+            .collect();
+        Ok(crate::spec::ModesReport {
+            links,
+            free_frequencies_hz: model.free_frequencies_hz(&vec![0.0; self.n()])?,
+            truth_free_frequencies_hz: None,
+        })
+    }
+}
