@@ -7,7 +7,7 @@ use composite::{ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, lea
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
 use flex_model::sim::{SimOptions, simulate};
-use flex_model::{ArmModel, ArmParams};
+use flex_model::{ArmModel, ArmParams, ChainConfig, ChainModel};
 use std::hint::black_box;
 
 fn flex_model_benches(c: &mut Criterion) {
@@ -18,6 +18,26 @@ fn flex_model_benches(c: &mut Criterion) {
     let opts = SimOptions { horizon_s: 10.0, sample_time_s: 1e-4, record_every: 100, ..Default::default() };
     c.bench_function("flex_model/simulate_10s_at_1e-4", |b| {
         b.iter(|| simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -(x[0] - 1.0) - 2.14 * x[3], &[0.0; 6], &opts).unwrap())
+    });
+    // De Luca & Siciliano's two-link arm, 2 + 2 modes (12 states): one evaluation of the
+    // closed-form dynamics, and 10 s under a joint PD at the 1e-4 s sample time it needs.
+    let dls = ChainModel::new(&ChainConfig::de_luca_siciliano(0.1)).unwrap();
+    let x = [0.3, -0.2, 0.01, -2e-3, 1e-3, 1e-4, 0.5, -0.4, 0.05, 0.01, -0.02, 0.003];
+    let mut dx = [0.0; 12];
+    c.bench_function("flex_model/two_link_dynamics", |b| b.iter(|| dls.dynamics(black_box(&x), black_box(&[0.3, -0.1]), &mut dx)));
+    c.bench_function("flex_model/two_link_simulate_10s_at_1e-4", |b| {
+        b.iter(|| {
+            simulate(
+                &dls,
+                &mut |_t: f64, x: &[f64], u: &mut [f64]| {
+                    u[0] = -(x[0] - 0.6) - x[6];
+                    u[1] = -(x[1] - 0.4) - x[7];
+                },
+                &[0.0; 12],
+                &opts,
+            )
+            .unwrap()
+        })
     });
 }
 

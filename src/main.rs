@@ -4,7 +4,7 @@
 //! scenario-file error (`FILE:LINE:COLUMN: key.path: found …, expected …`).
 #![allow(clippy::print_stdout)] // a command-line tool: its results go to stdout
 
-use composite::chain_spec::{ChainKindSpec, ChainRun, ChainSpec};
+use composite::chain_spec::{ChainRun, ChainSpec};
 use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
 use flexarm::plot::{self, Figure, Series};
 use flexarm::report;
@@ -311,27 +311,7 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
     let r = spec.run().map_err(|e| Failure::Run(e.to_string()))?;
     let summary = report::chain_summary(spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
-    let gain = r.k_learned.clone().unwrap_or_else(|| match spec.controller.kind {
-        ChainKindSpec::LqrComposite => r.k_lqr.clone(),
-        _ => {
-            let n = spec.n();
-            (0..n)
-                .map(|i| {
-                    (0..2 * n)
-                        .map(|j| {
-                            if j == i {
-                                spec.controller.pd_gains[0]
-                            } else if j == n + i {
-                                spec.controller.pd_gains[1]
-                            } else {
-                                0.0
-                            }
-                        })
-                        .collect()
-                })
-                .collect()
-        }
-    });
+    let gain = report::chain_gain_in_force(spec, &r);
     let cols = report::chain_trajectory_columns(&r, spec, &gain);
     write_file(&out.join("trajectory.csv"), &report::columns_csv(&cols).map_err(Failure::Run)?)?;
     chain_plots(&out, spec, &r).map_err(Failure::Run)?;

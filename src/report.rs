@@ -112,6 +112,31 @@ pub fn chain_trajectory_columns(r: &ChainRun, spec: &ChainSpec, gain: &[Vec<f64>
     cols
 }
 
+/// The slow gain an n-link run used (n rows of 2n): learned, LQR, or the per-joint PD gains.
+pub fn chain_gain_in_force(spec: &ChainSpec, r: &ChainRun) -> Vec<Vec<f64>> {
+    use composite::chain_spec::ChainKindSpec;
+    let n = spec.n();
+    match (&r.k_learned, spec.controller.kind) {
+        (Some(k), _) => k.clone(),
+        (None, ChainKindSpec::LqrComposite) => r.k_lqr.clone(),
+        _ => (0..n)
+            .map(|i| {
+                (0..2 * n)
+                    .map(|j| {
+                        if j == i {
+                            spec.controller.pd_gains[0]
+                        } else if j == n + i {
+                            spec.controller.pd_gains[1]
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
 /// Any set of named columns as CSV.
 pub fn columns_csv(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, String> {
     let mut w = csv::Writer::from_writer(vec![]);

@@ -466,3 +466,70 @@ fn imperfect_plants_limit_the_torque_and_refuse_a_broken_learning_phase() {
     let err = composite::relative_gain_error(l.k_learned, exact);
     assert!(err < 2e-3, "learned {:?} vs the CARE with friction {exact:?}: {err}", l.k_learned);
 }
+
+#[test]
+fn two_link_scenarios_through_the_binary() {
+    let dir = temp_dir("two-link");
+    let file = root().join("scenarios/two_link_dls.toml");
+    // modes: two links, DLS's link-2 clamped frequencies (printed 2.18 and 15.91 Hz), link 1
+    // with its tip body, and the four free frequencies of the whole arm (at θ = 0).
+    let out = flexarm(&["modes", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let links = v["links"].as_array().unwrap();
+    assert_eq!(links.len(), 2);
+    let f2: Vec<f64> = links[1]["frequencies_hz"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert!((f2[0] - 2.18).abs() < 0.005 && (f2[1] - 15.91).abs() < 0.005, "{f2:?}");
+    assert!((links[0]["tip_body_kg"].as_f64().unwrap() - 1.2).abs() < 1e-12);
+    assert_eq!(v["free_frequencies_hz"].as_array().unwrap().len(), 4);
+    // check round-trips; run writes the n-link header.
+    let checked = flexarm(&["check", file.to_str().unwrap()]);
+    assert!(checked.status.success());
+    let again = dir.join("checked.toml");
+    std::fs::write(&again, &checked.stdout).unwrap();
+    let twice = flexarm(&["check", again.to_str().unwrap()]);
+    assert_eq!(twice.stdout, checked.stdout);
+    let short = dir.join("short.toml");
+    let text = std::fs::read_to_string(&file).unwrap().replace("horizon_s = 10.0", "horizon_s = 1.0");
+    std::fs::write(&short, text).unwrap();
+    let run_dir = dir.join("run");
+    let r = flexarm(&["run", short.to_str().unwrap(), "--out", run_dir.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let csv = std::fs::read_to_string(run_dir.join("trajectory.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("t_s,theta1_rad,theta2_rad,theta1_d_rad,theta2_d_rad,q1_1,q1_2,q2_1,q2_2,tip1_m,tip2_m"), "{header}");
+    let width = header.split(',').count();
+    assert!(csv.lines().all(|l| l.split(',').count() == width));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["k_learned"].as_array().unwrap().len(), 2);
+    assert!(summary["gain_error"].as_f64().unwrap() < 0.02);
+    // learn prints the 2 × 4 gain and 18 as the required rank.
+    let l = flexarm(&["learn", short.to_str().unwrap()]);
+    let lv: serde_json::Value = serde_json::from_slice(&l.stdout).unwrap();
+    assert_eq!(lv["required_rank"], 18);
+}
+
+#[test]
+fn bad_two_link_files_are_located_errors() {
+    let dir = temp_dir("two-link-bad");
+    let cases: [(&str, &str, &str); 8] = [
+        ("links = []\n", "links", "between 1 and 6 links"),
+        ("[[links]]\n[[links]]\nn_modes = 0\n", "links[1].n_modes", "1..=20 modes on a flexible link"),
+        ("[[links]]\nrigid = true\nn_modes = 2\n", "links[0].n_modes", "rigid = true"),
+        ("[[links]]\nlength_m = -0.5\n", "links[0].length_m", "> 0"),
+        ("[[links]]\n[[links]]\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = [0.1]\n", "setpoint[0].theta_rad", "one angle per link (2)"),
+        ("[[links]]\n[tip]\npayload_kg = -1.0\n", "tip.payload_kg", ">= 0"),
+        ("[[links]]\n[controller]\nq = [1.0, 2.0, 3.0]\n", "controller.q", "2 numbers"),
+        ("[[links]]\n[arm]\nlength_m = 1.0\n", "arm", "n-link scenario"),
+    ];
+    for (i, (text, path, expected)) in cases.iter().enumerate() {
+        let f = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let out = flexarm(&["check", f.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(&format!(": {path}: ")) && err.contains(expected), "{text}: {err}");
+        // FILE:LINE:COLUMN
+        assert!(err.starts_with(&format!("{}:", f.display())), "{err}");
+    }
+}

@@ -330,3 +330,92 @@ fn tikhonov_error_of_two_links_falls_as_epsilon() {
     // over the last three 0.93); 1 within 0.15 separates O(ε) from O(√ε) (0.5) and O(ε²) (2).
     assert!((slope - 1.0).abs() < 0.15, "slope {slope}");
 }
+
+/// The shipped two-link scenario with payload `p` (J_p = 5e-3·p, as `cargo xtask figures`).
+fn dls_spec(p: f64) -> composite::chain_spec::ChainSpec {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/two_link_dls.toml")).unwrap();
+    match flexarm::scenario_file::parse_any("two_link_dls.toml", &text).unwrap() {
+        flexarm::scenario_file::AnyScenario::Chain(s) => {
+            let mut s = *s;
+            s.tip.payload_kg = p;
+            s.tip.payload_inertia_kg_m2 = 5e-3 * p;
+            s
+        }
+        flexarm::scenario_file::AnyScenario::One(_) => panic!("not a chain scenario"),
+    }
+}
+
+#[test]
+fn two_link_radp_learns_the_lqr_gain_at_every_payload() {
+    // 4 states, 2 inputs: 10 + 8 = 18 unknowns, learned from the full flexible arm's data.
+    for (p, measured) in [(0.0, 7.9e-4), (0.1, 1.17e-3), (0.2, 2.30e-3)] {
+        let l = dls_spec(p).learn().unwrap();
+        assert_eq!((l.rank, l.required_rank), (18, 18));
+        // Issue 15's bound is 2 %; measured 0.08-0.23 % (seeded exploration, exact integrals):
+        // held to twice the measured value so that a regression shows.
+        assert!(l.gain_error < 2.0 * measured, "m_p {p}: gain error {:.3e} (measured {measured:.2e})", l.gain_error);
+    }
+}
+
+#[test]
+fn two_link_composite_settles_and_damps_the_links_without_fast_control_it_does_not() {
+    let spec = dls_spec(0.1);
+    let r = spec.run().unwrap();
+    let m = &r.metrics;
+    // Measured at 0.1 kg (docs/figures/two_link.md): settling 2.83 / 2.37 s, vibration below
+    // 1 % of its peak after 2.69 / 3.00 s (link 2 exactly at the 3 s target of issue 15; the
+    // 0 and 0.2 kg arms miss it on link 2, see docs/two_link.md). 0.05 s is 50 recorded samples.
+    for i in 0..2 {
+        assert!(m.settling_time_s[i] < 2.9, "joint {i}: settling {:?}", m.settling_time_s);
+        assert!(m.vibration_decay_time_s[i] < 3.05, "link {i}: vibration decay {:?}", m.vibration_decay_time_s);
+        assert!(m.overshoot_percent[i] < 3.0, "joint {i}: overshoot {:?}", m.overshoot_percent);
+    }
+    let mut slow_only = spec.clone();
+    slow_only.controller.kind = composite::chain_spec::ChainKindSpec::SlowOnly;
+    let s = slow_only.run().unwrap();
+    // Without τ^f no mode is damped: the vibration is still above 1 % at the horizon, and the
+    // overshoot is tens of percent (measured 41 / 127 %).
+    for i in 0..2 {
+        assert!(s.metrics.vibration_decay_time_s[i] >= spec.simulation.horizon_s - 0.01, "{:?}", s.metrics.vibration_decay_time_s);
+        assert!(s.metrics.overshoot_percent[i] > 20.0, "{:?}", s.metrics.overshoot_percent);
+    }
+}
+
+#[test]
+fn linear_closed_loop_spectrum_is_stable_with_the_fast_law_and_marginal_without() {
+    use composite::chain::{ChainController, ChainFastLaw, chain_linear_closed_loop, chain_lqr_gain};
+    let model = dls();
+    let sp = [0.6, 0.4];
+    let k = chain_lqr_gain(&model, &sp, &[4.0, 4.0, 0.4, 0.4], &[1.0, 1.0]).unwrap();
+    let spectrum = |law| {
+        let c = ChainController::new(&model, &k, law, &sp, None).unwrap();
+        chain_linear_closed_loop(&model, &c).unwrap().complex_eigenvalues().iter().map(|z| z.re).collect::<Vec<_>>()
+    };
+    // Without τ^f the flexible modes decouple from the ψ-loop exactly (their Re λ = 0 up to
+    // round-off of the 12×12 eigensolver, ~1e-12 of |λ| ≤ 184): ψ is the rigid-body coordinate.
+    let none = spectrum(ChainFastLaw::None);
+    assert!(none.iter().all(|re| *re < 1e-9), "{none:?}");
+    assert_eq!(none.iter().filter(|re| re.abs() < 1e-9).count(), 8, "{none:?}");
+    // With the default fast law every eigenvalue is in the open left half-plane (measured
+    // max Re λ = −0.03, the weakly controllable 101 rad/s mode).
+    let fast = spectrum(ChainFastLaw::DEFAULT);
+    let max = fast.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(max < -0.01, "max Re λ = {max}");
+}
+
+#[test]
+fn two_link_controller_refuses_bad_shapes() {
+    use composite::chain::{ChainController, ChainFastLaw};
+    let model = dls();
+    assert!(ChainController::new(&model, &[1.0; 4], ChainFastLaw::DEFAULT, &[0.0, 0.0], None).is_err());
+    assert!(ChainController::new(&model, &[1.0; 8], ChainFastLaw::DEFAULT, &[0.0], None).is_err());
+    assert!(ChainController::new(&model, &[f64::NAN; 8], ChainFastLaw::DEFAULT, &[0.0, 0.0], None).is_err());
+    let mut c = ChainController::new(&model, &[1.0; 8], ChainFastLaw::DEFAULT, &[0.0, 0.0], None).unwrap();
+    let mut u = [0.0; 2];
+    assert!(c.evaluate(0.0, &[0.0; 5], &mut u).is_err());
+    assert!(c.evaluate(0.0, &[0.0; 12], &mut [0.0; 3]).is_err());
+    assert!(matches!(
+        ChainController::new(&model, &[1.0; 8], ChainFastLaw::Lq { r: -1.0 }, &[0.0, 0.0], None),
+        Err(composite::CompositeError::InvalidParameter { .. })
+    ));
+}

@@ -6,8 +6,9 @@
 //! numbers (which pickle). Every error is a `flexarm.FlexarmError` (a `ValueError`) carrying
 //! the typed error's message.
 
-use composite::spec::{ScenarioSpec, learn_scenario, modes as spec_modes, run_scenario};
+use composite::spec::{learn_scenario, modes as spec_modes, run_scenario};
 use faer::Mat;
+use flexarm::scenario_file::AnyScenario;
 use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -181,22 +182,14 @@ fn radp<'py>(
     Ok(d)
 }
 
-/// A scenario from TOML text (`file` names it in messages) or from JSON (a dict's dump).
-fn spec_from(text: &str, file: &str, is_json: bool) -> PyResult<ScenarioSpec> {
+/// A scenario of either kind (one link, or `[[links]]`) from TOML text or a dict's JSON dump.
+fn any_from(text: &str, file: &str, is_json: bool) -> PyResult<AnyScenario> {
     if is_json {
         let v: serde_json::Value = serde_json::from_str(text).map_err(err)?;
-        dict_spec(v)
+        flexarm::scenario_file::parse_any("<dict>", &toml_text(&v)?).map_err(err)
     } else {
-        flexarm::scenario_file::parse_scenario(file, text).map_err(err)
+        flexarm::scenario_file::parse_any(file, text).map_err(err)
     }
-}
-
-/// A dict (as JSON) into a spec.
-fn dict_spec(v: serde_json::Value) -> PyResult<ScenarioSpec> {
-    // Through TOML so that a dict obeys exactly the file's rules (types, unknown keys), and
-    // its errors name the key path.
-    let text = toml_text(&v)?;
-    flexarm::scenario_file::parse_scenario("<dict>", &text).map_err(err)
 }
 
 fn toml_text(v: &serde_json::Value) -> PyResult<String> {
@@ -236,24 +229,36 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
 #[pyfunction]
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn check<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
-    let spec = spec_from(text, file, is_json)?;
-    json_to_py(py, &serde_json::to_value(&spec).map_err(err)?)
+    let v = match any_from(text, file, is_json)? {
+        AnyScenario::One(spec) => serde_json::to_value(&spec).map_err(err)?,
+        AnyScenario::Chain(spec) => {
+            let text = flexarm::scenario_file::chain_to_toml(&spec).map_err(err)?;
+            let t: toml::Value = toml::from_str(&text).map_err(err)?;
+            serde_json::to_value(t).map_err(err)?
+        }
+    };
+    json_to_py(py, &v)
 }
 
 /// The resolved scenario as TOML text.
 #[pyfunction]
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn check_toml(text: &str, file: &str, is_json: bool) -> PyResult<String> {
-    let spec = spec_from(text, file, is_json)?;
-    flexarm::scenario_file::to_toml(&spec).map_err(err)
+    match any_from(text, file, is_json)? {
+        AnyScenario::One(spec) => flexarm::scenario_file::to_toml(&spec).map_err(err),
+        AnyScenario::Chain(spec) => flexarm::scenario_file::chain_to_toml(&spec).map_err(err),
+    }
 }
 
 /// `flexarm modes`.
 #[pyfunction]
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn modes<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
-    let spec = spec_from(text, file, is_json)?;
-    let m = py.detach(|| spec_modes(&spec, spec.truth.n_modes.is_some())).map_err(err)?;
+    let m = match any_from(text, file, is_json)? {
+        AnyScenario::One(spec) => py.detach(|| spec_modes(&spec, spec.truth.n_modes.is_some())),
+        AnyScenario::Chain(spec) => py.detach(|| spec.modes()),
+    }
+    .map_err(err)?;
     json_to_py(py, &serde_json::to_value(&m).map_err(err)?)
 }
 
@@ -261,16 +266,36 @@ fn modes<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResul
 #[pyfunction]
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn learn<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
-    let spec = spec_from(text, file, is_json)?;
-    let l = py.detach(|| learn_scenario(&spec)).map_err(err)?;
-    json_to_py(py, &flexarm::report::learn_json(&spec, &l))
+    match any_from(text, file, is_json)? {
+        AnyScenario::One(spec) => {
+            let l = py.detach(|| learn_scenario(&spec)).map_err(err)?;
+            json_to_py(py, &flexarm::report::learn_json(&spec, &l))
+        }
+        AnyScenario::Chain(spec) => {
+            let l = py.detach(|| spec.learn()).map_err(err)?;
+            json_to_py(py, &serde_json::to_value(&l).map_err(err)?)
+        }
+    }
 }
 
 /// `flexarm run`: the summary dict with the trajectory's columns as numpy arrays.
 #[pyfunction]
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn run<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
-    let spec = spec_from(text, file, is_json)?;
+    let spec = match any_from(text, file, is_json)? {
+        AnyScenario::One(spec) => spec,
+        AnyScenario::Chain(spec) => {
+            let r = py.detach(|| spec.run()).map_err(err)?;
+            let out = json_to_py(py, &flexarm::report::chain_summary(&spec, &r))?;
+            let traj = PyDict::new(py);
+            let gain = flexarm::report::chain_gain_in_force(&spec, &r);
+            for (name, col) in flexarm::report::chain_trajectory_columns(&r, &spec, &gain) {
+                traj.set_item(name, vec_np(py, &col))?;
+            }
+            out.set_item("trajectory", traj)?;
+            return Ok(out);
+        }
+    };
     let r = py.detach(|| run_scenario(&spec)).map_err(err)?;
     let out = json_to_py(py, &flexarm::report::run_summary(&spec, &r))?;
     let traj = PyDict::new(py);

@@ -282,3 +282,22 @@ def test_results_are_numpy_arrays():
     m = flexarm.modes(QUICK)
     assert isinstance(m["free_frequencies_hz"], np.ndarray)
     assert isinstance(m["links"][0]["phi_tip"], np.ndarray)
+
+
+def test_two_link_scenario_from_python():
+    """A [[links]] scenario goes through modes, check, learn and run like a one-link one."""
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "scenarios" / "two_link_dls.toml"
+    m = flexarm.modes(path)
+    assert len(m["links"]) == 2
+    # DLS's printed link-2 frequencies, 2.18 and 15.91 Hz.
+    assert abs(m["links"][1]["frequencies_hz"][0] - 2.18) < 0.005
+    assert abs(m["links"][1]["frequencies_hz"][1] - 15.91) < 0.005
+    text = path.read_text().replace("horizon_s = 10.0", "horizon_s = 1.0")
+    r = flexarm.run(text)
+    assert len(r["k_learned"]) == 2 and len(r["k_learned"][0]) == 4
+    assert r["gain_error"] < 0.02
+    assert r["trajectory"]["theta2_rad"].shape == r["trajectory"]["t_s"].shape
+    with pytest.raises(flexarm.FlexarmError, match=r"links\[1\]\.n_modes"):
+        flexarm.check({"links": [{}, {"n_modes": 0}]})

@@ -283,8 +283,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     // Two heat maps (SVG, and PNG with the data files; no CSV of their own) and the sweep CSV.
     files += 2 * per.min(2) + 1;
 
+    let (two_files, two_link) = two_link::figures(out, quick)?;
+    files += two_files;
+
     let summary = json!({
         "quick": quick,
+        "two_link": two_link,
         "table1": table1,
         "runs": runs_json,
         "literal_law": literal,
@@ -667,6 +671,7 @@ fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, St
 
 #[cfg(test)]
 mod svg_check;
+pub mod two_link;
 
 #[cfg(test)]
 mod tests {

@@ -467,7 +467,8 @@ impl ChainSpec {
         self.links.iter().all(|l| l.rigid)
     }
 
-    fn learning_options(&self) -> ChainLearning {
+    /// The learning options this scenario resolves to.
+    pub fn learning_options(&self) -> ChainLearning {
         let n = self.n();
         let l = &self.learning;
         let e = &l.exploration;
