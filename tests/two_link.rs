@@ -96,7 +96,7 @@ fn dls_link1_modes_equal_a_one_link_arm_with_dls_tip_body() {
     assert_eq!(link1.omegas_rad_s(), one.omegas_rad_s());
     assert_eq!(a.phi_tip, b.phi_tip);
     assert_eq!(a.int_rho_x_phi, b.int_rho_x_phi);
-    println!(
+    eprintln!(
         "DLS link 1 (tip body {m:.6} kg, {j:.6} kg m²): f = {:?} Hz, phi_tip = {:?}, dphi_tip = {:?}, int_rho_phi = {:?}, int_rho_x_phi = {:?}",
         link1.omegas_rad_s().iter().map(hz).collect::<Vec<_>>(),
         a.phi_tip,
@@ -216,7 +216,7 @@ fn energy_is_conserved_for_two_and_three_links() {
         let traj = simulate(&model, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u.copy_from_slice(&zero), &x0, &opts).unwrap();
         let e0 = energy(&model, &x0);
         let drift = (0..traj.len()).map(|k| (energy(&model, traj.state(k)) - e0).abs() / e0).fold(0.0, f64::max);
-        println!("{name}: energy {e0:.6e} J, largest relative drift over 10 s {drift:.2e}");
+        eprintln!("{name}: energy {e0:.6e} J, largest relative drift over 10 s {drift:.2e}");
         // DESIGN target 1e-8. RK4 at 2.5e-5 s (ωh ≈ 0.01 for the stiffest mode, ~60 Hz on link 3):
         // measured 8.3e-14 (2 links) and 2.6e-13 (3 links); at 2.5e-4 s the 3-link arm drifted 1e-3.
         assert!(drift < 1e-8, "{name}: drift {drift:e}");
@@ -245,7 +245,7 @@ fn free_frequencies_fall_with_the_number_of_modes_and_bound_the_converged_ones()
         }
         previous = Some(f);
     }
-    println!("DLS free frequencies at θ = [0, 0.4] (10 modes per link): {:?} Hz", &reference[..4]);
+    eprintln!("DLS free frequencies at θ = [0, 0.4] (10 modes per link): {:?} Hz", &reference[..4]);
 }
 
 #[test]
@@ -290,7 +290,7 @@ fn decomposition_of_two_links_schur_identity_and_fast_spectrum() {
     let direct = model.rigid_mass_matrix(&theta).unwrap().try_inverse().unwrap();
     // Measured 2.4e-12: the Schur route inverts M, then H_δδ again (each κ ≈ 1e2-1e3); 1e-10.
     let gap = (&schur - &direct).amax() / direct.amax();
-    println!("Schur identity: relative gap {gap:.2e}");
+    eprintln!("Schur identity: relative gap {gap:.2e}");
     assert!(gap < 1e-10, "{schur} vs {direct}");
     let (_, bs) = dec.slow();
     assert!((bs.view((n, 0), (n, n)).into_owned() - &direct).amax() < 1e-12 * direct.amax());
@@ -309,7 +309,7 @@ fn decomposition_of_two_links_schur_identity_and_fast_spectrum() {
         // Two eigensolvers (nalgebra's Schur on a non-symmetric 8×8, symmetric QR): 1e-9 relative.
         assert!((a - b).abs() < 1e-9 * b, "fast {a} Hz vs free {b} Hz");
     }
-    println!("DLS at θ = {theta:?}: ε = {:.5} s², fast-subsystem frequencies {fast_hz:?} Hz", dec.epsilon());
+    eprintln!("DLS at θ = {theta:?}: ε = {:.5} s², fast-subsystem frequencies {fast_hz:?} Hz", dec.epsilon());
     // Shapes are errors.
     assert!(ChainDecomposition::new(&model, &[0.0]).is_err());
     let mut out = [0.0; 4];
@@ -325,7 +325,7 @@ fn tikhonov_error_of_two_links_falls_as_epsilon() {
     let eps: Vec<f64> = pts.iter().map(|p| p.epsilon).collect();
     let err: Vec<f64> = pts.iter().map(|p| p.max_theta_error).collect();
     let slope = sp_decompose::chain::loglog_slope_of(&eps, &err).unwrap();
-    println!("two-link Tikhonov: ε {eps:?}, max|θ − θ^s| {err:?}, slope {slope:.3}");
+    eprintln!("two-link Tikhonov: ε {eps:?}, max|θ − θ^s| {err:?}, slope {slope:.3}");
     // O(ε) convergence: measured slope 0.89 (the first point, ε = 0.028, is not yet asymptotic;
     // over the last three 0.93); 1 within 0.15 separates O(ε) from O(√ε) (0.5) and O(ε²) (2).
     assert!((slope - 1.0).abs() < 0.15, "slope {slope}");
@@ -348,10 +348,10 @@ fn dls_spec(p: f64) -> composite::chain_spec::ChainSpec {
 #[test]
 fn two_link_radp_learns_the_lqr_gain_at_every_payload() {
     // 4 states, 2 inputs: 10 + 8 = 18 unknowns, learned from the full flexible arm's data.
-    for (p, measured) in [(0.0, 7.9e-4), (0.1, 1.17e-3), (0.2, 2.30e-3)] {
+    for (p, measured) in [(0.0, 5.8e-4), (0.1, 1.69e-3), (0.2, 9.3e-4)] {
         let l = dls_spec(p).learn().unwrap();
         assert_eq!((l.rank, l.required_rank), (18, 18));
-        // Issue 15's bound is 2 %; measured 0.08-0.23 % (seeded exploration, exact integrals):
+        // Issue 15's bound is 2 %; measured 0.06-0.17 % (seeded exploration, exact integrals):
         // held to twice the measured value so that a regression shows.
         assert!(l.gain_error < 2.0 * measured, "m_p {p}: gain error {:.3e} (measured {measured:.2e})", l.gain_error);
     }
@@ -362,13 +362,14 @@ fn two_link_composite_settles_and_damps_the_links_without_fast_control_it_does_n
     let spec = dls_spec(0.1);
     let r = spec.run().unwrap();
     let m = &r.metrics;
-    // Measured at 0.1 kg (docs/figures/two_link.md): settling 2.83 / 2.37 s, vibration below
-    // 1 % of its peak after 2.69 / 3.00 s (link 2 exactly at the 3 s target of issue 15; the
-    // 0 and 0.2 kg arms miss it on link 2, see docs/two_link.md). 0.05 s is 50 recorded samples.
+    // Measured at DLS's 0.1 kg (docs/figures/two_link.md): settling 2.76 / 2.38 s, vibration
+    // below 1 % of its peak after 2.65 / 2.55 s, overshoot 2.7 / 0.5 %: issue 15's 3 s target
+    // (the 0 and 0.2 kg arms miss it on link 2, see docs/two_link.md). Bounds 0.15 s (150
+    // recorded samples) above the measured values.
     for i in 0..2 {
-        assert!(m.settling_time_s[i] < 2.9, "joint {i}: settling {:?}", m.settling_time_s);
-        assert!(m.vibration_decay_time_s[i] < 3.05, "link {i}: vibration decay {:?}", m.vibration_decay_time_s);
-        assert!(m.overshoot_percent[i] < 3.0, "joint {i}: overshoot {:?}", m.overshoot_percent);
+        assert!(m.settling_time_s[i] < 2.95, "joint {i}: settling {:?}", m.settling_time_s);
+        assert!(m.vibration_decay_time_s[i] < 2.85, "link {i}: vibration decay {:?}", m.vibration_decay_time_s);
+        assert!(m.overshoot_percent[i] < 3.5, "joint {i}: overshoot {:?}", m.overshoot_percent);
     }
     let mut slow_only = spec.clone();
     slow_only.controller.kind = composite::chain_spec::ChainKindSpec::SlowOnly;
@@ -400,6 +401,7 @@ fn linear_closed_loop_spectrum_is_stable_with_the_fast_law_and_marginal_without(
     // max Re λ = −0.03, the weakly controllable 101 rad/s mode).
     let fast = spectrum(ChainFastLaw::DEFAULT);
     let max = fast.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    eprintln!("linear closed loop with the default fast law: max Re λ = {max:.4}");
     assert!(max < -0.01, "max Re λ = {max}");
 }
 

@@ -60,7 +60,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
          Scenario `scenarios/two_link_dls.toml`: both links L = 0.5 m, ρ = 0.2 kg/m, EI = 1 N m², two clamped-mass modes each, \
          J_h = 0.1 kg m², m_h2 = 1 kg; payload m_p with J_p = 5e-3·m_p; step θ_d = [0, 0] → [0.6, 0.4] rad at 0 s; \
          Q = diag(4, 4, 0.4, 0.4), R = I on x^s = [ψ − θ_d, ψ̇] (ψ the rigid-body coordinates, `docs/two_link.md`); \
-         fast law: sliding mode per channel on the LQ surface (R_f = 0.1, k = Φ = 1 N m). Sample time 1e-4 s, RK4.\n\n",
+         fast law: sliding mode per channel on the LQ surface (R_f = 0.15, k = 1 N m, Φ = 0.7 N m). Sample time 1e-4 s, RK4.\n\n",
     );
     // Table 2.
     let _ = writeln!(md, "## Table 2: learned vs LQR gain of the linearised slow subsystem\n");
@@ -117,7 +117,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
     let mut runs_json = vec![];
     let mut fig_runs: Vec<(String, ChainTrajectory)> = vec![];
     let pair = |v: &[f64], d: usize| {
-        format!("{}", v.iter().map(|x| if x.is_nan() { "—".to_string() } else { format!("{x:.*}", d) }).collect::<Vec<_>>().join(" / "))
+        v.iter().map(|x| if x.is_nan() { "—".to_string() } else { format!("{x:.*}", d) }).collect::<Vec<_>>().join(" / ")
     };
     for (p, l) in &learned {
         let spec = dls(*p)?;

@@ -71,7 +71,7 @@ pub struct CareSolution {
 /// Method: the matrix sign function of the Hamiltonian H = [A, −G; −Q, −Aᵀ] by the Newton
 /// iteration with determinant scaling (Roberts 1980, Byers 1987; only LU is needed), the stable
 /// invariant subspace from W = sign(H) by column-pivoted QR least squares, then Newton-Kleinman
-/// refinement steps (each one [`lyap`]) while they reduce the residual. Up to order 32 the
+/// refinement steps (each one [`lyap`](crate::lyap())) while they reduce the residual. Up to order 32 the
 /// inverses, products, the subspace least squares and the closed-loop eigenvalues use small
 /// unblocked kernels (LAPACK's and EISPACK's algorithms), faer beyond.
 ///

@@ -55,9 +55,11 @@ pub enum ChainFastLaw {
 }
 
 impl ChainFastLaw {
-    /// The default: the sat reaching law on the R_f = 0.1 surface, k = Φ = 1 N m. Chosen on
-    /// DLS's arm by the linear closed-loop spectrum at [0.6, 0.4] rad (see `docs/two_link.md`).
-    pub const DEFAULT: ChainFastLaw = ChainFastLaw::Reaching { r: 0.1, torque_bound_n_m: 1.0, boundary_width: 1.0, switching: 0 };
+    /// The default: the sat reaching law on the R_f = 0.15 surface, k = 1 N m, Φ = 0.7 N m.
+    /// Chosen on DLS's arm (0.1 kg) by the step response to [0.6, 0.4] rad among R_f ∈ {0.05,
+    /// 0.1, 0.15, 0.2} × Φ ∈ {0.5, 0.7, 1} (`docs/two_link.md`): the only setting with both
+    /// links' vibration below 1 % within 3 s and settling within 3 s with margin at 0.1 kg.
+    pub const DEFAULT: ChainFastLaw = ChainFastLaw::Reaching { r: 0.15, torque_bound_n_m: 1.0, boundary_width: 0.7, switching: 0 };
 }
 
 #[derive(Debug, Clone)]

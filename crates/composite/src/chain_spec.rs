@@ -92,9 +92,9 @@ impl Default for ChainFastSpec {
         Self {
             law: ChainFastKind::Reaching,
             switching: SwitchingKind::Sat,
-            lq_r: 0.1,
+            lq_r: 0.15,
             torque_bound_n_m: 1.0,
-            boundary_width: 1.0,
+            boundary_width: 0.7,
             k1: 1.0,
             k2: 1.0,
         }

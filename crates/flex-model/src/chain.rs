@@ -515,12 +515,14 @@ impl ChainModel {
     /// The closed-form M(q) (row-major, when asked) and h(q, q̇) (module docs). The inertia
     /// forces of each body are ∫(∂p/∂q)ᵀp̈ dm with p̈ = J q̈ + b(q, q̇); per link, in its base
     /// frame with A = Rᵀr̈ and c = [ρL²/2, ∫ρw]:
-    /// f_r = mA + α̈Sc − α̇²c − 2α̇[∫ρẇ, 0] + e₂∫ρẅ, f_α = (Sc)ᵀA + α̈(ρL³/3 + δᵀM_bδ)
-    /// + 2α̇δᵀM_bδ̇ + ∫ρξẅ, f_δ = ∫ρφ A_y + α̈∫ρξφ − α̇²M_bδ + M_bδ̈ (M_b = ∫ρφφᵀ, S the
-    /// quarter turn); point bodies (hubs, payload) add mJ_rᵀr̈ and Jα̈.
+    ///
+    /// - f_r = mA + α̈Sc − α̇²c − 2α̇[∫ρẇ, 0] + e₂∫ρẅ,
+    /// - f_α = (Sc)ᵀA + α̈(ρL³/3 + δᵀM_bδ) + 2α̇δᵀM_bδ̇ + ∫ρξẅ,
+    /// - f_δ = ∫ρφ A_y + α̈∫ρξφ − α̇²M_bδ + M_bδ̈,
+    ///
+    /// with M_b = ∫ρφφᵀ and S the quarter turn; point bodies (hubs, payload) add mJ_rᵀr̈ and Jα̈.
     fn assemble(&self, q: &[f64], qd: &[f64], mut mass: Option<&mut [f64]>, h: &mut [f64]) {
         let nc = self.n_coords;
-        let n = self.links.len();
         if let Some(m) = mass.as_deref_mut() {
             m.fill(0.0);
         }
@@ -614,11 +616,9 @@ impl ChainModel {
             }
             alpha += dot(&l.dphi_tip, d);
             alpha_d += dot(&l.dphi_tip, dd);
-            let _ = i;
         }
         let tip = self.config.tip;
-        point_body(tip.payload_kg, tip.payload_inertia_kg_m2, &jx[..nc], &jy[..nc], &ja[..nc], bx, by, mass.as_deref_mut(), h);
-        let _ = n;
+        point_body(tip.payload_kg, tip.payload_inertia_kg_m2, &jx[..nc], &jy[..nc], &ja[..nc], bx, by, mass, h);
     }
 }
 

@@ -1,5 +1,5 @@
 //! Multi-input sliding mode: S = Gx with G m × n, GB m × m invertible (checked by its singular
-//! values), and the vector laws of [`crate::laws`] applied per channel (the n-link arm, DESIGN.md §12).
+//! values), and the vector laws of the single-input laws applied per channel (the n-link arm, DESIGN.md §12).
 //!
 //! - [`MultiReachingLaw`]: u = −(GB)⁻¹ k ∘ sw(S) (the corrected reaching law per channel: on
 //!   S = 0 it vanishes, inside a boundary layer it is the linear feedback −(GB)⁻¹(k/Φ)S).
