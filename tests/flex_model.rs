@@ -177,7 +177,7 @@ fn free_hub_model_frequencies(m: &ArmModel) -> Vec<f64> {
 /// Total displacement Y = a cosh λξ + b sinh λξ + c cos λξ + d sin λξ with
 /// Y(0) = 0, hub balance EIY''(0) = −J_hω²Y'(0), tip moment EIY''(L) = J_pω²Y'(L),
 /// tip shear EIY'''(L) = −m_pω²Y(L); h = J_h/(ρL³). Derived here independently of the model.
-fn exact_free_hub_frequencies(cfg: &ArmConfig, count: usize) -> Vec<f64> {
+pub(crate) fn exact_free_hub_frequencies(cfg: &ArmConfig, count: usize) -> Vec<f64> {
     let (l, rho, ei) = (cfg.length_m, cfg.density_kg_per_m, cfg.flexural_rigidity_n_m2);
     let h = cfg.hub_inertia_kg_m2 / (rho * l.powi(3));
     let mu = cfg.payload_kg / (rho * l);

@@ -13,6 +13,7 @@ mod adp;
 mod cli;
 mod common;
 mod composite;
+mod fe_beam;
 mod flex_model;
 mod smc;
 mod sp_decompose;

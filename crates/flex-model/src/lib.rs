@@ -26,6 +26,7 @@
 
 pub mod chain;
 mod error;
+pub mod fe;
 mod model;
 pub mod modes;
 mod params;
@@ -34,5 +35,6 @@ pub mod sim;
 
 pub use chain::{ChainConfig, ChainModel, LinkConfig, TipConfig};
 pub use error::ModelError;
+pub use fe::FeArm;
 pub use model::{ArmModel, ModalIntegrals};
 pub use params::{ArmConfig, ArmParams, MAX_MODES, Nonlinearity};
