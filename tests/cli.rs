@@ -184,9 +184,12 @@ const BAD: &[(&str, &str)] = &[
     ),
     ("[sensors]\ntheta_noise_rad = -1e-4\n", "bad.toml:2:19: sensors.theta_noise_rad: found -0.0001, expected"),
     ("[sensors]\nmeasured = \"tip\"\n", "bad.toml:2:12: sensors.measured: found \"tip\", expected \"modal\""),
-    ("[truth]\nmodel = \"finite-element\"\n", "bad.toml:2:9: truth.model: found \"finite-element\", expected \"assumed-modes\""),
+    (
+        "[truth]\nmodel = \"finite-element\"\nn_modes = 6\n",
+        "bad.toml:3:11: truth.n_modes: found 6, expected no `n_modes` key with the finite-element truth",
+    ),
     ("[truth]\nn_modes = 40\n", "bad.toml:2:11: truth.n_modes: found 40, expected an integer in 1..=20"),
-    ("[[links]]\nlength_m = 0.5\n", "bad.toml:1:1: links: found a `links` table"),
+    ("[[links]]\nlength_m = -0.5\n", "bad.toml:2:12: links[0].length_m: found -0.5, expected a finite value > 0"),
     ("[actuator]\ntorque_limit_n_m = -1\n", "bad.toml:2:20: actuator.torque_limit_n_m: found -1, expected a finite limit > 0"),
     (
         "[disturbance]\ntorque = { kind = \"wobble\" }\n",
@@ -209,7 +212,8 @@ const BAD: &[(&str, &str)] = &[
 fn bad_scenarios_name_their_line_column_and_key() {
     assert!(BAD.len() >= 20);
     for (text, expected) in BAD {
-        let err = parse_scenario("bad.toml", text).expect_err(text).to_string();
+        // parse_any: the file kind (one link or [[links]]) is chosen by the file, as `flexarm` does.
+        let err = flexarm::scenario_file::parse_any("bad.toml", text).expect_err(text).to_string();
         assert!(err.starts_with(expected), "for\n{text}\n  got: {err}\n want: {expected}…");
         assert!(err.contains("expected"), "{err}");
     }

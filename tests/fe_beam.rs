@@ -135,3 +135,49 @@ fn fe_refuses_bad_element_counts_and_shapes() {
     let f = FeArm::new(&params, 4).unwrap();
     assert!(matches!(f.tip_deflection(&[0.0; 3]), Err(ModelError::ShapeMismatch { .. })));
 }
+
+fn truth_spec(payload: f64, truth: &str) -> composite::spec::ScenarioSpec {
+    let text =
+        format!("name = \"truth\"\n[arm]\npayload_kg = {payload}\n[truth]\n{truth}\n[simulation]\nhorizon_s = 12.0\nrecord_every = 100\n");
+    flexarm::scenario_file::parse_scenario("truth.toml", &text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn the_two_mode_design_holds_on_the_eight_mode_and_finite_element_truths() {
+    // DESIGN.md §13 / issue 17: learned and designed on the 2-mode arm, judged on an 8-mode
+    // assumed-modes truth and on the 20-element FE truth. Measured over 0-0.5 kg (20 s runs):
+    // settling 8.86-9.71 s, vibration below 1 % of its peak after 1.82-2.19 s on both truths
+    // (the slow exploration and the 1 Hz fast law barely excite modes 3+: the FE and 2-mode
+    // tips differ by 2.6e-7 m on a 2.9e-3 m peak at 0.1 kg). Bounds: the issue's 5 s for the
+    // vibration, the 12 s horizon for settling.
+    let cases: [(f64, &str); 5] = [
+        (0.0, "n_modes = 8"),
+        (0.25, "n_modes = 8"),
+        (0.5, "n_modes = 8"),
+        (0.0, "model = \"finite-element\""),
+        (0.5, "model = \"finite-element\""),
+    ];
+    for (p, truth) in cases {
+        let r = composite::spec::run_scenario(&truth_spec(p, truth)).unwrap_or_else(|e| panic!("{p} kg, {truth}: {e}"));
+        let m = r.metrics;
+        assert!(m.settling_time_s.is_finite() && m.settling_time_s < 12.0, "{p} kg, {truth}: settling {}", m.settling_time_s);
+        assert!(m.vibration_decay_time_s < 5.0, "{p} kg, {truth}: vibration {}", m.vibration_decay_time_s);
+        assert!(r.gain_error.unwrap() < 0.01, "{p} kg, {truth}: gain error {:?}", r.gain_error);
+    }
+}
+
+#[test]
+fn finite_element_truth_keys_are_checked() {
+    for (truth, path, expected) in [
+        ("model = \"finite-element\"\nn_modes = 6", "truth.n_modes", "no `n_modes` key with the finite-element truth"),
+        ("model = \"finite-element\"\nelements = 1", "truth.elements", "2..=100"),
+        ("elements = 20", "truth.elements", "no `elements` key with the assumed-modes truth"),
+    ] {
+        let text = format!("[truth]\n{truth}\n");
+        let err = flexarm::scenario_file::parse_scenario("t.toml", &text).unwrap_err().to_string();
+        assert!(err.contains(path) && err.contains(expected), "{truth}: {err}");
+    }
+    let text = "[truth]\nmodel = \"finite-element\"\n[[payload]]\ntime_s = 5.0\npayload_kg = 0.2\n";
+    let err = flexarm::scenario_file::parse_scenario("t.toml", text).unwrap_err().to_string();
+    assert!(err.contains("truth.model") && err.contains("single steps"), "{err}");
+}

@@ -15,6 +15,7 @@
 //! frequencies below the bandwidth and random phases, scaled to the requested RMS).
 
 use crate::CompositeError;
+use crate::truth::HubPlant;
 use adp::radp::SplitMix64;
 use flex_model::ArmModel;
 use flex_model::sim::{Controller, Plant};
@@ -206,8 +207,8 @@ impl Disturbance {
 /// [`simulate_with_integrals`](flex_model::sim::simulate_with_integrals) on the arm, or on the
 /// disturbed arm when `disturbance` is not empty (so that the undisturbed case keeps the bare
 /// arm's kernel in the integrator, without a per-stage branch).
-pub(crate) fn simulate_arm<C: Controller + ?Sized>(
-    model: &ArmModel,
+pub(crate) fn simulate_arm<P: HubPlant, C: Controller + ?Sized>(
+    model: &P,
     disturbance: &Disturbance,
     controller: &mut C,
     integrand: Option<&dyn flex_model::sim::Integrand>,
@@ -225,16 +226,16 @@ pub(crate) fn simulate_arm<C: Controller + ?Sized>(
 const NOISE_TERMS: usize = 64;
 
 /// The arm with friction and a torque disturbance at its hub.
-pub(crate) struct DisturbedArm<'a> {
-    model: &'a ArmModel,
+pub(crate) struct DisturbedArm<'a, P: HubPlant> {
+    model: &'a P,
     spec: Disturbance,
     /// (ω, φ) of the noise terms and their amplitude.
     noise: Vec<(f64, f64)>,
     noise_amplitude: f64,
 }
 
-impl<'a> DisturbedArm<'a> {
-    pub(crate) fn new(model: &'a ArmModel, spec: Disturbance) -> Self {
+impl<'a, P: HubPlant> DisturbedArm<'a, P> {
+    pub(crate) fn new(model: &'a P, spec: Disturbance) -> Self {
         let (mut noise, mut noise_amplitude) = (vec![], 0.0);
         if let Some(TorqueDisturbance::Noise { rms_n_m, bandwidth_hz, seed }) = spec.torque {
             let mut rng = SplitMix64::new(seed);
@@ -263,7 +264,7 @@ impl<'a> DisturbedArm<'a> {
     }
 }
 
-impl Plant for DisturbedArm<'_> {
+impl<P: HubPlant> Plant for DisturbedArm<'_, P> {
     fn n_states(&self) -> usize {
         self.model.n_states()
     }
@@ -272,8 +273,17 @@ impl Plant for DisturbedArm<'_> {
     }
     #[inline(always)]
     fn derivative(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let n = self.model.n_modes();
-        self.model.dynamics(x, u[0] + self.extra(t, x[n + 1]), dx);
+        self.model.hub_dynamics(x, u[0] + self.extra(t, x[self.model.rate_index()]), dx);
+    }
+}
+
+impl HubPlant for ArmModel {
+    fn rate_index(&self) -> usize {
+        self.n_modes() + 1
+    }
+    #[inline(always)]
+    fn hub_dynamics(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
+        self.dynamics(x, torque, dx);
     }
 }
 

@@ -25,6 +25,7 @@ mod projection;
 mod scenario;
 pub mod spec;
 mod sweep;
+mod truth;
 mod varying;
 
 pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw, Split};

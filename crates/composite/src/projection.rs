@@ -35,6 +35,12 @@ impl Projection {
         Ok(Self { n_from, n_to, p })
     }
 
+    /// A projection from its matrix (row-major n_to × n_from).
+    pub(crate) fn from_matrix(n_to: usize, n_from: usize, p: Vec<f64>) -> Self {
+        debug_assert_eq!(p.len(), n_to * n_from);
+        Self { n_from, n_to, p }
+    }
+
     /// Length of a design state.
     pub(crate) fn design_len(&self) -> usize {
         2 * (self.n_to + 1)

@@ -3,9 +3,11 @@
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::{Projected, Projection};
+use crate::truth::TruthPlant;
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
+use flex_model::sim::Plant as _;
 use flex_model::sim::{Controller, Integrand, Integrator, SimOptions};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
@@ -47,6 +49,11 @@ pub struct Scenario {
     /// Friction and torque disturbances at the hub (default: none).
     #[serde(default)]
     pub disturbance: Disturbance,
+    /// Judge the controller on the finite-element model of `arm` with this many elements
+    /// (`flex_model::FeArm`) instead of its assumed-modes model; the design is then `design_arm`
+    /// or `arm` (its modes).
+    #[serde(default)]
+    pub truth_elements: Option<usize>,
 }
 
 impl Scenario {
@@ -65,6 +72,7 @@ impl Scenario {
             integrator: Integrator::default(),
             actuator: Actuator::default(),
             disturbance: Disturbance::default(),
+            truth_elements: None,
         }
     }
     /// The measurement model of θ (noise and quantisation) of this scenario.
@@ -78,7 +86,7 @@ impl Scenario {
     /// The true plant and the decomposition the controller is designed on.
     /// The true plant, the decomposition the controller is designed on, and the projection
     /// of the plant's state onto the design's modes when their numbers of modes differ.
-    fn model(&self) -> Result<(ArmModel, Decomposition, Option<Projection>), CompositeError> {
+    pub(crate) fn model(&self) -> Result<(TruthPlant, Decomposition, Option<Projection>), CompositeError> {
         if !(self.measurement_noise_rad.is_finite() && self.measurement_noise_rad >= 0.0) {
             return Err(CompositeError::InvalidParameter {
                 name: "measurement_noise_rad",
@@ -88,9 +96,33 @@ impl Scenario {
         }
         self.actuator.validate()?;
         self.disturbance.validate()?;
-        let model = ArmModel::new(&ArmParams::new(self.arm.clone())?)?;
-        let (dec, map) = design(&model, self.design_arm.as_ref())?;
-        Ok((model, dec, map))
+        let params = ArmParams::new(self.arm.clone())?;
+        let model = ArmModel::new(&params)?;
+        match self.truth_elements {
+            None => {
+                let (dec, map) = design(&model, self.design_arm.as_ref())?;
+                Ok((TruthPlant::Modes(model), dec, map))
+            }
+            Some(e) => {
+                let fe = TruthPlant::Fe(Box::new(flex_model::FeArm::new(&params, e)?));
+                let dm = match &self.design_arm {
+                    Some(d) => ArmModel::new(&ArmParams::new(d.clone())?)?,
+                    None => model,
+                };
+                let map = fe.projection_onto(&dm)?;
+                Ok((fe, Decomposition::new(&dm)?, map))
+            }
+        }
+    }
+    /// The integrator of the truth plant: the finite-element arm's stiffest mode needs RK4
+    /// substeps of ωh ≤ 2.5 (`FeArm::rk4_substeps`); at least the scenario's own.
+    pub(crate) fn integrator_for(&self, plant: &TruthPlant) -> Integrator {
+        match (plant, self.integrator) {
+            (TruthPlant::Fe(f), Integrator::Rk4 { substeps }) => {
+                Integrator::Rk4 { substeps: substeps.max(f.rk4_substeps(self.sample_time_s)) }
+            }
+            (_, i) => i,
+        }
     }
 }
 
@@ -207,7 +239,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         });
     }
     let (model, dec, map) = scenario.model()?;
-    let n = model.n_modes();
+    let n = model.n_coords();
     let mut composite =
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
     let mut projected = Projected::new(&mut composite, map);
@@ -217,7 +249,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         sample_time_s: scenario.sample_time_s,
         horizon_s: options.duration_s,
         record_every: per.max(1),
-        integrator: scenario.integrator,
+        integrator: scenario.integrator_for(&model),
         ..Default::default()
     };
     let integrand = SlowIntegrand { n_modes: n, setpoint: scenario.setpoint_rad };
@@ -368,7 +400,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         return Err(CompositeError::InvalidParameter { name: "record_every", value: 0.0, expected: "an integer >= 1" });
     }
     let (model, dec, map) = scenario.model()?;
-    let n = model.n_modes();
+    let n = model.n_coords();
     let ControllerKind::Composite { slow, fast } = *kind;
     let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
     let mut projected = Projected::new(&mut composite, map.clone());
@@ -390,19 +422,18 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         sample_time_s: scenario.sample_time_s,
         horizon_s: scenario.horizon_s,
         record_every: scenario.record_every,
-        integrator: scenario.integrator,
+        integrator: scenario.integrator_for(&model),
         ..Default::default()
     };
     let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &vec![0.0; model.n_states()], &sim)?;
     // The last record repeats the final held input, as the trajectory's inputs do.
     let last = composite.last_split();
     parts.resize(traj.len(), last);
-    let phi_tip = model.integrals().phi_tip.clone();
     let mut vib = Vec::with_capacity(traj.len());
     let mut tip = Vec::with_capacity(traj.len());
     // The vibration is measured on the true arm: q minus the true quasi-static deflection under
     // the slow torque (not the design model's, which would count a model mismatch as vibration).
-    let truth = Decomposition::new(&model)?;
+    let truth = model.vibration_reference()?;
     let mut slow_ctrl = CompositeController::new(dec, slow, FastLaw::None, scenario.setpoint_rad, None)?;
     let mut seen = vec![0.0; map.as_ref().map_or(0, Projection::design_len)];
     for k in 0..traj.len() {
@@ -415,11 +446,10 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
                 slow_ctrl.split(traj.times[k], &seen)
             }
         };
-        let zs = truth.quasi_steady_z(ts, x[n + 1])?;
-        vib.push((0..n).map(|i| phi_tip[i] * (x[1 + i] - truth.epsilon() * zs[i])).sum());
+        vib.push(truth.vibration(x, ts)?);
     }
     let theta = traj.state_series(0);
-    let first_hz = model.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
+    let first_hz = model.first_hz()?;
     let metrics = metrics::compute(&traj.times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, scenario.setpoint_rad);
     Ok(RunResult {
         q: (0..n).map(|i| traj.state_series(1 + i)).collect(),

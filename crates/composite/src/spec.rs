@@ -432,13 +432,16 @@ impl Default for SensorsSpec {
     }
 }
 
+/// Elements of the finite-element truth when `[truth] elements` is omitted (DESIGN.md §13 asks for at least 20).
+pub const DEFAULT_ELEMENTS: usize = 20;
+
 /// The truth models of `[truth] model`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TruthModel {
     /// The assumed-modes arm with `n_modes` modes.
     AssumedModes,
-    /// A finite-element beam (not implemented).
+    /// The finite-element arm (`flex_model::FeArm`, `elements` Hermite elements, default 20).
     FiniteElement,
 }
 
@@ -696,13 +699,26 @@ impl ScenarioSpec {
         }
         let t = &self.truth;
         if t.model == TruthModel::FiniteElement {
-            return Err(SpecError::new(
-                "truth.model",
-                "\"finite-element\"",
-                "\"assumed-modes\" (the finite-element truth is not implemented yet)",
-            ));
-        }
-        if let Some(e) = t.elements {
+            if let Some(n) = t.n_modes {
+                return Err(SpecError::new(
+                    "truth.n_modes",
+                    n.to_string(),
+                    "no `n_modes` key with the finite-element truth (it has `elements`)",
+                ));
+            }
+            if let Some(e) = t.elements
+                && !(2..=flex_model::fe::MAX_ELEMENTS).contains(&e)
+            {
+                return Err(SpecError::new("truth.elements", e.to_string(), format!("an integer in 2..={}", flex_model::fe::MAX_ELEMENTS)));
+            }
+            if self.has_schedule() {
+                return Err(SpecError::new(
+                    "truth.model",
+                    "\"finite-element\"",
+                    "\"assumed-modes\" with payload or setpoint schedules or re-learning (the finite-element truth runs single steps)",
+                ));
+            }
+        } else if let Some(e) = t.elements {
             return Err(SpecError::new("truth.elements", e.to_string(), "no `elements` key with the assumed-modes truth"));
         }
         if let Some(n) = t.n_modes
@@ -745,6 +761,7 @@ impl ScenarioSpec {
             integrator: self.integrator(),
             actuator: self.actuator,
             disturbance: self.disturbance,
+            truth_elements: (self.truth.model == TruthModel::FiniteElement).then(|| self.truth.elements.unwrap_or(DEFAULT_ELEMENTS)),
         }
     }
 
@@ -1072,7 +1089,15 @@ pub fn modes(spec: &ScenarioSpec, with_truth: bool) -> Result<ModesReport, Compo
         tip_body_kg: Some(spec.arm.payload_kg),
         tip_body_inertia_kg_m2: Some(spec.arm.payload_inertia_kg_m2),
     };
-    let truth = if with_truth { Some(free_frequencies_hz(&ArmModel::new(&ArmParams::new(spec.truth_arm())?)?)?) } else { None };
+    let truth = if spec.truth.model == TruthModel::FiniteElement {
+        // The finite-element arm's free-hub frequencies, as many as the design has modes (at least 4).
+        let fe = flex_model::FeArm::new(&ArmParams::new(spec.arm.clone())?, spec.truth.elements.unwrap_or(DEFAULT_ELEMENTS))?;
+        Some(fe.free_frequencies_hz(spec.arm.n_modes.max(4))?)
+    } else if with_truth {
+        Some(free_frequencies_hz(&ArmModel::new(&ArmParams::new(spec.truth_arm())?)?)?)
+    } else {
+        None
+    };
     Ok(ModesReport { links: vec![link], free_frequencies_hz: free_frequencies_hz(&model)?, truth_free_frequencies_hz: truth })
 }
 

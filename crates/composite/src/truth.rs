@@ -1,0 +1,141 @@
+//! The plant a run is judged on (DESIGN.md §13 `[truth]`): the assumed-modes arm (with the
+//! design's or more modes) or the finite-element arm, behind one type.
+//!
+//! Both states have the layout [θ, coordinates (N), θ̇, rates (N)], N the modes or the 2E nodal
+//! dofs, so the controller's view is the same linear projection either way ([`Projection`]).
+
+use crate::CompositeError;
+use crate::projection::Projection;
+use flex_model::sim::Plant;
+use flex_model::{ArmModel, FeArm};
+use nalgebra::{DMatrix, DVector};
+use sp_decompose::Decomposition;
+
+/// The true plant.
+#[derive(Debug, Clone)]
+pub(crate) enum TruthPlant {
+    /// Assumed modes.
+    Modes(ArmModel),
+    /// Finite elements, with (K, N_c, m, J_t) for the quasi-static deflection of the vibration metric.
+    Fe(Box<FeArm>),
+}
+
+/// A plant with a hub torque input and θ̇ at index `rate_index` (for friction).
+pub(crate) trait HubPlant: Plant {
+    /// Index of θ̇ in the state.
+    fn rate_index(&self) -> usize;
+    /// ẋ = f(x, τ) with the hub torque τ.
+    fn hub_dynamics(&self, x: &[f64], torque: f64, dx: &mut [f64]);
+}
+
+impl HubPlant for TruthPlant {
+    fn rate_index(&self) -> usize {
+        self.n_coords() + 1
+    }
+    #[inline(always)]
+    fn hub_dynamics(&self, x: &[f64], torque: f64, dx: &mut [f64]) {
+        match self {
+            TruthPlant::Modes(m) => m.dynamics(x, torque, dx),
+            TruthPlant::Fe(f) => f.dynamics(x, torque, dx),
+        }
+    }
+}
+
+impl Plant for TruthPlant {
+    fn n_states(&self) -> usize {
+        2 * (self.n_coords() + 1)
+    }
+    fn n_inputs(&self) -> usize {
+        1
+    }
+    #[inline(always)]
+    fn derivative(&self, _t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.hub_dynamics(x, u[0], dx);
+    }
+}
+
+impl TruthPlant {
+    /// N: modes, or 2E nodal dofs.
+    pub(crate) fn n_coords(&self) -> usize {
+        match self {
+            TruthPlant::Modes(m) => m.n_modes(),
+            TruthPlant::Fe(f) => f.n_states() / 2 - 1,
+        }
+    }
+    /// w(L).
+    pub(crate) fn tip_deflection(&self, x: &[f64]) -> Result<f64, CompositeError> {
+        Ok(match self {
+            TruthPlant::Modes(m) => m.tip_deflection(x)?,
+            TruthPlant::Fe(f) => f.tip_deflection(x)?,
+        })
+    }
+    /// First clamped-mass frequency \[Hz\].
+    pub(crate) fn first_hz(&self) -> Result<f64, CompositeError> {
+        Ok(match self {
+            TruthPlant::Modes(m) => m.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI),
+            TruthPlant::Fe(f) => f.clamped_frequencies_hz(1)?[0],
+        })
+    }
+    /// The projection of this plant's state onto `design`'s modes (`None` when the truth is the
+    /// design's own assumed-modes model).
+    pub(crate) fn projection_onto(&self, design: &ArmModel) -> Result<Option<Projection>, CompositeError> {
+        match self {
+            TruthPlant::Modes(m) if m.n_modes() == design.n_modes() => Ok(None),
+            TruthPlant::Modes(m) => Ok(Some(Projection::new(design, m)?)),
+            TruthPlant::Fe(f) => Ok(Some(Projection::from_matrix(design.n_modes(), f.n_states() / 2 - 1, f.projection_onto(design)?))),
+        }
+    }
+    /// The quasi-static tip deflection of the true arm under the slow torque τ^s at hub rate θ̇,
+    /// the vibration metric's reference (the vibration is w(L) minus it).
+    pub(crate) fn vibration_reference(&self) -> Result<VibrationReference, CompositeError> {
+        Ok(match self {
+            TruthPlant::Modes(m) => {
+                VibrationReference::Modes { dec: Box::new(Decomposition::new(m)?), phi_tip: m.integrals().phi_tip.clone() }
+            }
+            TruthPlant::Fe(f) => {
+                // At ε → 0 (ü = 0): θ̈ = τ^s/J_t and (K − θ̇²N_c)u^s = −mθ̈ (the FE analogue of
+                // eq. (4)); N_c is M without the payload's rotary inertia.
+                let n = f.n_states() / 2 - 1;
+                let mut nc = f.mass_matrix().clone();
+                nc[(n - 1, n - 1)] -= f.params().payload_inertia_kg_m2();
+                VibrationReference::Fe {
+                    k: f.stiffness_matrix().clone(),
+                    nc,
+                    m: DVector::from_column_slice(f.coupling()),
+                    jt: f.params().total_inertia_kg_m2(),
+                }
+            }
+        })
+    }
+}
+
+/// See [`TruthPlant::vibration_reference`].
+pub(crate) enum VibrationReference {
+    Modes { dec: Box<Decomposition>, phi_tip: Vec<f64> },
+    Fe { k: DMatrix<f64>, nc: DMatrix<f64>, m: DVector<f64>, jt: f64 },
+}
+
+impl VibrationReference {
+    /// w(L) − w^s(L) at state `x` under slow torque `slow_torque`.
+    pub(crate) fn vibration(&self, x: &[f64], slow_torque: f64) -> Result<f64, CompositeError> {
+        match self {
+            VibrationReference::Modes { dec, phi_tip } => {
+                let n = phi_tip.len();
+                let zs = dec.quasi_steady_z(slow_torque, x[n + 1])?;
+                Ok((0..n).map(|i| phi_tip[i] * (x[1 + i] - dec.epsilon() * zs[i])).sum())
+            }
+            VibrationReference::Fe { k, nc, m, jt } => {
+                let n = m.len();
+                let thd = x[n + 1];
+                let op = k - nc * (thd * thd);
+                let rhs = m * (-slow_torque / jt);
+                let us = op.lu().solve(&rhs).ok_or(CompositeError::InvalidParameter {
+                    name: "K − θ̇²N_c",
+                    value: thd,
+                    expected: "a hub rate below the finite-element arm's centrifugal buckling",
+                })?;
+                Ok(x[n - 1] - us[n - 2])
+            }
+        }
+    }
+}
