@@ -183,7 +183,10 @@ const BAD: &[(&str, &str)] = &[
         "bad.toml:4:11: relearning.enabled: found true, expected false for kind = \"fuzzy\"",
     ),
     ("[sensors]\ntheta_noise_rad = -1e-4\n", "bad.toml:2:19: sensors.theta_noise_rad: found -0.0001, expected"),
-    ("[sensors]\nmeasured = \"tip\"\n", "bad.toml:2:12: sensors.measured: found \"tip\", expected \"modal\""),
+    (
+        "[sensors]\nmeasured = \"tip\"\ntip_noise_m = -1e-3\n",
+        "bad.toml:3:15: sensors.tip_noise_m: found -0.001, expected a finite value >= 0",
+    ),
     (
         "[truth]\nmodel = \"finite-element\"\nn_modes = 6\n",
         "bad.toml:3:11: truth.n_modes: found 6, expected no `n_modes` key with the finite-element truth",

@@ -15,6 +15,7 @@ mod common;
 mod composite;
 mod fe_beam;
 mod flex_model;
+mod observer;
 mod smc;
 mod sp_decompose;
 mod two_link;

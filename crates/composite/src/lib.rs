@@ -21,6 +21,7 @@ mod error;
 mod fuzzy;
 pub mod imperfect;
 mod metrics;
+pub mod observer;
 mod projection;
 mod scenario;
 pub mod spec;

@@ -59,18 +59,29 @@ impl Projection {
     }
 }
 
-/// A controller of the design model run on the truth plant through a [`Projection`].
+/// A controller of the design model run on the truth plant through a [`Projection`], or
+/// through an observer of the design state from θ and one deflection sensor.
 pub(crate) struct Projected<'a, C: Controller> {
     pub(crate) inner: &'a mut C,
     map: Option<Projection>,
     buf: Vec<f64>,
+    observer: Option<crate::observer::Observer>,
 }
 
 impl<'a, C: Controller> Projected<'a, C> {
     /// `map`: `None` when the truth and the design have the same modes (the state passes as is).
     pub(crate) fn new(inner: &'a mut C, map: Option<Projection>) -> Self {
         let len = map.as_ref().map_or(0, Projection::design_len);
-        Self { inner, map, buf: vec![0.0; len] }
+        Self { inner, map, buf: vec![0.0; len], observer: None }
+    }
+
+    /// Feeds the controller the observer's estimate instead of the (projected) modal state.
+    pub(crate) fn with_observer(mut self, observer: Option<crate::observer::Observer>) -> Self {
+        if let Some(o) = &observer {
+            self.buf.resize(o.len(), 0.0);
+        }
+        self.observer = observer;
+        self
     }
 }
 
@@ -84,6 +95,12 @@ impl<C: Controller> Projected<'_, C> {
 
 impl<C: Controller> Controller for Projected<'_, C> {
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        if let Some(o) = &mut self.observer {
+            o.estimate(x, &mut self.buf);
+            self.inner.control(t, &self.buf, u);
+            o.set_input(u[0]);
+            return;
+        }
         match &self.map {
             None => self.inner.control(t, x, u),
             Some(m) => {

@@ -2,6 +2,7 @@
 
 use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
+use crate::observer::Measured;
 use crate::projection::{Projected, Projection};
 use crate::truth::TruthPlant;
 use crate::{CompositeError, Metrics, metrics};
@@ -54,6 +55,13 @@ pub struct Scenario {
     /// or `arm` (its modes).
     #[serde(default)]
     pub truth_elements: Option<usize>,
+    /// What the controller measures besides θ: the modal state (default) or, through a Kalman
+    /// observer of the design model (`crate::observer`), the tip deflection or the root curvature.
+    #[serde(default)]
+    pub measured: Measured,
+    /// Standard deviation of white noise on that sensor \[m, or 1/m for the root curvature\].
+    #[serde(default)]
+    pub sensor_noise: f64,
 }
 
 impl Scenario {
@@ -73,6 +81,8 @@ impl Scenario {
             actuator: Actuator::default(),
             disturbance: Disturbance::default(),
             truth_elements: None,
+            measured: Measured::Modal,
+            sensor_noise: 0.0,
         }
     }
     /// The measurement model of θ (noise and quantisation) of this scenario.
@@ -114,6 +124,35 @@ impl Scenario {
             }
         }
     }
+    /// The design's assumed-modes model (`design_arm`, or `arm`).
+    pub(crate) fn design_model(&self) -> Result<ArmModel, CompositeError> {
+        Ok(ArmModel::new(&ArmParams::new(self.design_arm.clone().unwrap_or_else(|| self.arm.clone()))?)?)
+    }
+
+    /// The observer of `[sensors] measured` (`None` for the modal state).
+    pub(crate) fn observer(&self, plant: &TruthPlant) -> Result<Option<crate::observer::Observer>, CompositeError> {
+        if self.measured == Measured::Modal {
+            return Ok(None);
+        }
+        if !(self.sensor_noise.is_finite() && self.sensor_noise >= 0.0) {
+            return Err(CompositeError::InvalidParameter {
+                name: "sensor_noise",
+                value: self.sensor_noise,
+                expected: "a finite standard deviation >= 0",
+            });
+        }
+        let design = self.design_model()?;
+        Ok(Some(crate::observer::Observer::new(
+            &design,
+            self.measured,
+            plant.sensor_row(self.measured),
+            self.measurement_noise_rad,
+            self.sensor_noise,
+            self.sample_time_s,
+            self.noise_seed.wrapping_add(7),
+        )?))
+    }
+
     /// The integrator of the truth plant: the finite-element arm's stiffest mode needs RK4
     /// substeps of ωh ≤ 2.5 (`FeArm::rk4_substeps`); at least the scenario's own.
     pub(crate) fn integrator_for(&self, plant: &TruthPlant) -> Integrator {
@@ -242,7 +281,8 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let n = model.n_coords();
     let mut composite =
         CompositeController::new(dec, SlowLaw::Gain(options.k0), options.fast, scenario.setpoint_rad, options.exploration.clone())?;
-    let mut projected = Projected::new(&mut composite, map);
+    let observer = scenario.observer(&model)?;
+    let mut projected = Projected::new(&mut composite, map).with_observer(observer);
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
     let per = (options.interval_s / scenario.sample_time_s).round() as usize;
     let sim = SimOptions {
@@ -403,7 +443,8 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let n = model.n_coords();
     let ControllerKind::Composite { slow, fast } = *kind;
     let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
-    let mut projected = Projected::new(&mut composite, map.clone());
+    let observer = scenario.observer(&model)?;
+    let mut projected = Projected::new(&mut composite, map.clone()).with_observer(observer);
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;

@@ -406,9 +406,9 @@ impl Default for RelearningSpec {
 pub enum MeasuredKind {
     /// The modal coordinates and rates (the ideal of the paper).
     Modal,
-    /// The tip deflection (needs an observer: not implemented).
+    /// θ and the tip deflection w(L), through a Kalman observer of the design model.
     Tip,
-    /// A strain gauge at the link root (needs an observer: not implemented).
+    /// θ and a strain gauge at the link root (the root curvature w''(0)), through the observer.
     RootStrain,
 }
 
@@ -424,11 +424,22 @@ pub struct SensorsSpec {
     pub seed: u64,
     /// What the fast law measures.
     pub measured: MeasuredKind,
+    /// White noise on the tip deflection of `measured = "tip"` \[m\].
+    pub tip_noise_m: f64,
+    /// White noise on the root curvature of `measured = "root-strain"` \[1/m\].
+    pub root_strain_noise_per_m: f64,
 }
 
 impl Default for SensorsSpec {
     fn default() -> Self {
-        Self { theta_noise_rad: 0.0, encoder_counts_per_rev: 0, seed: 0, measured: MeasuredKind::Modal }
+        Self {
+            theta_noise_rad: 0.0,
+            encoder_counts_per_rev: 0,
+            seed: 0,
+            measured: MeasuredKind::Modal,
+            tip_noise_m: 0.0,
+            root_strain_noise_per_m: 0.0,
+        }
     }
 }
 
@@ -684,12 +695,14 @@ impl ScenarioSpec {
         }
         let s = &self.sensors;
         non_negative("sensors.theta_noise_rad", s.theta_noise_rad)?;
-        if s.measured != MeasuredKind::Modal {
+        non_negative("sensors.tip_noise_m", s.tip_noise_m)?;
+        non_negative("sensors.root_strain_noise_per_m", s.root_strain_noise_per_m)?;
+        if s.measured != MeasuredKind::Modal && self.has_schedule() {
             let found = if s.measured == MeasuredKind::Tip { "\"tip\"" } else { "\"root-strain\"" };
             return Err(SpecError::new(
                 "sensors.measured",
                 found,
-                "\"modal\" (observers for tip or strain measurements are not implemented yet)",
+                "\"modal\" with payload or setpoint schedules or re-learning (the observer runs single steps)",
             ));
         }
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
@@ -762,6 +775,16 @@ impl ScenarioSpec {
             actuator: self.actuator,
             disturbance: self.disturbance,
             truth_elements: (self.truth.model == TruthModel::FiniteElement).then(|| self.truth.elements.unwrap_or(DEFAULT_ELEMENTS)),
+            measured: match self.sensors.measured {
+                MeasuredKind::Modal => crate::observer::Measured::Modal,
+                MeasuredKind::Tip => crate::observer::Measured::Tip,
+                MeasuredKind::RootStrain => crate::observer::Measured::RootStrain,
+            },
+            sensor_noise: match self.sensors.measured {
+                MeasuredKind::Modal => 0.0,
+                MeasuredKind::Tip => self.sensors.tip_noise_m,
+                MeasuredKind::RootStrain => self.sensors.root_strain_noise_per_m,
+            },
         }
     }
 

@@ -69,6 +69,27 @@ impl TruthPlant {
             TruthPlant::Fe(f) => f.tip_deflection(x)?,
         })
     }
+    /// The deflection sensor as a row over this plant's coordinates: w(L) or w''(0).
+    pub(crate) fn sensor_row(&self, measured: crate::observer::Measured) -> Vec<f64> {
+        use crate::observer::Measured;
+        match (self, measured) {
+            (TruthPlant::Modes(m), Measured::Tip) => m.integrals().phi_tip.clone(),
+            (TruthPlant::Modes(m), _) => m.modes().iter().map(|md| md.eval(0.0).d2).collect(),
+            (TruthPlant::Fe(f), measured) => {
+                let n = f.n_states() / 2 - 1;
+                let mut row = vec![0.0; n];
+                if measured == Measured::Tip {
+                    row[n - 2] = 1.0;
+                } else {
+                    // Element 0 (clamped at x = 0): w''(0) = 6w₁/h² − 2w₁'/h.
+                    let h = f.params().length_m() / f.elements() as f64;
+                    row[0] = 6.0 / (h * h);
+                    row[1] = -2.0 / h;
+                }
+                row
+            }
+        }
+    }
     /// First clamped-mass frequency \[Hz\].
     pub(crate) fn first_hz(&self) -> Result<f64, CompositeError> {
         Ok(match self {
