@@ -134,6 +134,9 @@ impl<'a> Figure<'a> {
 
     /// Writes `path` (SVG) and, unless turned off, `path.png` and the data as `path.csv`.
     pub fn draw(&self, path: &Path) -> Result<(), String> {
+        if let Some(s) = self.all().find(|s| s.x.len() != s.y.len()) {
+            return Err(format!("{}: series `{}` has {} abscissae and {} ordinates", path.display(), s.label, s.x.len(), s.y.len()));
+        }
         if data_files() {
             let all: Vec<Series> = self.all().cloned().collect();
             write_csv(&path.with_extension("csv"), &self.xlabel, &all)?;

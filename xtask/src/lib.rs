@@ -285,10 +285,13 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
 
     let (two_files, two_link) = two_link::figures(out, quick)?;
     files += two_files;
+    let (imp_files, imperfect) = imperfect::figures(out, quick)?;
+    files += imp_files;
 
     let summary = json!({
         "quick": quick,
         "two_link": two_link,
+        "imperfect": imperfect,
         "table1": table1,
         "runs": runs_json,
         "literal_law": literal,
@@ -669,6 +672,7 @@ fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, St
     Ok(out)
 }
 
+pub mod imperfect;
 #[cfg(test)]
 mod svg_check;
 pub mod two_link;

@@ -162,6 +162,19 @@ impl CompositeController {
         self.slow
     }
 
+    /// The boundary-layer width Φ of the fast law's switching (in the units of s): Φ for sat and
+    /// tanh, 0 for sgn (no layer), `None` for laws without one (super-twisting, LQ, none, the
+    /// paper's law).
+    pub fn boundary_layer_width(&self) -> Option<f64> {
+        match &self.fast {
+            FastImpl::Reaching(l) => match l.switching() {
+                smc::Switching::Saturation { width } | smc::Switching::Tanh { width } => Some(width),
+                smc::Switching::Sign => Some(0.0),
+            },
+            _ => None,
+        }
+    }
+
     /// The parts of the last control computed by [`Controller::control`] or [`Self::split`].
     pub fn last_split(&self) -> Split {
         self.last

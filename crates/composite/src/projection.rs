@@ -75,6 +75,11 @@ impl<'a, C: Controller> Projected<'a, C> {
         Self { inner, map, buf: vec![0.0; len], observer: None }
     }
 
+    /// The observer's estimate fed to the controller at the last sample (`None` without observer).
+    pub(crate) fn estimate(&self) -> Option<&[f64]> {
+        self.observer.as_ref().map(|_| self.buf.as_slice())
+    }
+
     /// Feeds the controller the observer's estimate instead of the (projected) modal state.
     pub(crate) fn with_observer(mut self, observer: Option<crate::observer::Observer>) -> Self {
         if let Some(o) = &observer {

@@ -432,6 +432,11 @@ pub struct RunResult {
     pub sliding: Vec<f64>,
     /// Metrics.
     pub metrics: Metrics,
+    /// The fast law's boundary-layer width Φ (see `CompositeController::boundary_layer_width`).
+    pub boundary_width: Option<f64>,
+    /// With an observer: its estimate of the design's modal coordinates q̂_i at the recorded
+    /// samples, one series per mode.
+    pub estimate: Option<Vec<Vec<f64>>>,
 }
 
 /// The control phase: the full arm from rest under `kind`.
@@ -444,18 +449,23 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let ControllerKind::Composite { slow, fast } = *kind;
     let mut composite = CompositeController::new(dec.clone(), slow, fast, scenario.setpoint_rad, None)?;
     let observer = scenario.observer(&model)?;
+    let boundary_width = composite.boundary_layer_width();
     let mut projected = Projected::new(&mut composite, map.clone()).with_observer(observer);
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
     // Full-rate torque for the chattering metrics, recorded through a wrapper.
     let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
     let mut parts = Vec::with_capacity(expected_samples / scenario.record_every + 2);
+    let mut estimates: Vec<Vec<f64>> = vec![];
     let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), n, false);
     let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
         // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
         if torque_full.len().is_multiple_of(scenario.record_every) {
             parts.push(noisy.inner.inner.inner.last_split());
+            if let Some(e) = noisy.inner.inner.estimate() {
+                estimates.push(e.to_vec());
+            }
         }
         torque_full.push(u[0]);
     };
@@ -502,5 +512,10 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         theta,
         tip,
         metrics,
+        boundary_width,
+        estimate: (!estimates.is_empty()).then(|| {
+            let nd = estimates[0].len() / 2 - 1;
+            (0..nd).map(|i| estimates.iter().map(|e| e[1 + i]).collect()).collect()
+        }),
     })
 }

@@ -13,10 +13,11 @@ use sp_decompose::Decomposition;
 
 /// The true plant.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one per run; boxing the common assumed-modes case buys nothing
 pub(crate) enum TruthPlant {
     /// Assumed modes.
     Modes(ArmModel),
-    /// Finite elements, with (K, N_c, m, J_t) for the quasi-static deflection of the vibration metric.
+    /// Finite elements.
     Fe(Box<FeArm>),
 }
 

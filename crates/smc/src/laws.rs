@@ -192,6 +192,10 @@ impl ReachingLaw {
     pub fn control(&self, x: &DVector<f64>) -> f64 {
         -self.gain * self.switching.apply(self.surface.s(x)) / self.surface.gb
     }
+    /// The switching function (its boundary-layer width Φ for sat and tanh).
+    pub fn switching(&self) -> Switching {
+        self.switching
+    }
     /// The surface.
     pub fn surface(&self) -> &SlidingSurface {
         &self.surface
