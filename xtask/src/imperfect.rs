@@ -290,10 +290,80 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
             [Series { label: format!("settling, {l}"), x: &xs, y: s }, Series { label: format!("vibration decay, {l}"), x: &xs, y: v }]
         })
         .collect();
-    Figure::new("2-mode design on truths with more modes: settling and vibration decay", "modes of the truth plant", "time [s]")
-        .lines(&series)
-        .draw(&out.join("imperfect_truth_modes.svg"))?;
+    // The FE truth's values of the default law as dashed references across the axis.
+    let fe_ref: Vec<(String, Vec<f64>)> = truth_json
+        .iter()
+        .filter(|t| t["truth"] == "FE, 20 elements" && t["law"] == "sat 1 Hz (default)")
+        .flat_map(|t| {
+            let m = &t["metrics"];
+            [
+                ("settling, FE truth (default law)".to_string(), vec![m["settling_time_s"].as_f64().unwrap_or(f64::NAN); xs.len()]),
+                (
+                    "vibration decay, FE truth (default law)".to_string(),
+                    vec![m["vibration_decay_time_s"].as_f64().unwrap_or(f64::NAN); xs.len()],
+                ),
+            ]
+        })
+        .collect();
+    let mut fig = Figure::new(
+        "2-mode design on truths with more modes (FE dashed): settling and vibration decay",
+        "modes of the truth plant",
+        "time [s]",
+    )
+    .lines(&series);
+    for (i, (l, y)) in fe_ref.iter().enumerate() {
+        fig = fig.reference(Series { label: l.clone(), x: &xs, y }, i);
+    }
+    fig.draw(&out.join("imperfect_truth_modes.svg"))?;
     files += per;
+    // Every payload 0-0.5 kg on the 8-mode and the FE truths (the gain learned on the 2-mode arm
+    // of each payload; learning on the truths' data gives the same gain to 3 digits, tests/fe_beam.rs).
+    let payloads: Vec<f64> = if quick { vec![0.0] } else { (0..=5).map(|i| i as f64 * 0.1).collect() };
+    let _ = writeln!(
+        md,
+        "\n## Every payload on the 8-mode and finite-element truths (default law, 12 s)\n\n| m_p [kg] | truth | settling [s] | vibration < 1 % after [s] | meets (settles, vibration < 5 s) |\n|---|---|---|---|---|"
+    );
+    type PayloadRun = (f64, &'static str, Result<RunResult, String>);
+    let payload_runs: Vec<PayloadRun> = std::thread::scope(|s| {
+        let handles: Vec<_> = payloads
+            .iter()
+            .map(|&p| {
+                s.spawn(move || -> Vec<PayloadRun> {
+                    let sc = Scenario { horizon_s: 12.0, record_every: 100, ..Scenario::paper(p) };
+                    let kp = match learn(&sc, &LearningOptions::default()) {
+                        Ok(l) => l.k_learned,
+                        Err(err) => return vec![(p, "8 modes", Err(err.to_string())), (p, "FE, 20 elements", Err(err.to_string()))],
+                    };
+                    let kind = ControllerKind::Composite { slow: SlowLaw::Gain(kp), fast: FastLaw::DEFAULT };
+                    let eight =
+                        Scenario { arm: ArmConfig { n_modes: 8, ..sc.arm.clone() }, design_arm: Some(sc.arm.clone()), ..sc.clone() };
+                    let fe = Scenario { truth_elements: Some(20), ..sc.clone() };
+                    vec![(p, "8 modes", run(&eight, &kind).map_err(e)), (p, "FE, 20 elements", run(&fe, &kind).map_err(e))]
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+    });
+    let mut payload_json = vec![];
+    for (p, truth, r) in &payload_runs {
+        match r {
+            Ok(r) => {
+                let ok = meets(r, 12.0);
+                let _ = writeln!(
+                    md,
+                    "| {p:.1} | {truth} | {:.2} | {:.2} | {} |",
+                    r.metrics.settling_time_s,
+                    r.metrics.vibration_decay_time_s,
+                    if ok { "yes" } else { "no" }
+                );
+                payload_json.push(json!({"payload_kg": p, "truth": truth, "metrics": r.metrics, "meets": ok}));
+            }
+            Err(err) => {
+                let _ = writeln!(md, "| {p:.1} | {truth} | {err} | | no |");
+                payload_json.push(json!({"payload_kg": p, "truth": truth, "error": err}));
+            }
+        }
+    }
     // The observer: q̂ against the true q (tip sensor, 1e-4 rad θ noise).
     let sc = Scenario { measured: Measured::Tip, measurement_noise_rad: 1e-4, noise_seed: 5, ..base.clone() };
     let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT }).map_err(e)?;
@@ -332,6 +402,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
     Ok((
         files,
         json!({"runs": rows_json, "meets_count": meets_count, "default_by_rule": laws[best].0, "switching_matters": switching_matters,
-               "truth_modes": truth_json, "observer_rms": rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect::<Vec<_>>()}),
+               "truth_modes": truth_json, "payloads_on_truths": payload_json, "observer_rms": rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect::<Vec<_>>()}),
     ))
 }
