@@ -22,3 +22,25 @@ pub fn mat_f64(v: &Value) -> (Vec<f64>, usize, usize) {
     let c = rows.first().map_or(0, |row| row.as_array().unwrap().len());
     (rows.iter().flat_map(vec_f64).collect(), r, c)
 }
+
+/// Holds `model`'s first two clamped-mass modes against De Luca & Siciliano's printed link-2 data
+/// (`tests/data/modal_anchors.json`). Their modes have modal mass ρL instead of 1, so
+/// φ_DS = √(ρL)·φ; printed to 3 significant digits (2 decimals for the frequencies, 3 for the
+/// shapes): half a unit of the last printed digit, plus 1e-9 for our own round-off.
+pub fn assert_dls_link2(model: &flex_model::ArmModel) {
+    let anchors = load("modal_anchors.json");
+    let ds = &anchors["de_luca_siciliano_link2"];
+    let s = ds["normalisation_mass_kg"].as_f64().unwrap().sqrt();
+    let ints = model.integrals();
+    let freq: Vec<f64> = model.omegas_rad_s().iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
+    let check = |name: &str, ours: &[f64], scale: f64, half_ulp: f64| {
+        for (o, p) in ours.iter().zip(&vec_f64(&ds[name])) {
+            assert!((o * scale - p).abs() <= half_ulp + 1e-9, "{name}: {} vs printed {p}", o * scale);
+        }
+    };
+    check("frequency_hz", &freq, 1.0, 0.005);
+    check("phi_tip", &ints.phi_tip, s, 0.0005);
+    check("dphi_tip", &ints.dphi_tip, s, 0.0005);
+    check("int_rho_phi", &ints.int_rho_phi, s, 0.0005);
+    check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
+}

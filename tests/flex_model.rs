@@ -63,24 +63,7 @@ fn de_luca_siciliano_link2() {
         damping_ratio: 0.0,
         nonlinearity: Nonlinearity::Full,
     };
-    let m = model(cfg);
-    // Their modes have modal mass ρL instead of 1: φ_DS = √(ρL)·φ.
-    let s = f("normalisation_mass_kg").sqrt();
-    let ints = m.integrals();
-    let freq: Vec<f64> = m.omegas_rad_s().iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
-    // Printed to 3 significant digits (2 decimals for the frequencies, 3 for the shapes):
-    // half a unit of the last printed digit, plus 1e-9 for our own round-off.
-    let check = |name: &str, ours: &[f64], scale: f64, half_ulp: f64| {
-        let printed = vec_f64(&ds[name]);
-        for (o, p) in ours.iter().zip(&printed) {
-            assert!((o * scale - p).abs() <= half_ulp + 1e-9, "{name}: {} vs printed {p}", o * scale);
-        }
-    };
-    check("frequency_hz", &freq, 1.0, 0.005);
-    check("phi_tip", &ints.phi_tip, s, 0.0005);
-    check("dphi_tip", &ints.dphi_tip, s, 0.0005);
-    check("int_rho_phi", &ints.int_rho_phi, s, 0.0005);
-    check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
+    crate::common::assert_dls_link2(&model(cfg));
 }
 
 #[test]

@@ -2,7 +2,6 @@
 //! one-link model (n = 1), a textbook rigid arm, Lagrange's equations by finite differences of
 //! M(q), energy conservation and a dense LU solve of the public matrices.
 
-use crate::common::{load, vec_f64};
 use flex_model::sim::{Integrator, SimOptions, simulate};
 use flex_model::{ArmConfig, ArmModel, ArmParams, ChainConfig, ChainModel, LinkConfig, ModelError, TipConfig};
 use nalgebra::{DMatrix, DVector};
@@ -46,25 +45,7 @@ fn wild_state(model: &ChainModel, seed: u64) -> Vec<f64> {
 #[test]
 fn dls_link2_modal_data_match_the_printed_values() {
     // Link 2 of DLS's arm carries only the payload: its clamped-mass modes are DLS's printed ones.
-    let anchors = load("modal_anchors.json");
-    let ds = &anchors["de_luca_siciliano_link2"];
-    let model = dls();
-    let link2 = model.link_model(1).unwrap();
-    let ints = link2.integrals();
-    // Their modes have modal mass ρL instead of 1: φ_DS = √(ρL)·φ.
-    let s = ds["normalisation_mass_kg"].as_f64().unwrap().sqrt();
-    let freq: Vec<f64> = link2.omegas_rad_s().iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
-    // Printed to 3 significant digits: half a unit of the last printed digit, plus 1e-9.
-    let check = |name: &str, ours: &[f64], scale: f64, half_ulp: f64| {
-        for (o, p) in ours.iter().zip(&vec_f64(&ds[name])) {
-            assert!((o * scale - p).abs() <= half_ulp + 1e-9, "{name}: {} vs printed {p}", o * scale);
-        }
-    };
-    check("frequency_hz", &freq, 1.0, 0.005);
-    check("phi_tip", &ints.phi_tip, s, 0.0005);
-    check("dphi_tip", &ints.dphi_tip, s, 0.0005);
-    check("int_rho_phi", &ints.int_rho_phi, s, 0.0005);
-    check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
+    crate::common::assert_dls_link2(dls().link_model(1).unwrap());
 }
 
 #[test]

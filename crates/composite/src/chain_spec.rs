@@ -22,7 +22,7 @@
 use crate::CompositeError;
 use crate::chain::{ChainControl, ChainFastLaw, ChainLearning, ChainMetrics, ChainTrajectory, chain_learn, chain_lqr_gain, chain_run};
 use crate::spec::{
-    IntegratorKind, LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, non_negative, pair, positive,
+    IntegratorKind, LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, pair, positive,
 };
 use adp::radp::SumOfSines;
 use flex_model::sim::Integrator;
@@ -348,20 +348,8 @@ impl ChainSpec {
             Err(e) => return Err(SpecError::new("links", "an arm the model refuses", e.to_string())),
         }
         let sim = &self.simulation;
-        positive("simulation.horizon_s", sim.horizon_s)?;
-        positive("simulation.sample_time_s", sim.sample_time_s)?;
-        check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
-        let on_grid = |t: f64| ((t / sim.sample_time_s) - (t / sim.sample_time_s).round()).abs() <= 1e-6;
-        check("simulation.horizon_s", sim.horizon_s, on_grid(sim.horizon_s), "a whole number of sample times (simulation.sample_time_s)")?;
-        check("simulation.horizon_s", sim.horizon_s, sim.horizon_s / sim.sample_time_s <= 1e9, "at most 1e9 sample times")?;
-        if sim.record_every == 0 {
-            return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
-        }
-        if sim.substeps == 0 {
-            return Err(SpecError::new("simulation.substeps", "0", "an integer >= 1"));
-        }
-        positive("simulation.rtol", sim.rtol)?;
-        positive("simulation.atol", sim.atol)?;
+        sim.validate()?;
+        let on_grid = |t: f64| sim.on_grid(t);
         let mut last = f64::NEG_INFINITY;
         for (i, s) in self.setpoint.iter().enumerate() {
             let p = format!("setpoint[{i}].time_s");
@@ -381,21 +369,7 @@ impl ChainSpec {
             }
             last = s.time_s;
         }
-        let mut last = 0.0;
-        for (i, p) in self.payload.iter().enumerate() {
-            let path = format!("payload[{i}].time_s");
-            check(
-                &path,
-                p.time_s,
-                p.time_s.is_finite() && p.time_s > last,
-                &format!("a time after the previous change ({last}) and after 0"),
-            )?;
-            check(&path, p.time_s, p.time_s < sim.horizon_s, &format!("a time inside the horizon (< {})", sim.horizon_s))?;
-            check(&path, p.time_s, on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
-            non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
-            non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
-            last = p.time_s;
-        }
+        crate::spec::validate_payloads(&self.payload, sim)?;
         let c = &self.controller;
         let vector = |path: &str, v: &Option<Vec<f64>>, len: usize, ok: &dyn Fn(f64) -> bool, expected: &str| -> Result<(), SpecError> {
             if let Some(v) = v {

@@ -526,13 +526,10 @@ pub(crate) fn non_negative(path: &str, v: f64) -> Result<(), SpecError> {
     check(path, v, v.is_finite() && v >= 0.0, "a finite value >= 0")
 }
 
-impl ScenarioSpec {
-    /// Checks every value (ranges, schedules) and returns the first that is out of range.
-    pub fn validate(&self) -> Result<(), SpecError> {
-        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
-            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
-        }
-        let sim = &self.simulation;
+impl SimulationSpec {
+    /// Checks the sampling and integration keys (`simulation.*`).
+    pub(crate) fn validate(&self) -> Result<(), SpecError> {
+        let sim = self;
         positive("simulation.horizon_s", sim.horizon_s)?;
         positive("simulation.sample_time_s", sim.sample_time_s)?;
         check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
@@ -540,8 +537,12 @@ impl ScenarioSpec {
         check("simulation.horizon_s", sim.horizon_s, samples <= 1e9, "at most 1e9 sample times (horizon_s / sample_time_s)")?;
         // The simulator runs whole samples: a horizon or a payload change between two samples
         // would be moved to the nearest one without a word.
-        let on_grid = |t: f64| ((t / sim.sample_time_s) - (t / sim.sample_time_s).round()).abs() <= 1e-6;
-        check("simulation.horizon_s", sim.horizon_s, on_grid(sim.horizon_s), "a whole number of sample times (simulation.sample_time_s)")?;
+        check(
+            "simulation.horizon_s",
+            sim.horizon_s,
+            sim.on_grid(sim.horizon_s),
+            "a whole number of sample times (simulation.sample_time_s)",
+        )?;
         if sim.record_every == 0 {
             return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
         }
@@ -550,6 +551,43 @@ impl ScenarioSpec {
         }
         positive("simulation.rtol", sim.rtol)?;
         positive("simulation.atol", sim.atol)?;
+        Ok(())
+    }
+
+    /// Whether `t` is a whole number of sample times (to 1e-6 of a sample).
+    pub(crate) fn on_grid(&self, t: f64) -> bool {
+        ((t / self.sample_time_s) - (t / self.sample_time_s).round()).abs() <= 1e-6
+    }
+}
+
+/// Checks a `[[payload]]` schedule: increasing times after 0, inside the horizon, on the sample grid, masses and inertias >= 0.
+pub(crate) fn validate_payloads(payload: &[PayloadEntry], sim: &SimulationSpec) -> Result<(), SpecError> {
+    let mut last = 0.0;
+    for (i, p) in payload.iter().enumerate() {
+        let path = format!("payload[{i}].time_s");
+        check(&path, p.time_s, p.time_s.is_finite() && p.time_s > last, &format!("a time after the previous change ({last}) and after 0"))?;
+        check(
+            &path,
+            p.time_s,
+            p.time_s < sim.horizon_s,
+            &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s),
+        )?;
+        check(&path, p.time_s, sim.on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
+        non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
+        non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
+        last = p.time_s;
+    }
+    Ok(())
+}
+
+impl ScenarioSpec {
+    /// Checks every value (ranges, schedules) and returns the first that is out of range.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
+            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
+        }
+        let sim = &self.simulation;
+        sim.validate()?;
         if self.setpoint.is_empty() {
             return Err(SpecError::new("setpoint", "an empty schedule", "at least one [[setpoint]] entry"));
         }
@@ -567,26 +605,7 @@ impl ScenarioSpec {
             check(&format!("setpoint[{i}].theta_rad"), s.theta_rad, s.theta_rad.is_finite(), "a finite angle")?;
             last = s.time_s;
         }
-        let mut last = 0.0;
-        for (i, p) in self.payload.iter().enumerate() {
-            let path = format!("payload[{i}].time_s");
-            check(
-                &path,
-                p.time_s,
-                p.time_s.is_finite() && p.time_s > last,
-                &format!("a time after the previous change ({last}) and after 0"),
-            )?;
-            check(
-                &path,
-                p.time_s,
-                p.time_s < sim.horizon_s,
-                &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s),
-            )?;
-            check(&path, p.time_s, on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
-            non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
-            non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
-            last = p.time_s;
-        }
+        validate_payloads(&self.payload, sim)?;
         let c = &self.controller;
         positive("controller.q[0]", c.q[0])?;
         non_negative("controller.q[1]", c.q[1])?;
