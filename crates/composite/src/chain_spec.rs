@@ -236,7 +236,7 @@ pub struct ChainSpec {
 }
 
 fn default_name() -> String {
-    "two-link arm".into()
+    "n-link arm".into()
 }
 
 /// Learning and run results of an n-link scenario.
