@@ -176,8 +176,9 @@ pub struct ChainController {
     last: ChainSplit,
     /// (offset in x^f, φ(L)) per link, for w^f.
     tips: Vec<(usize, Vec<f64>)>,
-    /// (t, τ^s, τ^f, S) of every sample, when recording.
-    log: Option<Vec<(f64, ChainSplit)>>,
+    /// [τ^s, τ^f, S, w^f] (4n numbers) of every sample, when recording: one flat buffer, so
+    /// that recording allocates nothing per sample.
+    log: Option<Vec<f64>>,
 }
 
 impl ChainController {
@@ -238,8 +239,8 @@ impl ChainController {
     pub fn start_log(&mut self) {
         self.log = Some(Vec::new());
     }
-    /// The recorded samples.
-    pub fn take_log(&mut self) -> Vec<(f64, ChainSplit)> {
+    /// The recorded samples: sample k's [τ^s, τ^f, S, w^f] (n each) at `k·4n..(k + 1)·4n`.
+    pub fn take_log(&mut self) -> Vec<f64> {
         self.log.take().unwrap_or_default()
     }
     /// The last evaluation.
@@ -263,8 +264,7 @@ impl ChainController {
             let row = &self.gain[i * 2 * n..(i + 1) * 2 * n];
             self.last.slow[i] = -row.iter().zip(&self.xs).map(|(k, v)| k * v).sum::<f64>() + self.e[i];
         }
-        let slow = self.last.slow.clone();
-        self.dec.fast_state_into(x, &slow, &mut self.xf)?;
+        self.dec.fast_state_into(x, &self.last.slow, &mut self.xf)?;
         let (s, f) = (&mut self.last.s, &mut self.last.fast);
         match &mut self.fast {
             FastImpl::None => {
@@ -290,7 +290,8 @@ impl ChainController {
             self.last.tip_fast[i] = self.dec.epsilon() * phi.iter().enumerate().map(|(j, p)| p * self.xf[o + j]).sum::<f64>();
         }
         if let Some(log) = &mut self.log {
-            log.push((t, self.last.clone()));
+            let l = &self.last;
+            log.extend(l.slow.iter().chain(&l.fast).chain(&l.s).chain(&l.tip_fast));
         }
         Ok(())
     }
@@ -504,7 +505,7 @@ pub struct ChainTrajectory {
     pub tip: Vec<Vec<f64>>,
     /// w^f_i(L_i), the fast part (deflection less its quasi-steady part under τ^s), per link.
     pub tip_fast: Vec<Vec<f64>>,
-    /// τ_i, τ^s_i, τ^f_i per joint.
+    /// τ_i = τ^s_i + τ^f_i per joint \[N m\].
     pub torque: Vec<Vec<f64>>,
     /// τ^s per joint.
     pub torque_slow: Vec<Vec<f64>>,
@@ -612,7 +613,18 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             // The split logged at this sample (one log entry per sample from t0; the final
             // state of the run has none and shows the last one).
             let idx = ((t - t0) / control.sample_time_s).round() as usize;
-            let split = log.get(idx).or(log.last()).map_or_else(|| ctrl.last_split().clone(), |(_, s)| s.clone());
+            let rows = log.len() / (4 * n);
+            let split = if rows == 0 {
+                ctrl.last_split().clone()
+            } else {
+                let row = &log[idx.min(rows - 1) * 4 * n..(idx.min(rows - 1) + 1) * 4 * n];
+                ChainSplit {
+                    slow: row[..n].to_vec(),
+                    fast: row[n..2 * n].to_vec(),
+                    s: row[2 * n..3 * n].to_vec(),
+                    tip_fast: row[3 * n..].to_vec(),
+                }
+            };
             for i in 0..n {
                 traj.torque[i].push(split.slow[i] + split.fast[i]);
                 traj.torque_slow[i].push(split.slow[i]);

@@ -18,8 +18,9 @@ use flex_model::ArmModel;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-/// What the fast law measures besides θ.
+/// What the fast law measures besides θ (`[sensors] measured` of a scenario file).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
 pub enum Measured {
     /// The modal coordinates and rates (the paper's ideal).
     #[default]
@@ -48,7 +49,6 @@ pub(crate) struct Observer {
     n_truth: usize,
     noise: f64,
     rng: SplitMix64,
-    last_u: f64,
     started: bool,
 }
 
@@ -137,7 +137,6 @@ impl Observer {
             n_truth,
             noise: sigma_y,
             rng: SplitMix64::new(seed),
-            last_u: 0.0,
             started: false,
         })
     }
@@ -173,7 +172,6 @@ impl Observer {
 
     /// The input the controller computed for this sample: completes the step to the next estimate.
     pub(crate) fn set_input(&mut self, u: f64) {
-        self.last_u = u;
         for i in 0..self.next.len() {
             self.xhat[i] = self.next[i] + self.gamma_u[i] * u;
         }

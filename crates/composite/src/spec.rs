@@ -400,17 +400,9 @@ impl Default for RelearningSpec {
     }
 }
 
-/// What `[sensors] measured` gives the fast law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MeasuredKind {
-    /// The modal coordinates and rates (the ideal of the paper).
-    Modal,
-    /// θ and the tip deflection w(L), through a Kalman observer of the design model.
-    Tip,
-    /// θ and a strain gauge at the link root (the root curvature w''(0)), through the observer.
-    RootStrain,
-}
+/// What `[sensors] measured` gives the fast law: the observer's own enum, so that the file's
+/// value and the run's sensor are one type.
+pub type MeasuredKind = crate::observer::Measured;
 
 /// `[sensors]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -794,11 +786,7 @@ impl ScenarioSpec {
             actuator: self.actuator,
             disturbance: self.disturbance,
             truth_elements: (self.truth.model == TruthModel::FiniteElement).then(|| self.truth.elements.unwrap_or(DEFAULT_ELEMENTS)),
-            measured: match self.sensors.measured {
-                MeasuredKind::Modal => crate::observer::Measured::Modal,
-                MeasuredKind::Tip => crate::observer::Measured::Tip,
-                MeasuredKind::RootStrain => crate::observer::Measured::RootStrain,
-            },
+            measured: self.sensors.measured,
             sensor_noise: match self.sensors.measured {
                 MeasuredKind::Modal => 0.0,
                 MeasuredKind::Tip => self.sensors.tip_noise_m,
