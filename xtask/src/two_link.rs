@@ -36,17 +36,9 @@ fn fmt_gain(k: &[f64]) -> String {
     )
 }
 
+/// The scenario's control run with another gain, fast law, payload schedule and horizon.
 fn control(spec: &ChainSpec, gain: Vec<f64>, fast: ChainFastLaw, payloads: Vec<(f64, f64, f64)>, horizon: f64) -> ChainControl {
-    ChainControl {
-        gain,
-        fast,
-        setpoints: spec.setpoints(),
-        payloads,
-        sample_time_s: spec.simulation.sample_time_s,
-        horizon_s: horizon,
-        integrator: flex_model::sim::Integrator::Rk4 { substeps: spec.simulation.substeps },
-        record_every: spec.simulation.record_every,
-    }
+    ChainControl { payloads, horizon_s: horizon, ..spec.control(gain, fast) }
 }
 
 /// Writes the two-link figures, `two_link.md` (Table 2 and the run metrics) and returns

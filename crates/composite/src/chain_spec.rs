@@ -487,6 +487,21 @@ impl ChainSpec {
         })
     }
 
+    /// The control run of this scenario's schedules, sampling and integrator with slow gain
+    /// `gain` (n × 2n row-major) and fast law `fast`.
+    pub fn control(&self, gain: Vec<f64>, fast: ChainFastLaw) -> ChainControl {
+        ChainControl {
+            gain,
+            fast,
+            setpoints: self.setpoints(),
+            payloads: self.payload.iter().map(|p| (p.time_s, p.payload_kg, p.payload_inertia_kg_m2)).collect(),
+            sample_time_s: self.simulation.sample_time_s,
+            horizon_s: self.simulation.horizon_s,
+            integrator: self.integrator(),
+            record_every: self.simulation.record_every,
+        }
+    }
+
     /// Learning (when the controller learns), then the control run.
     pub fn run(&self) -> Result<ChainRun, CompositeError> {
         self.validate()?;
@@ -509,16 +524,7 @@ impl ChainSpec {
             }
         };
         let fast = if self.controller.kind == ChainKindSpec::SlowOnly { ChainFastLaw::None } else { self.controller.fast.law() };
-        let control = ChainControl {
-            gain,
-            fast,
-            setpoints,
-            payloads: self.payload.iter().map(|p| (p.time_s, p.payload_kg, p.payload_inertia_kg_m2)).collect(),
-            sample_time_s: self.simulation.sample_time_s,
-            horizon_s: self.simulation.horizon_s,
-            integrator: self.integrator(),
-            record_every: self.simulation.record_every,
-        };
+        let control = self.control(gain, fast);
         let (metrics, trajectory) = chain_run(&self.arm(), &control)?;
         Ok(ChainRun {
             gain_error: learned.as_ref().map(|l| l.gain_error),
