@@ -33,9 +33,9 @@ pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw, Spli
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
-pub use scenario::{LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
+pub use scenario::{DEFAULT_DATA_FILTER, LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
-    Adaptation, ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, VaryingResult, VaryingScenario,
+    Adaptation, ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate, VaryingResult, VaryingScenario,
     adaptation, adaptation_table, longest_excess_s, run_schedule, run_varying,
 };

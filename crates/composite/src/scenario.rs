@@ -6,7 +6,7 @@ use crate::observer::Measured;
 use crate::projection::{Projected, Projection};
 use crate::truth::TruthPlant;
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
+use adp::radp::{DataFilter, RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
 use flex_model::sim::Plant as _;
 use flex_model::sim::{Controller, Integrand, Integrator, SimOptions};
@@ -199,7 +199,20 @@ pub struct LearningOptions {
     pub radp: RadpOptions,
     /// θ(0) − θ_d at the start of the learning run \[rad\] (the arm starts at rest).
     pub initial_error_rad: f64,
+    /// The low-pass filter of measured data (used when a sensor adds noise or an encoder; the
+    /// noise-free data are exact integrals and are not filtered). None: raw samples.
+    #[serde(default)]
+    pub filter: Option<DataFilter>,
 }
+
+/// The default data filter: two first-order stages at 10 rad/s. Between the slow band
+/// (exploration ≤ 2.2 rad/s, closed loop ≈ 0.7 rad/s, attenuated by ≤ 5 %, which the filter's
+/// exactness makes harmless) and the first clamped mode (≥ 12 rad/s at 0.5 kg); measured on the
+/// default arm at 0-0.5 kg: with 1e-4 rad θ noise the learned gain moves by 1.3-3.6 % raw and
+/// ≤ 0.05 % filtered (5 rad/s: ≤ 0.07 %, 20 rad/s: ≤ 0.03 %); with a 4096-count encoder raw
+/// data break Kleinman's iteration and filtered ones move the gain by ≤ 0.31 % (20 rad/s:
+/// ≤ 0.6 %).
+pub const DEFAULT_DATA_FILTER: DataFilter = DataFilter { cutoff_rad_s: 10.0, order: 2 };
 
 impl Default for LearningOptions {
     fn default() -> Self {
@@ -217,6 +230,7 @@ impl Default for LearningOptions {
             // negative). The default exploration gives ~0.25. See DESIGN.md §9 item 4.
             radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
             initial_error_rad: 0.0,
+            filter: Some(DEFAULT_DATA_FILTER),
         }
     }
 }
@@ -300,13 +314,17 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let data = if scenario.sensor().is_active() {
         // With measurement noise the data must be what the controller measured: record the
         // measured slow state and the applied torque at every sample and integrate them by the
-        // trapezoidal rule (the sampled-data fallback of adp).
+        // trapezoidal rule (the sampled-data fallback of adp), through the data filter when one
+        // is set (adp::radp::filter: the same ẋ = Ax + Bu, with the noise attenuated).
         let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
         let full = SimOptions { record_every: 1, ..sim };
         simulate_arm(&model, &scenario.disturbance, &mut noisy, None, &x0, &full)?;
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
         let boundaries: Vec<usize> = (0..times.len()).step_by(per.max(1)).collect();
-        RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?
+        match options.filter {
+            Some(f) => RadpData::from_filtered_samples(2, 1, &times, &xs, &us, &boundaries, f)?,
+            None => RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?,
+        }
     } else {
         let traj = simulate_arm(&model, &scenario.disturbance, &mut ctrl, Some(&integrand), &x0, &sim)?;
         let xs: Vec<f64> = (0..traj.len())

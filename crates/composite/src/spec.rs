@@ -10,10 +10,10 @@
 
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuator, Disturbance};
-use crate::varying::{ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, VaryingScenario, run_schedule};
+use crate::varying::{ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, SlowCoordinate, VaryingScenario, run_schedule};
 use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, relative_gain_error, run};
 use adp::KleinmanOptions;
-use adp::radp::{RadpOptions, SumOfSines};
+use adp::radp::{DataFilter, RadpOptions, SumOfSines};
 use flex_model::sim::Integrator;
 use flex_model::{ArmConfig, ArmModel, ArmParams, ModelError};
 use serde::{Deserialize, Serialize};
@@ -252,6 +252,42 @@ impl Default for FastSpec {
     }
 }
 
+/// `[learning.filter]` and `[relearning.filter]`: the low-pass filter of measured RADP data
+/// (`adp::radp::filter`: state and input filtered alike, so the rows keep ẋ = Ax + Bu).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterSpec {
+    /// Filter on (false: raw samples).
+    pub enabled: bool,
+    /// Cutoff of each stage \[rad/s\].
+    pub cutoff_rad_s: f64,
+    /// Number of first-order stages (1..=4).
+    pub order: usize,
+}
+
+impl Default for FilterSpec {
+    fn default() -> Self {
+        let d = crate::DEFAULT_DATA_FILTER;
+        Self { enabled: true, cutoff_rad_s: d.cutoff_rad_s, order: d.order }
+    }
+}
+
+impl FilterSpec {
+    /// The filter (`None` when off).
+    pub fn filter(&self) -> Option<DataFilter> {
+        self.enabled.then_some(DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order })
+    }
+
+    fn validate(&self, table: &str) -> Result<(), SpecError> {
+        let key = |k: &str| format!("{table}.{k}");
+        check(&key("cutoff_rad_s"), self.cutoff_rad_s, self.cutoff_rad_s.is_finite() && self.cutoff_rad_s > 0.0, "a finite cutoff > 0 rad/s")?;
+        if !(1..=4).contains(&self.order) {
+            return Err(SpecError::new(key("order"), self.order.to_string(), "1..=4 first-order stages"));
+        }
+        Ok(())
+    }
+}
+
 /// `[learning.exploration]` and `[relearning.exploration]`: a sum of sines.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -341,6 +377,8 @@ pub struct LearningSpec {
     pub max_iterations: usize,
     /// The exploration e(t).
     pub exploration: ExplorationSpec,
+    /// The filter of measured data (used when `[sensors]` adds noise or an encoder).
+    pub filter: FilterSpec,
 }
 
 impl Default for LearningSpec {
@@ -355,6 +393,7 @@ impl Default for LearningSpec {
             tolerance: d.radp.stop.tolerance,
             max_iterations: d.radp.stop.max_iterations,
             exploration: ExplorationSpec::LEARNING,
+            filter: FilterSpec::default(),
         }
     }
 }
@@ -381,6 +420,10 @@ pub struct RelearningSpec {
     pub exploration: ExplorationSpec,
     /// Change detection and the exploration boost after a detected change.
     pub detection: ChangeDetection,
+    /// The filter of the data rows.
+    pub filter: FilterSpec,
+    /// The angle of the data rows: "rigid-body" (ψ = θ + cᵀq of the design arm) or "hub" (θ).
+    pub slow_coordinate: SlowCoordinate,
 }
 
 impl Default for RelearningSpec {
@@ -396,6 +439,12 @@ impl Default for RelearningSpec {
             rank_tolerance: d.radp.rank_tolerance,
             exploration: ExplorationSpec::RELEARNING,
             detection: d.detection,
+            filter: d.filter.map_or(FilterSpec { enabled: false, ..FilterSpec::default() }, |f| FilterSpec {
+                enabled: true,
+                cutoff_rad_s: f.cutoff_rad_s,
+                order: f.order,
+            }),
+            slow_coordinate: d.slow_coordinate,
         }
     }
 }
@@ -659,6 +708,7 @@ impl ScenarioSpec {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
         }
         l.exploration.validate("learning.exploration")?;
+        l.filter.validate("learning.filter")?;
         let r = &self.relearning;
         positive("relearning.interval_s", r.interval_s)?;
         if r.enabled {
@@ -687,6 +737,7 @@ impl ScenarioSpec {
             "a relative tolerance in (0, 1)",
         )?;
         r.exploration.validate("relearning.exploration")?;
+        r.filter.validate("relearning.filter")?;
         let dd = &r.detection;
         positive("relearning.detection.threshold", dd.threshold)?;
         if dd.rows == 0 {
@@ -699,8 +750,9 @@ impl ScenarioSpec {
                 "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)",
             ));
         }
-        non_negative("relearning.detection.boost_amplitude_n_m", dd.boost_amplitude_n_m)?;
-        non_negative("relearning.detection.boost_duration_s", dd.boost_duration_s)?;
+        if let Err(CompositeError::InvalidParameter { name, value, expected }) = dd.validate() {
+            return Err(SpecError::new(format!("relearning.{name}"), fmt_value(value), expected));
+        }
         if r.enabled && c.kind == ControllerKindSpec::Fuzzy {
             return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
         }
@@ -811,6 +863,7 @@ impl ScenarioSpec {
                 rank_tolerance: l.rank_tolerance,
             },
             initial_error_rad: l.initial_error_rad,
+            filter: l.filter.filter(),
         }
     }
 
@@ -836,6 +889,8 @@ impl ScenarioSpec {
             guard_after_setpoint_s: r.guard_after_setpoint_s,
             max_relative_change: r.max_relative_change,
             detection: r.detection,
+            filter: r.filter.filter(),
+            slow_coordinate: r.slow_coordinate,
         }
     }
 

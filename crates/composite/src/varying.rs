@@ -15,7 +15,7 @@ use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{RadpData, RadpOptions, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
+use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
 use flex_model::sim::{Controller, Integrator, SimOptions};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
@@ -176,16 +176,53 @@ pub struct RelearnOptions {
     /// Change detection from the Bellman residual of the gain in force.
     #[serde(default)]
     pub detection: ChangeDetection,
+    /// The low-pass filter of the data rows (the angle, its rate and the input alike;
+    /// `adp::radp::filter`). None: raw samples with the held input.
+    #[serde(default)]
+    pub filter: Option<DataFilter>,
+    /// The angle of the data rows.
+    #[serde(default)]
+    pub slow_coordinate: SlowCoordinate,
 }
 
-/// Change detection from data (no knowledge of the payload): with the (P, K) of the last
-/// accepted solve, each new data row's off-policy Bellman equation
-/// δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx = 0 holds while the plant is the one the data came from;
-/// its relative residual ρ (the residual over the sum of the terms' magnitudes) is compared
-/// with its RMS over the accepted window (the baseline). When the mean |ρ| of the last `rows`
-/// rows exceeds `threshold` × baseline, a change is detected: the rows from before it are
-/// dropped, the exploration is raised to `boost_amplitude_n_m` for `boost_duration_s`, and RADP
-/// re-solves as soon as `min_rows` new rows are in (then on the growing window).
+/// The angle whose rows the re-learning fits to ẋ = Ax + Bu.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SlowCoordinate {
+    /// The hub angle θ (what the paper and the learning phase use). Its rows carry the modes:
+    /// θ = ψ − cᵀq, and −cᵀq̈ is not in the slow model, which a short window does not average
+    /// out (measured on the grasp: the window's dynamic relations hold to 2e-2 relative, against
+    /// 1e-5 at rest on the design payload).
+    Hub,
+    /// The rigid-body angle ψ = θ + cᵀq with c = M_θθ⁻¹M_θq of the design arm
+    /// ([`sp_decompose::Decomposition::rigid_body_coupling`], the model the fast law already
+    /// uses): M_θθ ψ̈ = τ holds on the linearised arm whatever the modes do, with the same
+    /// (A, B) as the slow subsystem, so the learned K is the same gain. On a payload other than
+    /// the design one c is off by the change of the modes, which leaves a residual 5-10× smaller
+    /// than the hub angle's (measured). The learner still knows nothing of A or B.
+    #[default]
+    RigidBody,
+}
+
+/// Change detection from data (no knowledge of the payload), and what follows a detection.
+///
+/// **Statistic.** With the (P, K) of the last accepted solve of a full window, every data row's
+/// off-policy Bellman equation δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx = 0 holds while the plant
+/// is the one the data came from. The relative residual of the last `rows` rows merged into one
+/// interval (the residual over the sum of the terms' magnitudes; merging grows the integrals
+/// while the end-point noise of δ(xᵀPx) stays) is divided by its RMS over the accepted window
+/// (floored at `min_baseline`); above `threshold` a change is detected. The detector runs only
+/// on values of a full window.
+///
+/// **After a detection.** Rows from before the oldest merged row, plus the data filter's
+/// settling time, are dropped (no window straddles a detected change); the gain whose stored
+/// value fits the first `rows` new rows best (the gains in force before earlier changes, and
+/// the one just left) takes over at once; a boost exploration (a Schroeder multisine,
+/// `boost_amplitude_n_m` over `boost_freq_*`, raised-cosine onset and end of `boost_ramp_s`,
+/// faded out as |θ − θ_d| nears `boost_max_error_rad`) runs for `boost_duration_s`; once
+/// `min_rows` new rows are in, RADP re-solves at every row, and a gain is accepted when it
+/// agrees with the previous admissible one to `confirm_tolerance`; the window then grows to its
+/// full length, re-solved every `resolve_every_rows`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ChangeDetection {
@@ -197,18 +234,108 @@ pub struct ChangeDetection {
     pub rows: usize,
     /// Rows after a detection before the first re-solve.
     pub min_rows: usize,
-    /// Total exploration amplitude during the boost \[N m\].
+    /// Total amplitude of the boost exploration \[N m\] (added to the persistent one).
     pub boost_amplitude_n_m: f64,
-    /// Boost duration \[s\].
+    /// Boost duration \[s\], raised-cosine onset and end included.
     pub boost_duration_s: f64,
+    /// Onset (and end) of the boost's raised-cosine envelope \[s\]: no torque step to ring the
+    /// modes.
+    pub boost_ramp_s: f64,
+    /// Band of the boost's sines \[rad/s\].
+    pub boost_freq_min_rad_s: f64,
+    /// Band of the boost's sines \[rad/s\].
+    pub boost_freq_max_rad_s: f64,
+    /// Number of sines of the boost (Schroeder phases).
+    pub boost_terms: usize,
+    /// The boost is paused while |θ − θ_d| exceeds this \[rad\] (the tracking error bound).
+    pub boost_max_error_rad: f64,
+    /// Floor of the baseline: a value fits its own window better than new data of another kind
+    /// (a step after data at rest), by about the accuracy of its gain; residuals below
+    /// `threshold × min_baseline` are not alarms.
+    pub min_baseline: f64,
+    /// After a detection a learned gain is accepted only when it agrees with the previous
+    /// admissible one (one row earlier) to this relative difference.
+    pub confirm_tolerance: f64,
 }
 
 impl Default for ChangeDetection {
+    /// Measured on the grasp/release run (DESIGN.md §11's shipped scenario, noise-free): the
+    /// grasp is detected 0.20 s and the release 0.10 s after the switch, and the same 60 s run
+    /// without a change peaks at 0.07 × the threshold (`tests/varying.rs`). The boost band
+    /// 0.5-2 rad/s: the slow model holds there to (ω/ω_1)² ≲ 1 % (faster sines bias the gain),
+    /// and its Schroeder multisine makes a 1.5 s window of data full rank (the persistent
+    /// 0.3-2 rad/s sines do not: rank 3-4 of 5 at rest). The 1 s raised-cosine onset: a 0.3 s
+    /// onset rang the modes enough to break the first 2 s of rows (P_0 indefinite).
     fn default() -> Self {
-        // Threshold 15: measured on the grasp/release schedule without a payload change, the
-        // statistic's 4-row mean peaked at 9.6 (a false alarm at 59.3 s with 8) and none above 15;
-        // the grasp and the release raise it past 20 and 40 within 0.3 s.
-        Self { enabled: false, threshold: 15.0, rows: 4, min_rows: 30, boost_amplitude_n_m: 0.2, boost_duration_s: 3.0 }
+        Self {
+            enabled: true,
+            threshold: 15.0,
+            rows: 4,
+            min_rows: 30,
+            boost_amplitude_n_m: 0.2,
+            boost_duration_s: 3.0,
+            boost_ramp_s: 1.0,
+            boost_freq_min_rad_s: 0.5,
+            boost_freq_max_rad_s: 2.0,
+            boost_terms: 6,
+            boost_max_error_rad: 0.05,
+            confirm_tolerance: 2e-3,
+            min_baseline: 1e-6,
+        }
+    }
+}
+
+impl ChangeDetection {
+    /// The boost's envelope at `since` seconds after the detection (0 outside the boost).
+    fn envelope(&self, since: f64) -> f64 {
+        let (d, r) = (self.boost_duration_s, self.boost_ramp_s.min(0.5 * self.boost_duration_s));
+        if !(since >= 0.0 && since < d) {
+            return 0.0;
+        }
+        let edge = since.min(d - since);
+        if r > 0.0 && edge < r { 0.5 - 0.5 * (std::f64::consts::PI * edge / r).cos() } else { 1.0 }
+    }
+
+    /// Checks every option; the error names it (`detection.<key>`).
+    pub fn validate(&self) -> Result<(), CompositeError> {
+        let bad = |name, value, expected| Err(CompositeError::InvalidParameter { name, value, expected });
+        if !(self.threshold.is_finite() && self.threshold > 0.0) {
+            return bad("detection.threshold", self.threshold, "a finite threshold > 0");
+        }
+        if self.rows == 0 {
+            return bad("detection.rows", 0.0, "an integer >= 1");
+        }
+        if self.min_rows < 5 {
+            return bad("detection.min_rows", self.min_rows as f64, "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)");
+        }
+        for (name, v) in [
+            ("detection.boost_amplitude_n_m", self.boost_amplitude_n_m),
+            ("detection.boost_duration_s", self.boost_duration_s),
+            ("detection.boost_ramp_s", self.boost_ramp_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v, "a finite value >= 0");
+            }
+        }
+        if !(self.boost_freq_min_rad_s.is_finite() && self.boost_freq_min_rad_s > 0.0) {
+            return bad("detection.boost_freq_min_rad_s", self.boost_freq_min_rad_s, "a finite frequency > 0");
+        }
+        if !(self.boost_freq_max_rad_s.is_finite() && self.boost_freq_max_rad_s >= self.boost_freq_min_rad_s) {
+            return bad("detection.boost_freq_max_rad_s", self.boost_freq_max_rad_s, "a finite frequency >= boost_freq_min_rad_s");
+        }
+        if !(1..=1000).contains(&self.boost_terms) {
+            return bad("detection.boost_terms", self.boost_terms as f64, "an integer in 1..=1000");
+        }
+        if !(self.min_baseline.is_finite() && self.min_baseline > 0.0) {
+            return bad("detection.min_baseline", self.min_baseline, "a finite floor > 0");
+        }
+        if !(self.confirm_tolerance > 0.0) {
+            return bad("detection.confirm_tolerance", self.confirm_tolerance, "a relative tolerance > 0");
+        }
+        if !(self.boost_max_error_rad > 0.0) {
+            return bad("detection.boost_max_error_rad", self.boost_max_error_rad, "a bound > 0 (inf: none)");
+        }
+        Ok(())
     }
 }
 
@@ -229,6 +356,11 @@ impl Default for RelearnOptions {
             max_relative_change: 0.5,
             guard_after_setpoint_s: 3.0,
             detection: ChangeDetection::default(),
+            // 20 rad/s, not the learning phase's 10: after a detected change the rows are kept
+            // only from the filter's settling time (to 1 %) on, 0.33 s at 20 rad/s against
+            // 0.66 s at 10, and the grasp of the shipped run leaves 2 s before the next step.
+            filter: Some(DataFilter { cutoff_rad_s: 20.0, order: 2 }),
+            slow_coordinate: SlowCoordinate::RigidBody,
         }
     }
 }
@@ -261,6 +393,10 @@ impl RelearnOptions {
                 expected: "a value > 0",
             });
         }
+        self.detection.validate()?;
+        if let Some(f) = self.filter {
+            f.validate()?;
+        }
         Ok(per as usize)
     }
 }
@@ -288,8 +424,91 @@ pub struct RelearnEvent {
     pub error_learned: f64,
 }
 
+/// Where the re-learning stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// The sliding window, re-solved every `resolve_every_rows` once full.
+    Steady,
+    /// After a detected change, before a gain is accepted: re-solved at every new row once the
+    /// window holds `min_rows`; a candidate must agree with the previous one.
+    Searching {
+        /// The previous admissible candidate.
+        candidate: Option<[f64; 2]>,
+    },
+    /// After the first accepted gain of a change, while the window grows to full length:
+    /// re-solved every `resolve_every_rows`.
+    Growing,
+}
+
+/// An accepted gain with its learned value function and the residual scale of its window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Value {
+    /// (P11, P12, P22).
+    p: [f64; 3],
+    k: [f64; 2],
+    /// RMS over the accepted window of the relative residual of `rows` merged rows, floored at
+    /// `min_baseline`.
+    baseline: f64,
+}
+
+/// The Bellman residual of one row (or of merged rows) under (P, K), and the sum of its terms'
+/// magnitudes: δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx, which vanishes on data of the plant whose
+/// value P is.
+fn bellman_terms(q: [f64; 2], r: f64, p: &[f64; 3], k: &[f64; 2], row: &Row) -> (f64, f64) {
+    let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
+    let d = quad(&row.x1) - quad(&row.x0);
+    let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
+    let xqx = q[0] * i[0] + q[1] * i[2];
+    let xkrkx = r * (k[0] * k[0] * i[0] + 2.0 * k[0] * k[1] * i[1] + k[1] * k[1] * i[2]);
+    let urkx = r * (k[0] * i[3] + k[1] * i[4]);
+    (d + xqx - xkrkx - 2.0 * urkx, d.abs() + xqx.abs() + xkrkx.abs() + 2.0 * urkx.abs())
+}
+
+/// |Σ residual| / Σ scale of merged rows (0 for no scale): the relative residual of the
+/// merged interval, whose end-point noise does not grow with its length.
+fn merged_rho(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (res, scale) = terms.fold((0.0, 0.0), |(a, b), (r, s)| (a + r, b + s));
+    if scale > 0.0 { res.abs() / scale } else { 0.0 }
+}
+
+/// The previous sample, as the data see it.
+#[derive(Debug, Clone, Copy)]
+struct Prev {
+    /// (θ, θ̇) of the data: filtered, or raw without a filter.
+    data_state: [f64; 2],
+    /// The filtered input at the sample (unused without a filter).
+    filtered_input: f64,
+    /// The input applied (held) from the sample on.
+    input: f64,
+    /// θ_d in force at the sample.
+    setpoint: f64,
+}
+
+/// The data row being accumulated.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowAccumulator {
+    /// x^s at the row's start (None before the first sample).
+    start: Option<[f64; 2]>,
+    /// ∫[x̄, x⊗u] so far.
+    ints: [f64; 5],
+    /// Samples so far.
+    samples: usize,
+    /// False once the row spans a setpoint change.
+    valid: bool,
+    /// Start time \[s\].
+    start_time_s: f64,
+}
+
+impl RowAccumulator {
+    fn start(x: [f64; 2], t: f64) -> Self {
+        Self { start: Some(x), ints: [0.0; 5], samples: 0, valid: true, start_time_s: t }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Row {
+    /// Start time \[s\].
+    t0: f64,
     x0: [f64; 2],
     x1: [f64; 2],
     ints: [f64; 5],
@@ -315,14 +534,10 @@ pub struct RelearningController {
     k: [f64; 2],
     window: VecDeque<Row>,
     rows_since_solve: usize,
-    // Row accumulation.
-    prev: Option<([f64; 2], f64, f64)>,
-    row_start: Option<[f64; 2]>,
-    row_ints: [f64; 5],
-    row_samples: usize,
-    row_valid: bool,
+    prev: Option<Prev>,
+    row: RowAccumulator,
+    filter: Option<FilterState>,
     last_setpoint_change_s: f64,
-    row_start_time_s: f64,
     dt: f64,
     events: Vec<RelearnEvent>,
     gain_history: Vec<(f64, [f64; 2])>,
@@ -330,11 +545,18 @@ pub struct RelearningController {
     exploration: SinesTracker,
     last: Split,
     /// (P11, P12, P22) of the last accepted solve and the baseline RMS of ρ on its window.
-    value: Option<([f64; 3], f64)>,
-    recent: VecDeque<f64>,
-    boost_until: f64,
-    boost_factor: f64,
-    after_detection: bool,
+    value: Option<Value>,
+    /// (residual, scale) of the newest rows under `value`.
+    recent: VecDeque<(f64, f64)>,
+    /// The values of the gains accepted before each detected change (and the first), for
+    /// recall when the arm returns to a load it has carried.
+    library: Vec<Value>,
+    /// When the last boost began (−∞: none).
+    boost_start: f64,
+    boost: SinesTracker,
+    phase: Phase,
+    /// Whether the stored gains were tried since the last detection.
+    recalled: bool,
     detections: Vec<f64>,
     residuals: Vec<(f64, f64)>,
 }
@@ -383,12 +605,12 @@ impl RelearningController {
             window: VecDeque::with_capacity(options.window_rows + 1),
             rows_since_solve: 0,
             prev: None,
-            row_start: None,
-            row_ints: [0.0; 5],
-            row_samples: 0,
-            row_valid: true,
+            row: RowAccumulator::default(),
+            filter: match options.filter {
+                Some(f) => Some(FilterState::new(f, &[0.0; 2], &[0.0])?),
+                None => None,
+            },
             last_setpoint_change_s: 0.0,
-            row_start_time_s: 0.0,
             dt: sample_time_s,
             events: vec![],
             gain_history: vec![(0.0, k0)],
@@ -397,13 +619,14 @@ impl RelearningController {
             last: Split::default(),
             value: None,
             recent: VecDeque::new(),
-            boost_until: f64::NEG_INFINITY,
-            boost_factor: {
-                let total =
-                    options.exploration.amplitude_per_term * options.exploration.frequencies_rad_s.first().map_or(0, Vec::len) as f64;
-                if total > 0.0 { options.detection.boost_amplitude_n_m / total } else { 0.0 }
+            library: vec![],
+            boost_start: f64::NEG_INFINITY,
+            boost: {
+                let d = options.detection;
+                SinesTracker::new(SumOfSines::multisine(d.boost_terms, d.boost_amplitude_n_m, d.boost_freq_min_rad_s, d.boost_freq_max_rad_s))
             },
-            after_detection: false,
+            phase: Phase::Steady,
+            recalled: false,
             detections: vec![],
             residuals: vec![],
             options,
@@ -430,32 +653,65 @@ impl RelearningController {
         &self.residuals
     }
 
-    /// The relative Bellman residual ρ of a row under (P, K) (see [`ChangeDetection`]).
-    fn bellman(&self, p: &[f64; 3], row: &Row) -> f64 {
-        let k = self.k;
-        let (q, r) = (self.options.q, self.options.r);
-        let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
-        let d = quad(&row.x1) - quad(&row.x0);
-        let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
-        let xqx = q[0] * i[0] + q[1] * i[2];
-        let xkrkx = r * (k[0] * k[0] * i[0] + 2.0 * k[0] * k[1] * i[1] + k[1] * k[1] * i[2]);
-        let urkx = r * (k[0] * i[3] + k[1] * i[4]);
-        let res = d + xqx - xkrkx - 2.0 * urkx;
-        let scale = d.abs() + xqx.abs() + xkrkx.abs() + 2.0 * urkx.abs();
-        if scale > 0.0 { res / scale } else { 0.0 }
+    /// The value of (P, K) on the accepted window: the RMS of the relative residual of every
+    /// run of `rows` consecutive rows, floored at `min_baseline`.
+    fn value_of(&self, p: [f64; 3], k: [f64; 2]) -> Value {
+        let n = self.options.detection.rows.max(1);
+        let terms: Vec<(f64, f64)> = self.window.iter().map(|row| bellman_terms(self.options.q, self.options.r, &p, &k, row)).collect();
+        let rhos: Vec<f64> = terms.windows(n.min(terms.len()).max(1)).map(|w| merged_rho(w.iter().copied())).collect();
+        let rms = if rhos.is_empty() { 0.0 } else { (rhos.iter().map(|r| r * r).sum::<f64>() / rhos.len() as f64).sqrt() };
+        Value { p, k, baseline: rms.max(self.options.detection.min_baseline) }
     }
 
     /// Checks a new row against the value of the gain in force; true on a detected change.
+    /// Runs only on the value of a full window (phase Steady): a value learned from the short
+    /// window after a change fits its own data better than data of another kind (a step after
+    /// data at rest), so its in-sample baseline would raise false alarms.
     fn detect(&mut self, t: f64, row: &Row) -> bool {
         let opts = self.options.detection;
-        let Some((p, baseline)) = self.value.filter(|_| opts.enabled) else { return false };
-        let z = self.bellman(&p, row).abs() / baseline;
-        self.residuals.push((t, z));
-        self.recent.push_back(z);
+        let Some(v) = self.value.filter(|_| opts.enabled && self.phase == Phase::Steady) else { return false };
+        self.recent.push_back(bellman_terms(self.options.q, self.options.r, &v.p, &v.k, row));
         if self.recent.len() > opts.rows.max(1) {
             self.recent.pop_front();
         }
-        self.recent.len() == opts.rows.max(1) && self.recent.iter().sum::<f64>() / self.recent.len() as f64 > opts.threshold
+        if self.recent.len() < opts.rows.max(1) {
+            return false;
+        }
+        let z = merged_rho(self.recent.iter().copied()) / v.baseline;
+        self.residuals.push((t, z));
+        z > opts.threshold
+    }
+
+    /// After a detection, once `rows` rows are in: the stored gain whose value fits them best
+    /// (smallest merged relative Bellman residual; the gain in force before the change is
+    /// among them) takes over at once, until a gain learned from the new data is accepted.
+    fn recall(&mut self, t: f64) {
+        let n = self.options.detection.rows.max(1);
+        if self.library.is_empty() || self.window.len() < n {
+            return;
+        }
+        let rows: Vec<&Row> = self.window.iter().rev().take(n).collect();
+        let (q, r) = (self.options.q, self.options.r);
+        let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(q, r, &v.p, &v.k, row)));
+        let Some((rho, v)) = self.library.iter().map(|v| (fit(v), *v)).min_by(|a, b| a.0.total_cmp(&b.0)) else { return };
+        let mut event = RelearnEvent {
+            time_s: t,
+            k_before: self.k,
+            k_learned: Some(v.k),
+            accepted: false,
+            reason: format!("recalled the stored gain that fits the new rows best (relative residual {rho:.2e})"),
+            rank: 0,
+            k_lqr_current: [f64::NAN; 2],
+            error_before: f64::NAN,
+            error_learned: f64::NAN,
+        };
+        if v.k != self.k {
+            event.accepted = true;
+            self.k = v.k;
+            self.inner.set_slow(SlowLaw::Gain(v.k));
+            self.gain_history.push((t, v.k));
+        }
+        self.events.push(event);
     }
 
     /// The re-solve events.
@@ -512,6 +768,15 @@ impl RelearningController {
                     event.reason = "learned gain is not positive".into();
                 } else if !(change <= self.options.max_relative_change) {
                     event.reason = format!("outlier: relative change {change:.3} above {}", self.options.max_relative_change);
+                } else if let Phase::Searching { candidate } = self.phase
+                    && !candidate.is_some_and(|c| crate::relative_gain_error(kn, c) <= self.options.detection.confirm_tolerance)
+                {
+                    let d = candidate.map_or(f64::NAN, |c| crate::relative_gain_error(kn, c));
+                    event.reason = format!(
+                        "awaiting confirmation: {d:.2e} from the previous candidate (needs <= {})",
+                        self.options.detection.confirm_tolerance
+                    );
+                    self.phase = Phase::Searching { candidate: Some(kn) };
                 } else {
                     event.accepted = true;
                     event.reason = format!("accepted (relative change {change:.2e})");
@@ -519,11 +784,11 @@ impl RelearningController {
                     self.inner.set_slow(SlowLaw::Gain(kn));
                     self.gain_history.push((t, kn));
                     let pv = [p[(0, 0)], 0.5 * (p[(0, 1)] + p[(1, 0)]), p[(1, 1)]];
-                    let n = self.window.len().max(1) as f64;
-                    let rms = (self.window.iter().map(|row| self.bellman(&pv, row).powi(2)).sum::<f64>() / n).sqrt();
-                    self.value = Some((pv, rms.max(1e-9)));
+                    self.value = Some(self.value_of(pv, kn));
                     self.recent.clear();
-                    self.after_detection = false;
+                    if self.phase != Phase::Steady {
+                        self.phase = Phase::Growing;
+                    }
                 }
             }
         }
@@ -537,40 +802,70 @@ impl Controller for RelearningController {
         let n = self.inner.decomposition().n_modes();
         let sp = self.setpoint_at(t);
         self.inner.set_setpoint(sp);
-        let xs = [x[0] - sp, x[n + 1]];
+        let mut raw = [x[0], x[n + 1]];
+        if self.options.slow_coordinate == SlowCoordinate::RigidBody {
+            let c = self.inner.decomposition().rigid_body_coupling();
+            for i in 0..n {
+                raw[0] += c[i] * x[1 + i];
+                raw[1] += c[i] * x[n + 2 + i];
+            }
+        }
         // Close the previous sample interval of the running row.
-        if let Some((px, pu, psp)) = self.prev {
-            if psp != sp {
-                self.row_valid = false;
+        if let Some(p) = self.prev {
+            if p.setpoint != sp {
+                self.row.valid = false;
                 self.last_setpoint_change_s = t;
             }
+            // The data at the new sample: filtered (θ, θ̇) and input, or the raw state with the
+            // held input at both ends of the interval.
+            let (xf, uf_start, uf_end) = match self.filter.as_mut() {
+                Some(f) => {
+                    f.step(self.dt, &raw, &[p.input]);
+                    ([f.state()[0], f.state()[1]], p.filtered_input, f.input()[0])
+                }
+                None => (raw, p.input, p.input),
+            };
             let mut g0 = [0.0; 5];
             let mut g1 = [0.0; 5];
-            write_integrand(&px, &[pu], &mut g0);
-            // The held input pu acts over the whole interval, at both ends.
-            write_integrand(&[x[0] - psp, x[n + 1]], &[pu], &mut g1);
+            write_integrand(&[p.data_state[0] - p.setpoint, p.data_state[1]], &[uf_start], &mut g0);
+            write_integrand(&[xf[0] - p.setpoint, xf[1]], &[uf_end], &mut g1);
             for c in 0..integrand_len(2, 1) {
-                self.row_ints[c] += 0.5 * self.dt * (g0[c] + g1[c]);
+                self.row.ints[c] += 0.5 * self.dt * (g0[c] + g1[c]);
             }
-            self.row_samples += 1;
-            if self.row_samples == self.per_row {
-                let guarded = self.row_start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
-                if self.row_valid
+            self.row.samples += 1;
+            if self.row.samples == self.per_row {
+                let guarded = self.row.start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
+                if self.row.valid
                     && !guarded
                     && self.options.enabled
-                    && let Some(start) = self.row_start
+                    && let Some(start) = self.row.start
                 {
-                    let row = Row { x0: start, x1: [x[0] - psp, x[n + 1]], ints: self.row_ints };
+                    let row = Row { t0: self.row.start_time_s, x0: start, x1: [xf[0] - p.setpoint, xf[1]], ints: self.row.ints };
                     if self.detect(t, &row) {
-                        // A change: never learn from a window that straddles it.
+                        // A change, somewhere in the merged rows that raised the alarm: rows are
+                        // kept only from the data filter's settling time after the oldest of
+                        // them (the filter's memory of the old plant; none without a filter), so
+                        // no window straddles a detected change.
+                        let n = self.options.detection.rows.max(1);
+                        let change_s = self.window.iter().rev().take(n - 1).last().map_or(row.t0, |r| r.t0);
+                        let settle = self.filter.as_ref().map_or(0.0, |f| f.filter().settling_time_s(1e-2));
                         self.detections.push(t);
-                        self.window.clear();
-                        self.rows_since_solve = 0;
-                        self.value = None;
+                        if let Some(v) = self.value.take() {
+                            // One entry per load: a gain within 1 % of a stored one replaces it.
+                            self.library.retain(|w| crate::relative_gain_error(w.k, v.k) > 1e-2);
+                            self.library.push(v);
+                        }
+                        let old = std::mem::take(&mut self.window);
+                        self.window.extend(old.into_iter().filter(|r| r.t0 >= change_s + settle));
+                        if row.t0 >= change_s + settle {
+                            self.window.push_back(row);
+                        }
+                        self.recalled = false;
+                        self.rows_since_solve = self.window.len();
                         self.recent.clear();
-                        self.after_detection = true;
-                        self.boost_until = t + self.options.detection.boost_duration_s;
-                        tracing::debug!(time = t, "payload change detected");
+                        self.phase = Phase::Searching { candidate: None };
+                        self.boost_start = t;
+                        tracing::debug!(time = t, change_s, kept = self.window.len(), "payload change detected");
                     } else {
                         self.window.push_back(row);
                     }
@@ -579,32 +874,53 @@ impl Controller for RelearningController {
                     }
                     self.rows_since_solve += 1;
                 }
-                self.row_start = Some(xs);
-                self.row_start_time_s = t;
-                self.row_ints = [0.0; 5];
-                self.row_samples = 0;
-                self.row_valid = true;
-                let enough = if self.after_detection {
-                    self.window.len() >= self.options.detection.min_rows.max(adp::radp::n_quadratic(2) + 2)
-                } else {
-                    self.window.len() == self.options.window_rows
+                self.row = RowAccumulator::start([xf[0] - sp, xf[1]], t);
+                if matches!(self.phase, Phase::Searching { .. }) && !self.recalled && self.window.len() >= self.options.detection.rows.max(1) {
+                    self.recalled = true;
+                    self.recall(t);
+                }
+                let full = self.window.len() == self.options.window_rows;
+                if full && self.phase == Phase::Growing {
+                    self.phase = Phase::Steady;
+                }
+                let min_rows = self.options.detection.min_rows.max(adp::radp::n_quadratic(2) + 2);
+                let (enough, every) = match self.phase {
+                    Phase::Steady => (full, self.options.resolve_every_rows.min(self.window.len())),
+                    // Re-learn as soon as the data allow.
+                    Phase::Searching { .. } => (self.window.len() >= min_rows, 1),
+                    Phase::Growing => (true, self.options.resolve_every_rows),
                 };
-                if self.options.enabled && enough && self.rows_since_solve >= self.options.resolve_every_rows.min(self.window.len()) {
+                if self.options.enabled && enough && self.rows_since_solve >= every {
                     self.rows_since_solve = 0;
                     self.solve(t);
                 }
             }
+            self.prev = Some(Prev { data_state: xf, filtered_input: uf_end, input: 0.0, setpoint: sp });
         } else {
-            self.row_start = Some(xs);
+            // The first sample: the filter starts at rest here, with no input before it.
+            if let Some(f) = self.filter.as_mut() {
+                f.reset(&raw, &[0.0]);
+            }
+            self.row = RowAccumulator::start([raw[0] - sp, raw[1]], t);
+            self.prev = Some(Prev { data_state: raw, filtered_input: 0.0, input: 0.0, setpoint: sp });
         }
         let parts = self.inner.evaluate(t, x);
         self.exploration.eval(t, &mut self.ebuf);
-        if t < self.boost_until {
-            self.ebuf[0] *= self.boost_factor;
+        let since = t - self.boost_start;
+        let d = self.options.detection;
+        if since >= 0.0 && since < d.boost_duration_s {
+            // The tracking error bound: full boost up to half the bound, none at the bound.
+            let err = (x[0] - sp).abs() / d.boost_max_error_rad;
+            let fade = (2.0 - 2.0 * err).clamp(0.0, 1.0);
+            let mut b = [0.0];
+            self.boost.eval(t, &mut b);
+            self.ebuf[0] += d.envelope(since) * fade * b[0];
         }
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
         u[0] = self.last.slow + parts.fast;
-        self.prev = Some((xs, u[0], sp));
+        if let Some(p) = self.prev.as_mut() {
+            p.input = u[0];
+        }
     }
 }
 

@@ -36,6 +36,7 @@ pub struct Decomposition {
     slow_gain: f64,
     /// H22⁻¹H21 (N).
     h22_inv_h21: DVector<f64>,
+    rigid_coupling: DVector<f64>,
     slow: SlowSubsystem,
     fast: FastSubsystem,
 }
@@ -104,6 +105,7 @@ impl Decomposition {
             has_centrifugal: centrifugal.iter().any(|v| *v != 0.0),
             slow_gain,
             h22_inv_h21,
+            rigid_coupling: DVector::from_fn(n, |i, _| mass[(0, 1 + i)] / mass[(0, 0)]),
             slow,
             fast: FastSubsystem { A: af, B: bf },
         })
@@ -129,6 +131,13 @@ impl Decomposition {
     pub fn slow_gain(&self) -> f64 {
         self.slow_gain
     }
+    /// c = M_θθ⁻¹M_θq at q = 0 (N): the rigid-body angle ψ = θ + cᵀq of the linearised arm obeys
+    /// M_θθ ψ̈ = τ exactly, whatever the modes do (the first row of M q̈ + Dq = [τ, 0]ᵀ; damping
+    /// and the centrifugal term neglected). M_θθ = 1/G is the slow subsystem's inertia.
+    pub fn rigid_body_coupling(&self) -> &DVector<f64> {
+        &self.rigid_coupling
+    }
+
     /// The slow subsystem (11).
     pub fn slow(&self) -> &SlowSubsystem {
         &self.slow

@@ -1,6 +1,7 @@
 //! The RADP data matrices δ_xx, I_xx, I_xu (eqs. (24)-(26), corrected).
 
 use super::n_quadratic;
+use super::filter::{DataFilter, FilterState};
 use crate::AdpError;
 use faer::Mat;
 
@@ -145,6 +146,107 @@ impl RadpData {
     /// is the trapezoid of x times the held input: error O(h²) per unit time for smooth x (h the
     /// sampling step), like ∫x⊗x.
     pub fn from_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f64], boundaries: &[usize]) -> Result<Self, AdpError> {
+        check_samples(n, m, times, states, inputs, boundaries)?;
+        let len = times.len();
+        let w = integrand_len(n, m);
+        let mut running = vec![0.0; w];
+        let mut g0 = vec![0.0; w];
+        let mut g1 = vec![0.0; w];
+        let mut cumulative = Vec::with_capacity(boundaries.len() * w);
+        let mut sampled_states = Vec::with_capacity(boundaries.len() * n);
+        let mut next = 0;
+        for k in 0..len {
+            if k > 0 {
+                let h = times[k] - times[k - 1];
+                write_integrand(&states[(k - 1) * n..k * n], &inputs[(k - 1) * m..k * m], &mut g0);
+                // Zero-order hold: the input of [t_{k−1}, t_k] is the one held from t_{k−1}.
+                write_integrand(&states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m], &mut g1);
+                for c in 0..w {
+                    running[c] += 0.5 * h * (g0[c] + g1[c]);
+                }
+            }
+            if next < boundaries.len() && boundaries[next] == k {
+                cumulative.extend_from_slice(&running);
+                sampled_states.extend_from_slice(&states[k * n..(k + 1) * n]);
+                next += 1;
+            }
+        }
+        Self::from_integrals(n, m, &sampled_states, &cumulative)
+    }
+
+    /// [`Self::from_samples`] on the data passed through `filter` (see [`super::filter`]): the
+    /// state and the held input are filtered alike, sample by sample, from rest at the first
+    /// sample (the state there, with no input before it: data that start at rest), and the
+    /// integrals are the trapezoid of the filtered signals (the filtered input is continuous).
+    /// The rows satisfy the same ẋ = Ax + Bu as the raw data, with measurement noise and
+    /// components above the cutoff attenuated; a start away from equilibrium leaves a residual
+    /// that decays as e^(−ω_c t).
+    pub fn from_filtered_samples(
+        n: usize,
+        m: usize,
+        times: &[f64],
+        states: &[f64],
+        inputs: &[f64],
+        boundaries: &[usize],
+        filter: DataFilter,
+    ) -> Result<Self, AdpError> {
+        check_samples(n, m, times, states, inputs, boundaries)?;
+        let mut f = FilterState::new(filter, &states[..n], &vec![0.0; m])?;
+        let w = integrand_len(n, m);
+        let mut running = vec![0.0; w];
+        let (mut g0, mut g1) = (vec![0.0; w], vec![0.0; w]);
+        let mut cumulative = Vec::with_capacity(boundaries.len() * w);
+        let mut sampled_states = Vec::with_capacity(boundaries.len() * n);
+        let mut next = 0;
+        write_integrand(f.state(), f.input(), &mut g0);
+        for k in 0..times.len() {
+            if k > 0 {
+                f.step(times[k] - times[k - 1], &states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m]);
+                write_integrand(f.state(), f.input(), &mut g1);
+                let h = times[k] - times[k - 1];
+                for c in 0..w {
+                    running[c] += 0.5 * h * (g0[c] + g1[c]);
+                }
+                std::mem::swap(&mut g0, &mut g1);
+            }
+            if next < boundaries.len() && boundaries[next] == k {
+                cumulative.extend_from_slice(&running);
+                sampled_states.extend_from_slice(f.state());
+                next += 1;
+            }
+        }
+        Self::from_integrals(n, m, &sampled_states, &cumulative)
+    }
+
+    /// Number of intervals l.
+    pub fn n_rows(&self) -> usize {
+        self.delta_xx.nrows()
+    }
+    /// State dimension n.
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+    /// Input dimension m.
+    pub fn n_inputs(&self) -> usize {
+        self.m
+    }
+    /// δ_xx (l × n(n+1)/2).
+    pub fn delta_xx(&self) -> &Mat<f64> {
+        &self.delta_xx
+    }
+    /// I_xu (l × nm).
+    pub fn i_xu(&self) -> &Mat<f64> {
+        &self.i_xu
+    }
+    /// The full I_xx (l × n², rows ∫x⊗x), expanded from its distinct columns.
+    pub fn i_xx(&self) -> Mat<f64> {
+        let n = self.n;
+        Mat::from_fn(self.n_rows(), n * n, |r, c| self.i_xx[(r, sym_index(n, c / n, c % n))])
+    }
+}
+
+/// The shape and order checks of sampled data.
+fn check_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f64], boundaries: &[usize]) -> Result<(), AdpError> {
         let len = times.len();
         if states.len() != len * n {
             return Err(AdpError::Shape {
@@ -178,57 +280,7 @@ impl RadpData {
                 expected: "finite, strictly increasing sample times",
             });
         }
-        let w = integrand_len(n, m);
-        let mut running = vec![0.0; w];
-        let mut g0 = vec![0.0; w];
-        let mut g1 = vec![0.0; w];
-        let mut cumulative = Vec::with_capacity(boundaries.len() * w);
-        let mut sampled_states = Vec::with_capacity(boundaries.len() * n);
-        let mut next = 0;
-        for k in 0..len {
-            if k > 0 {
-                let h = times[k] - times[k - 1];
-                write_integrand(&states[(k - 1) * n..k * n], &inputs[(k - 1) * m..k * m], &mut g0);
-                // Zero-order hold: the input of [t_{k−1}, t_k] is the one held from t_{k−1}.
-                write_integrand(&states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m], &mut g1);
-                for c in 0..w {
-                    running[c] += 0.5 * h * (g0[c] + g1[c]);
-                }
-            }
-            if next < boundaries.len() && boundaries[next] == k {
-                cumulative.extend_from_slice(&running);
-                sampled_states.extend_from_slice(&states[k * n..(k + 1) * n]);
-                next += 1;
-            }
-        }
-        Self::from_integrals(n, m, &sampled_states, &cumulative)
-    }
-
-    /// Number of intervals l.
-    pub fn n_rows(&self) -> usize {
-        self.delta_xx.nrows()
-    }
-    /// State dimension n.
-    pub fn n_states(&self) -> usize {
-        self.n
-    }
-    /// Input dimension m.
-    pub fn n_inputs(&self) -> usize {
-        self.m
-    }
-    /// δ_xx (l × n(n+1)/2).
-    pub fn delta_xx(&self) -> &Mat<f64> {
-        &self.delta_xx
-    }
-    /// I_xu (l × nm).
-    pub fn i_xu(&self) -> &Mat<f64> {
-        &self.i_xu
-    }
-    /// The full I_xx (l × n², rows ∫x⊗x), expanded from its distinct columns.
-    pub fn i_xx(&self) -> Mat<f64> {
-        let n = self.n;
-        Mat::from_fn(self.n_rows(), n * n, |r, c| self.i_xx[(r, sym_index(n, c / n, c % n))])
-    }
+    Ok(())
 }
 
 /// Position of x_i x_j (any order) in x̄.

@@ -21,9 +21,11 @@
 
 mod data;
 mod explore;
+pub mod filter;
 mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};
+pub use filter::{DataFilter, FilterState};
 pub use explore::{SinesTracker, SplitMix64, SumOfSines};
 pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};
 
