@@ -18,7 +18,7 @@ pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
         "gain_error": r.gain_error,
         "learning": r.learning,
         "iterates": r.iterates,
-        "steps": r.steps.iter().map(|(t, s, o)| json!({"time_s": t, "settling_time_s": s, "overshoot_percent": o})).collect::<Vec<_>>(),
+        "steps": r.steps,
         "relearn_events": r.relearn_events,
         "detections": r.detections,
         "detection_statistic": r.detection_statistic,

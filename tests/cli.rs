@@ -49,8 +49,8 @@ fn every_shipped_scenario_runs_and_tracks() {
             // Each step of the schedule settles before the next (measured 8.7-9.2 s after each
             // step of grasp_release, 3.4-4.2 % overshoot).
             assert_eq!(r.steps.len(), spec.setpoint.len(), "{name}");
-            for &(t, settle, over) in &r.steps {
-                assert!(settle.is_finite() && settle < 12.0 && over < 10.0, "{name}: step at {t} s: {settle} s, {over} %");
+            for st in &r.steps {
+                assert!(st.settling_time_s.is_finite() && st.settling_time_s < 12.0 && st.overshoot_percent < 10.0, "{name}: {st:?}");
             }
         } else {
             assert!(m.settling_time_s.is_finite() && m.settling_time_s < 12.0, "{name}: settling {}", m.settling_time_s);
@@ -116,7 +116,7 @@ fn paper_scenarios_reproduce_table_1() {
 
 #[test]
 fn check_round_trips_every_shipped_scenario() {
-    for name in SHIPPED {
+    for name in SHIPPED.into_iter().chain(["multi_step.toml", "payload_ramp.toml", "grasp_release_noisy.toml"]) {
         let spec = shipped(name);
         let text = to_toml(&spec).unwrap();
         let again = parse_scenario("resolved.toml", &text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));

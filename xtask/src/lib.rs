@@ -2,8 +2,8 @@
 
 use composite::spec::ScenarioSpec;
 use composite::{
-    ControllerKind, FastLaw, FuzzyPd, PayloadSwitch, RelearnOptions, RunResult, Scenario, SlowLaw, SweepMetrics, SweepPoint,
-    VaryingScenario, learn, run, run_varying, sweep_grid, sweep_point,
+    ControllerKind, FastLaw, FuzzyPd, PayloadSwitch, RunResult, Scenario, SlowLaw, SweepMetrics, SweepPoint, VaryingScenario, learn, run,
+    sweep_grid, sweep_point,
 };
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use flexarm::plot::{self, Series, line_plot};
@@ -18,11 +18,14 @@ fn e<E: std::fmt::Display>(err: E) -> String {
 
 /// The shipped scenario files the paper's runs are defined by (read at compile time, so that
 /// `cargo xtask figures` works from any folder).
-const SCENARIOS: [(&str, &str); 4] = [
+const SCENARIOS: [(&str, &str); 7] = [
     ("paper_m0.toml", include_str!("../../scenarios/paper_m0.toml")),
     ("paper_m0.1.toml", include_str!("../../scenarios/paper_m0.1.toml")),
     ("paper_m0.2.toml", include_str!("../../scenarios/paper_m0.2.toml")),
     ("grasp_release.toml", include_str!("../../scenarios/grasp_release.toml")),
+    ("grasp_release_noisy.toml", include_str!("../../scenarios/grasp_release_noisy.toml")),
+    ("multi_step.toml", include_str!("../../scenarios/multi_step.toml")),
+    ("payload_ramp.toml", include_str!("../../scenarios/payload_ramp.toml")),
 ];
 
 /// A shipped scenario by file name.
@@ -269,9 +272,9 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let literal: Vec<Value> =
         lit.iter().map(|(n, r)| json!({"controller": n, "theta_final": r.theta.last(), "metrics": r.metrics})).collect();
 
-    // Varying loads: grasp at 20 s, release at 40 s, with and without re-learning.
+    // Varying loads: the schedules of VARYING, with and without re-learning.
     let vary = varying_figures(out, quick)?;
-    files += 5 * per + 1;
+    files += VARYING.len() * 5 * per + 1;
     // A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask sweep`).
     let coarse = if quick {
         sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0])
@@ -385,8 +388,17 @@ fn fast_law_comparison(horizon: f64) -> LawRuns {
     Ok(out)
 }
 
-fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
-    let spec = shipped("grasp_release.toml")?;
+/// The varying-load schedules of `cargo xtask figures`: (scenario file, figure prefix, title).
+pub const VARYING: [(&str, &str, &str); 4] = [
+    ("grasp_release.toml", "varying", "Grasp (0 → 0.2 kg) at 20 s, release at 40 s"),
+    ("multi_step.toml", "multi_step", "Payload 0 → 0.2 → 0.05 → 0.3 kg at 20, 40, 60 s"),
+    ("payload_ramp.toml", "payload_ramp", "Payload ramp 0 → 0.3 kg over 20-40 s"),
+    ("grasp_release_noisy.toml", "varying_noisy", "Grasp/release with 1e-4 rad θ noise"),
+];
+
+/// The re-learning comparison of one shipped schedule (shortened with `quick`).
+pub fn varying_comparison(file: &str, quick: bool) -> Result<(VaryingScenario, composite::Comparison), String> {
+    let spec = shipped(file)?;
     let mut sc = spec.varying();
     if quick {
         sc = VaryingScenario {
@@ -397,99 +409,111 @@ fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
         };
     }
     let k0 = learn(&spec.scenario(), &spec.learning_options()).map_err(e)?.k_learned;
-    let relearn = spec.relearn_options();
-    // The fixed-gain comparison keeps the persistent exploration, so both runs see the same input.
-    let fixed = RelearnOptions { enabled: false, ..relearn.clone() };
-    let fast = spec.fast_law();
-    // The change detector on the same run (off in the shipped options: see README), for its
-    // detections on the figures.
-    let detecting = RelearnOptions { detection: composite::ChangeDetection { enabled: true, ..relearn.detection }, ..relearn.clone() };
-    let (on, off, det) = std::thread::scope(|s| {
-        let a = s.spawn(|| run_varying(&sc, k0, fast, &relearn));
-        let b = s.spawn(|| run_varying(&sc, k0, fast, &fixed));
-        let c = run_varying(&sc, k0, fast, &detecting);
-        (a.join(), b.join(), c)
-    });
-    let on = on.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
-    let off = off.map_err(|_| "worker panicked".to_string())?.map_err(e)?;
-    let det = det.map_err(e)?;
-    // Payload switches and setpoint steps as labelled vertical markers on every figure.
-    let mut events: Vec<(f64, String)> = sc.switches.iter().map(|w| (w.time_s, format!("m_p → {} kg", w.payload_kg))).collect();
+    let c = composite::compare_relearning(&sc, k0, spec.fast_law(), &spec.relearn_options()).map_err(e)?;
+    Ok((sc, c))
+}
+
+fn varying_figures(out: &Path, quick: bool) -> Result<Value, String> {
+    let runs = std::thread::scope(|s| {
+        let handles: Vec<_> = VARYING.iter().map(|(file, _, _)| s.spawn(move || varying_comparison(file, quick))).collect();
+        handles.into_iter().map(|h| h.join().map_err(|_| "worker panicked".to_string())?).collect::<Result<Vec<_>, String>>()
+    })?;
+    let mut md = String::from(
+        "# Varying loads: re-learning against the fixed gain\n\nWritten by `cargo xtask figures`; every number is over the whole run (every recorded sample), against the LQR gain of the payload in force (which the controller is never told).\n\n",
+    );
+    let mut summary = serde_json::Map::new();
+    for ((file, prefix, title), (sc, c)) in VARYING.iter().zip(&runs) {
+        varying_plots(out, prefix, title, sc, c)?;
+        md += &c.section(title, file);
+        md += "\n";
+        let measures = |a: &composite::Adaptation| json!({"integral_s": a.integral_s, "share_within_1_percent": a.share_within_1_percent, "max_error": a.max_error, "recovery_s": a.recovery_s});
+        let (on, off) = (&c.relearning, &c.fixed);
+        summary.insert(
+            prefix.to_string(),
+            json!({
+                "scenario": sc,
+                "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "gain_history": on.gain_history, "re_solves": on.events.len(), "final_gain": on.final_gain, "final_gain_error": on.final_gain_error, "adaptation": measures(&c.relearning_adaptation)},
+                "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks, "adaptation": measures(&c.fixed_adaptation)},
+                "longest_excess_over_fixed_s": c.longest_excess_s,
+                "detections": on.detections,
+            }),
+        );
+    }
+    std::fs::write(out.join("varying.md"), &md).map_err(e)?;
+    Ok(Value::Object(summary))
+}
+
+/// θ, tip deflection, torque, the gain in force against the LQR gain, and the gain error of
+/// one schedule.
+fn varying_plots(out: &Path, prefix: &str, title: &str, sc: &VaryingScenario, c: &composite::Comparison) -> Result<(), String> {
+    let (on, off) = (&c.relearning, &c.fixed);
+    // Payload switches (at most 6 labelled: a ramp has many), setpoint steps and detections as
+    // labelled vertical markers on every figure.
+    let mut events: Vec<(f64, String)> = if sc.switches.len() <= 6 {
+        sc.switches.iter().map(|w| (w.time_s, format!("m_p → {} kg", w.payload_kg))).collect()
+    } else {
+        vec![]
+    };
     events.extend(sc.setpoints.iter().skip(1).map(|(t, v)| (*t, format!("θ_d → {v}"))));
-    events.extend(det.detections.iter().map(|t| (*t, "detected".to_string())));
+    events.extend(on.detections.iter().map(|t| (*t, "detected".to_string())));
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
-    plot::Figure::new("Grasp (0 → 0.2 kg) at 20 s, release at 40 s: θ", "t [s]", "θ [rad]")
+    plot::Figure::new(&format!("{title}: θ"), "t [s]", "θ [rad]")
         .lines(&[
             Series { label: "θ_d".into(), x: &on.times, y: &on.setpoint },
             Series { label: "θ, re-learning".into(), x: &on.times, y: &on.theta },
             Series { label: "θ, fixed gain".into(), x: &off.times, y: &off.theta },
         ])
         .events(&events)
-        .draw(&out.join("varying_theta.svg"))?;
+        .draw(&out.join(format!("{prefix}_theta.svg")))?;
     let tip_mm: Vec<f64> = on.tip.iter().map(|v| 1e3 * v).collect();
-    plot::Figure::new("Grasp/release: tip deflection w(L)", "t [s]", "w(L) [mm]")
-        .lines(&[Series { label: "re-learning".into(), x: &on.times, y: &tip_mm }])
+    let tip_off_mm: Vec<f64> = off.tip.iter().map(|v| 1e3 * v).collect();
+    plot::Figure::new(&format!("{title}: tip deflection w(L)"), "t [s]", "w(L) [mm]")
+        .lines(&[
+            Series { label: "re-learning".into(), x: &on.times, y: &tip_mm },
+            Series { label: "fixed gain".into(), x: &off.times, y: &tip_off_mm },
+        ])
         .events(&events)
-        .draw(&out.join("varying_tip.svg"))?;
-    plot::Figure::new("Grasp/release: hub torque", "t [s]", "τ [N m]")
+        .draw(&out.join(format!("{prefix}_tip.svg")))?;
+    plot::Figure::new(&format!("{title}: hub torque"), "t [s]", "τ [N m]")
         .lines(&[Series { label: "re-learning".into(), x: &on.times, y: &on.torque }])
         .events(&events)
-        .draw(&out.join("varying_torque.svg"))?;
-    // Gain over time as a staircase, against the LQR gain of the payload in force.
-    let stair = |h: &[(f64, [f64; 2])], i: usize| -> (Vec<f64>, Vec<f64>) {
-        let mut t = vec![];
-        let mut v = vec![];
-        for (j, (tj, k)) in h.iter().enumerate() {
-            if j > 0 {
-                t.push(*tj);
-                v.push(h[j - 1].1[i]);
+        .draw(&out.join(format!("{prefix}_torque.svg")))?;
+    // The gain in force at every recorded sample, against the LQR gain of the payload in force.
+    let k2: Vec<f64> = on.gain.iter().map(|k| k[1]).collect();
+    let mut lqr_cache: Vec<(f64, f64)> = vec![];
+    let mut lqr_k2 = Vec::with_capacity(on.times.len());
+    for (k, &t) in on.times.iter().enumerate() {
+        let p = on.payload[k];
+        let v = match lqr_cache.iter().find(|(m, _)| *m == p) {
+            Some((_, v)) => *v,
+            None => {
+                let v = composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_err(e)?[1];
+                lqr_cache.push((p, v));
+                v
             }
-            t.push(*tj);
-            v.push(k[i]);
-        }
-        t.push(sc.horizon_s);
-        v.push(h.last().map_or(f64::NAN, |x| x.1[i]));
-        (t, v)
-    };
-    let (t2, k2) = stair(&on.gain_history, 1);
-    let lqr_t: Vec<f64> = (0..=600).map(|i| sc.horizon_s * i as f64 / 600.0).collect();
-    let lqr_k2: Vec<f64> = lqr_t.iter().map(|&t| composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_or(f64::NAN, |k| k[1])).collect();
-    // Each accepted re-learned gain as a marker at the time it took over.
+        };
+        lqr_k2.push(v);
+    }
     let accepted_t: Vec<f64> = on.gain_history.iter().skip(1).map(|(t, _)| *t).collect();
     let accepted_k2: Vec<f64> = on.gain_history.iter().skip(1).map(|(_, k)| k[1]).collect();
-    plot::Figure::new("Grasp/release: K2 in force (re-learning) vs the LQR K2 of the payload in force", "t [s]", "K2")
+    plot::Figure::new(&format!("{title}: K2 in force (re-learning) vs the LQR K2 of the payload in force"), "t [s]", "K2")
         .lines(&[
-            Series { label: "K2 in force".into(), x: &t2, y: &k2 },
-            Series { label: "K2 LQR (current payload)".into(), x: &lqr_t, y: &lqr_k2 },
+            Series { label: "K2 in force".into(), x: &on.times, y: &k2 },
+            Series { label: "K2 LQR (current payload)".into(), x: &on.times, y: &lqr_k2 },
         ])
-        .markers(Series { label: "re-learned gain accepted".into(), x: &accepted_t, y: &accepted_k2 }, 0)
+        .markers(Series { label: "gain taken over (learned or recalled)".into(), x: &accepted_t, y: &accepted_k2 }, 0)
         .events(&events)
-        .draw(&out.join("varying_gain.svg"))?;
-
-    // Whole-run measures (every recorded sample), and the gain error over time.
-    let (q, r) = (relearn.q, relearn.r);
-    let a_on = composite::adaptation(&on, &sc, q, r).map_err(e)?;
-    let a_off = composite::adaptation(&off, &sc, q, r).map_err(e)?;
-    let excess = composite::longest_excess_s(&on.times, &a_on, &a_off, 0.01);
+        .draw(&out.join(format!("{prefix}_gain.svg")))?;
     let pct = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| 100.0 * x).collect() };
-    let (e_on, e_off) = (pct(&a_on.error), pct(&a_off.error));
-    plot::Figure::new("Grasp/release: gain error against the LQR gain of the payload in force", "t [s]", "gain error [%]")
+    let (e_on, e_off) = (pct(&c.relearning_adaptation.error), pct(&c.fixed_adaptation.error));
+    plot::Figure::new(&format!("{title}: gain error against the LQR gain of the payload in force"), "t [s]", "gain error [%]")
         .lines(&[
             Series { label: "re-learning".into(), x: &on.times, y: &e_on },
             Series { label: "fixed gain".into(), x: &off.times, y: &e_off },
         ])
         .events(&events)
-        .draw(&out.join("varying_gain_error.svg"))?;
-    let md = composite::adaptation_table(sc.horizon_s, &a_on, &a_off, excess);
-    std::fs::write(out.join("varying.md"), &md).map_err(e)?;
-    let measures = |a: &composite::Adaptation| json!({"integral_s": a.integral_s, "share_within_1_percent": a.share_within_1_percent, "max_error": a.max_error, "recovery_s": a.recovery_s});
-    Ok(json!({
-        "scenario": sc,
-        "relearning": {"steps": on.steps, "gain_checks": on.gain_checks, "events": on.events, "final_gain": on.final_gain, "final_gain_error": on.final_gain_error, "adaptation": measures(&a_on)},
-        "fixed_gain": {"steps": off.steps, "gain_checks": off.gain_checks, "adaptation": measures(&a_off)},
-        "longest_excess_over_fixed_s": excess,
-        "detections": det.detections,
-    }))
+        .draw(&out.join(format!("{prefix}_gain_error.svg")))?;
+    Ok(())
 }
 
 /// One row of a sweep: the point and its metrics or its typed error (as text).

@@ -36,6 +36,7 @@ pub use metrics::Metrics;
 pub use scenario::{DEFAULT_DATA_FILTER, LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
-    Adaptation, ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate, VaryingResult, VaryingScenario,
-    adaptation, adaptation_table, longest_excess_s, run_schedule, run_varying,
+    Adaptation, ChangeDetection, Comparison, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate,
+    StepMetrics, VaryingResult, VaryingScenario, adaptation, adaptation_table, compare_relearning, longest_excess_s, run_schedule,
+    run_varying,
 };

@@ -280,7 +280,12 @@ impl FilterSpec {
 
     fn validate(&self, table: &str) -> Result<(), SpecError> {
         let key = |k: &str| format!("{table}.{k}");
-        check(&key("cutoff_rad_s"), self.cutoff_rad_s, self.cutoff_rad_s.is_finite() && self.cutoff_rad_s > 0.0, "a finite cutoff > 0 rad/s")?;
+        check(
+            &key("cutoff_rad_s"),
+            self.cutoff_rad_s,
+            self.cutoff_rad_s.is_finite() && self.cutoff_rad_s > 0.0,
+            "a finite cutoff > 0 rad/s",
+        )?;
         if !(1..=4).contains(&self.order) {
             return Err(SpecError::new(key("order"), self.order.to_string(), "1..=4 first-order stages"));
         }
@@ -1036,8 +1041,8 @@ pub struct ScenarioRun {
     pub iterates: Vec<[f64; 2]>,
     /// Metrics of the control run.
     pub metrics: Metrics,
-    /// Per setpoint step of a scheduled run: (time, settling after it \[s\], overshoot \[%\]).
-    pub steps: Vec<(f64, f64, f64)>,
+    /// The tracking of every setpoint step of a scheduled run.
+    pub steps: Vec<crate::varying::StepMetrics>,
     /// Re-learning events (with re-learning on).
     pub relearn_events: Vec<RelearnEvent>,
     /// Times of the payload changes the detector found (with detection on).

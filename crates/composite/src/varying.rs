@@ -232,7 +232,7 @@ pub struct ChangeDetection {
     pub threshold: f64,
     /// Rows averaged by the alarm.
     pub rows: usize,
-    /// Rows after a detection before the first re-solve.
+    /// Rows after a detection before the first re-solve (at most the window's length).
     pub min_rows: usize,
     /// Total amplitude of the boost exploration \[N m\] (added to the persistent one).
     pub boost_amplitude_n_m: f64,
@@ -623,7 +623,12 @@ impl RelearningController {
             boost_start: f64::NEG_INFINITY,
             boost: {
                 let d = options.detection;
-                SinesTracker::new(SumOfSines::multisine(d.boost_terms, d.boost_amplitude_n_m, d.boost_freq_min_rad_s, d.boost_freq_max_rad_s))
+                SinesTracker::new(SumOfSines::multisine(
+                    d.boost_terms,
+                    d.boost_amplitude_n_m,
+                    d.boost_freq_min_rad_s,
+                    d.boost_freq_max_rad_s,
+                ))
             },
             phase: Phase::Steady,
             recalled: false,
@@ -694,12 +699,18 @@ impl RelearningController {
         let (q, r) = (self.options.q, self.options.r);
         let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(q, r, &v.p, &v.k, row)));
         let Some((rho, v)) = self.library.iter().map(|v| (fit(v), *v)).min_by(|a, b| a.0.total_cmp(&b.0)) else { return };
+        // No hysteresis: measured, the fit of the gain in force over the best one's was 1.6 and
+        // 6 on true changes and 10 after the one false alarm of the shipped runs (multi-step,
+        // 76 s), so no factor separates them.
+        let current = self.library.iter().find(|w| w.k == self.k).map_or(f64::NAN, fit);
         let mut event = RelearnEvent {
             time_s: t,
             k_before: self.k,
             k_learned: Some(v.k),
             accepted: false,
-            reason: format!("recalled the stored gain that fits the new rows best (relative residual {rho:.2e})"),
+            reason: format!(
+                "recalled the stored gain that fits the new rows best (relative residual {rho:.2e}; gain in force {current:.2e})"
+            ),
             rank: 0,
             k_lqr_current: [f64::NAN; 2],
             error_before: f64::NAN,
@@ -847,7 +858,9 @@ impl Controller for RelearningController {
                         // them (the filter's memory of the old plant; none without a filter), so
                         // no window straddles a detected change.
                         let n = self.options.detection.rows.max(1);
-                        let change_s = self.window.iter().rev().take(n - 1).last().map_or(row.t0, |r| r.t0);
+                        // The oldest of the other n − 1 merged rows (fewer if the window is shorter).
+                        let oldest = if n > 1 { self.window.get(self.window.len().saturating_sub(n - 1)) } else { None };
+                        let change_s = oldest.map_or(row.t0, |r| r.t0);
                         let settle = self.filter.as_ref().map_or(0.0, |f| f.filter().settling_time_s(1e-2));
                         self.detections.push(t);
                         if let Some(v) = self.value.take() {
@@ -875,7 +888,10 @@ impl Controller for RelearningController {
                     self.rows_since_solve += 1;
                 }
                 self.row = RowAccumulator::start([xf[0] - sp, xf[1]], t);
-                if matches!(self.phase, Phase::Searching { .. }) && !self.recalled && self.window.len() >= self.options.detection.rows.max(1) {
+                if matches!(self.phase, Phase::Searching { .. })
+                    && !self.recalled
+                    && self.window.len() >= self.options.detection.rows.max(1)
+                {
                     self.recalled = true;
                     self.recall(t);
                 }
@@ -883,7 +899,8 @@ impl Controller for RelearningController {
                 if full && self.phase == Phase::Growing {
                     self.phase = Phase::Steady;
                 }
-                let min_rows = self.options.detection.min_rows.max(adp::radp::n_quadratic(2) + 2);
+                // A window shorter than min_rows re-solves once it is full.
+                let min_rows = self.options.detection.min_rows.min(self.options.window_rows).max(adp::radp::n_quadratic(2) + 2);
                 let (enough, every) = match self.phase {
                     Phase::Steady => (full, self.options.resolve_every_rows.min(self.window.len())),
                     // Re-learn as soon as the data allow.
@@ -924,6 +941,22 @@ impl Controller for RelearningController {
     }
 }
 
+/// The tracking of one setpoint step, measured until the next step (or the end).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepMetrics {
+    /// When the step was commanded \[s\].
+    pub time_s: f64,
+    /// The payload in force at the step \[kg\].
+    pub payload_kg: f64,
+    /// From the step until θ stays within 2 % of the step \[s\] (NaN if not before the next).
+    pub settling_time_s: f64,
+    /// Overshoot beyond the new setpoint \[% of the step\].
+    pub overshoot_percent: f64,
+    /// From the step until the vibration w^f(L) stays below 1 % of its peak within the step \[s\]
+    /// (NaN if not before the next step).
+    pub vibration_decay_time_s: f64,
+}
+
 /// What a varying-load run produced.
 #[derive(Debug, Clone, Serialize)]
 pub struct VaryingResult {
@@ -960,9 +993,8 @@ pub struct VaryingResult {
     pub detections: Vec<f64>,
     /// (time, ρ/baseline) of every row the detector checked.
     pub detection_statistic: Vec<(f64, f64)>,
-    /// Per setpoint step: (step time, settling time after it \[s\] (NaN if not settled before the
-    /// next step), overshoot \[%\]).
-    pub steps: Vec<(f64, f64, f64)>,
+    /// The tracking metrics of every setpoint step.
+    pub steps: Vec<StepMetrics>,
     /// The gain in force at the end and its error against the final payload's LQR gain.
     pub final_gain: [f64; 2],
     /// ‖K_final − K_lqr(final payload)‖/‖K_lqr‖.
@@ -1078,7 +1110,7 @@ pub fn run_schedule(
             payload.push(arm.payload_kg);
             // Vibration: q minus the true quasi-static deflection under the applied slow torque.
             let zs = truth.quasi_steady_z(parts[k].slow, xk[n + 1])?;
-            vib.push((0..n).map(|i| phi_tip[i] * (xk[1 + i] - truth.epsilon() * zs[i])).sum());
+            vib.push((0..n).map(|i| phi_tip[i] * (xk[1 + i] - truth.epsilon() * zs[i])).sum::<f64>());
         }
         x = traj.final_state().to_vec();
     }
@@ -1110,15 +1142,25 @@ pub fn run_schedule(
             continue;
         }
         let idx: Vec<usize> = (0..times.len()).filter(|&k| times[k] >= ts && times[k] < end).collect();
-        let band = 0.02 * step.abs();
-        let last_out = idx.iter().rposition(|&k| (theta[k] - sp).abs() > band);
-        let settling = match last_out {
+        // From the step until `outside` stops holding: 0 if it never holds, NaN if it still
+        // holds at the last sample before the next step.
+        let until = |outside: &dyn Fn(usize) -> bool| match idx.iter().rposition(|&k| outside(k)) {
             None => 0.0,
             Some(j) if j + 1 < idx.len() => times[idx[j + 1]] - ts,
             Some(_) => f64::NAN,
         };
+        let band = 0.02 * step.abs();
+        let settling = until(&|k| (theta[k] - sp).abs() > band);
         let over = idx.iter().map(|&k| (theta[k] - sp) * step.signum()).fold(0.0f64, f64::max);
-        steps.push((ts, settling, 100.0 * over / step.abs()));
+        let peak = idx.iter().map(|&k| vib[k].abs()).fold(0.0f64, f64::max);
+        let decay = if peak > 0.0 { until(&|k| vib[k].abs() >= 0.01 * peak) } else { 0.0 };
+        steps.push(StepMetrics {
+            time_s: ts,
+            payload_kg: scenario.arm_at(ts).payload_kg,
+            settling_time_s: settling,
+            overshoot_percent: 100.0 * over / step.abs(),
+            vibration_decay_time_s: decay,
+        });
     }
     let final_setpoint = scenario.setpoints.last().map_or(0.0, |s| s.1);
     let metrics = metrics::compute(&times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, final_setpoint);
@@ -1236,12 +1278,19 @@ pub fn longest_excess_s(times: &[f64], a: &Adaptation, b: &Adaptation, margin: f
 
 /// The whole-run comparison of re-learning (`on`) and the fixed gain (`off`) as a markdown
 /// table (what `docs/figures/varying.md` and the README show).
-pub fn adaptation_table(horizon_s: f64, on: &Adaptation, off: &Adaptation, longest_excess_s: f64) -> String {
+pub fn adaptation_table(title: &str, on: &Adaptation, off: &Adaptation, longest_excess_s: f64) -> String {
+    let one = |x: &f64| if x.is_finite() { format!("{x:.2}") } else { "not within the segment".into() };
+    // A ramp's many small switches: the largest, and how many never came within 1 %.
     let rec = |v: &[f64]| {
-        v.iter().map(|x| if x.is_finite() { format!("{x:.2}") } else { "not within the segment".into() }).collect::<Vec<_>>().join(" / ")
+        if v.len() <= 6 {
+            return v.iter().map(one).collect::<Vec<_>>().join(" / ");
+        }
+        let never = v.iter().filter(|x| !x.is_finite()).count();
+        let worst = v.iter().copied().filter(|x| x.is_finite()).fold(0.0f64, f64::max);
+        format!("largest of {}: {worst:.2}{}", v.len(), if never > 0 { format!(", {never} not within the segment") } else { String::new() })
     };
     format!(
-        "Whole-run adaptation of the grasp/release run ({horizon_s} s, every recorded sample; `cargo xtask figures`).\n\n| | re-learning | fixed gain |\n|---|---|---|\n| ∫ gain error dt [% s] | {:.1} | {:.1} |\n| share of the run within 1 % | {:.1} % | {:.1} % |\n| largest gain error | {:.2} % | {:.2} % |\n| from each switch until within 1 % for good [s] | {} | {} |\n| longest stretch with re-learning > 1 % worse than fixed [s] | {longest_excess_s:.2} | |\n",
+        "{title}\n\n| | re-learning | fixed gain |\n|---|---|---|\n| ∫ gain error dt [% s] | {:.1} | {:.1} |\n| share of the run within 1 % | {:.1} % | {:.1} % |\n| largest gain error | {:.2} % | {:.2} % |\n| from each switch until within 1 % for good [s] | {} | {} |\n| longest stretch with re-learning > 1 % worse than fixed [s] | {longest_excess_s:.2} | |\n",
         100.0 * on.integral_s,
         100.0 * off.integral_s,
         100.0 * on.share_within_1_percent,
@@ -1251,4 +1300,87 @@ pub fn adaptation_table(horizon_s: f64, on: &Adaptation, off: &Adaptation, longe
         rec(&on.recovery_s),
         rec(&off.recovery_s),
     )
+}
+
+/// Re-learning against the fixed gain on one schedule: both runs (the fixed-gain run keeps the
+/// persistent exploration, so both see the same input) and the whole-run measures.
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// The run with re-learning.
+    pub relearning: VaryingResult,
+    /// The run with the initial gain kept.
+    pub fixed: VaryingResult,
+    /// Whole-run adaptation of the re-learning run.
+    pub relearning_adaptation: Adaptation,
+    /// Whole-run adaptation of the fixed gain.
+    pub fixed_adaptation: Adaptation,
+    /// The longest stretch with the re-learning gain more than 1 % further from the LQR gain
+    /// than the fixed gain \[s\].
+    pub longest_excess_s: f64,
+}
+
+/// Runs `scenario` with re-learning (`options`) and with the fixed initial gain `k0`, the two
+/// runs in parallel.
+pub fn compare_relearning(
+    scenario: &VaryingScenario,
+    k0: [f64; 2],
+    fast: FastLaw,
+    options: &RelearnOptions,
+) -> Result<Comparison, CompositeError> {
+    let fixed_options = RelearnOptions { enabled: false, ..options.clone() };
+    let (on, off) = std::thread::scope(|s| {
+        let fixed = s.spawn(|| run_varying(scenario, k0, fast, &fixed_options));
+        (run_varying(scenario, k0, fast, options), fixed.join())
+    });
+    let relearning = on?;
+    let fixed = off.map_err(|_| CompositeError::InvalidParameter {
+        name: "fixed-gain run",
+        value: f64::NAN,
+        expected: "a run that does not panic",
+    })??;
+    let relearning_adaptation = adaptation(&relearning, scenario, options.q, options.r)?;
+    let fixed_adaptation = adaptation(&fixed, scenario, options.q, options.r)?;
+    let longest_excess_s = longest_excess_s(&relearning.times, &relearning_adaptation, &fixed_adaptation, 0.01);
+    Ok(Comparison { relearning, fixed, relearning_adaptation, fixed_adaptation, longest_excess_s })
+}
+
+impl Comparison {
+    /// The whole-run table ([`adaptation_table`]) under a title.
+    pub fn adaptation_table(&self, title: &str) -> String {
+        adaptation_table(title, &self.relearning_adaptation, &self.fixed_adaptation, self.longest_excess_s)
+    }
+
+    /// One schedule's section of `docs/figures/varying.md` (and of the README): the whole-run
+    /// table, the detections and the per-step tracking of both runs.
+    pub fn section(&self, title: &str, file: &str) -> String {
+        let det: Vec<String> = self.relearning.detections.iter().map(|t| format!("{t:.2}")).collect();
+        format!(
+            "## {title} (`scenarios/{file}`)\n\n{}\nChanges detected at [s]: {}.\n\nTracking per setpoint step:\n\n{}",
+            self.adaptation_table("Whole run, every recorded sample:"),
+            if det.is_empty() { "none".to_string() } else { det.join(", ") },
+            self.steps_table()
+        )
+    }
+
+    /// Per setpoint step, the tracking of both runs side by side, as a markdown table.
+    pub fn steps_table(&self) -> String {
+        let f = |v: f64| if v.is_finite() { format!("{v:.2}") } else { "not settled".into() };
+        let mut out = String::from(
+            "| step at [s] | payload [kg] | settling [s] re-learning / fixed | overshoot [%] re-learning / fixed | vibration below 1 % after [s] re-learning / fixed |\n|---|---|---|---|---|\n",
+        );
+        for (a, b) in self.relearning.steps.iter().zip(&self.fixed.steps) {
+            out += &format!(
+                "| {:.0} | {} | {} / {} | {:.1} / {:.1} | {} / {} |\n",
+                a.time_s,
+                a.payload_kg,
+                f(a.settling_time_s),
+                f(b.settling_time_s),
+                a.overshoot_percent,
+                b.overshoot_percent,
+                f(a.vibration_decay_time_s),
+                f(b.vibration_decay_time_s)
+            );
+        }
+        out
+    }
 }

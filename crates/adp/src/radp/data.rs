@@ -1,7 +1,7 @@
 //! The RADP data matrices δ_xx, I_xx, I_xu (eqs. (24)-(26), corrected).
 
-use super::n_quadratic;
 use super::filter::{DataFilter, FilterState};
+use super::n_quadratic;
 use crate::AdpError;
 use faer::Mat;
 
@@ -247,39 +247,35 @@ impl RadpData {
 
 /// The shape and order checks of sampled data.
 fn check_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f64], boundaries: &[usize]) -> Result<(), AdpError> {
-        let len = times.len();
-        if states.len() != len * n {
-            return Err(AdpError::Shape {
-                name: "states",
-                expected_rows: len,
-                expected_cols: n,
-                found_rows: states.len() / n.max(1),
-                found_cols: n,
-            });
-        }
-        if inputs.len() != len * m {
-            return Err(AdpError::Shape {
-                name: "inputs",
-                expected_rows: len,
-                expected_cols: m,
-                found_rows: inputs.len() / m.max(1),
-                found_cols: m,
-            });
-        }
-        if boundaries.len() < 2 || boundaries.windows(2).any(|w| w[1] <= w[0]) || *boundaries.last().unwrap() >= len {
-            return Err(AdpError::InvalidParameter {
-                name: "boundaries",
-                value: boundaries.len() as f64,
-                expected: "at least two strictly increasing sample indices within the data",
-            });
-        }
-        if let Some(k) = (1..len).find(|&k| !(times[k] > times[k - 1]) || !times[k].is_finite()) {
-            return Err(AdpError::InvalidParameter {
-                name: "times",
-                value: times[k],
-                expected: "finite, strictly increasing sample times",
-            });
-        }
+    let len = times.len();
+    if states.len() != len * n {
+        return Err(AdpError::Shape {
+            name: "states",
+            expected_rows: len,
+            expected_cols: n,
+            found_rows: states.len() / n.max(1),
+            found_cols: n,
+        });
+    }
+    if inputs.len() != len * m {
+        return Err(AdpError::Shape {
+            name: "inputs",
+            expected_rows: len,
+            expected_cols: m,
+            found_rows: inputs.len() / m.max(1),
+            found_cols: m,
+        });
+    }
+    if boundaries.len() < 2 || boundaries.windows(2).any(|w| w[1] <= w[0]) || *boundaries.last().unwrap() >= len {
+        return Err(AdpError::InvalidParameter {
+            name: "boundaries",
+            value: boundaries.len() as f64,
+            expected: "at least two strictly increasing sample indices within the data",
+        });
+    }
+    if let Some(k) = (1..len).find(|&k| !(times[k] > times[k - 1]) || !times[k].is_finite()) {
+        return Err(AdpError::InvalidParameter { name: "times", value: times[k], expected: "finite, strictly increasing sample times" });
+    }
     Ok(())
 }
 

@@ -235,6 +235,16 @@ mod tests {
     }
 
     #[test]
+    fn settling_times_match_the_closed_forms() {
+        // One stage: e^(−ω_c t) = f at t = ln(1/f)/ω_c. Two stages: (1 + x)e^(−x) = 1e-2 at
+        // x = 6.6384 (the root, by hand to 5 digits).
+        let one = DataFilter { cutoff_rad_s: 20.0, order: 1 };
+        assert!((one.settling_time_s(1e-2) - (100.0f64).ln() / 20.0).abs() < 1e-12);
+        let two = DataFilter { cutoff_rad_s: 20.0, order: 2 };
+        assert!((two.settling_time_s(1e-2) * 20.0 - 6.6384).abs() < 1e-4, "{}", two.settling_time_s(1e-2) * 20.0);
+    }
+
+    #[test]
     fn bad_filters_are_typed_errors() {
         assert!(DataFilter { cutoff_rad_s: 0.0, order: 2 }.validate().is_err());
         assert!(DataFilter { cutoff_rad_s: f64::NAN, order: 2 }.validate().is_err());

@@ -25,8 +25,8 @@ pub mod filter;
 mod solve;
 
 pub use data::{RadpData, integrand_len, write_integrand};
-pub use filter::{DataFilter, FilterState};
 pub use explore::{SinesTracker, SplitMix64, SumOfSines};
+pub use filter::{DataFilter, FilterState};
 pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};
 
 /// Number of distinct quadratic monomials n(n+1)/2.
