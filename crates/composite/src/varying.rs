@@ -210,8 +210,8 @@ pub enum SlowCoordinate {
 /// off-policy Bellman equation δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx = 0 holds while the plant
 /// is the one the data came from. The relative residual of the last `rows` rows merged into one
 /// interval (the residual over the sum of the terms' magnitudes; merging grows the integrals
-/// while the end-point noise of δ(xᵀPx) stays) is divided by its RMS over the accepted window
-/// (floored at `min_baseline`); above `threshold` a change is detected. The detector runs only
+/// while the end-point noise of δ(xᵀPx) stays) is divided by its largest value over the
+/// accepted window (floored at `min_baseline`); above `threshold` a change is detected. The detector runs only
 /// on values of a full window.
 ///
 /// **After a detection.** Rows from before the oldest merged row, plus the data filter's
@@ -228,7 +228,7 @@ pub enum SlowCoordinate {
 pub struct ChangeDetection {
     /// Detection on.
     pub enabled: bool,
-    /// Alarm threshold, in multiples of the baseline RMS of ρ.
+    /// Alarm threshold, in multiples of the largest merged ρ of the accepted window.
     pub threshold: f64,
     /// Rows averaged by the alarm.
     pub rows: usize,
@@ -259,9 +259,11 @@ pub struct ChangeDetection {
 }
 
 impl Default for ChangeDetection {
-    /// Measured on the grasp/release run (DESIGN.md §11's shipped scenario, noise-free): the
-    /// grasp is detected 0.20 s and the release 0.10 s after the switch, and the same 60 s run
-    /// without a change peaks at 0.07 × the threshold (`tests/varying.rs`). The boost band
+    /// Measured on the shipped schedules (noise-free): the grasp is detected 0.20 s and the
+    /// release 0.10 s after the switch, the three changes of the multi-step run after 0.20,
+    /// 0.15 and 0.10 s, and neither the grasp/release run without a change nor the multi-step
+    /// run raises a false alarm (threshold 8 on the window's largest merged residual; with 15
+    /// on its RMS, the multi-step run raised one at 76 s). `tests/varying.rs`. The boost band
     /// 0.5-2 rad/s: the slow model holds there to (ω/ω_1)² ≲ 1 % (faster sines bias the gain),
     /// and its Schroeder multisine makes a 1.5 s window of data full rank (the persistent
     /// 0.3-2 rad/s sines do not: rank 3-4 of 5 at rest). The 1 s raised-cosine onset: a 0.3 s
@@ -269,7 +271,7 @@ impl Default for ChangeDetection {
     fn default() -> Self {
         Self {
             enabled: true,
-            threshold: 15.0,
+            threshold: 8.0,
             rows: 4,
             min_rows: 30,
             boost_amplitude_n_m: 0.2,
@@ -436,8 +438,12 @@ enum Phase {
         candidate: Option<[f64; 2]>,
     },
     /// After the first accepted gain of a change, while the window grows to full length:
-    /// re-solved every `resolve_every_rows`.
-    Growing,
+    /// re-solved every `resolve_every_rows`; a solve is accepted when it agrees with the
+    /// previous one (a short window's solves wander, measured: 0.07 % then 2.3 % a second later).
+    Growing {
+        /// The previous solve (the gain accepted last, at first).
+        candidate: Option<[f64; 2]>,
+    },
 }
 
 /// An accepted gain with its learned value function and the residual scale of its window.
@@ -446,7 +452,7 @@ struct Value {
     /// (P11, P12, P22).
     p: [f64; 3],
     k: [f64; 2],
-    /// RMS over the accepted window of the relative residual of `rows` merged rows, floored at
+    /// The largest relative residual of `rows` merged rows over the accepted window, floored at
     /// `min_baseline`.
     baseline: f64,
 }
@@ -659,13 +665,16 @@ impl RelearningController {
     }
 
     /// The value of (P, K) on the accepted window: the RMS of the relative residual of every
-    /// run of `rows` consecutive rows, floored at `min_baseline`.
+    /// run of `rows` consecutive rows: their largest, floored at `min_baseline`.
     fn value_of(&self, p: [f64; 3], k: [f64; 2]) -> Value {
         let n = self.options.detection.rows.max(1);
         let terms: Vec<(f64, f64)> = self.window.iter().map(|row| bellman_terms(self.options.q, self.options.r, &p, &k, row)).collect();
         let rhos: Vec<f64> = terms.windows(n.min(terms.len()).max(1)).map(|w| merged_rho(w.iter().copied())).collect();
-        let rms = if rhos.is_empty() { 0.0 } else { (rhos.iter().map(|r| r * r).sum::<f64>() / rhos.len() as f64).sqrt() };
-        Value { p, k, baseline: rms.max(self.options.detection.min_baseline) }
+        // The largest, not the RMS: the window mixes rows at rest and in motion, whose relative
+        // residuals differ by the slow model's mismatch; with the RMS, data at rest after a
+        // window with a step raised a false alarm (multi-step run, 76 s; measured).
+        let largest = rhos.iter().copied().fold(0.0f64, f64::max);
+        Value { p, k, baseline: largest.max(self.options.detection.min_baseline) }
     }
 
     /// Checks a new row against the value of the gain in force; true on a detected change.
@@ -779,7 +788,7 @@ impl RelearningController {
                     event.reason = "learned gain is not positive".into();
                 } else if !(change <= self.options.max_relative_change) {
                     event.reason = format!("outlier: relative change {change:.3} above {}", self.options.max_relative_change);
-                } else if let Phase::Searching { candidate } = self.phase
+                } else if let Phase::Searching { candidate } | Phase::Growing { candidate } = self.phase
                     && !candidate.is_some_and(|c| crate::relative_gain_error(kn, c) <= self.options.detection.confirm_tolerance)
                 {
                     let d = candidate.map_or(f64::NAN, |c| crate::relative_gain_error(kn, c));
@@ -787,7 +796,10 @@ impl RelearningController {
                         "awaiting confirmation: {d:.2e} from the previous candidate (needs <= {})",
                         self.options.detection.confirm_tolerance
                     );
-                    self.phase = Phase::Searching { candidate: Some(kn) };
+                    self.phase = match self.phase {
+                        Phase::Growing { .. } => Phase::Growing { candidate: Some(kn) },
+                        _ => Phase::Searching { candidate: Some(kn) },
+                    };
                 } else {
                     event.accepted = true;
                     event.reason = format!("accepted (relative change {change:.2e})");
@@ -798,7 +810,7 @@ impl RelearningController {
                     self.value = Some(self.value_of(pv, kn));
                     self.recent.clear();
                     if self.phase != Phase::Steady {
-                        self.phase = Phase::Growing;
+                        self.phase = Phase::Growing { candidate: Some(kn) };
                     }
                 }
             }
@@ -896,7 +908,7 @@ impl Controller for RelearningController {
                     self.recall(t);
                 }
                 let full = self.window.len() == self.options.window_rows;
-                if full && self.phase == Phase::Growing {
+                if full && matches!(self.phase, Phase::Growing { .. }) {
                     self.phase = Phase::Steady;
                 }
                 // A window shorter than min_rows re-solves once it is full.
@@ -905,7 +917,7 @@ impl Controller for RelearningController {
                     Phase::Steady => (full, self.options.resolve_every_rows.min(self.window.len())),
                     // Re-learn as soon as the data allow.
                     Phase::Searching { .. } => (self.window.len() >= min_rows, 1),
-                    Phase::Growing => (true, self.options.resolve_every_rows),
+                    Phase::Growing { .. } => (true, self.options.resolve_every_rows),
                 };
                 if self.options.enabled && enough && self.rows_since_solve >= every {
                     self.rows_since_solve = 0;
