@@ -31,16 +31,16 @@ fn relearning_follows_the_grasp_and_the_release_within_3_s_and_beats_the_fixed_g
         on.recovery_s, on.integral_s, off.integral_s, c.longest_excess_s, c.relearning.detections
     );
     // Issue 16's three whole-run measures. Measured: within 1 % for good 1.75 s after the grasp
-    // (learned from the 1.5 s of rows before the step at 22 s) and 0.30 s after the release
-    // (the stored 0 kg gain recalled); ∫ error 13.0 against 75.7 %·s; the longest stretch worse
-    // than the fixed gain by > 1 % is 0.29 s (the release, until the recall).
+    // (learned from the 1.5 s of rows before the step at 22 s) and 0.25 s after the release
+    // (the stored 0 kg gain recalled); ∫ error 8.9 against 75.7 %·s; the longest stretch worse
+    // than the fixed gain by > 1 % is 0.24 s (the release, until the recall).
     assert_eq!(on.recovery_s.len(), 2);
     for (i, r) in on.recovery_s.iter().enumerate() {
         assert!(*r <= 3.0, "switch {i}: within 1 % only after {r} s");
     }
     assert!(on.integral_s < 0.5 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
     assert!(c.longest_excess_s <= 1.0, "{} s worse than the fixed gain", c.longest_excess_s);
-    // Both switches detected, within 0.5 s (measured 0.20 and 0.10 s), nothing else.
+    // Both switches detected, within 0.5 s (measured 0.20 and 0.05 s), nothing else.
     assert_eq!(c.relearning.detections.len(), 2, "{:?}", c.relearning.detections);
     for (d, sw) in c.relearning.detections.iter().zip(&sc.switches) {
         assert!(*d > sw.time_s && *d - sw.time_s < 0.5, "switch at {}: detected at {d}", sw.time_s);
@@ -70,14 +70,35 @@ fn relearning_follows_a_payload_that_changes_three_times() {
         "MULTI recovery {:?} integral {:.3} vs {:.3} excess {:.2} detections {:?}",
         on.recovery_s, on.integral_s, off.integral_s, c.longest_excess_s, c.relearning.detections
     );
-    // Measured: 0 → 0.2 kg within 1 % after 1.75 s, 0.2 → 0.05 kg after 0.30 s (recall of the
-    // 0 kg gain, 0.98 % off at 0.05 kg); the 0.05 → 0.3 kg change is the shortfall: its 1.7 s of
-    // rows before the step at 62 s give no confirmed gain (the design arm's rigid-body angle is
-    // furthest off at 0.3 kg), and the gains learned after the step stay 1.0-1.5 % off.
-    assert!(on.recovery_s[0] <= 3.0 && on.recovery_s[1] <= 3.0, "{:?}", on.recovery_s);
+    // Measured: within 1 % 1.75 s after 0 → 0.2 kg, 0.25 s after 0.2 → 0.05 kg (recall of the
+    // 0 kg gain, 0.98 % off at 0.05 kg) and 1.60 s after 0.05 → 0.3 kg; ∫ error 15.5 against
+    // 202.7 %·s, longest excess 0.24 s; detected after 0.20, 0.05 and 0.05 s.
+    for (i, r) in on.recovery_s.iter().enumerate() {
+        assert!(*r <= 3.0, "switch {i}: within 1 % only after {r} s ({:?})", on.recovery_s);
+    }
+    assert_eq!(c.relearning.detections.len(), 3, "{:?}", c.relearning.detections);
     assert!(on.integral_s < 0.5 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
     assert!(c.longest_excess_s <= 1.0, "{} s worse than the fixed gain", c.longest_excess_s);
     assert!(on.max_error <= off.max_error + 0.01, "{} vs {}", on.max_error, off.max_error);
+}
+
+#[test]
+fn the_identified_rigid_body_angle_follows_loads_far_from_the_design_one() {
+    // A grasp of 0.5 kg on the 0 kg design: with c_1 identified from the rows, within 1 % 1.75 s
+    // after the grasp and 0.25 s after the release (measured); with the design arm's c the
+    // grasp takes 14.8 s (measured), which this test also holds, so it fails if the
+    // identification stops mattering or stops working.
+    let spec = flexarm::scenario_file::parse_scenario("grasp_release.toml", GRASP).unwrap();
+    let mut sc = spec.varying();
+    sc.switches[0].payload_kg = 0.5;
+    let k0 = learn(&spec.scenario(), &spec.learning_options()).unwrap().k_learned;
+    let mut options = spec.relearn_options();
+    let identified = composite::compare_relearning(&sc, k0, spec.fast_law(), &options).unwrap();
+    let r = &identified.relearning_adaptation.recovery_s;
+    assert!(r[0] <= 3.0 && r[1] <= 3.0, "identified: {r:?}");
+    options.slow_coordinate = composite::SlowCoordinate::RigidBody;
+    let design = composite::compare_relearning(&sc, k0, spec.fast_law(), &options).unwrap();
+    assert!(design.relearning_adaptation.recovery_s[0] > 5.0, "design c: {:?}", design.relearning_adaptation.recovery_s);
 }
 
 #[test]

@@ -15,8 +15,9 @@ use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, integrand_len, radp, write_integrand};
+use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, radp};
 use adp::{KleinmanOptions, mat_from_row_major};
+use faer::linalg::solvers::SolveLstsq;
 use flex_model::sim::{Controller, Integrator, SimOptions};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use serde::{Deserialize, Serialize};
@@ -200,8 +201,15 @@ pub enum SlowCoordinate {
     /// (A, B) as the slow subsystem, so the learned K is the same gain. On a payload other than
     /// the design one c is off by the change of the modes, which leaves a residual 5-10× smaller
     /// than the hub angle's (measured). The learner still knows nothing of A or B.
-    #[default]
     RigidBody,
+    /// ψ = θ + cᵀq with c identified from the window's own rows at every re-solve: the hub
+    /// row of the linearised arm, M_θθθ̈ + M_θqq̈ = τ, integrated over each row, is linear in
+    /// (c, 1/M_θθ), solved by column-pivoted QR; the design arm's c while the rows do not
+    /// determine it. For payloads far from the design one, where the design c is off
+    /// (measured: a grasp of 0.3 or 0.5 kg on the 0 kg design re-learned within 1 % after 1.75 s,
+    /// against 9.7 and 14.8 s with the design arm's c).
+    #[default]
+    Identified,
 }
 
 /// Change detection from data (no knowledge of the payload), and what follows a detection.
@@ -362,7 +370,7 @@ impl Default for RelearnOptions {
             // only from the filter's settling time (to 1 %) on, 0.33 s at 20 rad/s against
             // 0.66 s at 10, and the grasp of the shipped run leaves 2 s before the next step.
             filter: Some(DataFilter { cutoff_rad_s: 20.0, order: 2 }),
-            slow_coordinate: SlowCoordinate::RigidBody,
+            slow_coordinate: SlowCoordinate::Identified,
         }
     }
 }
@@ -447,11 +455,13 @@ enum Phase {
 }
 
 /// An accepted gain with its learned value function and the residual scale of its window.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 struct Value {
     /// (P11, P12, P22).
     p: [f64; 3],
     k: [f64; 2],
+    /// The c of ψ = θ + cᵀq its rows were formed with.
+    c: Vec<f64>,
     /// The largest relative residual of `rows` merged rows over the accepted window, floored at
     /// `min_baseline`.
     baseline: f64,
@@ -460,7 +470,7 @@ struct Value {
 /// The Bellman residual of one row (or of merged rows) under (P, K), and the sum of its terms'
 /// magnitudes: δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx, which vanishes on data of the plant whose
 /// value P is.
-fn bellman_terms(q: [f64; 2], r: f64, p: &[f64; 3], k: &[f64; 2], row: &Row) -> (f64, f64) {
+fn bellman_terms(q: [f64; 2], r: f64, p: &[f64; 3], k: &[f64; 2], row: &SlowRow) -> (f64, f64) {
     let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
     let d = quad(&row.x1) - quad(&row.x0);
     let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
@@ -477,26 +487,134 @@ fn merged_rho(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
     if scale > 0.0 { res.abs() / scale } else { 0.0 }
 }
 
-/// The previous sample, as the data see it.
+/// Position of z_i z_j (i ≤ j) in the packed upper triangle of an nz × nz matrix.
+fn packed(nz: usize, i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * nz - i * (i + 1) / 2 + j
+}
+
+/// One data row as moments of the full state z = [θ − θ_d, q, θ̇, q̇] (filtered), enough to
+/// form the row of any angle ψ = θ + cᵀq afterwards ([`Row::project`]): c can then be
+/// identified from the same rows.
+#[derive(Debug, Clone)]
+struct Row {
+    /// Start time \[s\].
+    t0: f64,
+    z0: Vec<f64>,
+    z1: Vec<f64>,
+    /// ∫zzᵀ (packed upper triangle), ∫z u, ∫u.
+    ints: Vec<f64>,
+}
+
+/// A data row of RADP on x = [ψ − θ_d, ψ̇]: the ends and ∫[x̄, x⊗u].
 #[derive(Debug, Clone, Copy)]
-struct Prev {
-    /// (θ, θ̇) of the data: filtered, or raw without a filter.
-    data_state: [f64; 2],
-    /// The filtered input at the sample (unused without a filter).
-    filtered_input: f64,
-    /// The input applied (held) from the sample on.
-    input: f64,
-    /// θ_d in force at the sample.
-    setpoint: f64,
+struct SlowRow {
+    x0: [f64; 2],
+    x1: [f64; 2],
+    ints: [f64; 5],
+}
+
+impl Row {
+    /// The row of ψ = θ + cᵀq.
+    fn project(&self, c: &[f64]) -> SlowRow {
+        let nz = self.z0.len();
+        let n = (nz - 2) / 2;
+        let (mut w0, mut w1) = (vec![0.0; nz], vec![0.0; nz]);
+        w0[0] = 1.0;
+        w1[n + 1] = 1.0;
+        for i in 0..n {
+            w0[1 + i] = c[i];
+            w1[n + 2 + i] = c[i];
+        }
+        let dot = |w: &[f64], z: &[f64]| w.iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
+        let quad = |a: &[f64], b: &[f64]| {
+            let mut s = 0.0;
+            for i in 0..nz {
+                if a[i] == 0.0 {
+                    continue;
+                }
+                for j in 0..nz {
+                    if b[j] != 0.0 {
+                        s += a[i] * b[j] * self.ints[packed(nz, i, j)];
+                    }
+                }
+            }
+            s
+        };
+        let nzz = nz * (nz + 1) / 2;
+        let zu = &self.ints[nzz..nzz + nz];
+        SlowRow {
+            x0: [dot(&w0, &self.z0), dot(&w1, &self.z0)],
+            x1: [dot(&w0, &self.z1), dot(&w1, &self.z1)],
+            ints: [quad(&w0, &w0), quad(&w0, &w1), quad(&w1, &w1), dot(&w0, zu), dot(&w1, zu)],
+        }
+    }
+
+    /// The hub row's velocity relation over the row, Δθ̇ + cᵀΔq̇ = G∫u (M_θθθ̈ + M_θqq̈ = τ of
+    /// the linearised arm, G = 1/M_θθ): its coefficients [Δq̇, −∫u] and right side −Δθ̇.
+    fn hub_relation(&self) -> (Vec<f64>, f64) {
+        let nz = self.z0.len();
+        let n = (nz - 2) / 2;
+        let mut a: Vec<f64> = (0..n).map(|i| self.z1[n + 2 + i] - self.z0[n + 2 + i]).collect();
+        a.push(-self.ints[nz * (nz + 1) / 2 + nz]);
+        (a, -(self.z1[n + 1] - self.z0[n + 1]))
+    }
+}
+
+/// c of ψ = θ + cᵀq identified from the rows' hub relation: the first mode's coefficient and
+/// G = 1/M_θθ by column-pivoted QR least squares (columns scaled to unit norm first), the higher
+/// modes' coefficients kept at `design` (their coordinates are too small at the slow band to
+/// determine them: measured, c_2 came out 100× off on 1.5 s of rows while c_1 and G were right
+/// to 1e-3). None if the rows do not determine it (fewer than 10 rows, a scaled pivot below
+/// 1e-6 of the largest, or G ≤ 0).
+fn identify_coupling(rows: &VecDeque<Row>, design: &[f64]) -> Option<Vec<f64>> {
+    let first = rows.front()?;
+    let n = (first.z0.len() - 2) / 2;
+    let l = rows.len();
+    if n == 0 || l < 10 {
+        return None;
+    }
+    let mut a = faer::Mat::<f64>::zeros(l, 2);
+    let mut y = faer::Mat::<f64>::zeros(l, 1);
+    for (r, row) in rows.iter().enumerate() {
+        let (coef, rhs) = row.hub_relation();
+        // Δθ̇ + c_1Δq̇_1 + Σ_(i>1) c_i^design Δq̇_i = G∫u.
+        a[(r, 0)] = coef[0];
+        a[(r, 1)] = coef[n];
+        y[(r, 0)] = rhs - (1..n).map(|i| design[i] * coef[i]).sum::<f64>();
+    }
+    let scale: Vec<f64> = (0..2).map(|c| (0..l).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt()).collect();
+    if scale.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
+        return None;
+    }
+    for c in 0..2 {
+        for r in 0..l {
+            a[(r, c)] /= scale[c];
+        }
+    }
+    let qr = a.col_piv_qr();
+    let rd = qr.thin_R();
+    let (rmax, rmin) = (0..2).fold((0.0f64, f64::INFINITY), |(x, y), i| (x.max(rd[(i, i)].abs()), y.min(rd[(i, i)].abs())));
+    if !(rmin > 1e-6 * rmax) {
+        return None;
+    }
+    let sol = qr.solve_lstsq(&y);
+    let (c1, g) = (sol[(0, 0)] / scale[0], sol[(1, 0)] / scale[1]);
+    if !(g > 0.0 && c1.is_finite()) {
+        return None;
+    }
+    let mut c = design.to_vec();
+    c[0] = c1;
+    Some(c)
 }
 
 /// The data row being accumulated.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct RowAccumulator {
-    /// x^s at the row's start (None before the first sample).
-    start: Option<[f64; 2]>,
-    /// ∫[x̄, x⊗u] so far.
-    ints: [f64; 5],
+    /// z at the row's start (None before the first sample).
+    start: Option<Vec<f64>>,
+    /// ∫zzᵀ (packed), ∫z u, ∫u so far.
+    ints: Vec<f64>,
     /// Samples so far.
     samples: usize,
     /// False once the row spans a setpoint change.
@@ -506,18 +624,28 @@ struct RowAccumulator {
 }
 
 impl RowAccumulator {
-    fn start(x: [f64; 2], t: f64) -> Self {
-        Self { start: Some(x), ints: [0.0; 5], samples: 0, valid: true, start_time_s: t }
+    fn start(z: Vec<f64>, len: usize, t: f64) -> Self {
+        Self { start: Some(z), ints: vec![0.0; len], samples: 0, valid: true, start_time_s: t }
     }
 }
 
-#[derive(Debug, Clone)]
-struct Row {
-    /// Start time \[s\].
-    t0: f64,
-    x0: [f64; 2],
-    x1: [f64; 2],
-    ints: [f64; 5],
+/// Writes [z_i z_j (packed), z_i u, u] for z with θ_d subtracted from its first entry.
+fn write_moments(z: &[f64], setpoint: f64, u: f64, out: &mut [f64]) {
+    let nz = z.len();
+    let zi = |i: usize| if i == 0 { z[0] - setpoint } else { z[i] };
+    let mut k = 0;
+    for i in 0..nz {
+        let a = zi(i);
+        for j in i..nz {
+            out[k] = a * zi(j);
+            k += 1;
+        }
+    }
+    for i in 0..nz {
+        out[k] = zi(i) * u;
+        k += 1;
+    }
+    out[k] = u;
 }
 
 /// The composite controller with online RADP re-learning of its slow gain.
@@ -540,7 +668,22 @@ pub struct RelearningController {
     k: [f64; 2],
     window: VecDeque<Row>,
     rows_since_solve: usize,
-    prev: Option<Prev>,
+    /// Whether a sample has been seen (the data start at the first).
+    started: bool,
+    /// The data state z = [θ, q, θ̇, q̇] (filtered) at the previous sample, its filtered input,
+    /// the input held from it, and θ_d in force at it.
+    prev_z: Vec<f64>,
+    prev_uf: f64,
+    prev_input: f64,
+    prev_sp: f64,
+    /// Scratch: the raw z of this sample and the moments at the interval's two ends.
+    z_raw: Vec<f64>,
+    g0: Vec<f64>,
+    g1: Vec<f64>,
+    /// c of the data angle ψ = θ + cᵀq in force (the design arm's, or identified; zero: θ).
+    c: Vec<f64>,
+    /// The design arm's c.
+    design_c: Vec<f64>,
     row: RowAccumulator,
     filter: Option<FilterState>,
     last_setpoint_change_s: f64,
@@ -602,6 +745,13 @@ impl RelearningController {
             SlowLaw::Fuzzy(_) => [f64::NAN; 2],
         };
         let first = schedule.first().map_or(0.0, |s| s.1);
+        let n = dec.n_modes();
+        let nz = 2 * n + 2;
+        let moments = nz * (nz + 1) / 2 + nz + 1;
+        let c = match options.slow_coordinate {
+            SlowCoordinate::Hub => vec![0.0; n],
+            SlowCoordinate::RigidBody | SlowCoordinate::Identified => dec.rigid_body_coupling().iter().copied().collect(),
+        };
         let inner = CompositeController::new(dec, slow, fast, first, None)?;
         Ok(Self {
             inner,
@@ -610,10 +760,19 @@ impl RelearningController {
             k: k0,
             window: VecDeque::with_capacity(options.window_rows + 1),
             rows_since_solve: 0,
-            prev: None,
+            started: false,
+            prev_z: vec![0.0; nz],
+            prev_uf: 0.0,
+            prev_input: 0.0,
+            prev_sp: 0.0,
+            z_raw: vec![0.0; nz],
+            g0: vec![0.0; moments],
+            g1: vec![0.0; moments],
+            design_c: c.clone(),
+            c,
             row: RowAccumulator::default(),
             filter: match options.filter {
-                Some(f) => Some(FilterState::new(f, &[0.0; 2], &[0.0])?),
+                Some(f) => Some(FilterState::new(f, &vec![0.0; nz], &[0.0])?),
                 None => None,
             },
             last_setpoint_change_s: 0.0,
@@ -668,13 +827,15 @@ impl RelearningController {
     /// run of `rows` consecutive rows: their largest, floored at `min_baseline`.
     fn value_of(&self, p: [f64; 3], k: [f64; 2]) -> Value {
         let n = self.options.detection.rows.max(1);
-        let terms: Vec<(f64, f64)> = self.window.iter().map(|row| bellman_terms(self.options.q, self.options.r, &p, &k, row)).collect();
+        let c = self.c.clone();
+        let terms: Vec<(f64, f64)> =
+            self.window.iter().map(|row| bellman_terms(self.options.q, self.options.r, &p, &k, &row.project(&c))).collect();
         let rhos: Vec<f64> = terms.windows(n.min(terms.len()).max(1)).map(|w| merged_rho(w.iter().copied())).collect();
         // The largest, not the RMS: the window mixes rows at rest and in motion, whose relative
         // residuals differ by the slow model's mismatch; with the RMS, data at rest after a
         // window with a step raised a false alarm (multi-step run, 76 s; measured).
         let largest = rhos.iter().copied().fold(0.0f64, f64::max);
-        Value { p, k, baseline: largest.max(self.options.detection.min_baseline) }
+        Value { p, k, c, baseline: largest.max(self.options.detection.min_baseline) }
     }
 
     /// Checks a new row against the value of the gain in force; true on a detected change.
@@ -683,15 +844,17 @@ impl RelearningController {
     /// data at rest), so its in-sample baseline would raise false alarms.
     fn detect(&mut self, t: f64, row: &Row) -> bool {
         let opts = self.options.detection;
-        let Some(v) = self.value.filter(|_| opts.enabled && self.phase == Phase::Steady) else { return false };
-        self.recent.push_back(bellman_terms(self.options.q, self.options.r, &v.p, &v.k, row));
+        let Some(v) = self.value.as_ref().filter(|_| opts.enabled && self.phase == Phase::Steady) else { return false };
+        let terms = bellman_terms(self.options.q, self.options.r, &v.p, &v.k, &row.project(&v.c));
+        let baseline = v.baseline;
+        self.recent.push_back(terms);
         if self.recent.len() > opts.rows.max(1) {
             self.recent.pop_front();
         }
         if self.recent.len() < opts.rows.max(1) {
             return false;
         }
-        let z = merged_rho(self.recent.iter().copied()) / v.baseline;
+        let z = merged_rho(self.recent.iter().copied()) / baseline;
         self.residuals.push((t, z));
         z > opts.threshold
     }
@@ -706,8 +869,8 @@ impl RelearningController {
         }
         let rows: Vec<&Row> = self.window.iter().rev().take(n).collect();
         let (q, r) = (self.options.q, self.options.r);
-        let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(q, r, &v.p, &v.k, row)));
-        let Some((rho, v)) = self.library.iter().map(|v| (fit(v), *v)).min_by(|a, b| a.0.total_cmp(&b.0)) else { return };
+        let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(q, r, &v.p, &v.k, &row.project(&v.c))));
+        let Some((rho, v)) = self.library.iter().map(|v| (fit(v), v.clone())).min_by(|a, b| a.0.total_cmp(&b.0)) else { return };
         // No hysteresis: measured, the fit of the gain in force over the best one's was 1.6 and
         // 6 on true changes and 10 after the one false alarm of the shipped runs (multi-step,
         // 76 s), so no factor separates them.
@@ -747,8 +910,76 @@ impl RelearningController {
         self.schedule.iter().rev().find(|s| s.0 <= t + 1e-12).map_or(0.0, |s| s.1)
     }
 
+    /// A completed data row: checked by the detector, then added to the window.
+    fn close_row(&mut self, t: f64, row: Row) {
+        if self.detect(t, &row) {
+            // A change, somewhere in the merged rows that raised the alarm: rows are kept only
+            // from the data filter's settling time after the oldest of them (the filter's
+            // memory of the old plant; none without a filter), so no window straddles a
+            // detected change.
+            let n = self.options.detection.rows.max(1);
+            // The oldest of the other n − 1 merged rows (fewer if the window is shorter).
+            let oldest = if n > 1 { self.window.get(self.window.len().saturating_sub(n - 1)) } else { None };
+            let change_s = oldest.map_or(row.t0, |r| r.t0);
+            let settle = self.filter.as_ref().map_or(0.0, |f| f.filter().settling_time_s(1e-2));
+            self.detections.push(t);
+            if let Some(v) = self.value.take() {
+                // One entry per load: a gain within 1 % of a stored one replaces it.
+                self.library.retain(|w| crate::relative_gain_error(w.k, v.k) > 1e-2);
+                self.library.push(v);
+            }
+            let old = std::mem::take(&mut self.window);
+            self.window.extend(old.into_iter().filter(|r| r.t0 >= change_s + settle));
+            if row.t0 >= change_s + settle {
+                self.window.push_back(row);
+            }
+            self.recalled = false;
+            self.rows_since_solve = self.window.len();
+            self.recent.clear();
+            self.phase = Phase::Searching { candidate: None };
+            self.boost_start = t;
+            tracing::debug!(time = t, change_s, kept = self.window.len(), "payload change detected");
+        } else {
+            self.window.push_back(row);
+        }
+        if self.window.len() > self.options.window_rows {
+            self.window.pop_front();
+        }
+        self.rows_since_solve += 1;
+    }
+
+    /// After each row boundary: the recall after a detection, the phase, and a re-solve when due.
+    fn after_row(&mut self, t: f64) {
+        if matches!(self.phase, Phase::Searching { .. }) && !self.recalled && self.window.len() >= self.options.detection.rows.max(1) {
+            self.recalled = true;
+            self.recall(t);
+        }
+        let full = self.window.len() == self.options.window_rows;
+        if full && matches!(self.phase, Phase::Growing { .. }) {
+            self.phase = Phase::Steady;
+        }
+        // A window shorter than min_rows re-solves once it is full.
+        let min_rows = self.options.detection.min_rows.min(self.options.window_rows).max(adp::radp::n_quadratic(2) + 2);
+        let (enough, every) = match self.phase {
+            Phase::Steady => (full, self.options.resolve_every_rows.min(self.window.len())),
+            // Re-learn as soon as the data allow.
+            Phase::Searching { .. } => (self.window.len() >= min_rows, 1),
+            Phase::Growing { .. } => (true, self.options.resolve_every_rows),
+        };
+        if self.options.enabled && enough && self.rows_since_solve >= every {
+            self.rows_since_solve = 0;
+            self.solve(t);
+        }
+    }
+
     fn solve(&mut self, t: f64) {
-        let rows: Vec<&Row> = self.window.iter().collect();
+        if self.options.slow_coordinate == SlowCoordinate::Identified
+            && let Some(c) = identify_coupling(&self.window, &self.design_c)
+        {
+            self.c = c;
+        }
+        let c = self.c.clone();
+        let rows: Vec<SlowRow> = self.window.iter().map(|r| r.project(&c)).collect();
         let x0: Vec<f64> = rows.iter().flat_map(|r| r.x0).collect();
         let x1: Vec<f64> = rows.iter().flat_map(|r| r.x1).collect();
         let ints: Vec<f64> = rows.iter().flat_map(|r| r.ints).collect();
@@ -823,116 +1054,71 @@ impl RelearningController {
 impl Controller for RelearningController {
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
         let n = self.inner.decomposition().n_modes();
+        let nz = 2 * n + 2;
         let sp = self.setpoint_at(t);
         self.inner.set_setpoint(sp);
-        let mut raw = [x[0], x[n + 1]];
-        if self.options.slow_coordinate == SlowCoordinate::RigidBody {
-            let c = self.inner.decomposition().rigid_body_coupling();
-            for i in 0..n {
-                raw[0] += c[i] * x[1 + i];
-                raw[1] += c[i] * x[n + 2 + i];
-            }
-        }
+        self.z_raw.copy_from_slice(&x[..nz]);
         // Close the previous sample interval of the running row.
-        if let Some(p) = self.prev {
-            if p.setpoint != sp {
+        if self.started {
+            let psp = self.prev_sp;
+            if psp != sp {
                 self.row.valid = false;
                 self.last_setpoint_change_s = t;
             }
-            // The data at the new sample: filtered (θ, θ̇) and input, or the raw state with the
-            // held input at both ends of the interval.
-            let (xf, uf_start, uf_end) = match self.filter.as_mut() {
+            // The data at the new sample: filtered z and input, or the raw state with the held
+            // input at both ends of the interval.
+            let (uf_start, uf_end) = match self.filter.as_mut() {
                 Some(f) => {
-                    f.step(self.dt, &raw, &[p.input]);
-                    ([f.state()[0], f.state()[1]], p.filtered_input, f.input()[0])
+                    f.step(self.dt, &self.z_raw, &[self.prev_input]);
+                    (self.prev_uf, f.input()[0])
                 }
-                None => (raw, p.input, p.input),
+                None => (self.prev_input, self.prev_input),
             };
-            let mut g0 = [0.0; 5];
-            let mut g1 = [0.0; 5];
-            write_integrand(&[p.data_state[0] - p.setpoint, p.data_state[1]], &[uf_start], &mut g0);
-            write_integrand(&[xf[0] - p.setpoint, xf[1]], &[uf_end], &mut g1);
-            for c in 0..integrand_len(2, 1) {
-                self.row.ints[c] += 0.5 * self.dt * (g0[c] + g1[c]);
+            write_moments(&self.prev_z, psp, uf_start, &mut self.g0);
+            let z_now: &[f64] = match self.filter.as_ref() {
+                Some(f) => f.state(),
+                None => &self.z_raw,
+            };
+            write_moments(z_now, psp, uf_end, &mut self.g1);
+            self.prev_z.copy_from_slice(z_now);
+            for (acc, (a, b)) in self.row.ints.iter_mut().zip(self.g0.iter().zip(&self.g1)) {
+                *acc += 0.5 * self.dt * (a + b);
             }
             self.row.samples += 1;
             if self.row.samples == self.per_row {
                 let guarded = self.row.start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
+                let mut z_end = self.prev_z.clone();
+                z_end[0] -= psp;
+                let mut z_next = self.prev_z.clone();
+                z_next[0] -= sp;
+                let start = self.row.start.take();
                 if self.row.valid
                     && !guarded
                     && self.options.enabled
-                    && let Some(start) = self.row.start
+                    && let Some(start) = start
                 {
-                    let row = Row { t0: self.row.start_time_s, x0: start, x1: [xf[0] - p.setpoint, xf[1]], ints: self.row.ints };
-                    if self.detect(t, &row) {
-                        // A change, somewhere in the merged rows that raised the alarm: rows are
-                        // kept only from the data filter's settling time after the oldest of
-                        // them (the filter's memory of the old plant; none without a filter), so
-                        // no window straddles a detected change.
-                        let n = self.options.detection.rows.max(1);
-                        // The oldest of the other n − 1 merged rows (fewer if the window is shorter).
-                        let oldest = if n > 1 { self.window.get(self.window.len().saturating_sub(n - 1)) } else { None };
-                        let change_s = oldest.map_or(row.t0, |r| r.t0);
-                        let settle = self.filter.as_ref().map_or(0.0, |f| f.filter().settling_time_s(1e-2));
-                        self.detections.push(t);
-                        if let Some(v) = self.value.take() {
-                            // One entry per load: a gain within 1 % of a stored one replaces it.
-                            self.library.retain(|w| crate::relative_gain_error(w.k, v.k) > 1e-2);
-                            self.library.push(v);
-                        }
-                        let old = std::mem::take(&mut self.window);
-                        self.window.extend(old.into_iter().filter(|r| r.t0 >= change_s + settle));
-                        if row.t0 >= change_s + settle {
-                            self.window.push_back(row);
-                        }
-                        self.recalled = false;
-                        self.rows_since_solve = self.window.len();
-                        self.recent.clear();
-                        self.phase = Phase::Searching { candidate: None };
-                        self.boost_start = t;
-                        tracing::debug!(time = t, change_s, kept = self.window.len(), "payload change detected");
-                    } else {
-                        self.window.push_back(row);
-                    }
-                    if self.window.len() > self.options.window_rows {
-                        self.window.pop_front();
-                    }
-                    self.rows_since_solve += 1;
+                    let row = Row { t0: self.row.start_time_s, z0: start, z1: z_end, ints: std::mem::take(&mut self.row.ints) };
+                    self.close_row(t, row);
                 }
-                self.row = RowAccumulator::start([xf[0] - sp, xf[1]], t);
-                if matches!(self.phase, Phase::Searching { .. })
-                    && !self.recalled
-                    && self.window.len() >= self.options.detection.rows.max(1)
-                {
-                    self.recalled = true;
-                    self.recall(t);
-                }
-                let full = self.window.len() == self.options.window_rows;
-                if full && matches!(self.phase, Phase::Growing { .. }) {
-                    self.phase = Phase::Steady;
-                }
-                // A window shorter than min_rows re-solves once it is full.
-                let min_rows = self.options.detection.min_rows.min(self.options.window_rows).max(adp::radp::n_quadratic(2) + 2);
-                let (enough, every) = match self.phase {
-                    Phase::Steady => (full, self.options.resolve_every_rows.min(self.window.len())),
-                    // Re-learn as soon as the data allow.
-                    Phase::Searching { .. } => (self.window.len() >= min_rows, 1),
-                    Phase::Growing { .. } => (true, self.options.resolve_every_rows),
-                };
-                if self.options.enabled && enough && self.rows_since_solve >= every {
-                    self.rows_since_solve = 0;
-                    self.solve(t);
-                }
+                let len = self.g0.len();
+                self.row = RowAccumulator::start(z_next, len, t);
+                self.after_row(t);
             }
-            self.prev = Some(Prev { data_state: xf, filtered_input: uf_end, input: 0.0, setpoint: sp });
+            self.prev_uf = uf_end;
         } else {
             // The first sample: the filter starts at rest here, with no input before it.
+            self.started = true;
             if let Some(f) = self.filter.as_mut() {
-                f.reset(&raw, &[0.0]);
+                f.reset(&self.z_raw, &[0.0]);
             }
-            self.row = RowAccumulator::start([raw[0] - sp, raw[1]], t);
-            self.prev = Some(Prev { data_state: raw, filtered_input: 0.0, input: 0.0, setpoint: sp });
+            self.prev_z.copy_from_slice(&self.z_raw);
+            let mut z0 = self.z_raw.clone();
+            z0[0] -= sp;
+            let len = self.g0.len();
+            self.row = RowAccumulator::start(z0, len, t);
+            self.prev_uf = 0.0;
         }
+        self.prev_sp = sp;
         let parts = self.inner.evaluate(t, x);
         self.exploration.eval(t, &mut self.ebuf);
         let since = t - self.boost_start;
@@ -947,9 +1133,7 @@ impl Controller for RelearningController {
         }
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
         u[0] = self.last.slow + parts.fast;
-        if let Some(p) = self.prev.as_mut() {
-            p.input = u[0];
-        }
+        self.prev_input = u[0];
     }
 }
 
