@@ -131,6 +131,15 @@ fn composite_benches(c: &mut Criterion) {
             run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(l.k_learned), fast: FastLaw::DEFAULT }).unwrap()
         })
     });
+    // The grasp/release run (60 s at 1e-4 s), with the re-learning controller and with its
+    // gain fixed (the same controller, re-learning off): the difference is what the data rows,
+    // the filter, the detector and the re-solves cost.
+    let sc = composite::VaryingScenario::grasp_release();
+    let k0 = [1.0, 2.14];
+    for (name, enabled) in [("grasp_release_60s_relearning", true), ("grasp_release_60s_fixed_gain", false)] {
+        let options = composite::RelearnOptions { enabled, ..composite::RelearnOptions::default() };
+        g.bench_function(name, |b| b.iter(|| composite::run_varying(&sc, k0, FastLaw::DEFAULT, &options).unwrap()));
+    }
     g.finish();
 }
 
