@@ -480,20 +480,7 @@ fn varying_plots(out: &Path, prefix: &str, title: &str, sc: &VaryingScenario, c:
         .draw(&out.join(format!("{prefix}_torque.svg")))?;
     // The gain in force at every recorded sample, against the LQR gain of the payload in force.
     let k2: Vec<f64> = on.gain.iter().map(|k| k[1]).collect();
-    let mut lqr_cache: Vec<(f64, f64)> = vec![];
-    let mut lqr_k2 = Vec::with_capacity(on.times.len());
-    for (k, &t) in on.times.iter().enumerate() {
-        let p = on.payload[k];
-        let v = match lqr_cache.iter().find(|(m, _)| *m == p) {
-            Some((_, v)) => *v,
-            None => {
-                let v = composite::lqr_gain(&sc.arm_at(t), [1.0, 0.1], 1.0).map_err(e)?[1];
-                lqr_cache.push((p, v));
-                v
-            }
-        };
-        lqr_k2.push(v);
-    }
+    let lqr_k2: Vec<f64> = c.relearning_adaptation.lqr_gain.iter().map(|k| k[1]).collect();
     let accepted_t: Vec<f64> = on.gain_history.iter().skip(1).map(|(t, _)| *t).collect();
     let accepted_k2: Vec<f64> = on.gain_history.iter().skip(1).map(|(_, k)| k[1]).collect();
     plot::Figure::new(&format!("{title}: K2 in force (re-learning) vs the LQR K2 of the payload in force"), "t [s]", "K2")

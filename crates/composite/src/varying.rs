@@ -1395,6 +1395,8 @@ pub fn run_schedule(
 pub struct Adaptation {
     /// ‖K(t) − K_lqr(payload(t))‖/‖K_lqr‖ at each recorded sample.
     pub error: Vec<f64>,
+    /// K_lqr(payload(t)), the LQR gain of the payload in force, at each recorded sample.
+    pub lqr_gain: Vec<[f64; 2]>,
     /// ∫ error dt over the run \[s\] (trapezoidal rule on the recorded samples).
     pub integral_s: f64,
     /// Share of the run's duration with error ≤ 1 %.
@@ -1410,6 +1412,7 @@ pub struct Adaptation {
 pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2], r: f64) -> Result<Adaptation, CompositeError> {
     let mut lqr: Vec<(f64, [f64; 2])> = vec![];
     let mut error = Vec::with_capacity(result.times.len());
+    let mut lqr_gain = Vec::with_capacity(result.times.len());
     for (k, &t) in result.times.iter().enumerate() {
         let p = result.payload[k];
         let kl = match lqr.iter().find(|(m, _)| *m == p) {
@@ -1421,6 +1424,7 @@ pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2
             }
         };
         error.push(crate::relative_gain_error(result.gain[k], kl));
+        lqr_gain.push(kl);
     }
     let t = &result.times;
     let (mut integral, mut within, mut total) = (0.0, 0.0, 0.0);
@@ -1451,6 +1455,7 @@ pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2
         max_error: error.iter().fold(0.0f64, |m, e| m.max(*e)),
         recovery_s,
         error,
+        lqr_gain,
     })
 }
 
