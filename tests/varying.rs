@@ -13,8 +13,7 @@ fn compare(file: &str, text: &str, seed: Option<u64>, switches: bool) -> (Varyin
     if !switches {
         sc.switches.clear();
     }
-    let k0 = learn(&spec.scenario(), &spec.learning_options()).unwrap().k_learned;
-    let c = composite::compare_relearning(&sc, k0, spec.fast_law(), &spec.relearn_options()).unwrap();
+    let c = spec.compare_relearning(&sc).unwrap();
     (sc, c)
 }
 

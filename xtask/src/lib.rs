@@ -408,8 +408,7 @@ pub fn varying_comparison(file: &str, quick: bool) -> Result<(VaryingScenario, c
             ..sc
         };
     }
-    let k0 = learn(&spec.scenario(), &spec.learning_options()).map_err(e)?.k_learned;
-    let c = composite::compare_relearning(&sc, k0, spec.fast_law(), &spec.relearn_options()).map_err(e)?;
+    let c = spec.compare_relearning(&sc).map_err(e)?;
     Ok((sc, c))
 }
 

@@ -278,18 +278,14 @@ impl FilterSpec {
         self.enabled.then_some(DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order })
     }
 
+    /// `DataFilter::validate`, its error located under `table` (e.g. `learning`).
     fn validate(&self, table: &str) -> Result<(), SpecError> {
-        let key = |k: &str| format!("{table}.{k}");
-        check(
-            &key("cutoff_rad_s"),
-            self.cutoff_rad_s,
-            self.cutoff_rad_s.is_finite() && self.cutoff_rad_s > 0.0,
-            "a finite cutoff > 0 rad/s",
-        )?;
-        if !(1..=4).contains(&self.order) {
-            return Err(SpecError::new(key("order"), self.order.to_string(), "1..=4 first-order stages"));
+        match (DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order }).validate() {
+            Err(adp::AdpError::InvalidParameter { name, value, expected }) => {
+                Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected))
+            }
+            _ => Ok(()),
         }
-        Ok(())
     }
 }
 
@@ -713,7 +709,7 @@ impl ScenarioSpec {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
         }
         l.exploration.validate("learning.exploration")?;
-        l.filter.validate("learning.filter")?;
+        l.filter.validate("learning")?;
         let r = &self.relearning;
         positive("relearning.interval_s", r.interval_s)?;
         if r.enabled {
@@ -742,20 +738,8 @@ impl ScenarioSpec {
             "a relative tolerance in (0, 1)",
         )?;
         r.exploration.validate("relearning.exploration")?;
-        r.filter.validate("relearning.filter")?;
-        let dd = &r.detection;
-        positive("relearning.detection.threshold", dd.threshold)?;
-        if dd.rows == 0 {
-            return Err(SpecError::new("relearning.detection.rows", "0", "an integer >= 1"));
-        }
-        if dd.min_rows < 5 {
-            return Err(SpecError::new(
-                "relearning.detection.min_rows",
-                dd.min_rows.to_string(),
-                "at least 5 rows (the rank condition needs n(n+1)/2 + mn = 5)",
-            ));
-        }
-        if let Err(CompositeError::InvalidParameter { name, value, expected }) = dd.validate() {
+        r.filter.validate("relearning")?;
+        if let Err(CompositeError::InvalidParameter { name, value, expected }) = r.detection.validate() {
             return Err(SpecError::new(format!("relearning.{name}"), fmt_value(value), expected));
         }
         if r.enabled && c.kind == ControllerKindSpec::Fuzzy {
@@ -977,6 +961,14 @@ impl ScenarioSpec {
 
     fn check(&self) -> Result<(), CompositeError> {
         self.validate().map_err(CompositeError::Spec)
+    }
+
+    /// Re-learning against the fixed gain on `schedule` (this scenario's [`Self::varying`],
+    /// possibly changed), from the gain of this scenario's learning phase, with its fast law and
+    /// re-learning options.
+    pub fn compare_relearning(&self, schedule: &VaryingScenario) -> Result<crate::varying::Comparison, CompositeError> {
+        let k0 = learn(&self.scenario(), &self.learning_options())?.k_learned;
+        crate::varying::compare_relearning(schedule, k0, self.fast_law(), &self.relearn_options())
     }
 }
 

@@ -15,7 +15,7 @@ use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
 use crate::{CompositeError, Metrics, metrics};
-use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, radp};
+use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, radp, sym_index, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
 use faer::linalg::solvers::SolveLstsq;
 use flex_model::sim::{Controller, Integrator, SimOptions};
@@ -255,7 +255,8 @@ pub struct ChangeDetection {
     pub boost_freq_max_rad_s: f64,
     /// Number of sines of the boost (Schroeder phases).
     pub boost_terms: usize,
-    /// The boost is paused while |θ − θ_d| exceeds this \[rad\] (the tracking error bound).
+    /// The tracking error bound \[rad\]: the boost is faded out linearly from full at half this
+    /// |θ − θ_d| to none at it.
     pub boost_max_error_rad: f64,
     /// Floor of the baseline: a value fits its own window better than new data of another kind
     /// (a step after data at rest), by about the accuracy of its gain; residuals below
@@ -268,8 +269,8 @@ pub struct ChangeDetection {
 
 impl Default for ChangeDetection {
     /// Measured on the shipped schedules (noise-free): the grasp is detected 0.20 s and the
-    /// release 0.10 s after the switch, the three changes of the multi-step run after 0.20,
-    /// 0.15 and 0.10 s, and neither the grasp/release run without a change nor the multi-step
+    /// release 0.05 s after the switch, the three changes of the multi-step run after 0.20,
+    /// 0.05 and 0.05 s, and neither the grasp/release run without a change nor the multi-step
     /// run raises a false alarm (threshold 8 on the window's largest merged residual; with 15
     /// on its RMS, the multi-step run raised one at 76 s). `tests/varying.rs`. The boost band
     /// 0.5-2 rad/s: the slow model holds there to (ω/ω_1)² ≲ 1 % (faster sines bias the gain),
@@ -487,12 +488,6 @@ fn merged_rho(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
     if scale > 0.0 { res.abs() / scale } else { 0.0 }
 }
 
-/// Position of z_i z_j (i ≤ j) in the packed upper triangle of an nz × nz matrix.
-fn packed(nz: usize, i: usize, j: usize) -> usize {
-    let (i, j) = if i <= j { (i, j) } else { (j, i) };
-    i * nz - i * (i + 1) / 2 + j
-}
-
 /// One data row as moments of the full state z = [θ − θ_d, q, θ̇, q̇] (filtered), enough to
 /// form the row of any angle ψ = θ + cᵀq afterwards ([`Row::project`]): c can then be
 /// identified from the same rows.
@@ -502,7 +497,7 @@ struct Row {
     t0: f64,
     z0: Vec<f64>,
     z1: Vec<f64>,
-    /// ∫zzᵀ (packed upper triangle), ∫z u, ∫u.
+    /// ∫zzᵀ (the distinct products in `adp::radp::write_integrand`'s order), ∫z u, ∫u.
     ints: Vec<f64>,
 }
 
@@ -535,7 +530,7 @@ impl Row {
                 }
                 for j in 0..nz {
                     if b[j] != 0.0 {
-                        s += a[i] * b[j] * self.ints[packed(nz, i, j)];
+                        s += a[i] * b[j] * self.ints[sym_index(nz, i, j)];
                     }
                 }
             }
@@ -629,35 +624,29 @@ impl RowAccumulator {
     }
 }
 
-/// Writes [z_i z_j (packed), z_i u, u] for z with θ_d subtracted from its first entry.
-fn write_moments(z: &[f64], setpoint: f64, u: f64, out: &mut [f64]) {
-    let nz = z.len();
-    let zi = |i: usize| if i == 0 { z[0] - setpoint } else { z[i] };
-    let mut k = 0;
-    for i in 0..nz {
-        let a = zi(i);
-        for j in i..nz {
-            out[k] = a * zi(j);
-            k += 1;
-        }
-    }
-    for i in 0..nz {
-        out[k] = zi(i) * u;
-        k += 1;
-    }
-    out[k] = u;
+/// Writes [z̄, z u, u] (`adp::radp::write_integrand` of z and u, then u) for z with θ_d
+/// subtracted from its first entry; `shifted` is scratch of z's length.
+fn write_moments(z: &[f64], setpoint: f64, u: f64, shifted: &mut [f64], out: &mut [f64]) {
+    shifted.copy_from_slice(z);
+    shifted[0] -= setpoint;
+    let (integrand, last) = out.split_at_mut(out.len() - 1);
+    write_integrand(shifted, &[u], integrand);
+    last[0] = u;
 }
 
 /// The composite controller with online RADP re-learning of its slow gain.
 ///
-/// Every sample it accumulates, by the trapezoidal rule at the sample rate (exact for the held
-/// input, O(h²) for x̄), ∫x̄ and ∫x^s⊗τ; every `interval_s` it closes a data row (rows that span a
-/// setpoint change are dropped, since x^s jumps there, and so are rows in a guard time after it);
-/// once the window holds `window_rows` rows,
-/// every `resolve_every_rows` new rows it runs RADP from the current gain. Rule: the new gain is
-/// taken if RADP converged with the rank condition met, the learned P is positive definite, both
-/// gains are positive (necessary for the slow double integrator to be stabilised) and it moved by at
-/// most `max_relative_change`; otherwise the old gain is kept and the event records why.
+/// Every sample it filters the measured state z = [θ, q, θ̇, q̇] and the input alike
+/// (`RelearnOptions::filter`) and accumulates, by the trapezoidal rule at the sample rate, the
+/// moments ∫zzᵀ, ∫z u, ∫u; every `interval_s` it closes a data row (rows that span a setpoint
+/// change are dropped, since x^s jumps there, and so are rows in a guard time after it). At each
+/// re-solve the rows are projected onto x = [ψ − θ_d, ψ̇], ψ = θ + cᵀq (`SlowCoordinate`), and
+/// RADP runs from the current gain: once the window holds `window_rows` rows every
+/// `resolve_every_rows` new rows, and after a detected change as [`ChangeDetection`] describes.
+/// Rule: the new gain is taken if RADP converged with the rank condition met, the learned P is
+/// positive definite, both gains are positive (necessary for the slow double integrator to be
+/// stabilised), it moved by at most `max_relative_change` and, after a change, it agrees with the
+/// previous solve to `confirm_tolerance`; otherwise the old gain is kept and the event records why.
 /// The fast law is not re-designed: the controller is not told the payload.
 #[derive(Debug, Clone)]
 pub struct RelearningController {
@@ -676,10 +665,13 @@ pub struct RelearningController {
     prev_uf: f64,
     prev_input: f64,
     prev_sp: f64,
-    /// Scratch: the raw z of this sample and the moments at the interval's two ends.
+    /// Scratch: the raw z of this sample, z with θ_d subtracted, and the moments at the
+    /// interval's two ends (with the θ_d the end moments were formed with).
     z_raw: Vec<f64>,
+    z_shifted: Vec<f64>,
     g0: Vec<f64>,
     g1: Vec<f64>,
+    g1_setpoint: f64,
     /// c of the data angle ψ = θ + cᵀq in force (the design arm's, or identified; zero: θ).
     c: Vec<f64>,
     /// The design arm's c.
@@ -693,7 +685,7 @@ pub struct RelearningController {
     ebuf: [f64; 1],
     exploration: SinesTracker,
     last: Split,
-    /// (P11, P12, P22) of the last accepted solve and the baseline RMS of ρ on its window.
+    /// The value of the last accepted solve (the detector's reference).
     value: Option<Value>,
     /// (residual, scale) of the newest rows under `value`.
     recent: VecDeque<(f64, f64)>,
@@ -766,8 +758,10 @@ impl RelearningController {
             prev_input: 0.0,
             prev_sp: 0.0,
             z_raw: vec![0.0; nz],
+            z_shifted: vec![0.0; nz],
             g0: vec![0.0; moments],
             g1: vec![0.0; moments],
+            g1_setpoint: f64::NAN,
             design_c: c.clone(),
             c,
             row: RowAccumulator::default(),
@@ -823,8 +817,8 @@ impl RelearningController {
         &self.residuals
     }
 
-    /// The value of (P, K) on the accepted window: the RMS of the relative residual of every
-    /// run of `rows` consecutive rows: their largest, floored at `min_baseline`.
+    /// The value of (P, K) on the accepted window, with its baseline: the largest relative
+    /// residual of every run of `rows` consecutive rows, floored at `min_baseline`.
     fn value_of(&self, p: [f64; 3], k: [f64; 2]) -> Value {
         let n = self.options.detection.rows.max(1);
         let c = self.c.clone();
@@ -966,7 +960,7 @@ impl RelearningController {
             Phase::Searching { .. } => (self.window.len() >= min_rows, 1),
             Phase::Growing { .. } => (true, self.options.resolve_every_rows),
         };
-        if self.options.enabled && enough && self.rows_since_solve >= every {
+        if enough && self.rows_since_solve >= every {
             self.rows_since_solve = 0;
             self.solve(t);
         }
@@ -978,8 +972,7 @@ impl RelearningController {
         {
             self.c = c;
         }
-        let c = self.c.clone();
-        let rows: Vec<SlowRow> = self.window.iter().map(|r| r.project(&c)).collect();
+        let rows: Vec<SlowRow> = self.window.iter().map(|r| r.project(&self.c)).collect();
         let x0: Vec<f64> = rows.iter().flat_map(|r| r.x0).collect();
         let x1: Vec<f64> = rows.iter().flat_map(|r| r.x1).collect();
         let ints: Vec<f64> = rows.iter().flat_map(|r| r.ints).collect();
@@ -1076,12 +1069,20 @@ impl Controller for RelearningController {
                     }
                     None => (self.prev_input, self.prev_input),
                 };
-                write_moments(&self.prev_z, psp, uf_start, &mut self.g0);
+                // The interval's start moments are the last interval's end moments when both were
+                // formed with the same θ_d and, filtered, with the same (continuous) input; raw
+                // data hold a new input over the new interval.
+                if self.filter.is_some() && self.g1_setpoint == psp {
+                    std::mem::swap(&mut self.g0, &mut self.g1);
+                } else {
+                    write_moments(&self.prev_z, psp, uf_start, &mut self.z_shifted, &mut self.g0);
+                }
                 let z_now: &[f64] = match self.filter.as_ref() {
                     Some(f) => f.state(),
                     None => &self.z_raw,
                 };
-                write_moments(z_now, psp, uf_end, &mut self.g1);
+                write_moments(z_now, psp, uf_end, &mut self.z_shifted, &mut self.g1);
+                self.g1_setpoint = psp;
                 self.prev_z.copy_from_slice(z_now);
                 for (acc, (a, b)) in self.row.ints.iter_mut().zip(self.g0.iter().zip(&self.g1)) {
                     *acc += 0.5 * self.dt * (a + b);
@@ -1096,7 +1097,6 @@ impl Controller for RelearningController {
                     let start = self.row.start.take();
                     if self.row.valid
                         && !guarded
-                        && self.options.enabled
                         && let Some(start) = start
                     {
                         let row = Row { t0: self.row.start_time_s, z0: start, z1: z_end, ints: std::mem::take(&mut self.row.ints) };
@@ -1537,11 +1537,8 @@ pub fn compare_relearning(
         (run_varying(scenario, k0, fast, options), fixed.join())
     });
     let relearning = on?;
-    let fixed = off.map_err(|_| CompositeError::InvalidParameter {
-        name: "fixed-gain run",
-        value: f64::NAN,
-        expected: "a run that does not panic",
-    })??;
+    // A panic in the fixed-gain run is an internal invariant broken: it goes on as a panic.
+    let fixed = off.unwrap_or_else(|p| std::panic::resume_unwind(p))?;
     let relearning_adaptation = adaptation(&relearning, scenario, options.q, options.r)?;
     let fixed_adaptation = adaptation(&fixed, scenario, options.q, options.r)?;
     let longest_excess_s = longest_excess_s(&relearning.times, &relearning_adaptation, &fixed_adaptation, 0.01);

@@ -279,8 +279,8 @@ fn check_samples(n: usize, m: usize, times: &[f64], states: &[f64], inputs: &[f6
     Ok(())
 }
 
-/// Position of x_i x_j (any order) in x̄.
-pub(crate) fn sym_index(n: usize, i: usize, j: usize) -> usize {
+/// Position of x_i x_j (any order) in x̄ (the order of [`write_integrand`]).
+pub fn sym_index(n: usize, i: usize, j: usize) -> usize {
     let (a, b) = if i <= j { (i, j) } else { (j, i) };
     a * n - a * (a + 1) / 2 + b
 }

@@ -24,7 +24,7 @@ mod explore;
 pub mod filter;
 mod solve;
 
-pub use data::{RadpData, integrand_len, write_integrand};
+pub use data::{RadpData, integrand_len, sym_index, write_integrand};
 pub use explore::{SinesTracker, SplitMix64, SumOfSines};
 pub use filter::{DataFilter, FilterState};
 pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};
