@@ -5,6 +5,8 @@ use crate::common::{load, mat_f64};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{AdpError, CareOptions, KleinmanOptions, care, care_with, kleinman, lyap, lyap_residual, mat_from_row_major};
 use faer::Mat;
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
 use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 
 fn mat(v: &serde_json::Value) -> Mat<f64> {
@@ -30,10 +32,15 @@ fn carex_cases_match_their_references() {
         let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let err = rel(&sol.X, &x_ref);
         eprintln!(
-            "CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), sign its {}, newton {}, twofold {}, cond {:.2e}",
-            sol.sign_iterations, sol.newton_steps, sol.twofold_steps, sol.subspace_condition
+            "CAREX {name}: rel err {err:.3e} (tol {tol:.1e}), forward-error estimate {:.1e}, sign its {}, newton {}, twofold {}, cond {:.2e}",
+            sol.forward_error, sol.sign_iterations, sol.newton_steps, sol.twofold_steps, sol.subspace_condition
         );
         assert!(err <= tol, "{name}: relative error {err:e} > {tol:e}");
+        // The estimate is of the vectorised 1-norm; ‖E‖_F/‖X‖_F ≤ n·‖vec E‖₁/‖vec X‖₁, so it
+        // bounds the Frobenius error measured against the multiprecision reference after that
+        // factor. It must also say something: within 1e6 of the error or at the ε level.
+        let n = a.nrows() as f64;
+        assert!(err <= n * sol.forward_error, "{name}: error {err:e} above n × estimate {:e}", sol.forward_error);
         assert!(sol.closed_loop_max_real < 0.0, "{name}");
     }
 }
@@ -342,4 +349,138 @@ fn bad_inputs_are_typed_errors() {
         radp(&data, q.as_ref(), r.as_ref(), k_wrong.as_ref(), &RadpOptions::default()),
         Err(AdpError::Shape { name: "K0", .. })
     ));
+}
+
+/// The near-marginal family: A = T·diag([δ 1; −1 δ], [−δ 1; −1 −δ])·T⁻¹ (eigenvalues ±δ ± i)
+/// with a unimodular T, one input, Q = CᵀC with C = c·e₁ᵀ, R = 1. For small c the LQR mirrors
+/// the unstable pair to ≈ −δ ± i and keeps the stable one: the closed loop lies ≈ δ from the
+/// imaginary axis (relative to its spectral radius ≈ 1), the Hamiltonian's eigenvalues too.
+fn near_marginal(delta: f64, c: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>) {
+    let a0 = Mat::from_fn(4, 4, |i, j| match (i, j) {
+        (0, 0) | (1, 1) => delta,
+        (2, 2) | (3, 3) => -delta,
+        (0, 1) | (2, 3) => 1.0,
+        (1, 0) | (3, 2) => -1.0,
+        _ => 0.0,
+    });
+    // T = I + superdiagonal ones, T⁻¹ = the upper triangle of alternating ±1.
+    let t = Mat::from_fn(4, 4, |i, j| if j == i || j == i + 1 { 1.0 } else { 0.0 });
+    let tinv = Mat::from_fn(4, 4, |i, j| if j < i { 0.0 } else if (j - i) % 2 == 0 { 1.0 } else { -1.0 });
+    assert!(rel(&(&t * &tinv), &Mat::identity(4, 4)) == 0.0);
+    let b = Mat::from_fn(4, 1, |i, _| [1.0, 0.5, -0.25, 1.0][i]);
+    let cm = Mat::from_fn(1, 4, |_, j| if j == 0 { c } else { 0.0 });
+    (&t * &a0 * &tinv, b, cm.transpose() * &cm, Mat::from_fn(1, 1, |_, _| 1.0))
+}
+
+/// A double-double: the unevaluated sum hi + lo.
+#[derive(Clone, Copy, Default)]
+struct Dd(f64, f64);
+
+impl Dd {
+    fn add(self, x: f64) -> Dd {
+        // TwoSum (Knuth) of hi and x, then lo added.
+        let s = self.0 + x;
+        let bb = s - self.0;
+        let e = (self.0 - (s - bb)) + (x - bb);
+        Dd(s, self.1 + e)
+    }
+    fn add_prod(self, a: f64, b: f64) -> Dd {
+        // TwoProd by the fused multiply-add: a·b = p + e exactly.
+        let p = a * b;
+        let e = a.mul_add(b, -p);
+        let s = self.add(p);
+        Dd(s.0, s.1 + e)
+    }
+    fn value(self) -> f64 {
+        self.0 + self.1
+    }
+}
+
+/// The reference of the second method: Newton's method on the CARE in correction form, with
+/// the residual Q + AᵀX + XA − (Xb)(Xb)ᵀ (R = 1) summed in double-double and each correction
+/// A_clᵀE + EA_cl = −Res solved by the Kronecker form (an LU of n² × n², independent of adp's
+/// sign-function Lyapunov solver). From a stabilising X it converges to the stabilising
+/// solution of the stored data; it stops when ‖E‖ ≤ ε‖X‖.
+fn twofold_newton_reference(a: &Mat<f64>, b: &Mat<f64>, q: &Mat<f64>, x0: &Mat<f64>) -> Mat<f64> {
+    use faer::linalg::solvers::Solve;
+    let n = a.nrows();
+    let mut x = x0.clone();
+    for _ in 0..30 {
+        // f = Xb in double-double.
+        let f: Vec<Dd> = (0..n).map(|i| (0..n).fold(Dd::default(), |acc, l| acc.add_prod(x[(i, l)], b[(l, 0)]))).collect();
+        let res = Mat::from_fn(n, n, |i, j| {
+            let mut acc = Dd::default().add(q[(i, j)]);
+            for k in 0..n {
+                acc = acc.add_prod(a[(k, i)], x[(k, j)]).add_prod(x[(i, k)], a[(k, j)]);
+            }
+            acc = acc.add_prod(-f[i].0, f[j].0);
+            acc.add(-(f[i].0 * f[j].1 + f[i].1 * f[j].0)).value()
+        });
+        let acl = a - b * (b.transpose() * &x);
+        let nn = n * n;
+        let mut kron = Mat::<f64>::zeros(nn, nn);
+        for j in 0..n {
+            for i in 0..n {
+                for l in 0..n {
+                    kron[(i + j * n, l + j * n)] += acl[(l, i)];
+                    kron[(i + j * n, i + l * n)] += acl[(l, j)];
+                }
+            }
+        }
+        let rhs = Mat::from_fn(nn, 1, |r, _| -res[(r % n, r / n)]);
+        let e = kron.partial_piv_lu().solve(&rhs);
+        let e = Mat::from_fn(n, n, |i, j| 0.5 * (e[(i + j * n, 0)] + e[(j + i * n, 0)]));
+        x = &x + &e;
+        if e.norm_l2() <= f64::EPSILON * x.norm_l2() {
+            return x;
+        }
+    }
+    panic!("the reference Newton iteration did not converge");
+}
+
+#[test]
+fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
+    // δ from 1e-3 to 1e-8 as the issue names them (c = 1e-3), and on to 1e-13 with c = 1e-6,
+    // where the sign iteration stagnates at ~ε/δ (δ ≤ 1e-10) and X comes from refining its last
+    // iterate. Every case must be solved (SLICOT's sb02md solves such problems), stabilising,
+    // with the margin ≈ δ, and agree with the second method to a few ε.
+    for (c, deltas) in [(1e-3, &[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8][..]), (1e-6, &[1e-8, 1e-10, 1e-12, 1e-13][..])] {
+        for &delta in deltas {
+            let (a, b, q, r) = near_marginal(delta, c);
+            let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap_or_else(|e| panic!("δ = {delta:e}, c = {c:e}: {e}"));
+            let radius = sol.closed_loop_eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0f64, f64::max);
+            let margin = -sol.closed_loop_max_real / radius;
+            // The reference starts from X perturbed by 1e-2·δ relative (symmetric, seeded):
+            // it must converge back by its own corrections, yet stay far from the other
+            // solutions of the CARE, which differ in the near-axis modes by O(δ).
+            let mut rng = SmallRng::seed_from_u64(7);
+            let p = Mat::from_fn(4, 4, |_, _| rng.random_range(-1.0..1.0));
+            let x0 = &sol.X + (&p + p.transpose()) * (1e-2 * delta * sol.X.norm_l2() / (&p + p.transpose()).norm_l2());
+            let x_ref = twofold_newton_reference(&a, &b, &q, &x0);
+            let err = rel(&sol.X, &x_ref);
+            eprintln!(
+                "near-marginal δ = {delta:.0e}, c = {c:.0e}: margin {margin:.3e}, error {err:.1e}, forward-error estimate {:.1e}, sign {} ({}), newton {}, twofold {}",
+                sol.forward_error, sol.sign_iterations, if sol.sign_converged { "converged" } else { "stagnated" }, sol.newton_steps, sol.twofold_steps
+            );
+            // The slowest closed-loop pair is the stable block's −δ ± i, moved by less than 1 %.
+            assert!((margin / delta - 1.0).abs() < 0.01, "δ = {delta:e}: margin {margin:e}");
+            // Refined (the margin below the default twofold_below = 1e-4, or a stagnated sign
+            // iteration): a few ε, as on CAREX (8ε: measured ≤ 1.3e-16 on CAREX, see above).
+            // Unrefined (δ = 1e-3): the working-precision bound ε/margin = 2.2e-13 (measured 1.2e-14).
+            let bound = if sol.twofold_steps > 0 { 8.0 * f64::EPSILON } else { f64::EPSILON / margin };
+            assert!(err <= bound, "δ = {delta:e}, c = {c:e}: error {err:e} above {bound:e}");
+            assert!(sol.forward_error >= err && sol.forward_error < 1e-9, "δ = {delta:e}: estimate {:e} vs error {err:e}", sol.forward_error);
+            // Without the twofold refinement the error is ε‖L⁻¹‖‖L‖-sized, and the estimate
+            // (then SLICOT's bound) still bounds it.
+            if c == 1e-3 && delta <= 1e-6 {
+                let off = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: 0.0 }).ok();
+                // (A stagnated sign iteration is refined whatever the option: skip those.)
+                if let Some(off) = off.filter(|o| o.twofold_steps == 0) {
+                    let e_off = rel(&off.X, &x_ref);
+                    eprintln!("    without twofold: error {e_off:.1e}, estimate {:.1e}", off.forward_error);
+                    assert!(e_off > 8.0 * f64::EPSILON && off.forward_error >= e_off, "δ = {delta:e}: {e_off:e} vs {:e}", off.forward_error);
+                }
+            }
+        }
+    }
 }

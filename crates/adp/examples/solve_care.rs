@@ -26,6 +26,8 @@ fn main() {
             "normalised_residual": sol.normalised_residual,
             "closed_loop_max_real": sol.closed_loop_max_real,
             "subspace_condition": sol.subspace_condition,
+            "forward_error_estimate": sol.forward_error,
+            "sign_converged": sol.sign_converged,
             "sign_iterations": sol.sign_iterations,
             "newton_steps": sol.newton_steps,
             "twofold_steps": sol.twofold_steps,

@@ -22,7 +22,9 @@ const MAX_TWOFOLD_STEPS: usize = 10;
 pub struct CareOptions {
     /// Refine X by Newton corrections with the residual in twice the working precision when
     /// the closed loop is this close to the imaginary axis relative to its spectrum:
-    /// |max Re λ(A − BK)| < `twofold_below` · max |λ(A − BK)|. 0 never refines, +∞ always.
+    /// |max Re λ(A − BK)| < `twofold_below` · max |λ(A − BK)|. 0 never refines, +∞ always;
+    /// an X from a sign iteration that stagnated (Hamiltonian eigenvalues within ~1e-7 of the
+    /// imaginary axis, where its iterate is accurate to ~ε/δ only) is refined whatever the option.
     ///
     /// Default 1e-4. There the slowest closed-loop mode is over 10⁴ times slower than the
     /// fastest, and the closed-loop Lyapunov operator amplifies the residual's rounding by at
@@ -57,8 +59,20 @@ pub struct CareSolution {
     /// (ratio of the extreme |R_ii| of its pivoted QR): large means an ill-conditioned
     /// invariant subspace, the CARE analogue of a large κ.
     pub subspace_condition: f64,
+    /// Estimate of the relative forward error ‖X − X_true‖_F / ‖X‖_F, as SLICOT's sb02rd
+    /// reports it (FERR): ‖L⁻¹‖ · (‖Res(X)‖ + a bound on its rounding) / ‖X‖, with L(E) =
+    /// A_clᵀE + EA_cl the closed-loop Lyapunov operator and ‖L⁻¹‖ estimated by Hager's
+    /// (LAPACK dlacn2's) 1-norm estimator from Lyapunov solves with A_cl and A_clᵀ (1-norms
+    /// of the vectorised matrices), the residual's rounding bounded as in SLICOT's sb02qd. After
+    /// twofold refinement, where the residual is summed in twice the working precision and is
+    /// that of the stored X, the estimate is sharper: ‖L⁻¹(Res(X))‖₁/‖X‖₁ (the next Newton
+    /// correction, the error to first order) + ε for the rounding of X itself.
+    pub forward_error: f64,
     /// Iterations of the Hamiltonian sign function.
     pub sign_iterations: usize,
+    /// Whether the sign iteration met its stopping rule (false: it stagnated near the
+    /// imaginary axis, and X is the refined solution from its last iterate, verified like any other).
+    pub sign_converged: bool,
     /// Newton-Kleinman refinement steps that were accepted.
     pub newton_steps: usize,
     /// Newton corrections with the residual in twice the working precision that were accepted
@@ -158,7 +172,7 @@ fn solve(
             z[i + n + (j + n) * n2] = -a[j + i * n];
         }
     }
-    let (w, sign_iterations) = sign(z, n2)?;
+    let Sign { w, iterations: sign_iterations, converged: sign_converged } = sign(z, n2)?;
     // The stable invariant subspace: [W12; W22 + I]X = −[W11 + I; W21].
     let (mut lhs, mut rhs) = (vec![0.0; n2 * n], vec![0.0; n2 * n]);
     for j in 0..n {
@@ -194,8 +208,11 @@ fn solve(
     // normalising scale), where a Newton step cannot improve it.
     let round_off = n as f64 * f64::EPSILON;
     let mut newton_steps = 0;
+    let mut newton_converged = false;
+    let mut last_improvement = f64::NAN;
     for _ in 0..MAX_NEWTON_STEPS {
         if res <= round_off * scale(dense::norm(&x)) {
+            newton_converged = true;
             break;
         }
         let xm = MatRef::from_column_major_slice(&x, n, n);
@@ -203,22 +220,34 @@ fn solve(
         let acl = A - B * &k;
         let qk = &q + k.transpose() * &r * &k;
         // The sign-function Lyapunov solve fails (rather than returning a wrong P) when A − BK is
-        // not Hurwitz, so no separate eigenvalue check is needed here.
-        let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else { break };
+        // not Hurwitz: the refinement stops there, and the checks below decide on X.
+        let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else {
+            newton_converged = true;
+            break;
+        };
         let mut xn = col_major(p.as_ref());
         symmetrize_in_place(&mut xn, n);
         let rn = work.residual(&a, &gc, &qc, &xn, n);
+        // A step that does not halve the residual has reached the attainable accuracy of the
+        // working precision (Newton converges quadratically until then): stop there.
+        newton_converged = !(rn < 0.5 * res);
         if rn < res {
-            let improvement = rn / res;
+            last_improvement = rn / res;
             x = xn;
             res = rn;
             newton_steps += 1;
-            if improvement > 0.5 {
-                break;
-            }
-        } else {
+        }
+        if newton_converged {
             break;
         }
+    }
+    if !newton_converged && !(res <= round_off * scale(dense::norm(&x))) {
+        return Err(AdpError::NotConverged {
+            method: "CARE Newton refinement (residual ratio of the last step)",
+            iterations: MAX_NEWTON_STEPS,
+            residual: last_improvement,
+            tolerance: 0.5,
+        });
     }
     let mut x = Mat::from_fn(n, n, |i, j| x[i + j * n]);
     // K = R⁻¹BᵀX, the eigenvalues of A − BK and their max real part.
@@ -232,13 +261,16 @@ fn solve(
     let (mut k, mut closed_loop_eigenvalues, mut closed_loop_max_real) = closed_loop(&x)?;
     // A residual at round-off level guarantees a small error only when the closed-loop
     // Lyapunov operator L(E) = A_clᵀE + EA_cl is well conditioned; ‖L⁻¹‖ ≥ 1/(2|max Re λ(A_cl)|).
-    // Near the imaginary axis (relative to the spectrum), refine with the residual in twice the
-    // working precision.
+    // Near the imaginary axis (relative to the spectrum), on either side of it, and whenever the
+    // sign iteration stagnated, refine with the residual in twice the working precision before
+    // deciding: a closed loop at +1e-14 from an X accurate to ε/δ may be the stabilising
+    // solution rounded.
     let radius = closed_loop_eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0f64, f64::max);
+    let near_axis = closed_loop_max_real.abs() < opts.twofold_below * radius;
+    let twofold = TwofoldData { a: &a, b: col_major(B), w: col_major(rinv.as_ref()), q: &qc, m: B.ncols() };
     let mut twofold_steps = 0;
-    if closed_loop_max_real < 0.0 && closed_loop_max_real.abs() < opts.twofold_below * radius {
-        let data = TwofoldData { a: &a, b: col_major(B), w: col_major(rinv.as_ref()), q: &qc, m: B.ncols() };
-        twofold_steps = refine_twofold(&data, A, g.as_ref(), &mut x);
+    if near_axis || !sign_converged {
+        twofold_steps = refine_twofold(&twofold, A, g.as_ref(), &mut x)?;
         if twofold_steps > 0 {
             res = work.residual(&a, &gc, &qc, &col_major(x.as_ref()), n);
             (k, closed_loop_eigenvalues, closed_loop_max_real) = closed_loop(&x)?;
@@ -256,6 +288,20 @@ fn solve(
     if !(normalised_residual <= bound) {
         return Err(AdpError::ResidualTooLarge { what: "CARE solution", residual: normalised_residual, bound });
     }
+    let acl = A - g.as_ref() * &x;
+    let forward_error = if twofold_steps > 0 {
+        // The twofold residual is that of the stored X to about ε|Res|: the next correction
+        // E = −L⁻¹(Res) is then the error to first order (the Lyapunov solve is accurate to
+        // ε‖L⁻¹‖‖L‖ relative, below 1 wherever the refinement converged), plus X's own rounding.
+        let res = twofold.residual(&col_major(x.as_ref()), n);
+        let (e, _) = sign_lyap(acl.as_ref(), MatRef::from_column_major_slice(&res, n, n))?;
+        let one_norm = |m: MatRef<'_, f64>| (0..n).map(|j| (0..n).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>();
+        let xn1 = one_norm(x.as_ref());
+        if xn1 == 0.0 { 0.0 } else { one_norm(e.as_ref()) / xn1 + f64::EPSILON }
+    } else {
+        let resm = work.residual_matrix(&a, &gc, &qc, &col_major(x.as_ref()), n);
+        forward_error(acl.as_ref(), &resm, residual_rounding(A, g.as_ref(), Q, x.as_ref()), x.as_ref())?
+    };
     Ok(CareSolution {
         relative_residual: if xn == 0.0 { res } else { res / xn },
         normalised_residual,
@@ -264,10 +310,68 @@ fn solve(
         closed_loop_eigenvalues,
         closed_loop_max_real,
         subspace_condition,
+        forward_error,
         sign_iterations,
+        sign_converged,
         newton_steps,
         twofold_steps,
     })
+}
+
+/// A bound on the rounding of the residual evaluated in working precision, as the 1-norm of
+/// its vectorised form: γ_(n+3) ‖vec(|Q| + |Aᵀ||X| + |X||A| + |X||G||X|)‖₁ with γ_k = kε/(1 − kε)
+/// (Higham, Accuracy and Stability, §3.5; SLICOT's sb02qd bounds it the same way).
+fn residual_rounding(A: MatRef<'_, f64>, G: MatRef<'_, f64>, Q: MatRef<'_, f64>, X: MatRef<'_, f64>) -> f64 {
+    let n = A.nrows();
+    let abs = |m: MatRef<'_, f64>| Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)].abs());
+    let (aa, ga, qa, xa) = (abs(A), abs(G), abs(Q), abs(X));
+    let t = &qa + aa.transpose() * &xa + &xa * &aa + &xa * &ga * &xa;
+    let k = (n + 3) as f64 * f64::EPSILON;
+    let gamma = k / (1.0 - k);
+    gamma * (0..n).map(|j| (0..n).map(|i| t[(i, j)]).sum::<f64>()).sum::<f64>()
+}
+
+/// Hager's estimate (LAPACK dlacn2, at most five steps) of ‖L⁻¹‖₁ for L(E) = A_clᵀE + EA_cl on
+/// vectorised n × n matrices, times (‖vec Res‖₁ + `rounding`), over ‖vec X‖₁: the forward-error
+/// estimate of [`CareSolution::forward_error`]. Each step solves L(Y) = C and its adjoint
+/// L*(Z) = A_cl Z + Z A_clᵀ = Ξ; a solve that fails (A_cl numerically not Hurwitz) is an error.
+fn forward_error(acl: MatRef<'_, f64>, res: &[f64], rounding: f64, X: MatRef<'_, f64>) -> Result<f64, AdpError> {
+    let n = acl.nrows();
+    let one_norm = |m: MatRef<'_, f64>| (0..n).map(|j| (0..n).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>();
+    let xn = one_norm(X);
+    let rn = res.iter().map(|v| v.abs()).sum::<f64>() + rounding;
+    if xn == 0.0 || rn == 0.0 {
+        return Ok(0.0);
+    }
+    // L(Y) = C ⇔ A_clᵀY + YA_cl + (−C) = 0.
+    let solve = |a: MatRef<'_, f64>, c: &Mat<f64>| sign_lyap(a, (-c).as_ref()).map(|(y, _)| y);
+    let mut x = Mat::from_fn(n, n, |_, _| 1.0 / (n * n) as f64);
+    let mut est = 0.0;
+    for step in 0..5 {
+        let y = solve(acl, &x)?;
+        let e = one_norm(y.as_ref());
+        if step > 0 && e <= est {
+            break;
+        }
+        est = e;
+        let xi = Mat::from_fn(n, n, |i, j| if y[(i, j)] < 0.0 { -1.0 } else { 1.0 });
+        let z = solve(acl.transpose(), &xi)?;
+        let (mut jmax, mut zmax) = ((0, 0), -1.0);
+        for j in 0..n {
+            for i in 0..n {
+                if z[(i, j)].abs() > zmax {
+                    (jmax, zmax) = ((i, j), z[(i, j)].abs());
+                }
+            }
+        }
+        let ztx: f64 = (0..n).map(|j| (0..n).map(|i| z[(i, j)] * x[(i, j)]).sum::<f64>()).sum();
+        if step > 0 && zmax <= ztx {
+            break;
+        }
+        x = Mat::zeros(n, n);
+        x[jmax] = 1.0;
+    }
+    Ok(est * rn / xn)
 }
 
 /// Buffers for the Riccati residual.
@@ -296,6 +400,18 @@ impl ResidualWork {
             }
         }
         sum.sqrt()
+    }
+
+    /// AᵀX + XA − XGX + Q itself, column-major (the products of [`Self::residual`]).
+    fn residual_matrix(&mut self, a: &[f64], g: &[f64], q: &[f64], x: &[f64], n: usize) -> Vec<f64> {
+        self.residual(a, g, q, x, n);
+        let mut r = vec![0.0; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                r[i + j * n] = self.s[i + j * n] + self.s[j + i * n] - self.xgx[i + j * n] + q[i + j * n];
+            }
+        }
+        r
     }
 }
 
@@ -360,32 +476,70 @@ impl TwofoldData<'_> {
 /// A_cl = A − GX, and Res from [`TwofoldData::residual`]. The Lyapunov solve needs only a
 /// relative accuracy below 1 for the error to contract by its accuracy each step, so X reaches
 /// ~ε‖X‖ even when the closed-loop operator is ill conditioned. A correction is kept while
-/// ‖E‖ decreases; the loop stops once ‖E‖ ≤ 4ε‖X‖. Returns the number of accepted corrections.
-fn refine_twofold(data: &TwofoldData<'_>, A: MatRef<'_, f64>, G: MatRef<'_, f64>, x: &mut Mat<f64>) -> usize {
+/// ‖E‖ decreases (a correction that does not is the attainable accuracy reached); the loop
+/// stops once ‖E‖ ≤ 4ε‖X‖. The correction equation is solved by the sign iteration, or, when
+/// A_cl is numerically not Hurwitz (an X a rounding away from the stabilising solution), by the
+/// Kronecker form up to [`crate::lyap::MAX_KRONECKER_N`]; a correction that neither solves is an
+/// error, and so is the cap reached ([`AdpError::NotConverged`] with the last ‖E‖/‖X‖).
+/// Returns the number of accepted corrections.
+fn refine_twofold(data: &TwofoldData<'_>, A: MatRef<'_, f64>, G: MatRef<'_, f64>, x: &mut Mat<f64>) -> Result<usize, AdpError> {
     let n = A.nrows();
     let mut last = f64::INFINITY;
     for step in 0..MAX_TWOFOLD_STEPS {
         let res = data.residual(&col_major(x.as_ref()), n);
         let acl = A - G * &*x;
-        let Ok((e, _)) = sign_lyap(acl.as_ref(), MatRef::from_column_major_slice(&res, n, n)) else { return step };
+        let res = MatRef::from_column_major_slice(&res, n, n);
+        let e = match sign_lyap(acl.as_ref(), res) {
+            Ok((e, _)) => e,
+            Err(_) if n <= crate::lyap::MAX_KRONECKER_N => crate::lyap::lyap(acl.as_ref(), res)?.P,
+            Err(e) => return Err(e),
+        };
         let en = e.norm_l2();
         if !(en < last) {
-            return step;
+            return Ok(step);
         }
         *x = symmetrize((&*x + &e).as_ref());
         last = en;
         if en <= 4.0 * f64::EPSILON * x.norm_l2() {
-            return step + 1;
+            return Ok(step + 1);
         }
     }
-    MAX_TWOFOLD_STEPS
+    Err(AdpError::NotConverged {
+        method: "CARE twofold refinement (last ‖E‖/‖X‖)",
+        iterations: MAX_TWOFOLD_STEPS,
+        residual: last / x.norm_l2(),
+        tolerance: 4.0 * f64::EPSILON,
+    })
 }
 
+/// What the sign iteration ended with.
+struct Sign {
+    /// The last iterate (column-major, n2 × n2).
+    w: Vec<f64>,
+    iterations: usize,
+    /// The stopping rule was met (false: stagnated, see [`sign`]).
+    converged: bool,
+}
+
+/// Relative change of the sign iterate below which it counts as converged (per unit of n2).
+const SIGN_TOLERANCE_PER_N: f64 = 1e-14;
+/// Relative change below which a sign iteration whose change no longer decreases has stagnated
+/// at its attainable accuracy: with Hamiltonian eigenvalues within δ of the imaginary axis the
+/// iterate is accurate to ~ε/δ only, and the change stalls there (measured: 2e-12 at δ = 1e-10
+/// on the near-marginal family of the tests). Such an iterate is only a starting point: X is
+/// then refined (Newton, twofold) and returned only if it passes every check.
+const SIGN_STAGNATION: f64 = 1e-6;
+
 /// The matrix sign function of the column-major n2 × n2 `z` by the scaled Newton iteration.
-fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
+/// Stops when the relative change is below `SIGN_TOLERANCE_PER_N`·n2 (converged), or when it
+/// is below [`SIGN_STAGNATION`] and did not decrease in three successive iterations
+/// (stagnated); the cap reached otherwise is [`AdpError::NotConverged`] with the last change.
+fn sign(mut z: Vec<f64>, n2: usize) -> Result<Sign, AdpError> {
     let mut zinv = vec![0.0; n2 * n2];
     let mut work = Vec::new();
     let mut change = f64::INFINITY;
+    let (mut best, mut stalled) = (f64::INFINITY, 0);
+    let tolerance = SIGN_TOLERANCE_PER_N * n2 as f64;
     for it in 1..=MAX_SIGN_ITERATIONS {
         let lu = dense::inverse_into(&z, n2, &mut zinv, &mut work);
         if !(lu.umin > lu.umax * 1e2 * f64::EPSILON) {
@@ -408,18 +562,21 @@ fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, usize), AdpError> {
         if !change.is_finite() {
             return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
         }
-        if change < 1e-14 * n2 as f64 {
-            return Ok((z, it));
+        if change < tolerance {
+            return Ok(Sign { w: z, iterations: it, converged: true });
+        }
+        if change < best {
+            (best, stalled) = (change, 0);
+        } else {
+            stalled += 1;
+            if best < SIGN_STAGNATION && stalled >= 3 {
+                return Ok(Sign { w: z, iterations: it, converged: false });
+            }
         }
     }
     // The cap reached: not converged, whatever the last change (no iterate is accepted as if
     // it had met the stopping rule).
-    Err(AdpError::NotConverged {
-        method: "CARE sign iteration",
-        iterations: MAX_SIGN_ITERATIONS,
-        residual: change,
-        tolerance: 1e-14 * n2 as f64,
-    })
+    Err(AdpError::NotConverged { method: "CARE sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: change, tolerance })
 }
 
 /// PBH test: every eigenvalue λ of A with Re λ ≥ 0 must have rank [A − λI, B] = n.

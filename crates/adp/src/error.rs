@@ -146,13 +146,14 @@ pub enum AdpError {
         bound: f64,
     },
     /// An iteration hit its cap before meeting its stopping rule.
-    #[error("{method} did not converge in {iterations} iterations: last ‖P_k − P_(k−1)‖ = {residual:e} (tolerance {tolerance:e})")]
+    #[error("{method} did not converge in {iterations} iterations: last change {residual:e} (tolerance {tolerance:e})")]
     NotConverged {
         /// Which method.
         method: &'static str,
         /// Iterations run.
         iterations: usize,
-        /// Last change.
+        /// The last change of the iterate in the method's own measure (Kleinman, RADP:
+        /// ‖P_k − P_(k−1)‖ relative; sign iterations: relative change of the iterate).
         residual: f64,
         /// Tolerance asked for.
         tolerance: f64,

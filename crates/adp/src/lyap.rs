@@ -61,6 +61,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
     let mut q = col_major(Q);
     let (mut ainv, mut qa, mut aqa) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
     let mut work = Vec::new();
+    let mut change = f64::NAN;
     for it in 1..=MAX_SIGN_ITERATIONS {
         let lu = dense::inverse_into(&a, n, &mut ainv, &mut work);
         if !lu.log_abs_det.is_finite() {
@@ -90,7 +91,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
         if sym_q {
             symmetrize_in_place(&mut q, n);
         }
-        let change = (diff2 / next2).sqrt();
+        change = (diff2 / next2).sqrt();
         if change < 1e-13 || dist2.sqrt() < 1e-14 * (n as f64).sqrt() {
             // Converged: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
             // eigenvalues, and P would be wrong).
@@ -105,7 +106,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
             return Ok((Mat::from_fn(n, n, |i, j| 0.5 * q[i + j * n]), it));
         }
     }
-    Err(AdpError::NotConverged { method: "lyap sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: f64::NAN, tolerance: 1e-13 })
+    Err(AdpError::NotConverged { method: "lyap sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: change, tolerance: 1e-13 })
 }
 
 fn kron_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<Mat<f64>, AdpError> {
