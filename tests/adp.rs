@@ -336,7 +336,9 @@ fn bad_inputs_are_typed_errors() {
     let silent = SumOfSines::multisine(1, 0.0, 1.0, 1.0);
     let data = collect(&a, &b, &k0, &[0.5, 0.1], &silent, 0.05, 200, 1e-3);
     match radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()) {
-        Err(AdpError::InsufficientExcitation { rank, required: 5, .. }) => assert!(rank <= 3, "rank {rank}"),
+        // u = −K_0x makes I_xu a combination of I_xx's three columns: rank exactly 3 (a
+        // rank test that fails for the wrong reason, e.g. 0 from a degenerate factorisation, fails here).
+        Err(AdpError::InsufficientExcitation { rank, required: 5, .. }) => assert_eq!(rank, 3, "rank {rank}"),
         other => panic!("{other:?}"),
     }
     // RADP cap.

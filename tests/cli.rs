@@ -470,7 +470,7 @@ fn imperfect_plants_limit_the_torque_and_refuse_a_broken_learning_phase() {
     let r = adp::mat_from_row_major(&[1.0], 1, 1);
     let k = adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap().K;
     let exact = [k[(0, 0)], k[(0, 1)]];
-    let err = composite::relative_gain_error(l.k_learned, exact);
+    let err = composite::relative_gain_error(l.k_learned, exact).unwrap();
     assert!(err < 2e-3, "learned {:?} vs the CARE with friction {exact:?}: {err}", l.k_learned);
 }
 

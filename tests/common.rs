@@ -44,3 +44,25 @@ pub fn assert_dls_link2(model: &flex_model::ArmModel) {
     check("int_rho_phi", &ints.int_rho_phi, s, 0.0005);
     check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
 }
+
+/// Holds a claim of README.md against the value computed by the test that calls it: `claim` is
+/// the README's wording with the computed numbers formatted to the digits the README prints
+/// (so the tolerance is half a unit of the last printed digit), and README.md must contain it
+/// (line breaks and repeated spaces count as one space). A change of the code that moves a
+/// headline number fails the suite, and the README cannot drift from the code.
+#[track_caller]
+pub fn assert_readme_says(claim: &str) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let norm = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(norm(&text).contains(&norm(claim)), "README.md does not say what the code measures: «{claim}»");
+}
+
+/// "a-b" of the smallest and the largest value at `digits` decimals, or one value when they
+/// print the same.
+pub fn range(values: &[f64], digits: usize) -> String {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (a, b) = (format!("{lo:.digits$}"), format!("{hi:.digits$}"));
+    if a == b { a } else { format!("{a}-{b}") }
+}

@@ -24,8 +24,9 @@ fn radp_gain_from_full_arm_data_is_within_one_percent_of_lqr() {
             r.radp.condition
         );
         // The data come from the flexible arm, whose slow dynamics differ from (A^s, B^s) by
-        // O(ε) ≈ 2e-3: 1 % is the bound and leaves that margin several times over.
-        assert!(r.relative_error < 0.01, "payload {p}: {}", r.relative_error);
+        // O(ε) ≈ 2e-3: measured 3.4e-4, 8.8e-4 and 1.65e-3 (Table 1, whose printed digits
+        // tests/cli.rs holds against the README); 2.5e-3 is ε-sized and 1.5× the largest.
+        assert!(r.relative_error < 2.5e-3, "payload {p}: {}", r.relative_error);
         // The closed form of the LQR gain (DESIGN.md §5): K = [1, √(0.1 + 2J_t)].
         let jt = 2.2411 + p;
         assert!((r.k_lqr[0] - 1.0).abs() < 1e-12 && (r.k_lqr[1] - (0.1 + 2.0 * jt).sqrt()).abs() < 1e-12);
@@ -37,6 +38,7 @@ fn radp_gain_from_full_arm_data_is_within_one_percent_of_lqr() {
 
 #[test]
 fn composite_tracks_and_damps_for_every_payload() {
+    let (mut settling, mut overshoot, mut decay) = (vec![], vec![], vec![]);
     for p in Scenario::paper_payloads() {
         let k = learned(p).k_learned;
         let sc = Scenario::paper(p);
@@ -44,12 +46,23 @@ fn composite_tracks_and_damps_for_every_payload() {
         let without = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::None }).unwrap();
         let (m, w) = (with.metrics, without.metrics);
         eprintln!("RUN m_p {p}: with {m:?}\n   without {w:?}");
-        assert!(m.settling_time_s.is_finite() && m.settling_time_s < sc.horizon_s, "payload {p}: not settled");
-        assert!(m.steady_state_error_rad < 0.02, "payload {p}");
-        assert!(m.overshoot_percent < 10.0, "payload {p}: overshoot {}", m.overshoot_percent);
-        assert!(m.vibration_decay_time_s < 3.0, "payload {p}: vibration decay {}", m.vibration_decay_time_s);
-        assert!(w.vibration_decay_time_s > 3.0, "payload {p}: undamped arm decays in {}", w.vibration_decay_time_s);
+        // Measured: settled to 2 % after 8.9-9.2 s, overshoot 4.0 %, steady-state error below
+        // 2e-3 rad, vibration below 1 % of its peak after 1.8-2.1 s; without the fast law the
+        // vibration is still above 1 % of its peak at the end of the 20 s horizon. The bounds
+        // are 10 % above those (the README's printed values are held exactly below).
+        assert!(m.settling_time_s.is_finite() && m.settling_time_s < 10.0, "payload {p}: settling {}", m.settling_time_s);
+        assert!(m.steady_state_error_rad < 2e-3, "payload {p}: {}", m.steady_state_error_rad);
+        assert!(m.overshoot_percent < 4.5, "payload {p}: overshoot {}", m.overshoot_percent);
+        assert!(m.vibration_decay_time_s < 2.3, "payload {p}: vibration decay {}", m.vibration_decay_time_s);
+        assert!(w.vibration_decay_time_s > sc.horizon_s - 0.5, "payload {p}: undamped arm decays in {}", w.vibration_decay_time_s);
+        (settling.push(m.settling_time_s), overshoot.push(m.overshoot_percent), decay.push(m.vibration_decay_time_s));
     }
+    crate::common::assert_readme_says(&format!(
+        "2 % settling {} s, overshoot {} %, the vibration below 1 % of its peak after {} s; without the fast controller it never decays within the 20 s horizon.",
+        crate::common::range(&settling, 1),
+        crate::common::range(&overshoot, 1),
+        crate::common::range(&decay, 1)
+    ));
 }
 
 #[test]
@@ -58,22 +71,25 @@ fn the_papers_printed_variant_fails_loudly() {
     // From the setpoint step (as the paper's Figure 5 run), under u = −K_0x^s exactly.
     let opts = LearningOptions { exploration: None, fast: FastLaw::None, initial_error_rad: -1.0, ..LearningOptions::default() };
     match learn(&Scenario::paper(0.1), &opts) {
-        Err(CompositeError::Adp(AdpError::InsufficientExcitation { rank, required: 5, .. })) => assert!(rank < 5),
+        // u = −K_0x^s makes the three I_xu-like columns combinations of the I_xx ones: rank 3 of 5.
+        Err(CompositeError::Adp(AdpError::InsufficientExcitation { rank, required: 5, .. })) => assert_eq!(rank, 3),
         other => panic!("{other:?}"),
     }
-    // The literal law (32) with sat: τ^s + τ^f no longer depends on τ^s, the arm does not track.
+    // The literal law (32), as `cargo xtask figures` runs it (0.1 kg, 10 s, the LQR gain of
+    // Q = diag(1, 0.1)): with sat, τ^s + τ^f ≡ 0 (to round-off: the peak torque is 4e-16 N m)
+    // and θ stays at 0; with sgn the arm runs away (7.9 rad under 643 N m peaks, measured).
     let k = lqr_gain(&Scenario::paper(0.1).arm, [1.0, 0.1], 1.0).unwrap();
     let sc = Scenario { horizon_s: 10.0, ..Scenario::paper(0.1) };
-    let r =
-        run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 }) });
-    match r {
-        Ok(r) => {
-            let final_theta = *r.theta.last().unwrap();
-            eprintln!("LITERAL sat: θ(T) = {final_theta}");
-            assert!((final_theta - 1.0).abs() > 0.5, "the literal law tracked: θ(T) = {final_theta}");
-        }
-        Err(e) => eprintln!("LITERAL sat failed with {e}"),
-    }
+    let literal = |sw| run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::PaperLiteral(sw) }).unwrap();
+    let sat = literal(Switching::Saturation { width: 1.0 });
+    assert!(sat.theta.iter().all(|t| t.abs() < 1e-12) && sat.metrics.peak_torque_n_m < 1e-12, "sat: {:?}", sat.metrics);
+    let sgn = literal(Switching::Sign);
+    let (theta_t, peak) = (*sgn.theta.last().unwrap(), sgn.metrics.peak_torque_n_m);
+    eprintln!("LITERAL sgn: θ(T) = {theta_t}, peak torque {peak}");
+    assert!(theta_t > 5.0 && peak > 100.0, "sgn: θ(T) = {theta_t}, peak {peak}");
+    crate::common::assert_readme_says(&format!(
+        "The literal law (32) leaves the arm at θ = 0 with sat (τ^s + τ^f ≡ 0) and drives it to θ = {theta_t:.1} rad with sgn under {peak:.0} N m peaks."
+    ));
 }
 
 #[test]

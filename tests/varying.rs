@@ -142,7 +142,7 @@ fn learning_from_noisy_or_quantised_theta_stays_within_1_percent_of_the_noise_fr
         for (noise, counts) in [(1e-4, 0), (0.0, 4096)] {
             let sc = Scenario { measurement_noise_rad: noise, encoder_counts_per_rev: counts, ..Scenario::paper(m) };
             let k = learn(&sc, &LearningOptions::default()).unwrap().k_learned;
-            let err = composite::relative_gain_error(k, clean);
+            let err = composite::relative_gain_error(k, clean).unwrap();
             assert!(err < 0.01, "{m} kg, noise {noise}, {counts} counts: {err:.2e}");
         }
     }
@@ -150,7 +150,7 @@ fn learning_from_noisy_or_quantised_theta_stays_within_1_percent_of_the_noise_fr
     let sc = Scenario { measurement_noise_rad: 1e-4, ..Scenario::paper(0.3) };
     let raw = learn(&sc, &LearningOptions { filter: None, ..LearningOptions::default() }).unwrap().k_learned;
     let clean = learn(&Scenario::paper(0.3), &LearningOptions::default()).unwrap().k_learned;
-    assert!(composite::relative_gain_error(raw, clean) > 0.01);
+    assert!(composite::relative_gain_error(raw, clean).unwrap() > 0.01);
 }
 
 #[test]
@@ -185,7 +185,7 @@ fn sweep_points_end_with_a_result_and_finite_metrics() {
     for m in [&mn, &mc] {
         assert!(m.gain_error < 0.015 && m.settling_time_s.is_finite() && m.vibration_decay_time_s.is_finite(), "{m:?}");
     }
-    assert!(composite::relative_gain_error(mn.k_learned, mc.k_learned) < 2e-3, "{mn:?} vs {mc:?}");
+    assert!(composite::relative_gain_error(mn.k_learned, mc.k_learned).unwrap() < 2e-3, "{mn:?} vs {mc:?}");
     let loud = composite::SweepPoint { payload_kg: 0.2, ei_scale: 1.0, hub_inertia_scale: 1.0, noise_rad: 1e-3, seed: 3 };
     let m = composite::sweep_point(&loud, 5.0).unwrap();
     assert!(m.gain_error < 0.01, "{m:?}");

@@ -331,10 +331,21 @@ pub fn chain_lqr_gain(model: &ChainModel, theta: &[f64], q: &[f64], r: &[f64]) -
 }
 
 /// ‖K − K_ref‖_F / ‖K_ref‖_F.
-pub fn relative_gain_error_of(k: &[f64], reference: &[f64]) -> f64 {
+///
+/// # Errors
+/// [`CompositeError::InvalidParameter`] if the lengths differ, an entry is not finite, or
+/// K_ref = 0.
+pub fn relative_gain_error_of(k: &[f64], reference: &[f64]) -> Result<f64, CompositeError> {
+    check_len("k (length of the reference)", k.len(), reference.len())?;
+    if let Some(v) = k.iter().chain(reference).find(|v| !v.is_finite()) {
+        return Err(CompositeError::InvalidParameter { name: "gain", value: *v, expected: "finite entries" });
+    }
     let num: f64 = k.iter().zip(reference).map(|(a, b)| (a - b).powi(2)).sum();
     let den: f64 = reference.iter().map(|b| b * b).sum();
-    (num / den).sqrt()
+    if !(den > 0.0) {
+        return Err(CompositeError::InvalidParameter { name: "reference gain", value: den.sqrt(), expected: "a nonzero gain" });
+    }
+    Ok((num / den).sqrt())
 }
 
 /// Options of the n-link learning phase.
@@ -462,7 +473,7 @@ pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning
     let res = radp(&data, diag(&options.q).as_ref(), diag(&options.r).as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned: Vec<f64> = (0..2 * n * n).map(|k| res.K()[(k / (2 * n), k % (2 * n))]).collect();
     let k_lqr = chain_lqr_gain(model, setpoint, &options.q, &options.r)?;
-    let relative_error = relative_gain_error_of(&k_learned, &k_lqr);
+    let relative_error = relative_gain_error_of(&k_learned, &k_lqr)?;
     tracing::info!(?k_learned, ?k_lqr, relative_error, "n-link RADP learned");
     Ok(ChainLearnResult { radp: res, k_learned, k_lqr, relative_error })
 }

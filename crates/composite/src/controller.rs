@@ -117,6 +117,7 @@ pub struct CompositeController {
     ebuf: [f64; 1],
     xf: DVector<f64>,
     last: Split,
+    failure: Option<CompositeError>,
 }
 
 impl CompositeController {
@@ -139,7 +140,7 @@ impl CompositeController {
         let fast = build_fast(&dec, fast)?;
         let xf = DVector::zeros(2 * dec.n_modes());
         let exploration = exploration.map(SinesTracker::new);
-        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default() })
+        Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default(), failure: None })
     }
 
     /// Replaces the slow law (e.g. after re-learning).
@@ -180,16 +181,27 @@ impl CompositeController {
         self.last
     }
 
-    /// (τ^s, τ^f) at state x and time t.
-    pub fn split(&mut self, t: f64, x: &[f64]) -> (f64, f64) {
-        let sp = self.evaluate(t, x);
-        (sp.slow, sp.fast)
+    /// (τ^s, τ^f) at state x = [θ, q, θ̇, q̇] and time t.
+    ///
+    /// # Errors
+    /// [`CompositeError::Decompose`] if x does not have the decomposition's 2 + 2N entries or
+    /// is not finite, or if the fast state cannot be formed (see [`Self::evaluate`]).
+    pub fn split(&mut self, t: f64, x: &[f64]) -> Result<(f64, f64), CompositeError> {
+        let sp = self.evaluate(t, x)?;
+        Ok((sp.slow, sp.fast))
     }
 
-    /// τ^s, τ^f and s at state x and time t (also kept as [`Self::last_split`]).
-    pub fn evaluate(&mut self, t: f64, x: &[f64]) -> Split {
-        let n = self.dec.n_modes();
-        let (e1, e2) = (x[0] - self.setpoint_rad, x[n + 1]);
+    /// τ^s, τ^f and s at state x = [θ, q, θ̇, q̇] and time t (also kept as [`Self::last_split`]).
+    ///
+    /// # Errors
+    /// [`CompositeError::Decompose`] if x does not have the decomposition's 2 + 2N entries, is
+    /// not finite, or the quasi-steady fast state cannot be formed; [`CompositeError::InvalidParameter`]
+    /// if t is not finite. Nothing is kept then ([`Self::last_split`] stays the last good one).
+    pub fn evaluate(&mut self, t: f64, x: &[f64]) -> Result<Split, CompositeError> {
+        if !t.is_finite() {
+            return Err(CompositeError::InvalidParameter { name: "t", value: t, expected: "a finite time" });
+        }
+        let [e1, e2] = self.dec.slow_state(x, self.setpoint_rad, 0.0)?;
         let mut ts = match self.slow {
             SlowLaw::Gain(k) => -k[0] * e1 - k[1] * e2,
             SlowLaw::Fuzzy(f) => f.control(e1, e2),
@@ -200,35 +212,46 @@ impl CompositeController {
         }
         if matches!(self.fast, FastImpl::None) {
             self.last = Split { slow: ts, fast: 0.0, s: 0.0 };
-            return self.last;
+            return Ok(self.last);
         }
-        if self.dec.fast_state_into(x, ts, &mut self.xf).is_err() {
-            self.last = Split { slow: ts, fast: f64::NAN, s: f64::NAN };
-            return self.last;
-        }
+        self.dec.fast_state_into(x, ts, &mut self.xf)?;
         let xf = &self.xf;
         let dot = |k: &[f64]| k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>();
         let (tf, s) = match &mut self.fast {
             FastImpl::None => (0.0, 0.0),
-            FastImpl::Paper(l) => (l.control(xf), l.surface().s(xf)),
-            FastImpl::Reaching(l) => (l.control(xf), l.surface().s(xf)),
+            FastImpl::Paper(l) => (l.control(xf)?, l.surface().s(xf)?),
+            FastImpl::Reaching(l) => (l.control(xf)?, l.surface().s(xf)?),
             FastImpl::SuperTwisting { law, last_t } => {
                 // The integral state advances by the elapsed sample, in fast time ξ = t/√ε.
                 let dt = last_t.map_or(0.0, |l| (t - l).max(0.0)) / self.dec.epsilon().sqrt();
                 *last_t = Some(t);
-                (law.control(xf, dt), law.surface().s(xf))
+                (law.control(xf, dt)?, law.surface().s(xf)?)
             }
             FastImpl::Lq(k) => (-dot(k), dot(k)),
         };
         self.last = Split { slow: ts, fast: tf, s };
-        self.last
+        Ok(self.last)
+    }
+
+    /// The first error met by [`Controller::control`] since the last call, which the
+    /// [`Controller`] interface cannot return (it writes a NaN torque then, and the simulator
+    /// stops at the non-finite input): the runners of this crate return it in place of the
+    /// simulator's divergence report.
+    pub fn take_failure(&mut self) -> Option<CompositeError> {
+        self.failure.take()
     }
 }
 
 impl Controller for CompositeController {
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
-        let sp = self.evaluate(t, x);
-        u[0] = sp.slow + sp.fast;
+        let result = match u.len() {
+            1 => self.evaluate(t, x).map(|sp| u[0] = sp.slow + sp.fast),
+            found => Err(CompositeError::InvalidParameter { name: "u (length)", value: found as f64, expected: "1 (one actuator)" }),
+        };
+        if let Err(e) = result {
+            u.iter_mut().for_each(|v| *v = f64::NAN);
+            self.failure.get_or_insert(e);
+        }
     }
 }
 

@@ -248,8 +248,24 @@ pub struct LearnResult {
     pub relative_error: f64,
 }
 
-/// ‖K − K_ref‖₂/‖K_ref‖₂ for slow gains.
-pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
+/// ‖K − K_ref‖ / ‖K_ref‖ (Euclidean norms of the 1 × 2 gains).
+///
+/// # Errors
+/// [`CompositeError::InvalidParameter`] if an entry is not finite or K_ref = 0 (no relative
+/// error is defined).
+pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> Result<f64, CompositeError> {
+    if let Some(v) = k.iter().chain(&reference).find(|v| !v.is_finite()) {
+        return Err(CompositeError::InvalidParameter { name: "gain", value: *v, expected: "finite entries" });
+    }
+    if reference == [0.0, 0.0] {
+        return Err(CompositeError::InvalidParameter { name: "reference gain", value: 0.0, expected: "a nonzero gain" });
+    }
+    Ok(gain_error(k, reference))
+}
+
+/// [`relative_gain_error`] where K_ref is a stabilising gain of the slow double integrator
+/// (an LQR or learned gain, never 0: K = 0 does not stabilise it) and both are finite.
+pub(crate) fn gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
     ((k[0] - reference[0]).powi(2) + (k[1] - reference[1]).powi(2)).sqrt() / (reference[0].powi(2) + reference[1].powi(2)).sqrt()
 }
 
@@ -318,15 +334,23 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         // is set (adp::radp::filter: the same ẋ = Ax + Bu, with the noise attenuated).
         let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
         let full = SimOptions { record_every: 1, ..sim };
-        simulate_arm(&model, &scenario.disturbance, &mut noisy, None, &x0, &full)?;
+        let run = simulate_arm(&model, &scenario.disturbance, &mut noisy, None, &x0, &full);
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
+        if let Some(e) = composite.take_failure() {
+            return Err(e);
+        }
+        run?;
         let boundaries: Vec<usize> = (0..times.len()).step_by(per.max(1)).collect();
         match options.filter {
             Some(f) => RadpData::from_filtered_samples(2, 1, &times, &xs, &us, &boundaries, f)?,
             None => RadpData::from_samples(2, 1, &times, &xs, &us, &boundaries)?,
         }
     } else {
-        let traj = simulate_arm(&model, &scenario.disturbance, &mut ctrl, Some(&integrand), &x0, &sim)?;
+        let traj = simulate_arm(&model, &scenario.disturbance, &mut ctrl, Some(&integrand), &x0, &sim);
+        if let Some(e) = composite.take_failure() {
+            return Err(e);
+        }
+        let traj = traj?;
         let xs: Vec<f64> = (0..traj.len())
             .flat_map(|k| {
                 let x = traj.state(k);
@@ -341,7 +365,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned = [res.K()[(0, 0)], res.K()[(0, 1)]];
     let k_lqr = lqr_gain(&scenario.arm, options.q, options.r)?;
-    let relative_error = relative_gain_error(k_learned, k_lqr);
+    let relative_error = gain_error(k_learned, k_lqr);
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
 }
@@ -494,7 +518,12 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         integrator: scenario.integrator_for(&model),
         ..Default::default()
     };
-    let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &vec![0.0; model.n_states()], &sim)?;
+    let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &vec![0.0; model.n_states()], &sim);
+    // A controller failure stops the run with a NaN torque: report it, not the divergence.
+    if let Some(e) = composite.take_failure() {
+        return Err(e);
+    }
+    let traj = traj?;
     // The last record repeats the final held input, as the trajectory's inputs do.
     let last = composite.last_split();
     parts.resize(traj.len(), last);
@@ -509,10 +538,10 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         let x = traj.state(k);
         tip.push(model.tip_deflection(x)?);
         let (ts, _) = match &map {
-            None => slow_ctrl.split(traj.times[k], x),
+            None => slow_ctrl.split(traj.times[k], x)?,
             Some(m) => {
                 m.apply(x, &mut seen);
-                slow_ctrl.split(traj.times[k], &seen)
+                slow_ctrl.split(traj.times[k], &seen)?
             }
         };
         vib.push(truth.vibration(x, ts)?);

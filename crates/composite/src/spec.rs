@@ -11,7 +11,7 @@
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuator, Disturbance};
 use crate::varying::{ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, SlowCoordinate, VaryingScenario, run_schedule};
-use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, relative_gain_error, run};
+use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, run};
 use adp::KleinmanOptions;
 use adp::radp::{DataFilter, RadpOptions, SumOfSines};
 use flex_model::sim::Integrator;
@@ -1101,7 +1101,7 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
     Ok(ScenarioRun {
         k_learned,
         k_lqr,
-        gain_error: k_learned.map(|k| relative_gain_error(k, k_lqr)),
+        gain_error: k_learned.map(|k| crate::scenario::gain_error(k, k_lqr)),
         learning: learned.as_ref().map(|l| LearningSummary {
             iterations: l.radp.iterates.iterations(),
             rank: l.radp.rank,

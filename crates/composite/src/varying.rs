@@ -685,6 +685,7 @@ pub struct RelearningController {
     ebuf: [f64; 1],
     exploration: SinesTracker,
     last: Split,
+    failure: Option<CompositeError>,
     /// The value of the last accepted solve (the detector's reference).
     value: Option<Value>,
     /// (residual, scale) of the newest rows under `value`.
@@ -776,6 +777,7 @@ impl RelearningController {
             ebuf: [0.0],
             exploration: SinesTracker::new(options.exploration.clone()),
             last: Split::default(),
+            failure: None,
             value: None,
             recent: VecDeque::new(),
             library: vec![],
@@ -919,7 +921,7 @@ impl RelearningController {
             self.detections.push(t);
             if let Some(v) = self.value.take() {
                 // One entry per load: a gain within 1 % of a stored one replaces it.
-                self.library.retain(|w| crate::relative_gain_error(w.k, v.k) > 1e-2);
+                self.library.retain(|w| crate::scenario::gain_error(w.k, v.k) > 1e-2);
                 self.library.push(v);
             }
             let old = std::mem::take(&mut self.window);
@@ -1005,7 +1007,7 @@ impl RelearningController {
                 event.rank = res.rank;
                 let p = res.P();
                 let pd = p[(0, 0)] > 0.0 && p[(0, 0)] * p[(1, 1)] - p[(0, 1)] * p[(1, 0)] > 0.0;
-                let change = crate::relative_gain_error(kn, self.k);
+                let change = crate::scenario::gain_error(kn, self.k);
                 if !pd {
                     event.reason = "learned P is not positive definite".into();
                 } else if !(kn[0] > 0.0 && kn[1] > 0.0) {
@@ -1013,9 +1015,9 @@ impl RelearningController {
                 } else if !(change <= self.options.max_relative_change) {
                     event.reason = format!("outlier: relative change {change:.3} above {}", self.options.max_relative_change);
                 } else if let Phase::Searching { candidate } | Phase::Growing { candidate } = self.phase
-                    && !candidate.is_some_and(|c| crate::relative_gain_error(kn, c) <= self.options.detection.confirm_tolerance)
+                    && !candidate.is_some_and(|c| crate::scenario::gain_error(kn, c) <= self.options.detection.confirm_tolerance)
                 {
-                    let d = candidate.map_or(f64::NAN, |c| crate::relative_gain_error(kn, c));
+                    let d = candidate.map_or(f64::NAN, |c| crate::scenario::gain_error(kn, c));
                     event.reason = format!(
                         "awaiting confirmation: {d:.2e} from the previous candidate (needs <= {})",
                         self.options.detection.confirm_tolerance
@@ -1045,9 +1047,35 @@ impl RelearningController {
 }
 
 impl Controller for RelearningController {
+    /// A state of the wrong length, a non-finite state or time, or a `u` that is not of length
+    /// 1 writes NaN into `u` and keeps the error for [`RelearningController::take_failure`]
+    /// (the [`Controller`] interface cannot return it); nothing is learned from that sample.
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        if let Err(e) = self.control_checked(t, x, u) {
+            u.iter_mut().for_each(|v| *v = f64::NAN);
+            self.failure.get_or_insert(e);
+        }
+    }
+}
+
+impl RelearningController {
+    /// The first error met by [`Controller::control`] since the last call (see there);
+    /// [`run_varying`] returns it in place of the simulator's divergence report.
+    pub fn take_failure(&mut self) -> Option<CompositeError> {
+        self.failure.take().or_else(|| self.inner.take_failure())
+    }
+
+    fn control_checked(&mut self, t: f64, x: &[f64], u: &mut [f64]) -> Result<(), CompositeError> {
         let n = self.inner.decomposition().n_modes();
         let nz = 2 * n + 2;
+        if u.len() != 1 {
+            return Err(CompositeError::InvalidParameter { name: "u (length)", value: u.len() as f64, expected: "1 (one actuator)" });
+        }
+        if !t.is_finite() {
+            return Err(CompositeError::InvalidParameter { name: "t", value: t, expected: "a finite time" });
+        }
+        // The state's length and finiteness, checked before any data work.
+        self.inner.decomposition().slow_state(x, 0.0, 0.0)?;
         let sp = self.setpoint_at(t);
         self.inner.set_setpoint(sp);
         // The data: only when re-learning (a fixed gain needs none).
@@ -1122,7 +1150,7 @@ impl Controller for RelearningController {
             }
         }
         self.prev_sp = sp;
-        let parts = self.inner.evaluate(t, x);
+        let parts = self.inner.evaluate(t, x)?;
         self.exploration.eval(t, &mut self.ebuf);
         let since = t - self.boost_start;
         let d = self.options.detection;
@@ -1137,6 +1165,7 @@ impl Controller for RelearningController {
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };
         u[0] = self.last.slow + parts.fast;
         self.prev_input = u[0];
+        Ok(())
     }
 }
 
@@ -1285,8 +1314,13 @@ pub fn run_schedule(
             calls += 1;
             torque_full.push(u[0]);
         };
-        let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim)?;
+        let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim);
         actuated_last = act.last();
+        // A controller failure stops the run with a NaN torque: report it, not the divergence.
+        if let Some(e) = ctrl.inner.take_failure() {
+            return Err(e);
+        }
+        let traj = traj?;
         noise_seed = noise_seed.wrapping_add(1);
         // The last record repeats the final held input, as the trajectory's inputs do.
         let last = ctrl.inner.last_split();
@@ -1317,8 +1351,8 @@ pub fn run_schedule(
     let mut events = ctrl.inner.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
-        e.error_before = crate::relative_gain_error(e.k_before, e.k_lqr_current);
-        e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::relative_gain_error(k, e.k_lqr_current));
+        e.error_before = crate::scenario::gain_error(e.k_before, e.k_lqr_current);
+        e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::scenario::gain_error(k, e.k_lqr_current));
     }
     let history = ctrl.inner.gain_history().to_vec();
     let detections = ctrl.inner.detections().to_vec();
@@ -1327,7 +1361,7 @@ pub fn run_schedule(
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
         let k = gain_at(tc - 1e-9);
-        gain_checks.push((tc, k, crate::relative_gain_error(k, lqr_of(tc - 1e-9))));
+        gain_checks.push((tc, k, crate::scenario::gain_error(k, lqr_of(tc - 1e-9))));
     }
     let setpoint: Vec<f64> = times.iter().map(|&t| scenario.setpoint_at(t)).collect();
     let gain: Vec<[f64; 2]> = times.iter().map(|&t| gain_at(t)).collect();
@@ -1364,7 +1398,7 @@ pub fn run_schedule(
     let final_setpoint = scenario.setpoints.last().map_or(0.0, |s| s.1);
     let metrics = metrics::compute(&times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, final_setpoint);
     let final_gain = gain_at(scenario.horizon_s);
-    let final_gain_error = crate::relative_gain_error(final_gain, lqr_of(scenario.horizon_s));
+    let final_gain_error = crate::scenario::gain_error(final_gain, lqr_of(scenario.horizon_s));
     Ok(VaryingResult {
         times,
         theta,
@@ -1423,7 +1457,7 @@ pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2
                 kl
             }
         };
-        error.push(crate::relative_gain_error(result.gain[k], kl));
+        error.push(crate::scenario::gain_error(result.gain[k], kl));
         lqr_gain.push(kl);
     }
     let t = &result.times;

@@ -90,8 +90,23 @@ impl SlidingSurface {
         Ok(Self { G, A, B, gb, ga })
     }
     /// s = Gx.
-    pub fn s(&self, x: &DVector<f64>) -> f64 {
-        self.G.dot(x)
+    ///
+    /// # Errors
+    /// [`SmcError::Shape`] if x is not of the surface's size, [`SmcError::InvalidParameter`]
+    /// if an entry is not finite.
+    pub fn s(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
+        self.check_state(x)?;
+        Ok(self.G.dot(x))
+    }
+    /// Checks that x has the fast state's size and finite entries.
+    pub fn check_state(&self, x: &DVector<f64>) -> Result<(), SmcError> {
+        if x.len() != self.G.len() {
+            return Err(SmcError::Shape { name: "x (fast state)", expected: self.G.len(), found: x.len() });
+        }
+        match x.iter().find(|v| !v.is_finite()) {
+            Some(v) => Err(SmcError::InvalidParameter { name: "x (fast state)", value: *v, expected: "finite entries" }),
+            None => Ok(()),
+        }
     }
     /// G.
     pub fn G(&self) -> &DVector<f64> {
@@ -102,8 +117,12 @@ impl SlidingSurface {
         self.gb
     }
     /// GAx.
-    pub fn ga_x(&self, x: &DVector<f64>) -> f64 {
-        self.ga.dot(x)
+    ///
+    /// # Errors
+    /// As [`Self::s`].
+    pub fn ga_x(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
+        self.check_state(x)?;
+        Ok(self.ga.dot(x))
     }
     /// A.
     pub fn A(&self) -> &DMatrix<f64> {
@@ -152,9 +171,12 @@ impl PaperLaw {
         Ok(Self { surface, eta, gf, switching })
     }
     /// u(x).
-    pub fn control(&self, x: &DVector<f64>) -> f64 {
-        let s = self.surface.s(x);
-        -(self.surface.ga_x(x) + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb
+    ///
+    /// # Errors
+    /// As [`SlidingSurface::s`].
+    pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
+        let s = self.surface.s(x)?;
+        Ok(-(self.surface.ga_x(x)? + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb)
     }
     /// The surface.
     pub fn surface(&self) -> &SlidingSurface {
@@ -189,8 +211,11 @@ impl ReachingLaw {
         Ok(gain / bandwidth)
     }
     /// u(x).
-    pub fn control(&self, x: &DVector<f64>) -> f64 {
-        -self.gain * self.switching.apply(self.surface.s(x)) / self.surface.gb
+    ///
+    /// # Errors
+    /// As [`SlidingSurface::s`].
+    pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
+        Ok(-self.gain * self.switching.apply(self.surface.s(x)?) / self.surface.gb)
     }
     /// The switching function (its boundary-layer width Φ for sat and tanh).
     pub fn switching(&self) -> Switching {
@@ -226,12 +251,19 @@ impl SuperTwisting {
         Ok(Self { surface, k1, k2, v: 0.0 })
     }
     /// u(x), advancing the integral state by `dt` (explicit Euler of v̇ = −k2 sgn s).
-    pub fn control(&mut self, x: &DVector<f64>, dt: f64) -> f64 {
-        let s = self.surface.s(x);
+    ///
+    /// # Errors
+    /// As [`SlidingSurface::s`]; [`SmcError::InvalidParameter`] if dt is negative or not
+    /// finite. The integral state is not advanced then.
+    pub fn control(&mut self, x: &DVector<f64>, dt: f64) -> Result<f64, SmcError> {
+        if !(dt >= 0.0 && dt.is_finite()) {
+            return Err(SmcError::InvalidParameter { name: "dt", value: dt, expected: "a finite step >= 0" });
+        }
+        let s = self.surface.s(x)?;
         let sg = Switching::Sign.apply(s);
         let u = -self.k1 * s.abs().sqrt() * sg + self.v;
         self.v -= self.k2 * sg * dt;
-        u / self.surface.gb
+        Ok(u / self.surface.gb)
     }
     /// Resets the integral state.
     pub fn reset(&mut self) {

@@ -303,10 +303,12 @@ impl Decomposition {
 
     fn check_state(&self, x: &[f64]) -> Result<(), DecomposeError> {
         let len = 2 * (self.n_modes + 1);
-        if x.len() == len {
-            Ok(())
-        } else {
-            Err(DecomposeError::Shape { name: "x", expected_rows: len, expected_cols: 1, found_rows: x.len(), found_cols: 1 })
+        if x.len() != len {
+            return Err(DecomposeError::Shape { name: "x", expected_rows: len, expected_cols: 1, found_rows: x.len(), found_cols: 1 });
+        }
+        match x.iter().find(|v| !v.is_finite()) {
+            Some(v) => Err(DecomposeError::InvalidParameter { name: "x (state)", value: *v, expected: "finite entries" }),
+            None => Ok(()),
         }
     }
 }

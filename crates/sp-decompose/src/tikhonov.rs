@@ -171,20 +171,16 @@ pub fn tikhonov_sweep(base: &ArmConfig, scales: &[f64], options: &TikhonovOption
         out.q_errors.push(r.max_q_error);
         out.q_relative_errors.push(r.max_q_relative_error);
     }
-    out.theta_slope = loglog_slope(&out.epsilons, &out.theta_errors);
-    out.q_slope = loglog_slope(&out.epsilons, &out.q_errors);
-    out.q_relative_slope = loglog_slope(&out.epsilons, &out.q_relative_errors);
+    // The slopes need distinct ε (distinct scales) and positive errors.
+    let slope = |y: &[f64]| {
+        crate::chain::loglog_slope_of(&out.epsilons, y).ok_or(DecomposeError::InvalidParameter {
+            name: "scales",
+            value: scales.len() as f64,
+            expected: "at least two distinct EI scale factors (and errors > 0 to fit a log-log slope)",
+        })
+    };
+    (out.theta_slope, out.q_slope, out.q_relative_slope) =
+        (slope(&out.theta_errors)?, slope(&out.q_errors)?, slope(&out.q_relative_errors)?);
     Ok(out)
 }
 
-/// Least-squares slope of log y against log x.
-pub(crate) fn loglog_slope(x: &[f64], y: &[f64]) -> f64 {
-    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
-    let ly: Vec<f64> = y.iter().map(|v| v.max(f64::MIN_POSITIVE).ln()).collect();
-    let n = lx.len() as f64;
-    let mx = lx.iter().sum::<f64>() / n;
-    let my = ly.iter().sum::<f64>() / n;
-    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: f64 = lx.iter().map(|a| (a - mx).powi(2)).sum();
-    sxy / sxx
-}

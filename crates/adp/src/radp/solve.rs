@@ -265,11 +265,17 @@ pub fn radp(
 fn numerical_rank(a: &[f64], rows: usize, cols: usize, tol: f64) -> (usize, f64) {
     if cols <= small::MAX_COLS && rows >= cols {
         let mut data = a.to_vec();
-        let mut b = vec![0.0; rows];
-        let Some(res) = small::pivoted_lstsq(&mut data, &mut b, rows, cols) else { return (0, 0.0) };
-        let r0 = res.r_diag()[0];
-        let ratio = res.r_diag().iter().copied().fold(f64::INFINITY, f64::min) / r0;
-        return (res.r_diag().iter().filter(|&&d| d > tol * r0).count(), ratio);
+        let (mut perm, mut r_diag) = (vec![0; cols], vec![0.0; cols]);
+        // No right-hand side: only |R_ii| is needed. A pivot column that is exactly zero stops
+        // the factorisation there (every later column is zero too, the pivot being the largest),
+        // leaving the remaining |R_ii| at 0: the rank found so far stands.
+        let _ = small::pivoted_qr_solve(&mut data, &mut [], &mut [], rows, cols, &mut perm, &mut r_diag);
+        let r0 = r_diag[0];
+        if !(r0 > 0.0) {
+            return (0, 0.0);
+        }
+        let ratio = r_diag.iter().copied().fold(f64::INFINITY, f64::min) / r0;
+        return (r_diag.iter().filter(|&&d| d > tol * r0).count(), ratio);
     }
     let qr = to_mat(a, rows, cols).col_piv_qr();
     let r = qr.thin_R();
@@ -412,6 +418,23 @@ fn conditions(a: &[f64], rows: usize, cols: usize, w: &LstsqWork) -> Result<(f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numerical_rank_keeps_the_rank_found_before_an_exactly_zero_pivot() {
+        // Columns e1, e1 + e2, 2·e3 and two zero columns: rank 3 with the small kernel and with
+        // faer's (more columns than small::MAX_COLS, zero-padded); an all-zero matrix has rank 0.
+        for cols in [5, small::MAX_COLS + 3] {
+            let rows = cols + 2;
+            let mut a = vec![0.0; rows * cols];
+            a[0] = 1.0;
+            a[rows] = 1.0;
+            a[rows + 1] = 1.0;
+            a[2 * rows + 2] = 2.0;
+            let (rank, ratio) = numerical_rank(&a, rows, cols, 1e-10);
+            assert_eq!((rank, ratio), (3, 0.0), "cols {cols}");
+            assert_eq!(numerical_rank(&vec![0.0; rows * cols], rows, cols, 1e-10).0, 0);
+        }
+    }
 
     #[test]
     fn conditions_from_the_r_factor_match_faer_svd() {
