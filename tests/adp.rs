@@ -165,6 +165,7 @@ fn kleinman_is_monotone_on_random_systems() {
         TestRng::deterministic_rng(RngAlgorithm::ChaCha),
     );
     let strategy = (2usize..=5, 1usize..=2, prop::collection::vec(-2.0f64..2.0, 25 + 10 + 25));
+    let (refused, large) = (std::cell::Cell::new(0usize), std::cell::Cell::new(0usize));
     runner
         .run(&strategy, |(n, m, v)| {
             let a = Mat::from_fn(n, n, |i, j| v[i * 5 + j]);
@@ -172,10 +173,23 @@ fn kleinman_is_monotone_on_random_systems() {
             let q = Mat::<f64>::identity(n, n);
             let r = Mat::<f64>::identity(m, m);
             // A stabilising K_0 from the CARE with a large Q (a different problem).
-            let Ok(c0) = care(a.as_ref(), b.as_ref(), (&q * 100.0).as_ref(), r.as_ref()) else { return Ok(()) };
+            // A care refusal must be the PBH test's (a draw with an uncontrollable unstable mode);
+            // such draws are rejected and counted, any other error fails the case.
+            let c0 = match care(a.as_ref(), b.as_ref(), (&q * 100.0).as_ref(), r.as_ref()) {
+                Ok(c0) => c0,
+                Err(AdpError::NotStabilisable { .. }) => {
+                    refused.set(refused.get() + 1);
+                    return Err(TestCaseError::reject("not stabilisable"));
+                }
+                Err(e) => return Err(TestCaseError::fail(e.to_string())),
+            };
             let c = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).map_err(|e| TestCaseError::fail(e.to_string()))?;
             // Nearly unstabilisable draws (‖X‖ > 1e4) put the Lyapunov solves at their round-off
-            // floor; they are rejected (proptest then draws more, so 1000 cases are accepted).
+            // floor; they are rejected and counted (proptest then draws more, so 1000 cases are
+            // accepted).
+            if c.X.norm_l2() >= 1e4 {
+                large.set(large.get() + 1);
+            }
             prop_assume!(c.X.norm_l2() < 1e4);
             // The stopping rule is absolute: scale it to the solution (1e-10·‖X‖).
             let tolerance = 1e-10 * c.X.norm_l2();
@@ -204,6 +218,10 @@ fn kleinman_is_monotone_on_random_systems() {
             Ok(())
         })
         .unwrap();
+    // Measured: 0 refused and 24 nearly unstabilisable draws for the 1000 accepted (seeded);
+    // more than 5 % rejected would mean the test no longer tests what it says.
+    eprintln!("KLEINMAN PROPTEST: 1000 accepted, {} not stabilisable, {} with ‖X‖ ≥ 1e4", refused.get(), large.get());
+    assert!(refused.get() + large.get() < 50, "{} + {} rejected", refused.get(), large.get());
 }
 
 /// The RADP integrand as simulation integral states.

@@ -55,7 +55,9 @@ fn composite_tracks_and_damps_for_every_payload() {
         assert!(m.overshoot_percent < 4.5, "payload {p}: overshoot {}", m.overshoot_percent);
         assert!(m.vibration_decay_time_s < 2.3, "payload {p}: vibration decay {}", m.vibration_decay_time_s);
         assert!(w.vibration_decay_time_s > sc.horizon_s - 0.5, "payload {p}: undamped arm decays in {}", w.vibration_decay_time_s);
-        (settling.push(m.settling_time_s), overshoot.push(m.overshoot_percent), decay.push(m.vibration_decay_time_s));
+        settling.push(m.settling_time_s);
+        overshoot.push(m.overshoot_percent);
+        decay.push(m.vibration_decay_time_s);
     }
     crate::common::assert_readme_says(&format!(
         "2 % settling {} s, overshoot {} %, the vibration below 1 % of its peak after {} s; without the fast controller it never decays within the 20 s horizon.",

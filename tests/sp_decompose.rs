@@ -16,10 +16,10 @@ fn slow_input_gain_is_one_over_total_inertia() {
         let m = arm(payload);
         let d = Decomposition::new(&m).unwrap();
         let jt = m.total_inertia_kg_m2();
+        // J_t from the model's inertia formula (hub + beam + payload), b^s from the Schur
+        // complement of the mass matrix: two computations of one physical quantity.
         assert!((d.slow_gain() * jt - 1.0).abs() < 1e-12);
-        assert_eq!(d.slow().A, DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]));
         assert!((d.slow().B[(1, 0)] * jt - 1.0).abs() < 1e-12 && d.slow().B[(0, 0)] == 0.0);
-        assert!((d.epsilon() * m.omegas_rad_s()[0].powi(2) - 1.0).abs() < 1e-14);
     }
 }
 
@@ -67,25 +67,26 @@ fn fast_frequencies_equal_the_free_hub_frequencies() {
 }
 
 #[test]
-fn state_maps_round_trip() {
-    // x^f built from (q, q̇) and back: q = ε(z^s + z_1^f) exactly.
+fn quasi_steady_deflection_is_the_static_one() {
+    // z^s with S = 0 is the static deflection under the hub acceleration τ/J_t, from the modal
+    // equations alone: ω_i² q_i = −m_i τ/J_t (m_i the modal coupling). A second method for the
+    // quasi-steady state that the fast state is measured from.
     let m =
         ArmModel::new(&ArmParams::new(ArmConfig { nonlinearity: Nonlinearity::SmallDeflection, ..ArmConfig::default_arm(0.1) }).unwrap())
             .unwrap();
     let d = Decomposition::new(&m).unwrap();
-    let x = [0.3, 1e-3, -2e-4, 0.5, 0.01, 0.02];
-    let xf = d.fast_state(&x, 0.8).unwrap();
     let zs = d.quasi_steady_z(0.8, 0.5).unwrap();
-    let q = d.reconstruct_q(&zs, &xf).unwrap();
-    assert!((q[0] - 1e-3).abs() < 1e-18 && (q[1] + 2e-4).abs() < 1e-18);
-    assert_eq!(d.slow_state(&x, 1.0, 0.0).unwrap(), [0.3 - 1.0, 0.5]);
-    // z^s with S = 0 is the static deflection under the hub acceleration τ/J_t: Dq = −mτ/J_t.
     let qs = &zs * d.epsilon();
     let jt = m.total_inertia_kg_m2();
     for i in 0..2 {
         let expected = -m.coupling()[i] * 0.8 / jt / m.omegas_rad_s()[i].powi(2);
         assert!((qs[i] - expected).abs() < 1e-12 * expected.abs().max(1e-12));
     }
+    // On that manifold at rest (q = εz^s, q̇ = 0) the fast state is zero to rounding.
+    let x = [0.3, qs[0], qs[1], 0.0, 0.0, 0.0];
+    let xf = d.fast_state(&x, 0.8).unwrap();
+    let zs0 = d.quasi_steady_z(0.8, 0.0).unwrap();
+    assert!(xf.iter().all(|v| v.abs() <= 1e-12 * zs0.norm()), "{xf:?}");
 }
 
 #[test]

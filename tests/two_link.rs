@@ -329,13 +329,19 @@ fn dls_spec(p: f64) -> composite::chain_spec::ChainSpec {
 #[test]
 fn two_link_radp_learns_the_lqr_gain_at_every_payload() {
     // 4 states, 2 inputs: 10 + 8 = 18 unknowns, learned from the full flexible arm's data.
+    let mut errors = vec![];
     for (p, measured) in [(0.0, 5.8e-4), (0.1, 1.69e-3), (0.2, 9.3e-4)] {
         let l = dls_spec(p).learn().unwrap();
         assert_eq!((l.rank, l.required_rank), (18, 18));
         // Issue 15's bound is 2 %; measured 0.06-0.17 % (seeded exploration, exact integrals):
         // held to twice the measured value so that a regression shows.
         assert!(l.gain_error < 2.0 * measured, "m_p {p}: gain error {:.3e} (measured {measured:.2e})", l.gain_error);
+        errors.push(100.0 * l.gain_error);
     }
+    crate::common::assert_readme_says(&format!(
+        "the learned gain is within {} % of the LQR gain of the linearised slow subsystem at 0, 0.1 and 0.2 kg",
+        crate::common::range(&errors, 2)
+    ));
 }
 
 #[test]

@@ -20,6 +20,7 @@ fn compare(file: &str, text: &str, seed: Option<u64>, switches: bool) -> (Varyin
 const GRASP: &str = include_str!("../scenarios/grasp_release.toml");
 const MULTI: &str = include_str!("../scenarios/multi_step.toml");
 const NOISY: &str = include_str!("../scenarios/grasp_release_noisy.toml");
+const RAMP: &str = include_str!("../scenarios/payload_ramp.toml");
 
 #[test]
 fn relearning_follows_the_grasp_and_the_release_within_3_s_and_beats_the_fixed_gain() {
@@ -79,6 +80,32 @@ fn relearning_follows_a_payload_that_changes_three_times() {
     assert!(on.integral_s < 0.5 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
     assert!(c.longest_excess_s <= 1.0, "{} s worse than the fixed gain", c.longest_excess_s);
     assert!(on.max_error <= off.max_error + 0.01, "{} vs {}", on.max_error, off.max_error);
+    let r = &on.recovery_s;
+    crate::common::assert_readme_says(&format!(
+        "within 1 % {:.2}, {:.2} (recall of the 0 kg gain) and {:.2} s after the three changes, ∫ error {:.1} against {:.1} %·s, longest stretch worse than the fixed gain {:.2} s, no false alarm.",
+        r[0],
+        r[1],
+        r[2],
+        100.0 * on.integral_s,
+        100.0 * off.integral_s,
+        c.longest_excess_s
+    ));
+}
+
+#[test]
+fn relearning_follows_a_slow_payload_ramp() {
+    let (_, c) = compare("payload_ramp.toml", RAMP, None, true);
+    let (on, off) = (&c.relearning_adaptation, &c.fixed_adaptation);
+    eprintln!("RAMP integral {:.3} vs {:.3} detections {:?}", on.integral_s, off.integral_s, c.relearning.detections);
+    // Measured: ∫ error 37.9 against 218.1 %·s; the detector fires once, on the ramp's first
+    // steps, and the sliding window follows the rest.
+    assert!(on.integral_s < 0.25 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
+    assert!(!c.relearning.detections.is_empty() && c.relearning.detections.len() <= 2, "{:?}", c.relearning.detections);
+    crate::common::assert_readme_says(&format!(
+        "(∫ error {:.1} against {:.1} %·s;",
+        100.0 * on.integral_s,
+        100.0 * off.integral_s
+    ));
 }
 
 #[test]
@@ -112,6 +139,7 @@ fn no_false_alarm_without_a_change_and_detection_under_noise() {
     // the 8 runs with changes. The bounds below are those counts: a detector that got worse
     // fails them.
     let (mut detected, mut spurious) = (0, 0);
+    let (mut integrals, mut fixed) = (vec![], vec![]);
     for seed in 0..8 {
         let (_, q) = compare("grasp_release_noisy.toml", NOISY, Some(seed), false);
         assert!(q.relearning.detections.is_empty(), "seed {seed}: false alarms at {:?}", q.relearning.detections);
@@ -128,24 +156,37 @@ fn no_false_alarm_without_a_change_and_detection_under_noise() {
             }
         }
         assert!(c.relearning_adaptation.integral_s < c.fixed_adaptation.integral_s, "seed {seed}");
+        integrals.push(100.0 * c.relearning_adaptation.integral_s);
+        fixed.push(100.0 * c.fixed_adaptation.integral_s);
     }
     assert!(detected >= 15 && spurious <= 1, "{detected} of 16 detected, {spurious} spurious");
+    crate::common::assert_readme_says(&format!("{detected} of the 16 changes detected"));
+    crate::common::assert_readme_says(&format!(
+        "∫ error {} against {} %·s, below the fixed gain for every seed.",
+        crate::common::range(&integrals, 1),
+        crate::common::range(&fixed, 1)
+    ));
 }
 
 #[test]
 fn learning_from_noisy_or_quantised_theta_stays_within_1_percent_of_the_noise_free_gain() {
     // The default data filter (10 rad/s, two stages) on the measured samples. Measured over
-    // 0-0.5 kg: 1e-4 rad noise moves the gain by ≤ 4.2e-4 (raw data: 1.3-3.6 %), a 4096-count
+    // 0-0.5 kg: 1e-4 rad noise moves the gain by ≤ 3.7e-4 (raw data: 1.3-3.6 %), a 4096-count
     // encoder by ≤ 3.1e-3 (raw data: Kleinman's iteration breaks, a typed error).
+    let mut worst = [0.0f64; 2];
     for m in [0.0, 0.1, 0.2, 0.3, 0.4, 0.5] {
         let clean = learn(&Scenario::paper(m), &LearningOptions::default()).unwrap().k_learned;
-        for (noise, counts) in [(1e-4, 0), (0.0, 4096)] {
+        for (i, (noise, counts)) in [(1e-4, 0), (0.0, 4096)].into_iter().enumerate() {
             let sc = Scenario { measurement_noise_rad: noise, encoder_counts_per_rev: counts, ..Scenario::paper(m) };
             let k = learn(&sc, &LearningOptions::default()).unwrap().k_learned;
             let err = composite::relative_gain_error(k, clean).unwrap();
+            // The bound: within 1 % (measured ≤ 3.7e-4 and ≤ 3.1e-3, printed exactly below).
             assert!(err < 0.01, "{m} kg, noise {noise}, {counts} counts: {err:.2e}");
+            worst[i] = worst[i].max(err);
         }
     }
+    crate::common::assert_readme_says(&format!("moves the learned gain by ≤ {:.3} %", 100.0 * worst[0]));
+    crate::common::assert_readme_says(&format!("a 4096-count encoder by ≤ {:.2} %", 100.0 * worst[1]));
     // The filter is what makes it: raw samples at 0.3 kg with the same noise are 2.2 % off.
     let sc = Scenario { measurement_noise_rad: 1e-4, ..Scenario::paper(0.3) };
     let raw = learn(&sc, &LearningOptions { filter: None, ..LearningOptions::default() }).unwrap().k_learned;
