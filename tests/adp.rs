@@ -247,7 +247,7 @@ fn collect(a: &Mat<f64>, b: &Mat<f64>, k0: &Mat<f64>, x0: &[f64], e: &SumOfSines
     let plant = LinearPlant::new(&ar, &br, n, m).unwrap();
     let mut ev = vec![0.0; m];
     let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
-        e.eval(t, &mut ev);
+        e.eval(t, &mut ev).unwrap();
         for j in 0..m {
             u[j] = ev[j] - (0..n).map(|i| k0[(j, i)] * x[i]).sum::<f64>();
         }

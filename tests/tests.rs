@@ -6,6 +6,7 @@
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
 //! - `varying`: grasp/release with online re-learning, typed errors.
+//! - `fuzz`: every public entry point and the JSON examples on arbitrary shapes and values.
 //! - `cli`: scenario files and the `flexarm` binary (located errors, shards, outputs).
 #![allow(non_snake_case, missing_docs)]
 
@@ -15,6 +16,7 @@ mod common;
 mod composite;
 mod fe_beam;
 mod flex_model;
+mod fuzz;
 mod observer;
 mod smc;
 mod sp_decompose;

@@ -46,10 +46,12 @@ fn main() {
             num(ex, "freq_max_rad_s")?,
             ex["seed"].as_u64().unwrap_or(0),
         );
+        e.validate().map_err(|e| e.to_string())?;
         let plant = LinearPlant::new(&a, &b, n, m).map_err(|e| e.to_string())?;
         let mut ev = vec![0.0; m];
         let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
-            e.eval(t, &mut ev);
+            // Validated above, with one entry of `ev` per channel; t is the simulator's (finite).
+            e.eval(t, &mut ev).expect("a validated signal with m channels");
             for j in 0..m {
                 u[j] = ev[j] - (0..n).map(|i| k0[(j, i)] * x[i]).sum::<f64>();
             }

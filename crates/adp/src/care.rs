@@ -125,7 +125,7 @@ pub fn care_with(
         });
     }
     let n = square("A", A)?;
-    let m = B.ncols();
+    let m = B.ncols().max(1);
     shape("B", B, n, m)?;
     finite("B", B)?;
     shape("Q", Q, n, n)?;

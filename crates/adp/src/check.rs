@@ -23,9 +23,10 @@ pub(crate) fn finite(name: &'static str, m: MatRef<'_, f64>) -> Result<(), AdpEr
     Ok(())
 }
 
-/// Square, finite matrix of size n.
+/// Square, finite matrix of size n ≥ 1 (an empty system has nothing to solve: an error, so that no
+/// solver meets a zero size).
 pub(crate) fn square(name: &'static str, m: MatRef<'_, f64>) -> Result<usize, AdpError> {
-    let n = m.nrows();
+    let n = m.nrows().max(1);
     shape(name, m, n, n)?;
     finite(name, m)?;
     Ok(n)

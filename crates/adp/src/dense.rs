@@ -281,6 +281,8 @@ pub(crate) fn eigenvalues(a: &mut [f64], n: usize) -> Option<Vec<(f64, f64)>> {
 /// its QR iteration does not converge), faer's beyond; `what` names the matrix in the error.
 pub(crate) fn eigenvalues_of(a: faer::MatRef<'_, f64>, what: &'static str) -> Result<Vec<(f64, f64)>, crate::AdpError> {
     let n = a.nrows();
+    // A product of finite data can overflow (A − BK with entries near 1e300): no spectrum then.
+    crate::check::finite(what, a)?;
     if n <= MAX_SMALL
         && let Some(ev) = eigenvalues(&mut col_major(a), n)
     {
@@ -303,7 +305,9 @@ fn balance(a: &mut [f64], n: usize) {
                 c += a[j + i * n].abs();
                 r += a[i + j * n].abs();
             }
-            if c == 0.0 || r == 0.0 {
+            // A zero row or column needs no scaling; an overflowed norm admits none (and its
+            // scaling loops below would not end).
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
                 continue;
             }
             let s = c + r;

@@ -82,7 +82,7 @@ pub fn kleinman(
 ) -> Result<KleinmanResult, AdpError> {
     options.validate()?;
     let n = square("A", A)?;
-    let m = B.ncols();
+    let m = B.ncols().max(1);
     shape("B", B, n, m)?;
     finite("B", B)?;
     crate::check::weights_and_gain(Q, R, K0, n, m)?;

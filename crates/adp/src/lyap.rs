@@ -40,7 +40,13 @@ pub fn lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<LyapSolution, AdpE
     } else {
         return Err(AdpError::LyapUnsupported { max_real, n, max_kron: MAX_KRONECKER_N });
     };
+    // A solution beyond the f64 range (‖Q‖/|λ| overflowing, e.g. an eigenvalue of A near 1e-300)
+    // is refused, not returned as ∞.
+    crate::check::finite("P (the solution overflows f64)", P.as_ref())?;
     let normalised_residual = lyap_residual(A, Q, P.as_ref());
+    if !normalised_residual.is_finite() {
+        return Err(AdpError::ResidualTooLarge { what: "Lyapunov solution", residual: normalised_residual, bound: f64::MAX });
+    }
     Ok(LyapSolution { P, normalised_residual, iterations })
 }
 

@@ -212,7 +212,13 @@ impl ChainController {
             fast: fast_impl,
             fast_law: fast,
             setpoint: setpoint.to_vec(),
-            exploration: exploration.map(SinesTracker::new),
+            exploration: match exploration {
+                Some(e) if e.channels() != n => {
+                    return Err(CompositeError::InvalidParameter { name: "exploration channels", value: e.channels() as f64, expected: "one channel per link" });
+                }
+                Some(e) => Some(SinesTracker::new(e)?),
+                None => None,
+            },
             xs: vec![0.0; 2 * n],
             xf: vec![0.0; 2 * nm],
             e: vec![0.0; n],
@@ -258,7 +264,7 @@ impl ChainController {
         check_len("u", u.len(), n)?;
         self.dec.slow_state_into(x, &self.setpoint, &mut self.xs)?;
         if let Some(e) = &mut self.exploration {
-            e.eval(t, &mut self.e);
+            e.eval(t, &mut self.e)?;
         }
         for i in 0..n {
             let row = &self.gain[i * 2 * n..(i + 1) * 2 * n];

@@ -137,20 +137,49 @@ impl CompositeController {
         {
             return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
         }
+        if let SlowLaw::Fuzzy(f) = slow {
+            f.validate()?;
+        }
         let fast = build_fast(&dec, fast)?;
         let xf = DVector::zeros(2 * dec.n_modes());
-        let exploration = exploration.map(SinesTracker::new);
+        let exploration = match exploration {
+            Some(e) if e.channels() != 1 => {
+                return Err(CompositeError::InvalidParameter { name: "exploration channels", value: e.channels() as f64, expected: "1 (one actuator)" });
+            }
+            Some(e) => Some(SinesTracker::new(e)?),
+            None => None,
+        };
         Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default(), failure: None })
     }
 
     /// Replaces the slow law (e.g. after re-learning).
-    pub fn set_slow(&mut self, slow: SlowLaw) {
+    ///
+    /// # Errors
+    /// As [`Self::new`] for the slow law (non-finite gain, invalid fuzzy ranges); the law in
+    /// force is kept then.
+    pub fn set_slow(&mut self, slow: SlowLaw) -> Result<(), CompositeError> {
+        match slow {
+            SlowLaw::Gain(k) => {
+                if let Some(v) = k.iter().find(|v| !v.is_finite()) {
+                    return Err(CompositeError::InvalidParameter { name: "slow gain", value: *v, expected: "finite entries" });
+                }
+            }
+            SlowLaw::Fuzzy(f) => f.validate()?,
+        }
         self.slow = slow;
+        Ok(())
     }
 
     /// Changes the setpoint θ_d.
-    pub fn set_setpoint(&mut self, setpoint_rad: f64) {
+    ///
+    /// # Errors
+    /// [`CompositeError::InvalidParameter`] if it is not finite (the setpoint in force is kept).
+    pub fn set_setpoint(&mut self, setpoint_rad: f64) -> Result<(), CompositeError> {
+        if !setpoint_rad.is_finite() {
+            return Err(CompositeError::InvalidParameter { name: "setpoint_rad", value: setpoint_rad, expected: "a finite angle" });
+        }
         self.setpoint_rad = setpoint_rad;
+        Ok(())
     }
 
     /// The decomposition used.
@@ -207,8 +236,11 @@ impl CompositeController {
             SlowLaw::Fuzzy(f) => f.control(e1, e2),
         };
         if let Some(e) = &mut self.exploration {
-            e.eval(t, &mut self.ebuf);
+            e.eval(t, &mut self.ebuf)?;
             ts += self.ebuf[0];
+        }
+        if !ts.is_finite() {
+            return Err(CompositeError::InvalidParameter { name: "slow torque", value: ts, expected: "a finite result (the state overflows the law)" });
         }
         if matches!(self.fast, FastImpl::None) {
             self.last = Split { slow: ts, fast: 0.0, s: 0.0 };
@@ -229,6 +261,11 @@ impl CompositeController {
             }
             FastImpl::Lq(k) => (-dot(k), dot(k)),
         };
+        // A finite state can still overflow the laws' products (|x| ~ 1e300): an error, never
+        // an infinite or NaN torque.
+        if let Some(v) = [ts, tf, s].into_iter().find(|v| !v.is_finite()) {
+            return Err(CompositeError::InvalidParameter { name: "torque", value: v, expected: "a finite result (the state overflows the laws)" });
+        }
         self.last = Split { slow: ts, fast: tf, s };
         Ok(self.last)
     }

@@ -31,7 +31,25 @@ fn memberships(v: f64) -> [f64; 3] {
 }
 
 impl FuzzyPd {
-    /// u(e, ė).
+    /// Checks the ranges: both normalising ranges finite and > 0, the output scale finite and
+    /// ≥ 0 ([`crate::CompositeController::new`] calls it; a zero or negative range would divide
+    /// by zero or flip the rule base).
+    pub fn validate(&self) -> Result<(), crate::CompositeError> {
+        for (name, v, positive) in [
+            ("fuzzy error_range_rad", self.error_range_rad, true),
+            ("fuzzy rate_range_rad_s", self.rate_range_rad_s, true),
+            ("fuzzy output_n_m", self.output_n_m, false),
+        ] {
+            let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
+            if !ok {
+                let expected = if positive { "a finite range > 0" } else { "a finite scale >= 0" };
+                return Err(crate::CompositeError::InvalidParameter { name, value: v, expected });
+            }
+        }
+        Ok(())
+    }
+
+    /// u(e, ė) (for ranges that pass [`Self::validate`]).
     pub fn control(&self, e: f64, e_dot: f64) -> f64 {
         let me = memberships(e / self.error_range_rad);
         let md = memberships(e_dot / self.rate_range_rad_s);

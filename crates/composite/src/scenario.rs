@@ -260,7 +260,12 @@ pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> Result<f64, Comp
     if reference == [0.0, 0.0] {
         return Err(CompositeError::InvalidParameter { name: "reference gain", value: 0.0, expected: "a nonzero gain" });
     }
-    Ok(gain_error(k, reference))
+    // hypot: no overflow of the squares for gains near the top of the f64 range.
+    let e = (k[0] - reference[0]).hypot(k[1] - reference[1]) / reference[0].hypot(reference[1]);
+    if !e.is_finite() {
+        return Err(CompositeError::InvalidParameter { name: "gain", value: e, expected: "gains whose difference is finite" });
+    }
+    Ok(e)
 }
 
 /// [`relative_gain_error`] where K_ref is a stabilising gain of the slow double integrator

@@ -726,6 +726,13 @@ impl RelearningController {
         sample_time_s: f64,
     ) -> Result<Self, CompositeError> {
         let per_row = options.validate(sample_time_s)?;
+        if options.exploration.channels() != 1 {
+            return Err(CompositeError::InvalidParameter {
+                name: "relearning exploration channels",
+                value: options.exploration.channels() as f64,
+                expected: "1 (one actuator)",
+            });
+        }
         let k0 = match slow {
             SlowLaw::Gain(k) => k,
             SlowLaw::Fuzzy(_) if options.enabled => {
@@ -775,7 +782,7 @@ impl RelearningController {
             events: vec![],
             gain_history: vec![(0.0, k0)],
             ebuf: [0.0],
-            exploration: SinesTracker::new(options.exploration.clone()),
+            exploration: SinesTracker::new(options.exploration.clone())?,
             last: Split::default(),
             failure: None,
             value: None,
@@ -789,7 +796,7 @@ impl RelearningController {
                     d.boost_amplitude_n_m,
                     d.boost_freq_min_rad_s,
                     d.boost_freq_max_rad_s,
-                ))
+                ))?
             },
             phase: Phase::Steady,
             recalled: false,
@@ -884,10 +891,10 @@ impl RelearningController {
             error_before: f64::NAN,
             error_learned: f64::NAN,
         };
-        if v.k != self.k {
+        // A stored gain is a gain that was accepted, finite: the controller takes it.
+        if v.k != self.k && self.inner.set_slow(SlowLaw::Gain(v.k)).is_ok() {
             event.accepted = true;
             self.k = v.k;
-            self.inner.set_slow(SlowLaw::Gain(v.k));
             self.gain_history.push((t, v.k));
         }
         self.events.push(event);
@@ -1026,11 +1033,12 @@ impl RelearningController {
                         Phase::Growing { .. } => Phase::Growing { candidate: Some(kn) },
                         _ => Phase::Searching { candidate: Some(kn) },
                     };
+                } else if let Err(e) = self.inner.set_slow(SlowLaw::Gain(kn)) {
+                    event.reason = format!("refused by the controller: {e}");
                 } else {
                     event.accepted = true;
                     event.reason = format!("accepted (relative change {change:.2e})");
                     self.k = kn;
-                    self.inner.set_slow(SlowLaw::Gain(kn));
                     self.gain_history.push((t, kn));
                     let pv = [p[(0, 0)], 0.5 * (p[(0, 1)] + p[(1, 0)]), p[(1, 1)]];
                     self.value = Some(self.value_of(pv, kn));
@@ -1077,7 +1085,7 @@ impl RelearningController {
         // The state's length and finiteness, checked before any data work.
         self.inner.decomposition().slow_state(x, 0.0, 0.0)?;
         let sp = self.setpoint_at(t);
-        self.inner.set_setpoint(sp);
+        self.inner.set_setpoint(sp)?;
         // The data: only when re-learning (a fixed gain needs none).
         if self.options.enabled {
             self.z_raw.copy_from_slice(&x[..nz]);
@@ -1092,7 +1100,7 @@ impl RelearningController {
                 // input at both ends of the interval.
                 let (uf_start, uf_end) = match self.filter.as_mut() {
                     Some(f) => {
-                        f.step(self.dt, &self.z_raw, &[self.prev_input]);
+                        f.step(self.dt, &self.z_raw, &[self.prev_input])?;
                         (self.prev_uf, f.input()[0])
                     }
                     None => (self.prev_input, self.prev_input),
@@ -1139,7 +1147,7 @@ impl RelearningController {
                 // The first sample: the filter starts at rest here, with no input before it.
                 self.started = true;
                 if let Some(f) = self.filter.as_mut() {
-                    f.reset(&self.z_raw, &[0.0]);
+                    f.reset(&self.z_raw, &[0.0])?;
                 }
                 self.prev_z.copy_from_slice(&self.z_raw);
                 let mut z0 = self.z_raw.clone();
@@ -1151,7 +1159,7 @@ impl RelearningController {
         }
         self.prev_sp = sp;
         let parts = self.inner.evaluate(t, x)?;
-        self.exploration.eval(t, &mut self.ebuf);
+        self.exploration.eval(t, &mut self.ebuf)?;
         let since = t - self.boost_start;
         let d = self.options.detection;
         if since >= 0.0 && since < d.boost_duration_s {
@@ -1159,7 +1167,7 @@ impl RelearningController {
             let err = (x[0] - sp).abs() / d.boost_max_error_rad;
             let fade = (2.0 - 2.0 * err).clamp(0.0, 1.0);
             let mut b = [0.0];
-            self.boost.eval(t, &mut b);
+            self.boost.eval(t, &mut b)?;
             self.ebuf[0] += d.envelope(since) * fade * b[0];
         }
         self.last = Split { slow: parts.slow + self.ebuf[0], ..parts };

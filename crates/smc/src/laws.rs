@@ -7,6 +7,12 @@ use serde::{Deserialize, Serialize};
 /// |GB| must exceed this times ‖G‖‖B‖.
 const AUTHORITY_TOL: f64 = 1e-10;
 
+/// A computed value that overflowed (a finite state whose products are not) is an error, never
+/// an infinite or NaN control.
+fn finite_result(name: &'static str, v: f64) -> Result<f64, SmcError> {
+    if v.is_finite() { Ok(v) } else { Err(SmcError::InvalidParameter { name, value: v, expected: "a finite result (the state overflows the law)" }) }
+}
+
 fn finite_positive(name: &'static str, v: f64) -> Result<f64, SmcError> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(SmcError::InvalidParameter { name, value: v, expected: "a finite value > 0" }) }
 }
@@ -96,7 +102,7 @@ impl SlidingSurface {
     /// if an entry is not finite.
     pub fn s(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
         self.check_state(x)?;
-        Ok(self.G.dot(x))
+        finite_result("s = Gx", self.G.dot(x))
     }
     /// Checks that x has the fast state's size and finite entries.
     pub fn check_state(&self, x: &DVector<f64>) -> Result<(), SmcError> {
@@ -122,7 +128,7 @@ impl SlidingSurface {
     /// As [`Self::s`].
     pub fn ga_x(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
         self.check_state(x)?;
-        Ok(self.ga.dot(x))
+        finite_result("GAx", self.ga.dot(x))
     }
     /// A.
     pub fn A(&self) -> &DMatrix<f64> {
@@ -176,7 +182,7 @@ impl PaperLaw {
     /// As [`SlidingSurface::s`].
     pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
         let s = self.surface.s(x)?;
-        Ok(-(self.surface.ga_x(x)? + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb)
+        finite_result("u", -(self.surface.ga_x(x)? + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb)
     }
     /// The surface.
     pub fn surface(&self) -> &SlidingSurface {
@@ -215,7 +221,7 @@ impl ReachingLaw {
     /// # Errors
     /// As [`SlidingSurface::s`].
     pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
-        Ok(-self.gain * self.switching.apply(self.surface.s(x)?) / self.surface.gb)
+        finite_result("u", -self.gain * self.switching.apply(self.surface.s(x)?) / self.surface.gb)
     }
     /// The switching function (its boundary-layer width Φ for sat and tanh).
     pub fn switching(&self) -> Switching {
@@ -261,9 +267,10 @@ impl SuperTwisting {
         }
         let s = self.surface.s(x)?;
         let sg = Switching::Sign.apply(s);
-        let u = -self.k1 * s.abs().sqrt() * sg + self.v;
-        self.v -= self.k2 * sg * dt;
-        Ok(u / self.surface.gb)
+        let u = finite_result("u", (-self.k1 * s.abs().sqrt() * sg + self.v) / self.surface.gb)?;
+        let v = finite_result("v (super-twisting integral state)", self.v - self.k2 * sg * dt)?;
+        self.v = v;
+        Ok(u)
     }
     /// Resets the integral state.
     pub fn reset(&mut self) {

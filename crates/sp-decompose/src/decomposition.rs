@@ -159,7 +159,21 @@ impl Decomposition {
     /// [`Self::quasi_steady_z`] written into `out` (length N) without allocating: the N×N solve
     /// is done by Gaussian elimination with partial pivoting on the stack (N ≤ 20). For the
     /// per-sample use of a controller.
+    ///
+    /// # Errors
+    /// [`DecomposeError::Shape`] for an `out` of the wrong length, [`DecomposeError::InvalidParameter`]
+    /// for a non-finite τ^s or θ̇, or a z^s that overflows (|τ^s| near the f64 range).
     pub fn quasi_steady_z_into(&self, slow_torque: f64, theta_dot: f64, out: &mut [f64]) -> Result<(), DecomposeError> {
+        for (name, v) in [("slow_torque", slow_torque), ("theta_dot", theta_dot)] {
+            if !v.is_finite() {
+                return Err(DecomposeError::InvalidParameter { name, value: v, expected: "a finite value" });
+            }
+        }
+        self.quasi_steady_unchecked(slow_torque, theta_dot, out)?;
+        finite_out("z^s", out)
+    }
+
+    fn quasi_steady_unchecked(&self, slow_torque: f64, theta_dot: f64, out: &mut [f64]) -> Result<(), DecomposeError> {
         let n = self.n_modes;
         if out.len() != n {
             return Err(DecomposeError::Shape { name: "out", expected_rows: n, expected_cols: 1, found_rows: out.len(), found_cols: 1 });
@@ -270,13 +284,15 @@ impl Decomposition {
             zpart[i] = x[1 + i] / self.epsilon - zpart[i];
             vpart[i] = x[n + 2 + i] * inv_sqrt;
         }
-        Ok(())
+        finite_out("x^f", out.as_slice())
     }
 
     /// Slow state x^s = [θ − θ_d, θ̇ − θ̇_d] of a full state x = [θ, q, θ̇, q̇].
     pub fn slow_state(&self, x: &[f64], theta_d: f64, theta_dot_d: f64) -> Result<[f64; 2], DecomposeError> {
         self.check_state(x)?;
-        Ok([x[0] - theta_d, x[self.n_modes + 1] - theta_dot_d])
+        let xs = [x[0] - theta_d, x[self.n_modes + 1] - theta_dot_d];
+        finite_out("x^s (θ − θ_d, θ̇ − θ̇_d)", &xs)?;
+        Ok(xs)
     }
 
     /// Fast state x^f = [z − z^s; √ε ż] (z = q/ε) of a full state under slow torque τ^s.
@@ -298,7 +314,9 @@ impl Decomposition {
                 found_cols: xf.len(),
             });
         }
-        Ok(DVector::from_fn(n, |i, _| self.epsilon * (zs[i] + xf[i])))
+        let q = DVector::from_fn(n, |i, _| self.epsilon * (zs[i] + xf[i]));
+        finite_out("q", q.as_slice())?;
+        Ok(q)
     }
 
     fn check_state(&self, x: &[f64]) -> Result<(), DecomposeError> {
@@ -310,6 +328,14 @@ impl Decomposition {
             Some(v) => Err(DecomposeError::InvalidParameter { name: "x (state)", value: *v, expected: "finite entries" }),
             None => Ok(()),
         }
+    }
+}
+
+/// A result computed from finite data that overflowed (or met NaN in the data) is an error.
+fn finite_out(name: &'static str, v: &[f64]) -> Result<(), DecomposeError> {
+    match v.iter().find(|v| !v.is_finite()) {
+        Some(bad) => Err(DecomposeError::InvalidParameter { name, value: *bad, expected: "finite entries (the inputs overflow this map)" }),
+        None => Ok(()),
     }
 }
 

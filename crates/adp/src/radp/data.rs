@@ -201,7 +201,7 @@ impl RadpData {
         write_integrand(f.state(), f.input(), &mut g0);
         for k in 0..times.len() {
             if k > 0 {
-                f.step(times[k] - times[k - 1], &states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m]);
+                f.step(times[k] - times[k - 1], &states[k * n..(k + 1) * n], &inputs[(k - 1) * m..k * m])?;
                 write_integrand(f.state(), f.input(), &mut g1);
                 let h = times[k] - times[k - 1];
                 for c in 0..w {

@@ -1,5 +1,6 @@
 //! Seeded exploration signals.
 
+use crate::AdpError;
 use serde::{Deserialize, Serialize};
 
 /// The splitmix64 generator (Steele, Lea & Flood 2014): a tiny, seedable, reproducible source
@@ -77,13 +78,59 @@ impl SumOfSines {
         self.frequencies_rad_s.len()
     }
 
+    /// Checks the signal (the constructors and a deserialised value alike): at least one
+    /// channel, one phase row per frequency row of the same length, every frequency, phase and
+    /// the amplitude finite (a [`Self::multisine`] of 0 terms has a NaN amplitude).
+    pub fn validate(&self) -> Result<(), AdpError> {
+        let shape = |name, expected_rows, expected_cols, found_rows, found_cols| {
+            Err(AdpError::Shape { name, expected_rows, expected_cols, found_rows, found_cols })
+        };
+        if self.frequencies_rad_s.is_empty() {
+            return shape("exploration frequencies_rad_s (channels)", 1, 0, 0, 0);
+        }
+        if self.phases_rad.len() != self.frequencies_rad_s.len() {
+            return shape("exploration phases_rad (channels)", self.frequencies_rad_s.len(), 0, self.phases_rad.len(), 0);
+        }
+        for (j, (w, p)) in self.frequencies_rad_s.iter().zip(&self.phases_rad).enumerate() {
+            if p.len() != w.len() {
+                return shape("exploration phases_rad (terms of a channel)", j, w.len(), j, p.len());
+            }
+        }
+        let bad = |name, value| Err(AdpError::InvalidParameter { name, value, expected: "finite values" });
+        if !self.amplitude_per_term.is_finite() {
+            return bad("exploration amplitude_per_term", self.amplitude_per_term);
+        }
+        if let Some(v) = self.frequencies_rad_s.iter().flatten().find(|v| !v.is_finite()) {
+            return bad("exploration frequencies_rad_s", *v);
+        }
+        if let Some(v) = self.phases_rad.iter().flatten().find(|v| !v.is_finite()) {
+            return bad("exploration phases_rad", *v);
+        }
+        Ok(())
+    }
+
     /// Writes e(t) into `out` (length = channels), term by term. A sampled-data controller
     /// evaluates it along its sample grid with [`SinesTracker`] instead.
-    pub fn eval(&self, t: f64, out: &mut [f64]) {
+    ///
+    /// # Errors
+    /// What [`Self::validate`] finds; [`AdpError::Shape`] if `out` is not of length
+    /// [`Self::channels`].
+    pub fn eval(&self, t: f64, out: &mut [f64]) -> Result<(), AdpError> {
+        self.validate()?;
+        check_out(out, self.channels())?;
         for (j, o) in out.iter_mut().enumerate() {
             *o = self.amplitude_per_term
                 * self.frequencies_rad_s[j].iter().zip(&self.phases_rad[j]).map(|(w, p)| (w * t + p).sin()).sum::<f64>();
         }
+        Ok(())
+    }
+}
+
+fn check_out(out: &[f64], channels: usize) -> Result<(), AdpError> {
+    if out.len() == channels {
+        Ok(())
+    } else {
+        Err(AdpError::Shape { name: "out (one entry per exploration channel)", expected_rows: channels, expected_cols: 1, found_rows: out.len(), found_cols: 1 })
     }
 }
 
@@ -115,9 +162,13 @@ impl SinesTracker {
     pub const RESYNC: usize = 1024;
 
     /// A tracker of `sines`.
-    pub fn new(sines: SumOfSines) -> Self {
+    ///
+    /// # Errors
+    /// What [`SumOfSines::validate`] finds.
+    pub fn new(sines: SumOfSines) -> Result<Self, AdpError> {
+        sines.validate()?;
         let shape: Vec<Vec<(f64, f64)>> = sines.frequencies_rad_s.iter().map(|w| vec![(0.0, 1.0); w.len()]).collect();
-        Self {
+        Ok(Self {
             state: shape.clone(),
             rotation: shape,
             sines,
@@ -126,7 +177,7 @@ impl SinesTracker {
             origin_n: 0,
             dt: f64::NAN,
             since_sync: 0,
-        }
+        })
     }
 
     /// The signal tracked.
@@ -143,7 +194,15 @@ impl SinesTracker {
     }
 
     /// Writes e(t) into `out` (length = channels).
-    pub fn eval(&mut self, t: f64, out: &mut [f64]) {
+    ///
+    /// # Errors
+    /// [`AdpError::Shape`] if `out` is not of length [`SumOfSines::channels`],
+    /// [`AdpError::InvalidParameter`] if t is not finite; the tracker is left as it was.
+    pub fn eval(&mut self, t: f64, out: &mut [f64]) -> Result<(), AdpError> {
+        check_out(out, self.sines.channels())?;
+        if !t.is_finite() {
+            return Err(AdpError::InvalidParameter { name: "t", value: t, expected: "a finite time" });
+        }
         let d = t - self.last_t;
         // On the grid: the next sample of the current run (NaN comparisons are false: restart).
         let on_grid = if self.dt.is_nan() { d > 0.0 } else { (d - self.dt).abs() <= 1e-6 * self.dt };
@@ -182,6 +241,7 @@ impl SinesTracker {
         for (o, state) in out.iter_mut().zip(&self.state) {
             *o = self.sines.amplitude_per_term * state.iter().map(|(s, _)| s).sum::<f64>();
         }
+        Ok(())
     }
 }
 
@@ -192,29 +252,49 @@ mod tests {
     #[test]
     fn the_tracker_equals_the_direct_sum() {
         let s = SumOfSines::seeded(1, 5, 0.2, 0.2, 2.2, 7);
-        let mut tracker = SinesTracker::new(s.clone());
+        let mut tracker = SinesTracker::new(s.clone()).unwrap();
         let (mut a, mut b) = ([0.0], [0.0]);
         // A sampled-data run: 200 000 samples of 1e-4 s (with a jump in the middle, which the
         // tracker must notice): the rotated terms stay within 1e-12 of the direct sum.
         let mut worst = 0.0f64;
         for k in 0..200_000u32 {
             let t = if k < 100_000 { f64::from(k) * 1e-4 } else { 3.0 + f64::from(k) * 1e-4 };
-            tracker.eval(t, &mut a);
-            s.eval(t, &mut b);
+            tracker.eval(t, &mut a).unwrap();
+            s.eval(t, &mut b).unwrap();
             worst = worst.max((a[0] - b[0]).abs());
         }
         assert!(worst < 1e-12, "tracker error {worst:e}");
         // With phases (the multisine) and with equally spaced frequencies.
         for s in [SumOfSines::multisine(7, 0.5, 0.3, 2.0), SumOfSines::sines(10, 1.0, 0.2, 2.2)] {
-            let mut tr = SinesTracker::new(s.clone());
+            let mut tr = SinesTracker::new(s.clone()).unwrap();
             let mut worst = 0.0f64;
             for k in 0..100_000u32 {
                 let t = f64::from(k) * 1e-4;
-                tr.eval(t, &mut a);
-                s.eval(t, &mut b);
+                tr.eval(t, &mut a).unwrap();
+                s.eval(t, &mut b).unwrap();
                 worst = worst.max((a[0] - b[0]).abs());
             }
             assert!(worst < 1e-12, "tracker error {worst:e}");
         }
+    }
+
+    #[test]
+    fn malformed_signals_are_typed_errors() {
+        let good = SumOfSines::sines(3, 1.0, 0.2, 2.2);
+        assert!(good.validate().is_ok());
+        let none = SumOfSines { frequencies_rad_s: vec![], phases_rad: vec![], amplitude_per_term: 0.1 };
+        let ragged = SumOfSines { phases_rad: vec![vec![0.0; 2]], ..good.clone() };
+        let rows = SumOfSines { phases_rad: vec![vec![0.0; 3]; 2], ..good.clone() };
+        let nan = SumOfSines { amplitude_per_term: f64::NAN, ..good.clone() };
+        let inf = SumOfSines { frequencies_rad_s: vec![vec![1.0, f64::INFINITY, 2.0]], ..good.clone() };
+        for (s, what) in [(none, "no channel"), (ragged, "ragged"), (rows, "rows"), (nan, "NaN"), (inf, "inf")] {
+            assert!(s.validate().is_err() && SinesTracker::new(s.clone()).is_err(), "{what}");
+            assert!(s.eval(0.0, &mut [0.0]).is_err(), "{what}");
+        }
+        // Zero terms: amplitude 1/0 is caught.
+        assert!(SumOfSines::multisine(0, 1.0, 0.5, 2.0).validate().is_err());
+        let mut tr = SinesTracker::new(good.clone()).unwrap();
+        assert!(tr.eval(0.0, &mut [0.0, 0.0]).is_err() && good.eval(0.0, &mut []).is_err());
+        assert!(tr.eval(f64::NAN, &mut [0.0]).is_err());
     }
 }

@@ -117,11 +117,11 @@ impl FilterState {
 
     /// Restarts at rest at `x0` with the input `u_before` held before (as [`Self::new`]).
     ///
-    /// # Panics
-    /// If the lengths differ from the start's (internal invariant of the caller).
-    #[track_caller]
-    pub fn reset(&mut self, x0: &[f64], u_before: &[f64]) {
-        assert!(x0.len() == self.n && u_before.len() == self.m, "filter reset shapes");
+    /// # Errors
+    /// [`AdpError::Shape`] if the lengths differ from the start's, [`AdpError::NonFinite`] for
+    /// a non-finite entry; the state is left as it was.
+    pub fn reset(&mut self, x0: &[f64], u_before: &[f64]) -> Result<(), AdpError> {
+        self.check(x0, u_before)?;
         for (y, v) in self.x.iter_mut().zip(x0.iter().cycle()) {
             *y = *v;
         }
@@ -129,6 +129,19 @@ impl FilterState {
             *y = *v;
         }
         self.x_raw.copy_from_slice(x0);
+        Ok(())
+    }
+
+    fn check(&self, x: &[f64], u: &[f64]) -> Result<(), AdpError> {
+        for (name, v, len) in [("filter state x", x, self.n), ("filter input u", u, self.m)] {
+            if v.len() != len {
+                return Err(AdpError::Shape { name, expected_rows: len, expected_cols: 1, found_rows: v.len(), found_cols: 1 });
+            }
+            if let Some((i, bad)) = v.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(AdpError::NonFinite { name, row: i, col: 0, value: *bad });
+            }
+        }
+        Ok(())
     }
 
     /// The filter.
@@ -140,12 +153,15 @@ impl FilterState {
     /// input held over the step just ended. The filtered state and input at the new sample are
     /// then [`Self::state`] and [`Self::input`].
     ///
-    /// # Panics
-    /// If `x` or `u_held` do not have the lengths of the start, or h ≤ 0 (internal invariants of
-    /// the caller, which checks its data once).
-    #[track_caller]
-    pub fn step(&mut self, h: f64, x: &[f64], u_held: &[f64]) {
-        assert!(x.len() == self.n && u_held.len() == self.m && h > 0.0, "filter step shapes or h");
+    /// # Errors
+    /// [`AdpError::Shape`] if `x` or `u_held` do not have the lengths of the start,
+    /// [`AdpError::NonFinite`] for a non-finite entry, [`AdpError::InvalidParameter`] unless
+    /// 0 < h < ∞; the state is left as it was.
+    pub fn step(&mut self, h: f64, x: &[f64], u_held: &[f64]) -> Result<(), AdpError> {
+        self.check(x, u_held)?;
+        if !(h > 0.0 && h.is_finite()) {
+            return Err(AdpError::InvalidParameter { name: "h (filter step)", value: h, expected: "a finite step > 0" });
+        }
         if h != self.coef.0 {
             let wh = self.filter.cutoff_rad_s * h;
             let a = (-wh).exp();
@@ -177,6 +193,7 @@ impl FilterState {
                 (v_old, v_new) = (old, *y);
             }
         }
+        Ok(())
     }
 
     /// The filtered state at the last sample.
@@ -211,7 +228,7 @@ mod tests {
             let mut peak: f64 = 0.0;
             for k in 1..=80_000 {
                 let t = k as f64 * h;
-                st.step(h, &[(w * t).sin(), 2.5], &[2.5]);
+                st.step(h, &[(w * t).sin(), 2.5], &[2.5]).unwrap();
                 if t > 5.0 {
                     peak = peak.max(st.state()[0].abs());
                 }
@@ -228,7 +245,7 @@ mod tests {
         // whatever the step (here a coarse h = 0.03 s, ω_c h = 0.3).
         let mut st = FilterState::new(filt(1), &[0.0], &[0.0]).unwrap();
         for k in 1..=50 {
-            st.step(0.03, &[0.0], &[1.0]);
+            st.step(0.03, &[0.0], &[1.0]).unwrap();
             let exact = 1.0 - (-10.0 * 0.03 * k as f64).exp();
             assert!((st.input()[0] - exact).abs() < 1e-14, "{k}");
         }
@@ -312,5 +329,19 @@ mod learning_tests {
         let filt = learned_error(1e-3, Some(f)).unwrap();
         assert!(learned_error(1e-3, None).is_err(), "raw data at 1e-3 noise");
         assert!(filt < 1e-3, "1e-3 noise, filtered: {filt:.2e}");
+    }
+
+    #[test]
+    fn bad_steps_and_resets_are_typed_errors_and_leave_the_state() {
+        let mut st = FilterState::new(DataFilter { cutoff_rad_s: 10.0, order: 2 }, &[0.0, 1.0], &[0.5]).unwrap();
+        let before = (st.state().to_vec(), st.input().to_vec());
+        assert!(matches!(st.step(0.01, &[0.0], &[0.5]), Err(AdpError::Shape { .. })));
+        assert!(matches!(st.step(0.01, &[0.0, 1.0], &[]), Err(AdpError::Shape { .. })));
+        assert!(matches!(st.step(0.01, &[f64::NAN, 1.0], &[0.5]), Err(AdpError::NonFinite { .. })));
+        for h in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(st.step(h, &[0.0, 1.0], &[0.5]), Err(AdpError::InvalidParameter { .. })), "{h}");
+        }
+        assert!(matches!(st.reset(&[0.0; 3], &[0.5]), Err(AdpError::Shape { .. })));
+        assert_eq!((st.state().to_vec(), st.input().to_vec()), before);
     }
 }
