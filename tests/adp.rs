@@ -5,9 +5,9 @@ use crate::common::{load, mat_f64};
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{AdpError, CareOptions, KleinmanOptions, care, care_with, kleinman, lyap, lyap_residual, mat_from_row_major};
 use faer::Mat;
+use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 
 fn mat(v: &serde_json::Value) -> Mat<f64> {
     let (d, r, c) = mat_f64(v);
@@ -385,7 +385,15 @@ fn near_marginal(delta: f64, c: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>)
     });
     // T = I + superdiagonal ones, T⁻¹ = the upper triangle of alternating ±1.
     let t = Mat::from_fn(4, 4, |i, j| if j == i || j == i + 1 { 1.0 } else { 0.0 });
-    let tinv = Mat::from_fn(4, 4, |i, j| if j < i { 0.0 } else if (j - i) % 2 == 0 { 1.0 } else { -1.0 });
+    let tinv = Mat::from_fn(4, 4, |i, j| {
+        if j < i {
+            0.0
+        } else if (j - i) % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        }
+    });
     assert!(rel(&(&t * &tinv), &Mat::identity(4, 4)) == 0.0);
     let b = Mat::from_fn(4, 1, |i, _| [1.0, 0.5, -0.25, 1.0][i]);
     let cm = Mat::from_fn(1, 4, |_, j| if j == 0 { c } else { 0.0 });
@@ -480,7 +488,11 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
             let err = rel(&sol.X, &x_ref);
             eprintln!(
                 "near-marginal δ = {delta:.0e}, c = {c:.0e}: margin {margin:.3e}, error {err:.1e}, forward-error estimate {:.1e}, sign {} ({}), newton {}, twofold {}",
-                sol.forward_error, sol.sign_iterations, if sol.sign_converged { "converged" } else { "stagnated" }, sol.newton_steps, sol.twofold_steps
+                sol.forward_error,
+                sol.sign_iterations,
+                if sol.sign_converged { "converged" } else { "stagnated" },
+                sol.newton_steps,
+                sol.twofold_steps
             );
             // The slowest closed-loop pair is the stable block's −δ ± i, moved by less than 1 %.
             assert!((margin / delta - 1.0).abs() < 0.01, "δ = {delta:e}: margin {margin:e}");
@@ -489,7 +501,11 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
             // Unrefined (δ = 1e-3): the working-precision bound ε/margin = 2.2e-13 (measured 1.2e-14).
             let bound = if sol.twofold_steps > 0 { 8.0 * f64::EPSILON } else { f64::EPSILON / margin };
             assert!(err <= bound, "δ = {delta:e}, c = {c:e}: error {err:e} above {bound:e}");
-            assert!(sol.forward_error >= err && sol.forward_error < 1e-9, "δ = {delta:e}: estimate {:e} vs error {err:e}", sol.forward_error);
+            assert!(
+                sol.forward_error >= err && sol.forward_error < 1e-9,
+                "δ = {delta:e}: estimate {:e} vs error {err:e}",
+                sol.forward_error
+            );
             // Without the twofold refinement the error is ε‖L⁻¹‖‖L‖-sized, and the estimate
             // (then SLICOT's bound) still bounds it.
             if c == 1e-3 && delta <= 1e-6 {
@@ -498,7 +514,11 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
                 if let Some(off) = off.filter(|o| o.twofold_steps == 0) {
                     let e_off = rel(&off.X, &x_ref);
                     eprintln!("    without twofold: error {e_off:.1e}, estimate {:.1e}", off.forward_error);
-                    assert!(e_off > 8.0 * f64::EPSILON && off.forward_error >= e_off, "δ = {delta:e}: {e_off:e} vs {:e}", off.forward_error);
+                    assert!(
+                        e_off > 8.0 * f64::EPSILON && off.forward_error >= e_off,
+                        "δ = {delta:e}: {e_off:e} vs {:e}",
+                        off.forward_error
+                    );
                 }
             }
         }

@@ -113,3 +113,43 @@ fn bad_scenarios_are_typed_errors() {
         Err(CompositeError::InvalidParameter { .. })
     ));
 }
+
+#[test]
+fn exploration_threshold_of_the_rank_test() {
+    // The default learning (0.1 kg, 10 s, ten sines over 0.2-2.2 rad/s) with the exploration's
+    // amplitude scaled down from 1 N m. Measured:
+    // - from rest on the setpoint (the default), every amplitude 1 … 1e-8 N m learns the same K
+    //   (8.5-8.8e-4 from the LQR gain, relative residual 3.5e-3: the arm is linear at these
+    //   amplitudes and the rank test is column-scaled); at 1e-10 N m θ's rounding at 1 rad
+    //   (ulp 2e-16 against a 1e-10 signal) lifts the residual to 6.3e-2: refused by the data-fit
+    //   bound; from 1e-12 N m the rank test fails (rank 2 of 5);
+    // - from the paper's 1 rad step under u = −K_0x^s without fast law, the step's vibration
+    //   dominates: 1 N m passes the rank test but leaves a residual of 2.3e-2 (the gain would be
+    //   262 % off: refused), 0.1 N m has rank 4, and from 1e-2 N m down the rank is 3 of 5, the
+    //   right reason (u = −K_0x makes I_xu a combination of I_xx's columns).
+    use adp::AdpError::{DataMismatch, InsufficientExcitation};
+    let learn_at = |initial: f64, fast: FastLaw, amplitude: f64| {
+        let opts = LearningOptions {
+            exploration: Some(adp::radp::SumOfSines::sines(10, amplitude, 0.2, 2.2)),
+            initial_error_rad: initial,
+            fast,
+            ..LearningOptions::default()
+        };
+        learn(&Scenario::paper(0.1), &opts)
+    };
+    for k in [0, 1, 2, 4, 6, 8] {
+        let r = learn_at(0.0, FastLaw::DEFAULT, 10f64.powi(-k)).unwrap();
+        assert!(r.relative_error < 1e-3 && r.radp.rank == 5, "1e-{k} N m: {}", r.relative_error);
+    }
+    assert!(matches!(learn_at(0.0, FastLaw::DEFAULT, 1e-10), Err(CompositeError::Adp(DataMismatch { .. }))));
+    for k in [12, 14, 16] {
+        let r = learn_at(0.0, FastLaw::DEFAULT, 10f64.powi(-k));
+        assert!(matches!(r, Err(CompositeError::Adp(InsufficientExcitation { rank: 2, required: 5, .. }))), "1e-{k}: {r:?}");
+    }
+    assert!(matches!(learn_at(-1.0, FastLaw::None, 1.0), Err(CompositeError::Adp(DataMismatch { .. }))));
+    assert!(matches!(learn_at(-1.0, FastLaw::None, 0.1), Err(CompositeError::Adp(InsufficientExcitation { rank: 4, .. }))));
+    for k in [2, 4, 8, 16] {
+        let r = learn_at(-1.0, FastLaw::None, 10f64.powi(-k));
+        assert!(matches!(r, Err(CompositeError::Adp(InsufficientExcitation { rank: 3, required: 5, .. }))), "1e-{k}: {r:?}");
+    }
+}

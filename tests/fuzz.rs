@@ -47,11 +47,8 @@ fn len() -> impl Strategy<Value = usize> + Clone {
 
 /// `n` values: all ordinary (so that valid inputs reach the solvers) or each of [`val`].
 fn vals(n: impl Strategy<Value = usize> + Clone + 'static) -> BoxedStrategy<Vec<f64>> {
-    prop_oneof![
-        n.clone().prop_flat_map(|n| prop::collection::vec(-3.0f64..3.0, n)),
-        n.prop_flat_map(|n| prop::collection::vec(val(), n)),
-    ]
-    .boxed()
+    prop_oneof![n.clone().prop_flat_map(|n| prop::collection::vec(-3.0f64..3.0, n)), n.prop_flat_map(|n| prop::collection::vec(val(), n)),]
+        .boxed()
 }
 
 /// Corruptions of a valid input: up to three entries set to arbitrary values, maybe a
@@ -101,11 +98,7 @@ fn finite(m: &Mat<f64>) -> bool {
 /// Shapes (rows of A, cols of A, rows of B, cols of B, size of Q, size of R): consistent ones
 /// for n ≤ 4, m ≤ 2 half of the time, arbitrary ones otherwise.
 fn shapes() -> BoxedStrategy<(usize, usize, usize, usize, usize, usize)> {
-    prop_oneof![
-        (1usize..=4, 1usize..=2).prop_map(|(n, m)| (n, n, n, m, n, m)),
-        (len(), len(), len(), len(), len(), len()),
-    ]
-    .boxed()
+    prop_oneof![(1usize..=4, 1usize..=2).prop_map(|(n, m)| (n, n, n, m, n, m)), (len(), len(), len(), len(), len(), len()),].boxed()
 }
 
 /// Runs `cases` inputs of `strategy` through `check`; returns (inputs, Ok results).
@@ -113,7 +106,10 @@ fn drive<S: Strategy>(name: &str, cases: u32, strategy: S, check: impl Fn(S::Val
 where
     S::Value: std::fmt::Debug,
 {
-    let mut runner = TestRunner::new_with_rng(Config { cases, failure_persistence: None, ..Config::default() }, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let mut runner = TestRunner::new_with_rng(
+        Config { cases, failure_persistence: None, ..Config::default() },
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
     let (inputs, oks) = (Cell::new(0u64), Cell::new(0u64));
     let result = runner.run(&strategy, |v| {
         inputs.set(inputs.get() + 1);
@@ -180,53 +176,80 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
     // a valid problem half of the time).
     record(
         "adp::care",
-        drive("adp::care", cases, (shapes(), vals(60usize..=60), edits(), prop_oneof![Just(1e-4), val()]), |((ar, ac, br, bc, qn, rn), v, ed, tw)| {
-            let v = corrupt(v, &ed);
-            let a = mat(ar, ac, &v);
-            let b = mat(br, bc, v.get(16..).unwrap_or(&[]));
-            let q = sym(mat(qn, qn, v.get(24..).unwrap_or(&[])));
-            let r = spd(mat(rn, rn, v.get(40..).unwrap_or(&[])));
-            match care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: tw }) {
-                Ok(s) => {
-                    prop_assert!(finite(&s.X) && finite(&s.K) && s.forward_error.is_finite() && s.closed_loop_max_real < 0.0);
-                    Ok(true)
+        drive(
+            "adp::care",
+            cases,
+            (shapes(), vals(60usize..=60), edits(), prop_oneof![Just(1e-4), val()]),
+            |((ar, ac, br, bc, qn, rn), v, ed, tw)| {
+                let v = corrupt(v, &ed);
+                let a = mat(ar, ac, &v);
+                let b = mat(br, bc, v.get(16..).unwrap_or(&[]));
+                let q = sym(mat(qn, qn, v.get(24..).unwrap_or(&[])));
+                let r = spd(mat(rn, rn, v.get(40..).unwrap_or(&[])));
+                match care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: tw }) {
+                    Ok(s) => {
+                        prop_assert!(finite(&s.X) && finite(&s.K) && s.forward_error.is_finite() && s.closed_loop_max_real < 0.0);
+                        Ok(true)
+                    }
+                    Err(_) => Ok(false),
                 }
-                Err(_) => Ok(false),
-            }
-        }),
+            },
+        ),
     );
     record(
         "adp::lyap",
-        drive("adp::lyap", cases, (prop_oneof![(1usize..=5).prop_map(|n| (n, n)).boxed(), (len(), len()).boxed()], vals(60usize..=60), edits()), |((an, qn), v, ed)| {
-            let v = corrupt(v, &ed);
-            match lyap(mat(an, an, &v).as_ref(), sym(mat(qn, qn, v.get(25..).unwrap_or(&[]))).as_ref()) {
-                Ok(s) => {
-                    prop_assert!(finite(&s.P) && s.normalised_residual.is_finite(), "{s:?}");
-                    Ok(true)
+        drive(
+            "adp::lyap",
+            cases,
+            (prop_oneof![(1usize..=5).prop_map(|n| (n, n)).boxed(), (len(), len()).boxed()], vals(60usize..=60), edits()),
+            |((an, qn), v, ed)| {
+                let v = corrupt(v, &ed);
+                match lyap(mat(an, an, &v).as_ref(), sym(mat(qn, qn, v.get(25..).unwrap_or(&[]))).as_ref()) {
+                    Ok(s) => {
+                        prop_assert!(finite(&s.P) && s.normalised_residual.is_finite(), "{s:?}");
+                        Ok(true)
+                    }
+                    Err(_) => Ok(false),
                 }
-                Err(_) => Ok(false),
-            }
-        }),
+            },
+        ),
     );
     // Kleinman from a stabilising K0 (care's, for a heavier Q) or an arbitrary one.
     record(
         "adp::kleinman",
-        drive("adp::kleinman", cases, ((1usize..=3, 1usize..=2, len(), any::<bool>()), vals(30usize..=30), edits(), prop_oneof![Just((1e-9, 50)), (val(), 0usize..=40)]), |((n, m, kr, stab), v, ed, (tol, its))| {
-            let v = corrupt(v, &ed);
-            let (a, b) = (mat(n, n, &v), mat(n, m, v.get(9..).unwrap_or(&[])));
-            let (q, r) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(m, m));
-            let k0 = match adp::care(a.as_ref(), b.as_ref(), (&q * 100.0).as_ref(), r.as_ref()) {
-                Ok(c) if stab => c.K,
-                _ => mat(kr, n, v.get(15..).unwrap_or(&[])),
-            };
-            match kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: tol, max_iterations: its }) {
-                Ok(res) => {
-                    prop_assert!(finite(res.P()) && finite(res.K()));
-                    Ok(true)
+        drive(
+            "adp::kleinman",
+            cases,
+            (
+                (1usize..=3, 1usize..=2, len(), any::<bool>()),
+                vals(30usize..=30),
+                edits(),
+                prop_oneof![Just((1e-9, 50)), (val(), 0usize..=40)],
+            ),
+            |((n, m, kr, stab), v, ed, (tol, its))| {
+                let v = corrupt(v, &ed);
+                let (a, b) = (mat(n, n, &v), mat(n, m, v.get(9..).unwrap_or(&[])));
+                let (q, r) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(m, m));
+                let k0 = match adp::care(a.as_ref(), b.as_ref(), (&q * 100.0).as_ref(), r.as_ref()) {
+                    Ok(c) if stab => c.K,
+                    _ => mat(kr, n, v.get(15..).unwrap_or(&[])),
+                };
+                match kleinman(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    r.as_ref(),
+                    k0.as_ref(),
+                    &KleinmanOptions { tolerance: tol, max_iterations: its },
+                ) {
+                    Ok(res) => {
+                        prop_assert!(finite(res.P()) && finite(res.K()));
+                        Ok(true)
+                    }
+                    Err(_) => Ok(false),
                 }
-                Err(_) => Ok(false),
-            }
-        }),
+            },
+        ),
     );
     // RADP on valid data (corrupted half of the time), with valid or arbitrary weights, K0 and
     // options; the data's own constructors on the raw and filtered samples.
@@ -234,19 +257,26 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
     {
         // The clean data learn: the corrupted ones below start from inputs that work.
         let data = RadpData::from_integrals(2, 1, &l.states, &l.integrals).unwrap();
-        let (q, r, k0) = (adp::mat_from_row_major(&[1.0, 0.0, 0.0, 0.1], 2, 2), Mat::<f64>::identity(1, 1), adp::mat_from_row_major(&[1.0, 2.0], 1, 2));
+        let (q, r, k0) =
+            (adp::mat_from_row_major(&[1.0, 0.0, 0.0, 0.1], 2, 2), Mat::<f64>::identity(1, 1), adp::mat_from_row_major(&[1.0, 2.0], 1, 2));
         radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
     }
     let radp_opts = prop_oneof![
         Just(RadpOptions::default()),
-        (val(), 0usize..=30, val()).prop_map(|(tol, its, rank)| RadpOptions { stop: KleinmanOptions { tolerance: tol, max_iterations: its }, rank_tolerance: rank }),
+        (val(), 0usize..=30, val()).prop_map(|(tol, its, rank)| RadpOptions {
+            stop: KleinmanOptions { tolerance: tol, max_iterations: its },
+            rank_tolerance: rank,
+            max_relative_residual: tol.abs()
+        }),
     ];
     let weights = prop_oneof![Just(vec![1.0, 0.1, 1.0, 1.0, 2.0]), prop::collection::vec(val(), 5)];
     record(
         "adp::radp",
         drive("adp::radp", cases, (edits(), edits(), weights, radp_opts, (1usize..=2, 1usize..=2)), |(es, ei, w, opts, (n, m))| {
             let (n, m) = if es.0.is_empty() { (2, 1) } else { (n, m) };
-            let Ok(data) = RadpData::from_integrals(n, m, &corrupt(l.states.clone(), &es), &corrupt(l.integrals.clone(), &ei)) else { return Ok(false) };
+            let Ok(data) = RadpData::from_integrals(n, m, &corrupt(l.states.clone(), &es), &corrupt(l.integrals.clone(), &ei)) else {
+                return Ok(false);
+            };
             let q = Mat::from_fn(2, 2, |i, j| if i == j { w[i] } else { 0.0 });
             let (r, k0) = (Mat::from_fn(1, 1, |_, _| w[2]), mat(1, 2, &w[3..]));
             match radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts) {
@@ -260,100 +290,218 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
     );
     record(
         "adp::RadpData::from_samples",
-        drive("adp::RadpData::from_samples", cases, ((edits(), edits(), edits()), prop::collection::vec(0usize..7000, 0..3), prop_oneof![Just((10.0, 2)), (val(), 0usize..=4)]), |((et, ex, eu), extra, (cutoff, order))| {
-            let (times, xs, us) = (corrupt(l.times.clone(), &et), corrupt(l.samples.clone(), &ex), corrupt(l.inputs.clone(), &eu));
-            let mut bounds = l.boundaries.clone();
-            bounds.extend(extra);
-            let raw = RadpData::from_samples(2, 1, &times, &xs, &us, &bounds);
-            let filt = RadpData::from_filtered_samples(2, 1, &times, &xs, &us, &bounds, DataFilter { cutoff_rad_s: cutoff, order });
-            let ok = |d: &RadpData| finite(d.delta_xx()) && finite(d.i_xu()) && finite(&d.i_xx());
-            prop_assert!(raw.as_ref().map_or(true, ok) && filt.as_ref().map_or(true, ok));
-            Ok(raw.is_ok() || filt.is_ok())
-        }),
+        drive(
+            "adp::RadpData::from_samples",
+            cases,
+            ((edits(), edits(), edits()), prop::collection::vec(0usize..7000, 0..3), prop_oneof![Just((10.0, 2)), (val(), 0usize..=4)]),
+            |((et, ex, eu), extra, (cutoff, order))| {
+                let (times, xs, us) = (corrupt(l.times.clone(), &et), corrupt(l.samples.clone(), &ex), corrupt(l.inputs.clone(), &eu));
+                let mut bounds = l.boundaries.clone();
+                bounds.extend(extra);
+                let raw = RadpData::from_samples(2, 1, &times, &xs, &us, &bounds);
+                let filt = RadpData::from_filtered_samples(2, 1, &times, &xs, &us, &bounds, DataFilter { cutoff_rad_s: cutoff, order });
+                let ok = |d: &RadpData| finite(d.delta_xx()) && finite(d.i_xu()) && finite(&d.i_xx());
+                prop_assert!(raw.as_ref().map_or(true, ok) && filt.as_ref().map_or(true, ok));
+                Ok(raw.is_ok() || filt.is_ok())
+            },
+        ),
     );
     record(
         "adp::FilterState",
-        drive("adp::FilterState", cases, (prop_oneof![Just((10.0, 2)), (val(), 0usize..=4)], 1usize..=4, (edits(), edits()), vals(8usize..=8), prop_oneof![Just(1e-3), val()]), |((cutoff, order), n, (ex, eu), v, h)| {
-            let x0 = v[..n].to_vec();
-            let Ok(mut st) = FilterState::new(DataFilter { cutoff_rad_s: cutoff, order }, &x0, &v[4..5]) else { return Ok(false) };
-            let (x, u) = (corrupt(v[n..2 * n].to_vec(), &ex), corrupt(v[5..6].to_vec(), &eu));
-            let stepped = st.step(h, &x, &u).is_ok();
-            prop_assert!(st.state().iter().chain(st.input()).all(|v| v.is_finite()));
-            Ok(stepped && st.reset(&x, &u).is_ok())
-        }),
+        drive(
+            "adp::FilterState",
+            cases,
+            (
+                prop_oneof![Just((10.0, 2)), (val(), 0usize..=4)],
+                1usize..=4,
+                (edits(), edits()),
+                vals(8usize..=8),
+                prop_oneof![Just(1e-3), val()],
+            ),
+            |((cutoff, order), n, (ex, eu), v, h)| {
+                let x0 = v[..n].to_vec();
+                let Ok(mut st) = FilterState::new(DataFilter { cutoff_rad_s: cutoff, order }, &x0, &v[4..5]) else { return Ok(false) };
+                let (x, u) = (corrupt(v[n..2 * n].to_vec(), &ex), corrupt(v[5..6].to_vec(), &eu));
+                let stepped = st.step(h, &x, &u).is_ok();
+                prop_assert!(st.state().iter().chain(st.input()).all(|v| v.is_finite()));
+                Ok(stepped && st.reset(&x, &u).is_ok())
+            },
+        ),
     );
     // Exploration signals as a scenario file or a deserialised struct can hand them over.
     record(
         "adp::SumOfSines",
-        drive("adp::SumOfSines", cases, ((1usize..=3, 1usize..=6), vals(20usize..=20), edits(), (prop_oneof![Just(0.0), val()], prop_oneof![Just(1), len()], any::<bool>())), |((ch, terms), v, ed, (t, out, ragged))| {
-            let v = corrupt(v, &ed);
-            let mut s = SumOfSines::seeded(ch, terms, v.first().copied().unwrap_or(0.1), 0.1, 3.0, 7);
-            if ragged {
-                s.phases_rad = v.chunks(terms.max(1)).map(|c| c.to_vec()).collect();
-            }
-            let mut buf = vec![0.0; if out == 1 { ch } else { out }];
-            let direct = s.eval(t, &mut buf).is_ok();
-            prop_assert!(!direct || buf.iter().all(|v| v.is_finite()) || !t.is_finite() || t.abs() > 1e15);
-            let Ok(mut tr) = SinesTracker::new(s) else { return Ok(false) };
-            Ok(direct && tr.eval(t, &mut buf).is_ok())
-        }),
+        drive(
+            "adp::SumOfSines",
+            cases,
+            (
+                (1usize..=3, 1usize..=6),
+                vals(20usize..=20),
+                edits(),
+                (prop_oneof![Just(0.0), val()], prop_oneof![Just(1), len()], any::<bool>()),
+            ),
+            |((ch, terms), v, ed, (t, out, ragged))| {
+                let v = corrupt(v, &ed);
+                let mut s = SumOfSines::seeded(ch, terms, v.first().copied().unwrap_or(0.1), 0.1, 3.0, 7);
+                if ragged {
+                    s.phases_rad = v.chunks(terms.max(1)).map(|c| c.to_vec()).collect();
+                }
+                let mut buf = vec![0.0; if out == 1 { ch } else { out }];
+                let direct = s.eval(t, &mut buf).is_ok();
+                prop_assert!(!direct || buf.iter().all(|v| v.is_finite()) || !t.is_finite() || t.abs() > 1e15);
+                let Ok(mut tr) = SinesTracker::new(s) else { return Ok(false) };
+                Ok(direct && tr.eval(t, &mut buf).is_ok())
+            },
+        ),
     );
 
     // flex-model + sp-decompose: an arm from arbitrary parameters, its decomposition, state maps.
     record(
         "flex_model + sp_decompose",
-        drive("flex_model + sp_decompose", (cases / 5).max(1), (edits(), 0usize..=9, 0usize..=1, vals(prop_oneof![Just(6usize), len()].boxed()), (val(), val())), |(ed, n_modes, nl, x, (tau, theta_dot))| {
-            let b = ArmConfig::default_arm(0.1);
-            let p = corrupt(vec![b.length_m, b.density_kg_per_m, b.flexural_rigidity_n_m2, b.hub_inertia_kg_m2, b.payload_kg, b.payload_inertia_kg_m2, b.damping_ratio], &ed);
-            let get = |i: usize| p.get(i).copied().unwrap_or(0.3);
-            let cfg = ArmConfig {
-                length_m: get(0),
-                density_kg_per_m: get(1),
-                flexural_rigidity_n_m2: get(2),
-                hub_inertia_kg_m2: get(3),
-                payload_kg: get(4),
-                payload_inertia_kg_m2: get(5),
-                damping_ratio: get(6),
-                n_modes: if ed.0.is_empty() { 2 } else { n_modes },
-                nonlinearity: [Nonlinearity::SmallDeflection, Nonlinearity::Full][nl],
-            };
-            let Ok(params) = ArmParams::new(cfg) else { return Ok(false) };
-            let Ok(model) = ArmModel::new(&params) else { return Ok(false) };
-            let Ok(d) = Decomposition::new(&model) else { return Ok(false) };
-            prop_assert!(d.epsilon().is_finite() && d.epsilon() > 0.0 && d.slow_gain().is_finite());
-            if let Ok(xf) = d.fast_state(&x, tau) {
-                prop_assert!(xf.iter().all(|v| v.is_finite()));
-            }
-            if let Ok(zs) = d.quasi_steady_z(tau, theta_dot) {
-                prop_assert!(zs.iter().all(|v| v.is_finite()));
-                if let Ok(q) = d.reconstruct_q(&zs, &DVector::from_vec(x.clone())) {
-                    prop_assert!(q.iter().all(|v| v.is_finite()));
+        drive(
+            "flex_model + sp_decompose",
+            (cases / 5).max(1),
+            (edits(), 0usize..=9, 0usize..=1, vals(prop_oneof![Just(6usize), len()].boxed()), (val(), val())),
+            |(ed, n_modes, nl, x, (tau, theta_dot))| {
+                let b = ArmConfig::default_arm(0.1);
+                let p = corrupt(
+                    vec![
+                        b.length_m,
+                        b.density_kg_per_m,
+                        b.flexural_rigidity_n_m2,
+                        b.hub_inertia_kg_m2,
+                        b.payload_kg,
+                        b.payload_inertia_kg_m2,
+                        b.damping_ratio,
+                    ],
+                    &ed,
+                );
+                let get = |i: usize| p.get(i).copied().unwrap_or(0.3);
+                let cfg = ArmConfig {
+                    length_m: get(0),
+                    density_kg_per_m: get(1),
+                    flexural_rigidity_n_m2: get(2),
+                    hub_inertia_kg_m2: get(3),
+                    payload_kg: get(4),
+                    payload_inertia_kg_m2: get(5),
+                    damping_ratio: get(6),
+                    n_modes: if ed.0.is_empty() { 2 } else { n_modes },
+                    nonlinearity: [Nonlinearity::SmallDeflection, Nonlinearity::Full][nl],
+                };
+                let Ok(params) = ArmParams::new(cfg) else { return Ok(false) };
+                let Ok(model) = ArmModel::new(&params) else { return Ok(false) };
+                let Ok(d) = Decomposition::new(&model) else { return Ok(false) };
+                prop_assert!(d.epsilon().is_finite() && d.epsilon() > 0.0 && d.slow_gain().is_finite());
+                if let Ok(xf) = d.fast_state(&x, tau) {
+                    prop_assert!(xf.iter().all(|v| v.is_finite()));
                 }
-            }
-            if let Ok(s) = d.slow_state(&x, tau, theta_dot) {
-                prop_assert!(s.iter().all(|v| v.is_finite()));
-            }
-            let mut dx = vec![0.0; model.n_states()];
-            if x.len() == model.n_states() && x.iter().all(|v| v.is_finite() && v.abs() < 10.0) {
-                model.dynamics(&x, 0.3, &mut dx);
-                prop_assert!(dx.iter().all(|v| v.is_finite()));
-            }
-            Ok(true)
-        }),
+                if let Ok(zs) = d.quasi_steady_z(tau, theta_dot) {
+                    prop_assert!(zs.iter().all(|v| v.is_finite()));
+                    if let Ok(q) = d.reconstruct_q(&zs, &DVector::from_vec(x.clone())) {
+                        prop_assert!(q.iter().all(|v| v.is_finite()));
+                    }
+                }
+                if let Ok(s) = d.slow_state(&x, tau, theta_dot) {
+                    prop_assert!(s.iter().all(|v| v.is_finite()));
+                }
+                let mut dx = vec![0.0; model.n_states()];
+                if x.len() == model.n_states() && x.iter().all(|v| v.is_finite() && v.abs() < 10.0) {
+                    model.dynamics(&x, 0.3, &mut dx);
+                    prop_assert!(dx.iter().all(|v| v.is_finite()));
+                }
+                Ok(true)
+            },
+        ),
     );
     record(
         "flex_model::LinearPlant + simulate",
-        drive("flex_model::LinearPlant + simulate", cases, (prop_oneof![(1usize..=3, 1usize..=2).boxed(), (len(), len()).boxed()], vals(20usize..=20), edits(), (prop_oneof![Just(1e-2), val()], 0.0f64..40.0)), |((n, m), v, ed, (h, t))| {
-            let v = corrupt(v, &ed);
-            let (a, b) = (v.iter().copied().take(n * n).collect::<Vec<_>>(), v.iter().copied().skip(10).take(n * m).collect::<Vec<_>>());
-            let Ok(p) = LinearPlant::new(&a, &b, n, m) else { return Ok(false) };
-            // At most 40 samples when h is usable (the simulator accepts up to 1e10: a long run,
-            // not a fuzz input).
-            let horizon_s = if h.is_finite() && h > 0.0 { h * t.max(1.0) } else { t };
-            let opts = SimOptions { sample_time_s: h, horizon_s, ..Default::default() };
-            match simulate(&p, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u.iter_mut().for_each(|v| *v = 0.1), &vec![0.1; n], &opts) {
-                Ok(traj) => {
-                    prop_assert!(traj.times.iter().all(|v| v.is_finite()) && traj.final_state().iter().all(|v| v.is_finite()));
+        drive(
+            "flex_model::LinearPlant + simulate",
+            cases,
+            (
+                prop_oneof![(1usize..=3, 1usize..=2).boxed(), (len(), len()).boxed()],
+                vals(20usize..=20),
+                edits(),
+                (prop_oneof![Just(1e-2), val()], 0.0f64..40.0),
+            ),
+            |((n, m), v, ed, (h, t))| {
+                let v = corrupt(v, &ed);
+                let (a, b) =
+                    (v.iter().copied().take(n * n).collect::<Vec<_>>(), v.iter().copied().skip(10).take(n * m).collect::<Vec<_>>());
+                let Ok(p) = LinearPlant::new(&a, &b, n, m) else { return Ok(false) };
+                // At most 40 samples when h is usable (the simulator accepts up to 1e10: a long run,
+                // not a fuzz input).
+                let horizon_s = if h.is_finite() && h > 0.0 { h * t.max(1.0) } else { t };
+                let opts = SimOptions { sample_time_s: h, horizon_s, ..Default::default() };
+                match simulate(&p, &mut |_t: f64, _x: &[f64], u: &mut [f64]| u.iter_mut().for_each(|v| *v = 0.1), &vec![0.1; n], &opts) {
+                    Ok(traj) => {
+                        prop_assert!(traj.times.iter().all(|v| v.is_finite()) && traj.final_state().iter().all(|v| v.is_finite()));
+                        Ok(true)
+                    }
+                    Err(_) => Ok(false),
+                }
+            },
+        ),
+    );
+
+    // smc: surfaces and laws at arbitrary states and parameters; the chattering metric.
+    record(
+        "smc laws",
+        drive(
+            "smc laws",
+            cases,
+            (
+                prop_oneof![(1usize..=4).prop_map(|n| (n, n, n, n)).boxed(), (len(), len(), len(), len()).boxed()],
+                vals(30usize..=30),
+                edits(),
+                (prop_oneof![Just((0.5, 0.05, 4.0, 2.0, 1e-3)), (val(), val(), val(), val(), val())]),
+            ),
+            |((g, a, b, xn), v, ed, (eta, width, k1, k2, dt))| {
+                let v = corrupt(v, &ed);
+                let take =
+                    |skip: usize, k: usize| DVector::from_iterator(k, v.iter().copied().chain(std::iter::repeat(0.5)).skip(skip).take(k));
+                let Ok(s) = SlidingSurface::new(
+                    take(0, g),
+                    DMatrix::from_iterator(a, a, v.iter().copied().chain(std::iter::repeat(0.5)).skip(4).take(a * a)),
+                    take(20, b),
+                ) else {
+                    return Ok(false);
+                };
+                let x = take(24, xn);
+                let f = DVector::from_element(s.G().len(), eta.abs());
+                let mut ok = false;
+                for sw in [Switching::Sign, Switching::Saturation { width }, Switching::Tanh { width }] {
+                    if let Ok(l) = PaperLaw::new(s.clone(), eta, &f, sw)
+                        && let Ok(u) = l.control(&x)
+                    {
+                        prop_assert!(u.is_finite());
+                        ok = true;
+                    }
+                    if let Ok(l) = ReachingLaw::new(s.clone(), eta, sw)
+                        && let Ok(u) = l.control(&x)
+                    {
+                        prop_assert!(u.is_finite());
+                        ok = true;
+                    }
+                }
+                if let Ok(mut st) = SuperTwisting::new(s, k1, k2, 0.0) {
+                    for _ in 0..3 {
+                        if let Ok(u) = st.control(&x, dt) {
+                            prop_assert!(u.is_finite());
+                            ok = true;
+                        }
+                    }
+                }
+                Ok(ok)
+            },
+        ),
+    );
+    record(
+        "smc::chattering::measure",
+        drive("smc::chattering::measure", cases, (vals(0usize..=300), prop_oneof![Just((1e-3, 10.0)), (val(), val())]), |(u, (dt, fc))| {
+            match smc::chattering::measure(&u, dt, fc) {
+                Ok(c) => {
+                    prop_assert!(c.peak.is_finite() && c.total_variation.is_finite() && c.high_frequency_share.is_finite());
                     Ok(true)
                 }
                 Err(_) => Ok(false),
@@ -361,65 +509,22 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
         }),
     );
 
-    // smc: surfaces and laws at arbitrary states and parameters; the chattering metric.
-    record(
-        "smc laws",
-        drive("smc laws", cases, (prop_oneof![(1usize..=4).prop_map(|n| (n, n, n, n)).boxed(), (len(), len(), len(), len()).boxed()], vals(30usize..=30), edits(), (prop_oneof![Just((0.5, 0.05, 4.0, 2.0, 1e-3)), (val(), val(), val(), val(), val())])), |((g, a, b, xn), v, ed, (eta, width, k1, k2, dt))| {
-            let v = corrupt(v, &ed);
-            let take = |skip: usize, k: usize| DVector::from_iterator(k, v.iter().copied().chain(std::iter::repeat(0.5)).skip(skip).take(k));
-            let Ok(s) = SlidingSurface::new(take(0, g), DMatrix::from_iterator(a, a, v.iter().copied().chain(std::iter::repeat(0.5)).skip(4).take(a * a)), take(20, b)) else { return Ok(false) };
-            let x = take(24, xn);
-            let f = DVector::from_element(s.G().len(), eta.abs());
-            let mut ok = false;
-            for sw in [Switching::Sign, Switching::Saturation { width }, Switching::Tanh { width }] {
-                if let Ok(l) = PaperLaw::new(s.clone(), eta, &f, sw)
-                    && let Ok(u) = l.control(&x)
-                {
-                    prop_assert!(u.is_finite());
-                    ok = true;
-                }
-                if let Ok(l) = ReachingLaw::new(s.clone(), eta, sw)
-                    && let Ok(u) = l.control(&x)
-                {
-                    prop_assert!(u.is_finite());
-                    ok = true;
-                }
-            }
-            if let Ok(mut st) = SuperTwisting::new(s, k1, k2, 0.0) {
-                for _ in 0..3 {
-                    if let Ok(u) = st.control(&x, dt) {
-                        prop_assert!(u.is_finite());
-                        ok = true;
-                    }
-                }
-            }
-            Ok(ok)
-        }),
-    );
-    record(
-        "smc::chattering::measure",
-        drive("smc::chattering::measure", cases, (vals(0usize..=300), prop_oneof![Just((1e-3, 10.0)), (val(), val())]), |(u, (dt, fc))| match smc::chattering::measure(&u, dt, fc) {
-            Ok(c) => {
-                prop_assert!(c.peak.is_finite() && c.total_variation.is_finite() && c.high_frequency_share.is_finite());
-                Ok(true)
-            }
-            Err(_) => Ok(false),
-        }),
-    );
-
     // composite: the controller from arbitrary laws and parameters, at arbitrary states.
     let dec = Decomposition::new(&ArmModel::new(&ArmParams::default_arm(0.1).unwrap()).unwrap()).unwrap();
-    let state = prop_oneof![
-        prop::collection::vec(-1.5f64..1.5, 6).boxed(),
-        vals(len()),
-    ];
+    let state = prop_oneof![prop::collection::vec(-1.5f64..1.5, 6).boxed(), vals(len()),];
     let params = prop_oneof![Just(vec![1.0, 2.0, 3.0, 5.0]), prop::collection::vec(val(), 4)];
     record(
         "composite::CompositeController",
         drive(
             "composite::CompositeController",
             cases,
-            ((0usize..8, 0usize..2), params, state, (prop_oneof![Just(0.0), val()], prop_oneof![Just(1.0), val()]), prop::option::of((0usize..3, vals(len()), val()))),
+            (
+                (0usize..8, 0usize..2),
+                params,
+                state,
+                (prop_oneof![Just(0.0), val()], prop_oneof![Just(1.0), val()]),
+                prop::option::of((0usize..3, vals(len()), val())),
+            ),
             |((law, slow_kind), p, x, (t, setpoint), explore)| {
                 let fast = match law {
                     0 => FastLaw::None,
@@ -436,7 +541,11 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
                 } else {
                     SlowLaw::Fuzzy(FuzzyPd { error_range_rad: p[0], rate_range_rad_s: p[1], output_n_m: p[2] })
                 };
-                let exploration = explore.map(|(ch, f, a)| SumOfSines { frequencies_rad_s: vec![f.clone(); ch], phases_rad: vec![vec![0.0; f.len()]; ch], amplitude_per_term: a });
+                let exploration = explore.map(|(ch, f, a)| SumOfSines {
+                    frequencies_rad_s: vec![f.clone(); ch],
+                    phases_rad: vec![vec![0.0; f.len()]; ch],
+                    amplitude_per_term: a,
+                });
                 let Ok(mut c) = CompositeController::new(dec.clone(), slow, fast, setpoint, exploration) else { return Ok(false) };
                 let mut ok = false;
                 for k in 0..3 {
@@ -454,18 +563,33 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
     );
     record(
         "composite::relative_gain_error",
-        drive("composite::relative_gain_error", cases, vals(4usize..=4), |v| match composite::relative_gain_error([v[0], v[1]], [v[2], v[3]]) {
-            Ok(e) => {
-                prop_assert!(e.is_finite());
-                Ok(true)
+        drive("composite::relative_gain_error", cases, vals(4usize..=4), |v| {
+            match composite::relative_gain_error([v[0], v[1]], [v[2], v[3]]) {
+                Ok(e) => {
+                    prop_assert!(e.is_finite());
+                    Ok(true)
+                }
+                Err(_) => Ok(false),
             }
-            Err(_) => Ok(false),
         }),
     );
 
     // The scenario-file parser: the shipped paper scenario with one key set to an arbitrary value.
     let base = include_str!("../scenarios/paper_m0.1.toml");
-    let keys = ["payload_kg", "horizon_s", "sample_time_s", "record_every", "r", "bandwidth_hz", "theta_rad", "time_s", "q", "law", "switching", "kind"];
+    let keys = [
+        "payload_kg",
+        "horizon_s",
+        "sample_time_s",
+        "record_every",
+        "r",
+        "bandwidth_hz",
+        "theta_rad",
+        "time_s",
+        "q",
+        "law",
+        "switching",
+        "kind",
+    ];
     let value = prop_oneof![
         val().prop_map(|v| format!("{v:?}")),
         Just("\"x\"".to_string()),
@@ -483,7 +607,13 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
             let key = keys[k];
             let text: String = base
                 .lines()
-                .map(|l| if !keep && l.split('=').next().is_some_and(|lhs| lhs.trim() == key) { format!("{key} = {value}") } else { l.to_string() })
+                .map(|l| {
+                    if !keep && l.split('=').next().is_some_and(|lhs| lhs.trim() == key) {
+                        format!("{key} = {value}")
+                    } else {
+                        l.to_string()
+                    }
+                })
                 .collect::<Vec<_>>()
                 .join("\n");
             match flexarm::scenario_file::parse_scenario("fuzz.toml", &text) {

@@ -26,7 +26,8 @@ fn literal_law_cancels_the_slow_control() {
         let law = PaperLaw::new(paper_surface(&d), eta, &f, Switching::Saturation { width: 1.0 }).unwrap();
         let _ = g;
         let x = [0.2, 1e-3, -1e-4, 0.0, 0.02, -0.01];
-        let totals: Vec<f64> = [-3.0, -0.5, 0.0, 1.0, 4.0].iter().map(|&ts| ts + law.control(&d.fast_state(&x, ts).unwrap()).unwrap()).collect();
+        let totals: Vec<f64> =
+            [-3.0, -0.5, 0.0, 1.0, 4.0].iter().map(|&ts| ts + law.control(&d.fast_state(&x, ts).unwrap()).unwrap()).collect();
         for t in &totals {
             assert!((t - totals[0]).abs() < 1e-12 * 4.0, "payload {p}: {totals:?}");
         }

@@ -18,6 +18,7 @@ mod fe_beam;
 mod flex_model;
 mod fuzz;
 mod observer;
+mod readme;
 mod smc;
 mod sp_decompose;
 mod two_link;

@@ -101,11 +101,7 @@ fn relearning_follows_a_slow_payload_ramp() {
     // steps, and the sliding window follows the rest.
     assert!(on.integral_s < 0.25 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
     assert!(!c.relearning.detections.is_empty() && c.relearning.detections.len() <= 2, "{:?}", c.relearning.detections);
-    crate::common::assert_readme_says(&format!(
-        "(∫ error {:.1} against {:.1} %·s;",
-        100.0 * on.integral_s,
-        100.0 * off.integral_s
-    ));
+    crate::common::assert_readme_says(&format!("(∫ error {:.1} against {:.1} %·s;", 100.0 * on.integral_s, 100.0 * off.integral_s));
 }
 
 #[test]
@@ -187,9 +183,15 @@ fn learning_from_noisy_or_quantised_theta_stays_within_1_percent_of_the_noise_fr
     }
     crate::common::assert_readme_says(&format!("moves the learned gain by ≤ {:.3} %", 100.0 * worst[0]));
     crate::common::assert_readme_says(&format!("a 4096-count encoder by ≤ {:.2} %", 100.0 * worst[1]));
-    // The filter is what makes it: raw samples at 0.3 kg with the same noise are 2.2 % off.
+    // The filter is what makes it: raw samples at 0.3 kg with the same noise leave a data misfit
+    // of 3.3e-2 (measured), above composite's bound, and are refused; without the bound their
+    // gain is 2.2 % off (measured), which the bound exists to keep from being returned.
     let sc = Scenario { measurement_noise_rad: 1e-4, ..Scenario::paper(0.3) };
-    let raw = learn(&sc, &LearningOptions { filter: None, ..LearningOptions::default() }).unwrap().k_learned;
+    let raw = learn(&sc, &LearningOptions { filter: None, ..LearningOptions::default() });
+    assert!(matches!(raw, Err(CompositeError::Adp(adp::AdpError::DataMismatch { .. }))), "{raw:?}");
+    let mut unbounded = LearningOptions { filter: None, ..LearningOptions::default() };
+    unbounded.radp.max_relative_residual = f64::INFINITY;
+    let raw = learn(&sc, &unbounded).unwrap().k_learned;
     let clean = learn(&Scenario::paper(0.3), &LearningOptions::default()).unwrap().k_learned;
     assert!(composite::relative_gain_error(raw, clean).unwrap() > 0.01);
 }

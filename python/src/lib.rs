@@ -163,7 +163,7 @@ fn radp<'py>(
     let xs: Vec<f64> = x.rows().into_iter().flat_map(|r| r.to_vec()).collect();
     let us: Vec<f64> = u.rows().into_iter().flat_map(|r| r.to_vec()).collect();
     let (q, r, k0) = (mat(&q), mat(&r), mat(&k0));
-    let options = adp::radp::RadpOptions { stop: adp::KleinmanOptions { tolerance, max_iterations }, rank_tolerance };
+    let options = adp::radp::RadpOptions { stop: adp::KleinmanOptions { tolerance, max_iterations }, rank_tolerance, ..Default::default() };
     let res = py
         .detach(|| {
             let data = adp::radp::RadpData::from_samples(n, m, &t, &xs, &us, &boundaries)?;

@@ -135,6 +135,17 @@ pub enum AdpError {
         /// max Re λ(A − BK_k).
         max_real: f64,
     },
+    /// The converged RADP iteration leaves a least-squares residual above the bound of
+    /// [`crate::radp::RadpOptions::max_relative_residual`]: the data do not fit a linear model.
+    #[error(
+        "the data do not fit ẋ = Ax + Bu with the recorded input: relative least-squares residual {relative_residual:e} above {bound:e} (vibration, a disturbance, friction, noise or too little excitation?)"
+    )]
+    DataMismatch {
+        /// ‖Θ_k y − Ξ_k‖/‖Ξ_k‖ of the converged iteration.
+        relative_residual: f64,
+        /// The bound.
+        bound: f64,
+    },
     /// A result whose residual is above the bound it is checked against.
     #[error("{what}: normalised residual {residual:e} above the bound {bound:e}")]
     ResidualTooLarge {
@@ -158,8 +169,8 @@ pub enum AdpError {
         /// Tolerance asked for.
         tolerance: f64,
     },
-    /// An option is out of range.
-    #[error("invalid option `{name}` = {value}: expected {expected}")]
+    /// An option, a parameter or a datum is out of range.
+    #[error("invalid parameter `{name}` = {value}: expected {expected}")]
     InvalidParameter {
         /// Option name.
         name: &'static str,

@@ -214,7 +214,11 @@ impl ChainController {
             setpoint: setpoint.to_vec(),
             exploration: match exploration {
                 Some(e) if e.channels() != n => {
-                    return Err(CompositeError::InvalidParameter { name: "exploration channels", value: e.channels() as f64, expected: "one channel per link" });
+                    return Err(CompositeError::InvalidParameter {
+                        name: "exploration channels",
+                        value: e.channels() as f64,
+                        expected: "one channel per link",
+                    });
                 }
                 Some(e) => Some(SinesTracker::new(e)?),
                 None => None,

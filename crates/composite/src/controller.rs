@@ -144,7 +144,11 @@ impl CompositeController {
         let xf = DVector::zeros(2 * dec.n_modes());
         let exploration = match exploration {
             Some(e) if e.channels() != 1 => {
-                return Err(CompositeError::InvalidParameter { name: "exploration channels", value: e.channels() as f64, expected: "1 (one actuator)" });
+                return Err(CompositeError::InvalidParameter {
+                    name: "exploration channels",
+                    value: e.channels() as f64,
+                    expected: "1 (one actuator)",
+                });
             }
             Some(e) => Some(SinesTracker::new(e)?),
             None => None,
@@ -240,7 +244,11 @@ impl CompositeController {
             ts += self.ebuf[0];
         }
         if !ts.is_finite() {
-            return Err(CompositeError::InvalidParameter { name: "slow torque", value: ts, expected: "a finite result (the state overflows the law)" });
+            return Err(CompositeError::InvalidParameter {
+                name: "slow torque",
+                value: ts,
+                expected: "a finite result (the state overflows the law)",
+            });
         }
         if matches!(self.fast, FastImpl::None) {
             self.last = Split { slow: ts, fast: 0.0, s: 0.0 };
@@ -264,7 +272,11 @@ impl CompositeController {
         // A finite state can still overflow the laws' products (|x| ~ 1e300): an error, never
         // an infinite or NaN torque.
         if let Some(v) = [ts, tf, s].into_iter().find(|v| !v.is_finite()) {
-            return Err(CompositeError::InvalidParameter { name: "torque", value: v, expected: "a finite result (the state overflows the laws)" });
+            return Err(CompositeError::InvalidParameter {
+                name: "torque",
+                value: v,
+                expected: "a finite result (the state overflows the laws)",
+            });
         }
         self.last = Split { slow: ts, fast: tf, s };
         Ok(self.last)

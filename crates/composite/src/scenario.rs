@@ -214,6 +214,14 @@ pub struct LearningOptions {
 /// ≤ 0.6 %).
 pub const DEFAULT_DATA_FILTER: DataFilter = DataFilter { cutoff_rad_s: 10.0, order: 2 };
 
+/// The bound on RADP's relative least-squares residual for data of the flexible arm
+/// ([`adp::radp::RadpOptions::max_relative_residual`]): the slow model's error on the arm is
+/// O(ε) (measured 3.5e-3 on the default arm at 0.1 kg, 1.08e-2 at 0.5 kg, whose gains are
+/// within 1.2 % of the LQR gain); learning from the 1 rad step without fast law, where the
+/// vibration contaminates the data and the "learned" gain is 262 % off, leaves 2.3e-2, and an
+/// exploration of 1e-10 N m (θ's rounding at 1 rad) 6.3e-2. 1.5e-2 lies between.
+pub const MAX_DATA_RESIDUAL: f64 = 1.5e-2;
+
 impl Default for LearningOptions {
     fn default() -> Self {
         Self {
@@ -228,7 +236,11 @@ impl Default for LearningOptions {
             // lifts the smallest scaled pivot of [I_xx, I_xu] to ~3e-6 (measured), which passes a
             // numerical rank test yet carries no slow information (the learned K is then
             // negative). The default exploration gives ~0.25. See DESIGN.md §9 item 4.
-            radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
+            radp: RadpOptions {
+                stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 },
+                rank_tolerance: 1e-3,
+                max_relative_residual: crate::scenario::MAX_DATA_RESIDUAL,
+            },
             initial_error_rad: 0.0,
             filter: Some(DEFAULT_DATA_FILTER),
         }

@@ -372,6 +372,10 @@ pub struct LearningSpec {
     pub initial_error_rad: f64,
     /// Relative rank tolerance of the rank test on [I_xx, I_xu].
     pub rank_tolerance: f64,
+    /// Largest accepted relative least-squares residual of the converged RADP iteration (the
+    /// data's misfit to ẋ = Ax + Bu; default 1.5e-2, see [`crate::scenario::MAX_DATA_RESIDUAL`];
+    /// `inf` switches the check off).
+    pub max_relative_residual: f64,
     /// Stop when ‖P_k − P_{k−1}‖ is below this.
     pub tolerance: f64,
     /// Iteration cap (reaching it is an error).
@@ -391,6 +395,7 @@ impl Default for LearningSpec {
             interval_s: d.interval_s,
             initial_error_rad: d.initial_error_rad,
             rank_tolerance: d.radp.rank_tolerance,
+            max_relative_residual: d.radp.max_relative_residual,
             tolerance: d.radp.stop.tolerance,
             max_iterations: d.radp.stop.max_iterations,
             exploration: ExplorationSpec::LEARNING,
@@ -704,6 +709,7 @@ impl ScenarioSpec {
             l.rank_tolerance > 0.0 && l.rank_tolerance < 1.0,
             "a relative tolerance in (0, 1)",
         )?;
+        check("learning.max_relative_residual", l.max_relative_residual, l.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
         positive("learning.tolerance", l.tolerance)?;
         if l.max_iterations == 0 {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
@@ -850,6 +856,7 @@ impl ScenarioSpec {
             radp: RadpOptions {
                 stop: KleinmanOptions { tolerance: l.tolerance, max_iterations: l.max_iterations },
                 rank_tolerance: l.rank_tolerance,
+                max_relative_residual: l.max_relative_residual,
             },
             initial_error_rad: l.initial_error_rad,
             filter: l.filter.filter(),

@@ -363,7 +363,13 @@ impl Default for RelearnOptions {
             resolve_every_rows: 20,
             q: [1.0, 0.1],
             r: 1.0,
-            radp: RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 }, rank_tolerance: 1e-3 },
+            // No residual bound: a window's fit is judged by the re-learning's own acceptance rules
+            // (confirmation, outliers), and transients after a change raise its residual.
+            radp: RadpOptions {
+                stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 },
+                rank_tolerance: 1e-3,
+                max_relative_residual: f64::INFINITY,
+            },
             max_relative_change: 0.5,
             guard_after_setpoint_s: 3.0,
             detection: ChangeDetection::default(),

@@ -10,7 +10,11 @@ const AUTHORITY_TOL: f64 = 1e-10;
 /// A computed value that overflowed (a finite state whose products are not) is an error, never
 /// an infinite or NaN control.
 fn finite_result(name: &'static str, v: f64) -> Result<f64, SmcError> {
-    if v.is_finite() { Ok(v) } else { Err(SmcError::InvalidParameter { name, value: v, expected: "a finite result (the state overflows the law)" }) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(SmcError::InvalidParameter { name, value: v, expected: "a finite result (the state overflows the law)" })
+    }
 }
 
 fn finite_positive(name: &'static str, v: f64) -> Result<f64, SmcError> {

@@ -183,4 +183,3 @@ pub fn tikhonov_sweep(base: &ArmConfig, scales: &[f64], options: &TikhonovOption
         (slope(&out.theta_errors)?, slope(&out.q_errors)?, slope(&out.q_relative_errors)?);
     Ok(out)
 }
-

@@ -86,7 +86,11 @@ impl SumOfSines {
             Err(AdpError::Shape { name, expected_rows, expected_cols, found_rows, found_cols })
         };
         if self.frequencies_rad_s.is_empty() {
-            return shape("exploration frequencies_rad_s (channels)", 1, 0, 0, 0);
+            return Err(AdpError::InvalidParameter {
+                name: "exploration channels",
+                value: 0.0,
+                expected: "at least one channel (a row of frequencies)",
+            });
         }
         if self.phases_rad.len() != self.frequencies_rad_s.len() {
             return shape("exploration phases_rad (channels)", self.frequencies_rad_s.len(), 0, self.phases_rad.len(), 0);
@@ -130,7 +134,13 @@ fn check_out(out: &[f64], channels: usize) -> Result<(), AdpError> {
     if out.len() == channels {
         Ok(())
     } else {
-        Err(AdpError::Shape { name: "out (one entry per exploration channel)", expected_rows: channels, expected_cols: 1, found_rows: out.len(), found_cols: 1 })
+        Err(AdpError::Shape {
+            name: "out (one entry per exploration channel)",
+            expected_rows: channels,
+            expected_cols: 1,
+            found_rows: out.len(),
+            found_cols: 1,
+        })
     }
 }
 

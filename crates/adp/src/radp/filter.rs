@@ -165,8 +165,10 @@ impl FilterState {
         if h != self.coef.0 {
             let wh = self.filter.cutoff_rad_s * h;
             let a = (-wh).exp();
-            // c = (1 − e^(−wh))/wh, by exp_m1 so that small wh keeps its digits.
-            let c = -(-wh).exp_m1() / wh;
+            // c = (1 − e^(−wh))/wh, by exp_m1 so that small wh keeps its digits; below 1e-12 its
+            // series 1 − wh/2 (exact to ε, and defined where wh underflows to 0). Each stage is
+            // then a convex combination (a, c − a, 1 − c ≥ 0, summing to 1): finite in, finite out.
+            let c = if wh > 1e-12 { -(-wh).exp_m1() / wh } else { 1.0 - 0.5 * wh };
             self.coef = (h, a, c);
         }
         let (_, a, c) = self.coef;

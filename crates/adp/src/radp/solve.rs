@@ -18,11 +18,22 @@ pub struct RadpOptions {
     /// Relative tolerance of the rank test of [I_xx, I_xu]: after scaling every column to unit
     /// norm, a pivot |R_ii| ≤ `rank_tolerance`·|R_00| of the column-pivoted QR counts as zero.
     pub rank_tolerance: f64,
+    /// Largest accepted relative residual ‖Θ_k y − Ξ_k‖/‖Ξ_k‖ of the converged iteration: above
+    /// it the data do not fit ẋ = Ax + Bu with the recorded input closely enough for the gain to
+    /// be trusted ([`AdpError::DataMismatch`]). Default ∞ (no bound): exact data of a linear
+    /// plant sit at round-off, data of a real plant at its model error, which only the caller
+    /// knows (`composite` bounds the flexible arm's at 1.5e-2).
+    #[serde(default = "no_bound")]
+    pub max_relative_residual: f64,
+}
+
+fn no_bound() -> f64 {
+    f64::INFINITY
 }
 
 impl Default for RadpOptions {
     fn default() -> Self {
-        Self { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 50 }, rank_tolerance: 1e-10 }
+        Self { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 50 }, rank_tolerance: 1e-10, max_relative_residual: f64::INFINITY }
     }
 }
 
@@ -44,6 +55,9 @@ pub struct RadpResult {
     pub scaled_condition: f64,
     /// ‖Θ_k y − Ξ_k‖_2 of each iteration.
     pub residuals: Vec<f64>,
+    /// ‖Θ_k y − Ξ_k‖_2 / ‖Ξ_k‖_2 of each iteration: how well the data fit ẋ = Ax + Bu with the
+    /// recorded input (round-off level for exact data of a linear plant).
+    pub relative_residuals: Vec<f64>,
     /// Number of data rows l.
     pub n_rows: usize,
 }
@@ -72,6 +86,13 @@ pub fn radp(
     options: &RadpOptions,
 ) -> Result<RadpResult, AdpError> {
     options.stop.validate()?;
+    if !(options.max_relative_residual > 0.0) {
+        return Err(AdpError::InvalidParameter {
+            name: "max_relative_residual",
+            value: options.max_relative_residual,
+            expected: "a bound > 0 (∞: none)",
+        });
+    }
     if !(options.rank_tolerance > 0.0 && options.rank_tolerance < 1.0) {
         return Err(AdpError::InvalidParameter { name: "rank_tolerance", value: options.rank_tolerance, expected: "a value in (0, 1)" });
     }
@@ -138,6 +159,7 @@ pub fn radp(
     let mut work = LstsqWork::new(kr_rows, unknowns);
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
+    let mut relative_residuals = vec![];
     for _ in 0..options.stop.max_iterations {
         let k = iterates.K();
         // kr = K_kᵀR (n × m, column-major).
@@ -181,8 +203,10 @@ pub fn radp(
                 *v = rdot(i, &ck);
             }
         }
+        let rhs_norm = small::dot(&rhs, &rhs).sqrt();
         let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs, &mut work)?;
         residuals.push(residual);
+        relative_residuals.push(if rhs_norm > 0.0 { residual / rhs_norm } else { residual });
         let mut p = Mat::<f64>::zeros(n, n);
         for a in 0..n {
             for b in a..n {
@@ -238,6 +262,10 @@ pub fn radp(
         if let Some(c) = change {
             iterates.changes.push(c);
             if c <= options.stop.tolerance {
+                let fit = relative_residuals.last().copied().unwrap_or(0.0);
+                if !(fit <= options.max_relative_residual) {
+                    return Err(AdpError::DataMismatch { relative_residual: fit, bound: options.max_relative_residual });
+                }
                 let (condition, scaled_condition) = conditions(&theta, kr_rows, unknowns, &work)?;
                 return Ok(RadpResult {
                     iterates,
@@ -247,6 +275,7 @@ pub fn radp(
                     condition,
                     scaled_condition,
                     residuals,
+                    relative_residuals,
                     n_rows: l,
                 });
             }
