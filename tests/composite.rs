@@ -5,6 +5,19 @@ use adp::AdpError;
 use composite::{CompositeError, ControllerKind, FastLaw, LearningOptions, Scenario, SlowLaw, learn, lqr_gain, run};
 use smc::Switching;
 
+/// The metrics of the run of `controller` at `payload` in the committed docs/figures/summary.json.
+fn summary_run(payload: f64, controller: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/figures/summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["payload_kg"].as_f64() == Some(payload) && r["controller"] == controller)
+        .unwrap_or_else(|| panic!("no run of {controller} at {payload} kg in summary.json"))["metrics"]
+        .clone()
+}
+
 fn learned(payload: f64) -> composite::LearnResult {
     learn(&Scenario::paper(payload), &LearningOptions::default()).unwrap()
 }
@@ -58,6 +71,18 @@ fn composite_tracks_and_damps_for_every_payload() {
         settling.push(m.settling_time_s);
         overshoot.push(m.overshoot_percent);
         decay.push(m.vibration_decay_time_s);
+        // docs/figures/summary.json is current: its run of this payload has these metrics (the
+        // same arithmetic in the release build of xtask; 1e-12 relative leaves room for nothing
+        // but a different libm).
+        let committed = summary_run(p, "RADP + SMC (corrected)");
+        let computed = serde_json::to_value(m).unwrap();
+        for (key, v) in committed.as_object().unwrap() {
+            let (a, b) = (v.as_f64().unwrap_or(f64::NAN), computed[key].as_f64().unwrap_or(f64::NAN));
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1e-300) || (a.is_nan() && b.is_nan()),
+                "docs/figures/summary.json run at {p} kg: {key} = {a} committed, {b} computed; regenerate with `cargo xtask figures --out docs/figures --no-data`"
+            );
+        }
     }
     crate::common::assert_readme_says(&format!(
         "2 % settling {} s, overshoot {} %, the vibration below 1 % of its peak after {} s; without the fast controller it never decays within the 20 s horizon.",
@@ -151,5 +176,39 @@ fn exploration_threshold_of_the_rank_test() {
     for k in [2, 4, 8, 16] {
         let r = learn_at(-1.0, FastLaw::None, 10f64.powi(-k));
         assert!(matches!(r, Err(CompositeError::Adp(InsufficientExcitation { rank: 3, required: 5, .. }))), "1e-{k}: {r:?}");
+    }
+}
+
+#[test]
+fn docs_figures_sweep_csv_is_current() {
+    // Three rows of the committed docs/figures/sweep.csv (written by `cargo xtask sweep`, 20 s
+    // horizon): the first, a noisy one and the last, recomputed and compared to their printed
+    // digits (the CSV prints shortest round-trip floats: the same arithmetic gives the same text).
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/figures/sweep.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().unwrap().clone();
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let noisy = rows.iter().position(|r| r[col("noise_rad")].parse::<f64>().unwrap() > 0.0).unwrap();
+    for i in [0, noisy, rows.len() - 1] {
+        let r = &rows[i];
+        let f = |name: &str| r[col(name)].parse::<f64>().unwrap();
+        let point = composite::SweepPoint {
+            payload_kg: f("payload_kg"),
+            ei_scale: f("ei_scale"),
+            hub_inertia_scale: f("hub_inertia_scale"),
+            noise_rad: f("noise_rad"),
+            seed: r[col("seed")].parse().unwrap(),
+        };
+        let m = composite::sweep_point(&point, 20.0).unwrap();
+        for (name, v) in
+            [("gain_error", m.gain_error), ("settling_time_s", m.settling_time_s), ("k1", m.k_learned[0]), ("k2", m.k_learned[1])]
+        {
+            assert_eq!(
+                r[col(name)].parse::<f64>().unwrap(),
+                v,
+                "docs/figures/sweep.csv row {i} ({point:?}): {name}; regenerate with `cargo xtask sweep --out docs/figures`"
+            );
+        }
     }
 }

@@ -307,6 +307,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     });
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
     files += 1;
+    // The full robustness sweep too (sweep.csv, its two heat maps as SVG and PNG and
+    // sweep_summary.json), so that one command regenerates docs/figures.
+    if !quick {
+        full_sweep(out)?;
+        files += 6;
+    }
     Ok(files)
 }
 
