@@ -42,25 +42,26 @@ fn every_shipped_scenario_runs_and_tracks() {
         spec.simulation.record_every = 200;
         let r = run_scenario(&spec).unwrap_or_else(|e| panic!("{name}: {e}"));
         let m = r.metrics;
-        // Every shipped arm tracks: measured settling 2.5-9.7 s, overshoot 3.2-4.2 % on the full
-        // horizons; 12 s covers the slowest (heavy payload, 9.7 s) and the bound of 10 % leaves
-        // room for the coarser records only.
+        // Every shipped arm tracks: measured settling 2.52-9.72 s, overshoot 3.19-4.18 % (at these
+        // records); 10.5 s is 8 % above the slowest (heavy payload, 9.72 s), 4.6 % is 10 % above
+        // the largest overshoot.
         if spec.has_schedule() {
-            // Each step of the schedule settles before the next (measured 8.7-9.2 s after each
-            // step of grasp_release, 3.4-4.2 % overshoot).
+            // Each step of the schedule settles before the next (measured 8.88-9.04 s after each
+            // step of grasp_release, 3.96-4.18 % overshoot).
             assert_eq!(r.steps.len(), spec.setpoint.len(), "{name}");
             for st in &r.steps {
-                assert!(st.settling_time_s.is_finite() && st.settling_time_s < 12.0 && st.overshoot_percent < 10.0, "{name}: {st:?}");
+                assert!(st.settling_time_s.is_finite() && st.settling_time_s < 10.5 && st.overshoot_percent < 4.6, "{name}: {st:?}");
             }
         } else {
-            assert!(m.settling_time_s.is_finite() && m.settling_time_s < 12.0, "{name}: settling {}", m.settling_time_s);
-            assert!(m.overshoot_percent < 10.0, "{name}: overshoot {}", m.overshoot_percent);
+            assert!(m.settling_time_s.is_finite() && m.settling_time_s < 10.5, "{name}: settling {}", m.settling_time_s);
+            assert!(m.overshoot_percent < 4.6, "{name}: overshoot {}", m.overshoot_percent);
         }
-        // Learned gains: measured errors 3.4e-4 … 5.5e-3 on the default arm, 3.2e-2 on the ruler
-        // (its first mode at 1 Hz lies closer to the exploration band); 5 % separates a right
-        // gain from a wrong one (K_0 = [3, 5] is 130 % away).
+        // Learned gains: measured errors 3.4e-4 … 5.5e-3 on the default arm (the heavy payload the
+        // largest), 3.24e-2 on the ruler (its first mode at 1 Hz lies closer to the exploration
+        // band); bounds 1.5× those.
         let err = r.gain_error.unwrap();
-        assert!(err < 0.05, "{name}: gain error {err}");
+        let bound = if name == "steel_ruler.toml" { 0.05 } else { 8.5e-3 };
+        assert!(err < bound, "{name}: gain error {err}");
         let t = &r.trajectory;
         for series in [&t.theta, &t.theta_d, &t.tip, &t.torque, &t.torque_slow, &t.torque_fast, &t.sliding, &t.payload_kg] {
             assert_eq!(series.len(), t.times.len(), "{name}");

@@ -677,12 +677,11 @@ fn json_examples(cases: u32) -> Vec<(&'static str, u64, u64)> {
             let code = o.status.code();
             prop_assert!(code == Some(0) || code == Some(1), "{name}: exit {code:?}: {}", String::from_utf8_lossy(&o.stderr));
             if code == Some(0) {
-                // serde_json writes a non-finite f64 as null: an Ok output has none (the error
-                // against X_ref is null only when X_ref is absent).
+                // serde_json writes a non-finite f64 as null: an Ok output has none.
                 let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
                 let mut nulls = vec![];
                 find_nulls(&out, "", &mut nulls);
-                prop_assert!(nulls.iter().all(|p| p == "/relative_error_vs_X_ref" && key == Some(8)), "{name}: null at {nulls:?}");
+                prop_assert!(nulls.is_empty(), "{name}: null at {nulls:?}");
             }
             Ok(code == Some(0))
         });

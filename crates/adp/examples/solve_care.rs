@@ -17,7 +17,20 @@ fn main() {
         let start = std::time::Instant::now();
         let sol = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).map_err(|e| e.to_string())?;
         let seconds = start.elapsed().as_secs_f64();
-        let err = matrix(case, "X_ref").ok().map(|x| (&sol.X - &x).norm_l2() / x.norm_l2());
+        // X_ref is optional; when given it must be n × n.
+        let err = match case.get("X_ref") {
+            None => None,
+            Some(_) => {
+                let x = matrix(case, "X_ref")?;
+                if (x.nrows(), x.ncols()) != (sol.X.nrows(), sol.X.ncols()) {
+                    return Err(format!("`X_ref` is {} × {}, expected {n} × {n}", x.nrows(), x.ncols(), n = sol.X.nrows()));
+                }
+                if !(x.norm_l2() > 0.0) {
+                    return Err("`X_ref` is zero: no relative error".into());
+                }
+                Some((&sol.X - &x).norm_l2() / x.norm_l2())
+            }
+        };
         Ok(json!({
             "name": case["name"],
             "X": to_rows(&sol.X),

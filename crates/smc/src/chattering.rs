@@ -28,13 +28,24 @@ pub fn measure(u: &[f64], dt_s: f64, cutoff_hz: f64) -> Result<Chattering, SmcEr
     if let Some(v) = u.iter().find(|v| !v.is_finite()) {
         return Err(SmcError::InvalidParameter { name: "u", value: *v, expected: "finite samples" });
     }
-    let total_variation = u.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
     let peak = u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // Signals near the top of the f64 range are scaled by 1/peak first (the share is
+    // scale-invariant; below 1e150 the scale is 1, exactly the unscaled arithmetic), so that
+    // neither the differences nor the spectrum's squares overflow.
+    let scale = if peak > 1e150 { 1.0 / peak } else { 1.0 };
+    let total_variation = u.windows(2).map(|w| (w[1] * scale - w[0] * scale).abs()).sum::<f64>() / scale;
+    if !total_variation.is_finite() {
+        return Err(SmcError::InvalidParameter {
+            name: "u (total variation)",
+            value: total_variation,
+            expected: "a signal whose total variation is below f64::MAX",
+        });
+    }
     // Zero-padded to a power of two; the real-input FFT of `realfft` (measured 1.1 ms against
     // 27-48 ms for the hand-written radix-2 it replaced, at the 262 144 points of a 20 s run).
     let n = u.len().next_power_of_two();
-    let mean = u.iter().sum::<f64>() / u.len() as f64;
-    let mut input: Vec<f64> = u.iter().map(|v| v - mean).chain(std::iter::repeat(0.0)).take(n).collect();
+    let mean = u.iter().map(|v| v * scale).sum::<f64>() / u.len() as f64;
+    let mut input: Vec<f64> = u.iter().map(|v| v * scale - mean).chain(std::iter::repeat(0.0)).take(n).collect();
     let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(n);
     let mut spectrum = fft.make_output_vec();
     fft.process(&mut input, &mut spectrum).map_err(|_| SmcError::Shape { name: "u", expected: n, found: input.len() })?;
