@@ -93,10 +93,15 @@ fn adp_benches(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
             bch.iter(|| care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap())
         });
+        // Without the forward-error estimate (the work SLICOT's sb02md does, which reports none).
+        let bare = CareOptions { estimate_forward_error: false, ..CareOptions::default() };
+        g.bench_with_input(BenchmarkId::new("no_error_estimate", n), &n, |bch, _| {
+            bch.iter(|| care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &bare).unwrap())
+        });
         if n <= 50 {
             // The price of the twofold-precision refinement when forced on (by default it runs
             // only near the imaginary axis, which these problems are not).
-            let always = CareOptions { twofold_below: f64::INFINITY };
+            let always = CareOptions { twofold_below: f64::INFINITY, ..CareOptions::default() };
             g.bench_with_input(BenchmarkId::new("twofold_always", n), &n, |bch, _| {
                 bch.iter(|| care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &always).unwrap())
             });

@@ -51,7 +51,7 @@ fn twofold_refinement_reaches_the_references_to_working_precision() {
     // whatever the conditioning: the references are multiprecision, so each case must agree to a
     // few ε. 8ε leaves a factor 14 over the largest error measured (1.3e-16, pycontrol).
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
-    let always = CareOptions { twofold_below: f64::INFINITY };
+    let always = CareOptions { twofold_below: f64::INFINITY, ..CareOptions::default() };
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         let case = load(&format!("care/{name}"));
@@ -65,11 +65,19 @@ fn twofold_refinement_reaches_the_references_to_working_precision() {
     let case = load("care/carex_2_4.json");
     let (a, b, q, r) = (mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"]));
     for bad in [-1.0, f64::NAN] {
-        let e = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: bad });
+        let e = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: bad, ..CareOptions::default() });
         assert!(matches!(e, Err(AdpError::InvalidParameter { name: "twofold_below", .. })), "{bad}: {e:?}");
     }
-    let off = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: 0.0 }).unwrap();
+    let off =
+        care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: 0.0, ..CareOptions::default() }).unwrap();
     assert_eq!(off.twofold_steps, 0);
+    // The forward-error estimate is a measurement only: without it X is the same to the bit and
+    // no bound is claimed.
+    let on = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap();
+    let bare =
+        care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { estimate_forward_error: false, ..CareOptions::default() })
+            .unwrap();
+    assert!(bare.X == on.X && bare.forward_error == f64::INFINITY && on.forward_error.is_finite());
 }
 
 #[test]
@@ -509,7 +517,14 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
             // Without the twofold refinement the error is ε‖L⁻¹‖‖L‖-sized, and the estimate
             // (then SLICOT's bound) still bounds it.
             if c == 1e-3 && delta <= 1e-6 {
-                let off = care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: 0.0 }).ok();
+                let off = care_with(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    r.as_ref(),
+                    &CareOptions { twofold_below: 0.0, ..CareOptions::default() },
+                )
+                .ok();
                 // (A stagnated sign iteration is refined whatever the option: skip those.)
                 if let Some(off) = off.filter(|o| o.twofold_steps == 0) {
                     let e_off = rel(&off.X, &x_ref);

@@ -186,7 +186,13 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
                 let b = mat(br, bc, v.get(16..).unwrap_or(&[]));
                 let q = sym(mat(qn, qn, v.get(24..).unwrap_or(&[])));
                 let r = spd(mat(rn, rn, v.get(40..).unwrap_or(&[])));
-                match care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &CareOptions { twofold_below: tw }) {
+                match care_with(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    r.as_ref(),
+                    &CareOptions { twofold_below: tw, ..CareOptions::default() },
+                ) {
                     Ok(s) => {
                         prop_assert!(finite(&s.X) && finite(&s.K) && s.forward_error.is_finite() && s.closed_loop_max_real < 0.0);
                         Ok(true)

@@ -32,11 +32,16 @@ pub struct CareOptions {
     /// and the seeded random problems of the benches lie at 0.03-0.2. Those cases therefore pay
     /// nothing.
     pub twofold_below: f64,
+    /// Estimate the forward error of X ([`CareSolution::forward_error`]). Default true. The
+    /// estimate costs three to five Lyapunov solves with A_cl (measured: care at n = 2 / 50 / 200
+    /// takes 6.4 µs / 3.7 ms / 90 ms with it, 2.9-4.0 µs / 2.2-2.5 ms / 56-69 ms without); false
+    /// skips it and reports +∞ (no bound claimed).
+    pub estimate_forward_error: bool,
 }
 
 impl Default for CareOptions {
     fn default() -> Self {
-        Self { twofold_below: 1e-4 }
+        Self { twofold_below: 1e-4, estimate_forward_error: true }
     }
 }
 
@@ -66,7 +71,8 @@ pub struct CareSolution {
     /// of the vectorised matrices), the residual's rounding bounded as in SLICOT's sb02qd. After
     /// twofold refinement, where the residual is summed in twice the working precision and is
     /// that of the stored X, the estimate is sharper: ‖L⁻¹(Res(X))‖₁/‖X‖₁ (the next Newton
-    /// correction, the error to first order) + ε for the rounding of X itself.
+    /// correction, the error to first order) + ε for the rounding of X itself. +∞ when
+    /// [`CareOptions::estimate_forward_error`] is false.
     pub forward_error: f64,
     /// Iterations of the Hamiltonian sign function.
     pub sign_iterations: usize,
@@ -289,7 +295,9 @@ fn solve(
         return Err(AdpError::ResidualTooLarge { what: "CARE solution", residual: normalised_residual, bound });
     }
     let acl = A - g.as_ref() * &x;
-    let forward_error = if twofold_steps > 0 {
+    let forward_error = if !opts.estimate_forward_error {
+        f64::INFINITY
+    } else if twofold_steps > 0 {
         // The twofold residual is that of the stored X to about ε|Res|: the next correction
         // E = −L⁻¹(Res) is then the error to first order (the Lyapunov solve is accurate to
         // ε‖L⁻¹‖‖L‖ relative, below 1 wherever the refinement converged), plus X's own rounding.
