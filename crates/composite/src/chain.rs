@@ -179,6 +179,7 @@ pub struct ChainController {
     /// [τ^s, τ^f, S, w^f] (4n numbers) of every sample, when recording: one flat buffer, so
     /// that recording allocates nothing per sample.
     log: Option<Vec<f64>>,
+    failure: Option<CompositeError>,
 }
 
 impl ChainController {
@@ -212,17 +213,7 @@ impl ChainController {
             fast: fast_impl,
             fast_law: fast,
             setpoint: setpoint.to_vec(),
-            exploration: match exploration {
-                Some(e) if e.channels() != n => {
-                    return Err(CompositeError::InvalidParameter {
-                        name: "exploration channels",
-                        value: e.channels() as f64,
-                        expected: "one channel per link",
-                    });
-                }
-                Some(e) => Some(SinesTracker::new(e)?),
-                None => None,
-            },
+            exploration: crate::controller::exploration_tracker(exploration, n, "one channel per link")?,
             xs: vec![0.0; 2 * n],
             xf: vec![0.0; 2 * nm],
             e: vec![0.0; n],
@@ -231,6 +222,7 @@ impl ChainController {
                 .map(|i| (model.link_offset(i) - n, model.link_model(i).map_or(vec![], |m| m.integrals().phi_tip.clone())))
                 .collect(),
             log: None,
+            failure: None,
         })
     }
 
@@ -308,12 +300,20 @@ impl ChainController {
 }
 
 impl Controller for ChainController {
+    /// A failure of [`ChainController::evaluate`] writes NaN into `u` (the simulator stops
+    /// there) and is kept for [`ChainController::take_failure`], which the runners return.
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
-        // The sizes were checked at construction against the model the simulator runs; a failure
-        // here is a non-finite state, which the simulator reports as divergence.
-        if self.evaluate(t, x, u).is_err() {
+        if let Err(e) = self.evaluate(t, x, u) {
             u.iter_mut().for_each(|v| *v = f64::NAN);
+            self.failure.get_or_insert(e);
         }
+    }
+}
+
+impl ChainController {
+    /// The first error met by [`Controller::control`] since the last call.
+    pub fn take_failure(&mut self) -> Option<CompositeError> {
+        self.failure.take()
     }
 }
 
@@ -472,7 +472,11 @@ pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning
     let integrand = ChainIntegrand { n, dec: dec.clone(), setpoint: setpoint.to_vec() };
     let mut x0 = vec![0.0; 2 * nc];
     x0[..n].copy_from_slice(setpoint);
-    let traj = simulate_with_integrals(model, &mut ctrl, Some(&integrand), &x0, &sim)?;
+    let traj = simulate_with_integrals(model, &mut ctrl, Some(&integrand), &x0, &sim);
+    if let Some(e) = ctrl.take_failure() {
+        return Err(e);
+    }
+    let traj = traj?;
     let mut xs = vec![0.0; traj.len() * 2 * n];
     for k in 0..traj.len() {
         dec.slow_state_into(traj.state(k), setpoint, &mut xs[k * 2 * n..(k + 1) * 2 * n])?;
@@ -609,7 +613,11 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             start_time_s: t0,
             ..Default::default()
         };
-        let seg = simulate(&model, &mut ctrl, &x, &opts)?;
+        let seg = simulate(&model, &mut ctrl, &x, &opts);
+        if let Some(e) = ctrl.take_failure() {
+            return Err(e);
+        }
+        let seg = seg?;
         let log = ctrl.take_log();
         ctrl.start_log();
         let last = seg.len() - 1;

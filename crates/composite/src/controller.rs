@@ -142,17 +142,7 @@ impl CompositeController {
         }
         let fast = build_fast(&dec, fast)?;
         let xf = DVector::zeros(2 * dec.n_modes());
-        let exploration = match exploration {
-            Some(e) if e.channels() != 1 => {
-                return Err(CompositeError::InvalidParameter {
-                    name: "exploration channels",
-                    value: e.channels() as f64,
-                    expected: "1 (one actuator)",
-                });
-            }
-            Some(e) => Some(SinesTracker::new(e)?),
-            None => None,
-        };
+        let exploration = exploration_tracker(exploration, 1, "1 (one actuator)")?;
         Ok(Self { dec, slow, fast, setpoint_rad, exploration, ebuf: [0.0], xf, last: Split::default(), failure: None })
     }
 
@@ -301,6 +291,21 @@ impl Controller for CompositeController {
             u.iter_mut().for_each(|v| *v = f64::NAN);
             self.failure.get_or_insert(e);
         }
+    }
+}
+
+/// The tracker of an exploration signal for `channels` actuators (validated), or none.
+pub(crate) fn exploration_tracker(
+    exploration: Option<SumOfSines>,
+    channels: usize,
+    expected: &'static str,
+) -> Result<Option<SinesTracker>, CompositeError> {
+    match exploration {
+        Some(e) if e.channels() != channels => {
+            Err(CompositeError::InvalidParameter { name: "exploration channels", value: e.channels() as f64, expected })
+        }
+        Some(e) => Ok(Some(SinesTracker::new(e)?)),
+        None => Ok(None),
     }
 }
 
