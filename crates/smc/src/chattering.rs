@@ -103,4 +103,51 @@ mod tests {
         let m = measure(&u, dt, 12.0).unwrap();
         assert!((m.high_frequency_share - high / total).abs() < 1e-12, "{} vs {}", m.high_frequency_share, high / total);
     }
+
+    #[test]
+    fn variation_peak_and_constant_signals_are_exact() {
+        // Σ|Δu| of [0, 1, −2, 3] is 1 + 3 + 5 = 9, max|u| = 3; a constant signal has no
+        // fluctuation power at all (share 0, not 0/0).
+        let m = measure(&[0.0, 1.0, -2.0, 3.0], 1e-3, 1.0).unwrap();
+        assert_eq!((m.total_variation, m.peak), (9.0, 3.0));
+        let c = measure(&[2.5; 64], 1e-3, 1.0).unwrap();
+        assert_eq!((c.total_variation, c.peak, c.high_frequency_share), (0.0, 2.5, 0.0));
+    }
+
+    #[test]
+    fn the_cutoff_is_strict_the_mean_is_removed_and_the_scale_does_not_matter() {
+        // A sine exactly on bin 20 (9.765625 Hz at 1 kHz, 2048 samples): a cutoff at its own
+        // frequency leaves it below (power above the cutoff only), one a hair lower counts it.
+        let f = 20.0 / 2.048;
+        let u: Vec<f64> = (0..2048).map(|k| (2.0 * std::f64::consts::PI * f * k as f64 * 1e-3).sin()).collect();
+        assert!(measure(&u, 1e-3, f).unwrap().high_frequency_share < 1e-20);
+        assert!(measure(&u, 1e-3, f * (1.0 - 1e-9)).unwrap().high_frequency_share > 1.0 - 1e-12);
+        // An offset changes nothing but the peak: the mean is removed before the spectrum.
+        let shifted: Vec<f64> = u.iter().map(|v| v + 7.0).collect();
+        let (a, b) = (measure(&u, 1e-3, 5.0).unwrap(), measure(&shifted, 1e-3, 5.0).unwrap());
+        assert!((a.high_frequency_share - b.high_frequency_share).abs() < 1e-12 && (a.total_variation - b.total_variation).abs() < 1e-9);
+        // Near the top of the f64 range the signal is scaled first: the share is the same, the
+        // variation and the peak scale exactly.
+        let two_tone: Vec<f64> = (0..512).map(|k| (0.05 * k as f64).sin() + 0.3 * (2.5 * k as f64).sin()).collect();
+        let big: Vec<f64> = two_tone.iter().map(|v| v * 1e300).collect();
+        let (s, l) = (measure(&two_tone, 1e-3, 100.0).unwrap(), measure(&big, 1e-3, 100.0).unwrap());
+        assert!(s.high_frequency_share > 0.05 && (s.high_frequency_share - l.high_frequency_share).abs() < 1e-12);
+        assert!((l.total_variation / 1e300 / s.total_variation - 1.0).abs() < 1e-12 && (l.peak / 1e300 / s.peak - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bad_inputs_are_typed_errors() {
+        assert!(matches!(measure(&[1.0], 1e-3, 1.0), Err(SmcError::Shape { name: "u", expected: 2, found: 1 })));
+        for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(measure(&[1.0, 2.0], dt, 1.0), Err(SmcError::InvalidParameter { name: "dt_s", .. })), "{dt}");
+        }
+        for fc in [-1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(measure(&[1.0, 2.0], 1e-3, fc), Err(SmcError::InvalidParameter { name: "cutoff_hz", .. })), "{fc}");
+        }
+        // A zero cutoff is allowed: every fluctuation is above it.
+        assert!((measure(&[1.0, 2.0, 1.0, 2.0], 1e-3, 0.0).unwrap().high_frequency_share - 1.0).abs() < 1e-12);
+        assert!(matches!(measure(&[1.0, f64::NAN], 1e-3, 1.0), Err(SmcError::InvalidParameter { name: "u", .. })));
+        let r = measure(&[f64::MAX, -f64::MAX, f64::MAX], 1e-3, 1.0);
+        assert!(matches!(r, Err(SmcError::InvalidParameter { name: "u (total variation)", .. })), "{r:?}");
+    }
 }
