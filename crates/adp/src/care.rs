@@ -303,7 +303,6 @@ fn solve(
         // ε‖L⁻¹‖‖L‖ relative, below 1 wherever the refinement converged), plus X's own rounding.
         let res = twofold.residual(&col_major(x.as_ref()), n);
         let (e, _) = sign_lyap(acl.as_ref(), MatRef::from_column_major_slice(&res, n, n))?;
-        let one_norm = |m: MatRef<'_, f64>| (0..n).map(|j| (0..n).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>();
         let xn1 = one_norm(x.as_ref());
         if xn1 == 0.0 { 0.0 } else { one_norm(e.as_ref()) / xn1 + f64::EPSILON }
     } else {
@@ -326,6 +325,11 @@ fn solve(
     })
 }
 
+/// ‖vec M‖₁ = Σ|M_ij| of a square M (column by column).
+fn one_norm(m: MatRef<'_, f64>) -> f64 {
+    (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>()
+}
+
 /// A bound on the rounding of the residual evaluated in working precision, as the 1-norm of
 /// its vectorised form: γ_(n+3) ‖vec(|Q| + |Aᵀ||X| + |X||A| + |X||G||X|)‖₁ with γ_k = kε/(1 − kε)
 /// (Higham, Accuracy and Stability, §3.5; SLICOT's sb02qd bounds it the same way).
@@ -336,7 +340,7 @@ fn residual_rounding(A: MatRef<'_, f64>, G: MatRef<'_, f64>, Q: MatRef<'_, f64>,
     let t = &qa + aa.transpose() * &xa + &xa * &aa + &xa * &ga * &xa;
     let k = (n + 3) as f64 * f64::EPSILON;
     let gamma = k / (1.0 - k);
-    gamma * (0..n).map(|j| (0..n).map(|i| t[(i, j)]).sum::<f64>()).sum::<f64>()
+    gamma * one_norm(t.as_ref())
 }
 
 /// Hager's estimate (LAPACK dlacn2, at most five steps) of ‖L⁻¹‖₁ for L(E) = A_clᵀE + EA_cl on
@@ -345,7 +349,6 @@ fn residual_rounding(A: MatRef<'_, f64>, G: MatRef<'_, f64>, Q: MatRef<'_, f64>,
 /// L*(Z) = A_cl Z + Z A_clᵀ = Ξ; a solve that fails (A_cl numerically not Hurwitz) is an error.
 fn forward_error(acl: MatRef<'_, f64>, res: &[f64], rounding: f64, X: MatRef<'_, f64>) -> Result<f64, AdpError> {
     let n = acl.nrows();
-    let one_norm = |m: MatRef<'_, f64>| (0..n).map(|j| (0..n).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>();
     let xn = one_norm(X);
     let rn = res.iter().map(|v| v.abs()).sum::<f64>() + rounding;
     if xn == 0.0 || rn == 0.0 {
@@ -397,13 +400,11 @@ impl ResidualWork {
     /// ‖AᵀX + XA − XGX + Q‖_F for column-major n × n buffers and symmetric X, using XA = (AᵀX)ᵀ
     /// and XGX = Xᵀ(GX): three products.
     fn residual(&mut self, a: &[f64], g: &[f64], q: &[f64], x: &[f64], n: usize) -> f64 {
-        dense::square_product(&mut self.s, a, x, n, true);
-        dense::square_product(&mut self.y, g, x, n, false);
-        dense::square_product(&mut self.xgx, x, &self.y, n, true);
+        self.products(a, g, x, n);
         let mut sum = 0.0;
         for j in 0..n {
             for i in 0..n {
-                let v = self.s[i + j * n] + self.s[j + i * n] - self.xgx[i + j * n] + q[i + j * n];
+                let v = self.entry(q, n, i, j);
                 sum += v * v;
             }
         }
@@ -412,14 +413,20 @@ impl ResidualWork {
 
     /// AᵀX + XA − XGX + Q itself, column-major (the products of [`Self::residual`]).
     fn residual_matrix(&mut self, a: &[f64], g: &[f64], q: &[f64], x: &[f64], n: usize) -> Vec<f64> {
-        self.residual(a, g, q, x, n);
-        let mut r = vec![0.0; n * n];
-        for j in 0..n {
-            for i in 0..n {
-                r[i + j * n] = self.s[i + j * n] + self.s[j + i * n] - self.xgx[i + j * n] + q[i + j * n];
-            }
-        }
-        r
+        self.products(a, g, x, n);
+        (0..n * n).map(|k| self.entry(q, n, k % n, k / n)).collect()
+    }
+
+    /// AᵀX, GX and XᵀGX into the buffers.
+    fn products(&mut self, a: &[f64], g: &[f64], x: &[f64], n: usize) {
+        dense::square_product(&mut self.s, a, x, n, true);
+        dense::square_product(&mut self.y, g, x, n, false);
+        dense::square_product(&mut self.xgx, x, &self.y, n, true);
+    }
+
+    /// Entry (i, j) of the residual from the buffers of [`Self::products`].
+    fn entry(&self, q: &[f64], n: usize, i: usize, j: usize) -> f64 {
+        self.s[i + j * n] + self.s[j + i * n] - self.xgx[i + j * n] + q[i + j * n]
     }
 }
 
