@@ -63,6 +63,25 @@ fn synthetic_data(n: usize, m: usize, rows: usize) -> RadpData {
     RadpData::from_integrals(n, m, &states, &all_ints).unwrap()
 }
 
+/// (A, B, Q, R) of every case file in `tests/data/care`, by file stem, in name order.
+fn carex_cases() -> Vec<(String, [Mat<f64>; 4])> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
+    let mut paths: Vec<_> = std::fs::read_dir(&dir).expect("tests/data/care").map(|e| e.expect("entry").path()).collect();
+    paths.sort();
+    let mat = |v: &serde_json::Value| {
+        let rows: Vec<Vec<f64>> = serde_json::from_value(v.clone()).expect("a list of rows");
+        Mat::from_fn(rows.len(), rows.first().map_or(0, Vec::len), |i, j| rows[i][j])
+    };
+    paths
+        .iter()
+        .map(|p| {
+            let case: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).expect("case file")).expect("JSON");
+            let name = p.file_stem().expect("stem").to_string_lossy().into_owned();
+            (name, [mat(&case["A"]), mat(&case["B"]), mat(&case["Q"]), mat(&case["R"])])
+        })
+        .collect()
+}
+
 fn adp_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("adp/radp_solve");
     for (n, m, rows) in [(2, 1, 200), (6, 2, 100), (10, 1, 200), (20, 1, 400)] {
@@ -106,6 +125,14 @@ fn adp_benches(c: &mut Criterion) {
                 bch.iter(|| care_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), &always).unwrap())
             });
         }
+    }
+    g.finish();
+    // The CAREX cases of tests/data/care (the problems `crates/adp/tests/adp.rs` holds against
+    // their multiprecision references): tests and benches share them.
+    let mut g = c.benchmark_group("adp/care_carex");
+    g.sample_size(20);
+    for (name, [a, b, q, r]) in carex_cases() {
+        g.bench_function(&name, |bch| bch.iter(|| care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap()));
     }
     g.finish();
     let mut g = c.benchmark_group("adp/lyap");

@@ -15,14 +15,6 @@ pub fn vec_f64(v: &Value) -> Vec<f64> {
     v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
 }
 
-/// A JSON list of rows as a row-major Vec plus (rows, cols).
-pub fn mat_f64(v: &Value) -> (Vec<f64>, usize, usize) {
-    let rows = v.as_array().unwrap();
-    let r = rows.len();
-    let c = rows.first().map_or(0, |row| row.as_array().unwrap().len());
-    (rows.iter().flat_map(vec_f64).collect(), r, c)
-}
-
 /// Holds `model`'s first two clamped-mass modes against De Luca & Siciliano's printed link-2 data
 /// (`tests/data/modal_anchors.json`). Their modes have modal mass ρL instead of 1, so
 /// φ_DS = √(ρL)·φ; printed to 3 significant digits (2 decimals for the frequencies, 3 for the

@@ -1,7 +1,8 @@
-//! The one integration-test binary of flexarm. Modules mirror the crates:
+//! The one integration-test binary of flexarm. Modules mirror the crates (adp's own tests, CAREX,
+//! Kleinman, RADP vs Kleinman and Jiang & Jiang, live in `crates/adp/tests/` so that a mutant of
+//! adp is judged by rebuilding adp alone):
 //!
 //! - `flex_model`: modal data against published values, Rayleigh-Ritz bounds, energy, errors.
-//! - `adp`: CAREX, Kleinman closed forms and monotonicity, RADP vs Kleinman, Jiang & Jiang.
 //! - `sp_decompose`: Schur identity, spectra, state maps, Tikhonov slopes.
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
@@ -10,7 +11,6 @@
 //! - `cli`: scenario files and the `flexarm` binary (located errors, shards, outputs).
 #![allow(non_snake_case, missing_docs)]
 
-mod adp;
 mod cli;
 mod common;
 mod composite;

@@ -1,4 +1,6 @@
-//! # adp
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
 //!
 //! Model-based and data-driven optimal control for linear systems ẋ = Ax + Bu with cost
 //! ∫xᵀQx + uᵀRu (the paper's section 3.1, eqs. (12)-(29); DESIGN.md §5), on faer:

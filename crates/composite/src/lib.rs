@@ -1,4 +1,6 @@
-//! # composite
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
 //!
 //! The composite controller τ = τ^s + τ^f (the paper's eq. (35); DESIGN.md §7) on the
 //! full-order nonlinear arm, as a sampled-data controller (ZOH, explicit sample time):
@@ -33,7 +35,9 @@ pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw, Spli
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
-pub use scenario::{DEFAULT_DATA_FILTER, LearnResult, LearningOptions, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run};
+pub use scenario::{
+    DEFAULT_DATA_FILTER, LearnResult, LearningOptions, MAX_DATA_RESIDUAL, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run,
+};
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
     Adaptation, ChangeDetection, Comparison, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate,

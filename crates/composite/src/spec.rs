@@ -373,7 +373,7 @@ pub struct LearningSpec {
     /// Relative rank tolerance of the rank test on [I_xx, I_xu].
     pub rank_tolerance: f64,
     /// Largest accepted relative least-squares residual of the converged RADP iteration (the
-    /// data's misfit to ẋ = Ax + Bu; default 1.5e-2, see [`crate::scenario::MAX_DATA_RESIDUAL`];
+    /// data's misfit to ẋ = Ax + Bu; default 1.5e-2, see [`crate::MAX_DATA_RESIDUAL`];
     /// `inf` switches the check off).
     pub max_relative_residual: f64,
     /// Stop when ‖P_k − P_{k−1}‖ is below this.

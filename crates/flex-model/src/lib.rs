@@ -1,4 +1,6 @@
-//! # flex-model
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
 //!
 //! The one-link flexible manipulator of the paper (Electronics 2022, 11(6), 956, model (1)) by
 //! Lagrange's equations and clamped-mass assumed modes, with a tip payload of mass m_p and rotary

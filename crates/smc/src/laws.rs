@@ -285,3 +285,183 @@ impl SuperTwisting {
         &self.surface
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Hand-computed values on ẋ = [[0, 1], [−2, −3]]x + [0, 2]u with s = [2, 1]x (GB = 2, so a
+    //! law that multiplies by GB instead of dividing differs by 4×; AᵀG = [−2, −1]). At
+    //! x = [1, 2]: s = 4, GAx = −4. Every expected value is exact in binary or a library value
+    //! (tanh); the tolerance 1e-15 is a few units of rounding of these O(1) sums.
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    const TOL: f64 = 1e-15;
+
+    fn surface() -> SlidingSurface {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -2.0, -3.0]);
+        SlidingSurface::new(DVector::from_vec(vec![2.0, 1.0]), a, DVector::from_vec(vec![0.0, 2.0])).unwrap()
+    }
+
+    fn x(a: f64, b: f64) -> DVector<f64> {
+        DVector::from_vec(vec![a, b])
+    }
+
+    #[test]
+    fn switching_functions_by_value() {
+        assert_eq!(Switching::Sign.apply(3.0), 1.0);
+        assert_eq!(Switching::Sign.apply(-1e-300), -1.0);
+        assert_eq!(Switching::Sign.apply(0.0), 0.0);
+        assert_eq!(Switching::Sign.apply(-0.0), 0.0);
+        let sat = Switching::Saturation { width: 2.0 };
+        assert_eq!(sat.apply(1.0), 0.5);
+        assert_eq!(sat.apply(5.0), 1.0);
+        assert_eq!(sat.apply(-5.0), -1.0);
+        assert_eq!(Switching::Tanh { width: 4.0 }.apply(2.0), 0.5f64.tanh());
+        assert!(Switching::Sign.validate().is_ok());
+        assert!(sat.validate().is_ok());
+        for w in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            for sw in [Switching::Saturation { width: w }, Switching::Tanh { width: w }] {
+                assert!(matches!(sw.validate(), Err(SmcError::InvalidParameter { name: "width", .. })), "{sw:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn surface_values_and_accessors() {
+        let s = surface();
+        assert_eq!(s.s(&x(1.0, 2.0)).unwrap(), 4.0);
+        assert_eq!(s.ga_x(&x(1.0, 2.0)).unwrap(), -4.0);
+        assert_eq!(s.ga_x(&x(0.0, 1.0)).unwrap(), -1.0);
+        assert_eq!(s.gb(), 2.0);
+        assert_eq!(s.G().as_slice(), &[2.0, 1.0]);
+        assert_eq!(s.A().as_slice(), &[0.0, -2.0, 1.0, -3.0]);
+        assert_eq!(s.B().as_slice(), &[0.0, 2.0]);
+        // Sliding motion: (I − B G/GB)A = [[0, 1], [0, −2]], eigenvalues 0 and −2.
+        let mut ev = sliding_motion_eigenvalues(&s);
+        ev.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert_abs_diff_eq!(ev[0].0, -2.0, epsilon = 1e-14);
+        assert_abs_diff_eq!(ev[1].0, 0.0, epsilon = 1e-14);
+        assert!(ev.iter().all(|e| e.1 == 0.0));
+    }
+
+    #[test]
+    fn surface_refuses_bad_designs_and_states() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -2.0, -3.0]);
+        let (g, b) = (DVector::from_vec(vec![2.0, 1.0]), DVector::from_vec(vec![0.0, 2.0]));
+        let shape = |r: Result<SlidingSurface, SmcError>, n: &str| matches!(r, Err(SmcError::Shape { name, .. }) if name == n);
+        assert!(shape(SlidingSurface::new(g.clone(), DMatrix::zeros(2, 3), b.clone()), "A (columns)"));
+        assert!(shape(SlidingSurface::new(DVector::zeros(3), a.clone(), b.clone()), "G"));
+        assert!(shape(SlidingSurface::new(g.clone(), a.clone(), DVector::zeros(3)), "B"));
+        let mut bad = a.clone();
+        bad[(1, 1)] = f64::NAN;
+        assert!(matches!(SlidingSurface::new(g.clone(), bad, b.clone()), Err(SmcError::InvalidParameter { .. })));
+        // GB = 0 with a zero G: 0 is not above the tolerance 0.
+        assert!(matches!(SlidingSurface::new(DVector::zeros(2), a.clone(), b.clone()), Err(SmcError::NoControlAuthority { .. })));
+        // |GB| relative to ‖G‖‖B‖: 1e-11 is refused, 1e-9 accepted (the tolerance is 1e-10).
+        let g1 = DVector::from_vec(vec![1.0, 0.0]);
+        assert!(matches!(
+            SlidingSurface::new(g1.clone(), a.clone(), DVector::from_vec(vec![1e-11, 1.0])),
+            Err(SmcError::NoControlAuthority { .. })
+        ));
+        assert!(SlidingSurface::new(g1.clone(), a.clone(), DVector::from_vec(vec![1e-9, 1.0])).is_ok());
+        assert!(SlidingSurface::new(g1, a, DVector::from_vec(vec![-1e-9, 1.0])).is_ok());
+        let s = surface();
+        assert!(matches!(s.s(&DVector::zeros(3)), Err(SmcError::Shape { name: "x (fast state)", expected: 2, found: 3 })));
+        assert!(matches!(s.ga_x(&x(f64::INFINITY, 0.0)), Err(SmcError::InvalidParameter { .. })));
+        // Finite state, overflowing products.
+        assert!(matches!(s.s(&x(1e308, 1e308)), Err(SmcError::InvalidParameter { name: "s = Gx", .. })));
+        assert!(matches!(s.ga_x(&x(1e308, 1e308)), Err(SmcError::InvalidParameter { name: "GAx", .. })));
+    }
+
+    #[test]
+    fn paper_law_by_value() {
+        let f = DVector::from_vec(vec![0.0, 3.0]); // G·F = 3, η + G·F = 3.5.
+        let law = PaperLaw::new(surface(), 0.5, &f, Switching::Sign).unwrap();
+        // u = −(GAx + 3.5 sw(s))/GB.
+        assert_abs_diff_eq!(law.control(&x(1.0, 2.0)).unwrap(), 0.25, epsilon = TOL);
+        assert_abs_diff_eq!(law.control(&x(-1.0, -2.0)).unwrap(), -0.25, epsilon = TOL);
+        let sat = PaperLaw::new(surface(), 0.5, &f, Switching::Saturation { width: 8.0 }).unwrap();
+        assert_abs_diff_eq!(sat.control(&x(1.0, 2.0)).unwrap(), (4.0 - 1.75) / 2.0, epsilon = TOL);
+        let tanh = PaperLaw::new(surface(), 0.5, &f, Switching::Tanh { width: 4.0 }).unwrap();
+        assert_abs_diff_eq!(tanh.control(&x(1.0, 2.0)).unwrap(), (4.0 - 3.5 * 1f64.tanh()) / 2.0, epsilon = TOL);
+        assert_eq!(law.surface().gb(), 2.0);
+        let (g, eta, f) = PaperLaw::paper_parameters();
+        assert_eq!((g.as_slice(), eta, f.as_slice()), (&[0.0, 0.0, 0.5, 1.0][..], 0.5, &[0.0, 0.0, 50.0, 50.0][..]));
+        for eta in [0.0, -1.0, f64::NAN] {
+            assert!(matches!(
+                PaperLaw::new(surface(), eta, &x(0.0, 3.0), Switching::Sign),
+                Err(SmcError::InvalidParameter { name: "eta", .. })
+            ));
+        }
+        assert!(matches!(PaperLaw::new(surface(), 0.5, &DVector::zeros(3), Switching::Sign), Err(SmcError::Shape { name: "F", .. })));
+        assert!(matches!(
+            PaperLaw::new(surface(), 0.5, &x(0.0, f64::INFINITY), Switching::Sign),
+            Err(SmcError::InvalidParameter { name: "F", .. })
+        ));
+        assert!(PaperLaw::new(surface(), 0.5, &f, Switching::Tanh { width: 0.0 }).is_err());
+        assert!(law.control(&DVector::zeros(1)).is_err());
+        // s and GAx finite, u = −(GAx + η)/GB not (GB = 0.5, η = f64::MAX).
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -2.0, -3.0]);
+        let weak = SlidingSurface::new(DVector::from_vec(vec![2.0, 1.0]), a, DVector::from_vec(vec![0.0, 0.5])).unwrap();
+        let big = PaperLaw::new(weak, f64::MAX, &x(0.0, 0.0), Switching::Sign).unwrap();
+        assert!(matches!(big.control(&x(1.0, 0.0)), Err(SmcError::InvalidParameter { name: "u", .. })));
+    }
+
+    #[test]
+    fn reaching_law_by_value() {
+        let law = ReachingLaw::new(surface(), 3.0, Switching::Sign).unwrap();
+        assert_eq!(law.control(&x(1.0, 2.0)).unwrap(), -1.5);
+        assert_eq!(law.control(&x(-1.0, 0.0)).unwrap(), 1.5);
+        assert_eq!(law.control(&x(1.0, -2.0)).unwrap(), 0.0); // on the surface
+        let sat = ReachingLaw::new(surface(), 3.0, Switching::Saturation { width: 8.0 }).unwrap();
+        assert_eq!(sat.control(&x(1.0, 2.0)).unwrap(), -0.75);
+        assert_eq!(sat.switching(), Switching::Saturation { width: 8.0 });
+        assert_eq!(sat.surface().gb(), 2.0);
+        assert_eq!(ReachingLaw::width_for_bandwidth(6.0, 2.0).unwrap(), 3.0);
+        assert!(matches!(ReachingLaw::width_for_bandwidth(0.0, 2.0), Err(SmcError::InvalidParameter { name: "gain", .. })));
+        assert!(matches!(ReachingLaw::width_for_bandwidth(1.0, -2.0), Err(SmcError::InvalidParameter { name: "bandwidth", .. })));
+        assert!(matches!(ReachingLaw::new(surface(), f64::NAN, Switching::Sign), Err(SmcError::InvalidParameter { name: "gain", .. })));
+        assert!(ReachingLaw::new(surface(), 1.0, Switching::Saturation { width: -1.0 }).is_err());
+        assert!(law.control(&x(f64::NAN, 0.0)).is_err());
+        // GB = 0.5: u = −k/GB overflows for k = f64::MAX.
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -2.0, -3.0]);
+        let weak = SlidingSurface::new(DVector::from_vec(vec![2.0, 1.0]), a, DVector::from_vec(vec![0.0, 0.5])).unwrap();
+        let big = ReachingLaw::new(weak, f64::MAX, Switching::Sign).unwrap();
+        assert!(matches!(big.control(&x(1.0, 0.0)), Err(SmcError::InvalidParameter { name: "u", .. })));
+    }
+
+    #[test]
+    fn super_twisting_by_value_and_levant() {
+        // L = 1, k2 = 3: k1² ≥ 4·1·4/2 = 8.
+        assert!(SuperTwisting::new(surface(), 8f64.sqrt() * (1.0 + 1e-15), 3.0, 1.0).is_ok());
+        assert!(matches!(SuperTwisting::new(surface(), 2.8, 3.0, 1.0), Err(SmcError::SuperTwistingGains { .. })));
+        assert!(matches!(SuperTwisting::new(surface(), 100.0, 1.0, 1.0), Err(SmcError::SuperTwistingGains { .. })));
+        assert!(SuperTwisting::new(surface(), 1e-3, 1e-3, 0.0).is_ok());
+        assert!(matches!(SuperTwisting::new(surface(), 0.0, 1.0, 0.0), Err(SmcError::InvalidParameter { name: "k1", .. })));
+        assert!(matches!(SuperTwisting::new(surface(), 1.0, -1.0, 0.0), Err(SmcError::InvalidParameter { name: "k2", .. })));
+        for b in [-1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(SuperTwisting::new(surface(), 1.0, 1.0, b), Err(SmcError::InvalidParameter { name: "bound", .. })));
+        }
+        let mut st = SuperTwisting::new(surface(), 3.0, 5.0, 1.0).unwrap();
+        // s = 4: u = (−3·2·1 + v)/2 with v = 0, then v = −5·0.1.
+        assert_abs_diff_eq!(st.control(&x(1.0, 2.0), 0.1).unwrap(), -3.0, epsilon = TOL);
+        assert_abs_diff_eq!(st.control(&x(1.0, 2.0), 0.1).unwrap(), (-6.0 - 0.5) / 2.0, epsilon = TOL);
+        // s = −1 (x = [−1, 1]): u = (3·1 + v)/2 with v = −1, then v rises by 0.5.
+        assert_abs_diff_eq!(st.control(&x(-1.0, 1.0), 0.1).unwrap(), (3.0 - 1.0) / 2.0, epsilon = TOL);
+        assert_abs_diff_eq!(st.control(&x(1.0, -2.0), 0.0).unwrap(), -0.25, epsilon = TOL); // s = 0, v = −0.5
+        // A rejected step leaves the integral state alone.
+        assert!(matches!(st.control(&x(1.0, 2.0), -0.1), Err(SmcError::InvalidParameter { name: "dt", .. })));
+        assert!(st.control(&x(1.0, 2.0), f64::NAN).is_err());
+        assert!(st.control(&DVector::zeros(3), 0.1).is_err());
+        assert_abs_diff_eq!(st.control(&x(1.0, -2.0), 0.0).unwrap(), -0.25, epsilon = TOL);
+        st.reset();
+        assert_eq!(st.control(&x(1.0, -2.0), 0.0).unwrap(), 0.0);
+        assert_eq!(st.surface().gb(), 2.0);
+        // An integral state that would overflow is refused.
+        let mut huge = SuperTwisting::new(surface(), 1.0, f64::MAX, 0.0).unwrap();
+        assert!(matches!(
+            huge.control(&x(1.0, 2.0), 10.0),
+            Err(SmcError::InvalidParameter { name: "v (super-twisting integral state)", .. })
+        ));
+    }
+}

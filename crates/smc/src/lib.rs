@@ -1,4 +1,6 @@
-//! # smc
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
 //!
 //! Sliding-mode control for a fast subsystem dx/dξ = A x + B u + f_d (the paper's section 3.2,
 //! eqs. (30)-(34); DESIGN.md §6). `smc` knows nothing of flexible arms.

@@ -304,4 +304,136 @@ mod tests {
         assert!(MultiReachingLaw::new(s.clone(), vec![1.0, f64::NAN], Switching::Sign).is_err());
         assert!(MultiSuperTwisting::new(s, 1.0, 0.5, 1.0).is_err());
     }
+
+    /// S = [2x₁ + ẋ₁, 2x₂ + ẋ₂] on [`plant`]: GB = [[1, 0.5], [0, 2]], (GB)⁻¹ = [[1, −0.25], [0, 0.5]].
+    fn surface() -> MultiSurface {
+        let (a, b) = plant();
+        MultiSurface::new(DMatrix::from_row_slice(2, 4, &[2.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 1.0]), a, b).unwrap()
+    }
+
+    /// At x = [1, −1, 0.5, 1]: S = [2.5, −1]. The expected values below are exact in binary or
+    /// one square root; 1e-15 is a few roundings of these O(1) sums.
+    const X: [f64; 4] = [1.0, -1.0, 0.5, 1.0];
+    const TOL: f64 = 1e-15;
+
+    #[test]
+    fn surface_values_and_accessors() {
+        let s = surface();
+        assert_eq!((s.channels(), s.n_states()), (2, 4));
+        let mut out = [0.0; 2];
+        s.s_into(&X, &mut out).unwrap();
+        assert_eq!(out, [2.5, -1.0]);
+        assert_eq!(s.G()[(1, 3)], 1.0);
+        assert_eq!(s.gb_inverse().as_slice(), &[1.0, 0.0, -0.25, 0.5]);
+        // σ(GB)² are the eigenvalues of GBᵀGB = [[1, 0.5], [0.5, 4.25]]: (5.25 ± √11.5625)/2.
+        let (hi, lo) = ((5.25 + 11.5625f64.sqrt()) / 2.0, (5.25 - 11.5625f64.sqrt()) / 2.0);
+        approx::assert_relative_eq!(s.reciprocal_condition(), (lo / hi).sqrt(), max_relative = 1e-14);
+        let ev = s.sliding_motion_eigenvalues();
+        assert_eq!(ev.len(), 2);
+        for (re, im) in &ev {
+            approx::assert_abs_diff_eq!(*re, -2.0, epsilon = 1e-12);
+            approx::assert_abs_diff_eq!(*im, 0.0, epsilon = 1e-12);
+        }
+        assert!(matches!(s.s_into(&X, &mut [0.0; 3]), Err(SmcError::Shape { name: "out", expected: 2, found: 3 })));
+        assert!(matches!(s.s_into(&X[..3], &mut out), Err(SmcError::Shape { name: "x", expected: 4, found: 3 })));
+    }
+
+    #[test]
+    fn every_bad_design_is_named() {
+        let (a, b) = plant();
+        let g = DMatrix::from_row_slice(2, 4, &[2.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 1.0]);
+        let shape = |r: Result<MultiSurface, SmcError>, n: &str| matches!(r, Err(SmcError::Shape { name, .. }) if name == n);
+        assert!(shape(MultiSurface::new(g.clone(), DMatrix::zeros(4, 3), b.clone()), "A (columns)"));
+        assert!(shape(MultiSurface::new(g.clone(), a.clone(), DMatrix::zeros(3, 2)), "B (rows)"));
+        assert!(shape(MultiSurface::new(DMatrix::zeros(0, 4), a.clone(), DMatrix::zeros(4, 0)), "B (columns)"));
+        assert!(shape(MultiSurface::new(DMatrix::zeros(2, 3), a.clone(), b.clone()), "G (columns)"));
+        let mut bad = b.clone();
+        bad[(2, 0)] = f64::INFINITY;
+        assert!(matches!(MultiSurface::new(g.clone(), a.clone(), bad), Err(SmcError::InvalidParameter { .. })));
+        // σ_min/σ_max of GB = diag(1, δ) is δ: 1e-11 is refused, 1e-9 accepted (the bound is 1e-10).
+        let gi = DMatrix::from_row_slice(2, 4, &[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        let diag = |d: f64| DMatrix::from_row_slice(4, 2, &[0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, d]);
+        assert!(matches!(MultiSurface::new(gi.clone(), a.clone(), diag(1e-11)), Err(SmcError::NoControlAuthority { .. })));
+        approx::assert_relative_eq!(
+            MultiSurface::new(gi.clone(), a.clone(), diag(1e-9)).unwrap().reciprocal_condition(),
+            1e-9,
+            max_relative = 1e-12
+        );
+        assert!(matches!(MultiSurface::new(DMatrix::zeros(2, 4), a.clone(), b.clone()), Err(SmcError::NoControlAuthority { .. })));
+        // The unit-vector law needs GB ≻ 0: GB = diag(1, −1) is invertible but not positive.
+        let s = MultiSurface::new(gi, a, diag(-1.0)).unwrap();
+        assert!(MultiReachingLaw::new(s.clone(), vec![1.0, 1.0], Switching::Sign).is_ok());
+        assert!(matches!(MultiReachingLaw::unit_vector(s, vec![1.0, 1.0], Switching::Sign), Err(SmcError::NoControlAuthority { .. })));
+        assert!(MultiReachingLaw::new(surface(), vec![1.0, 0.0], Switching::Sign).is_err());
+        assert!(MultiReachingLaw::new(surface(), vec![1.0, 1.0], Switching::Tanh { width: 0.0 }).is_err());
+        for (k1, k2, l, name) in [(0.0, 1.0, 0.0, "k1"), (1.0, f64::NAN, 0.0, "k2"), (1.0, 1.0, -1.0, "bound")] {
+            assert!(matches!(MultiSuperTwisting::new(surface(), k1, k2, l), Err(SmcError::InvalidParameter { name: n, .. }) if n == name));
+        }
+        // Levant with L = 1, k2 = 5: k1² ≥ 4·6/4 = 6.
+        assert!(matches!(MultiSuperTwisting::new(surface(), 2.4, 5.0, 1.0), Err(SmcError::SuperTwistingGains { .. })));
+        assert!(MultiSuperTwisting::new(surface(), 2.45, 5.0, 1.0).is_ok());
+    }
+
+    #[test]
+    fn reaching_laws_by_value() {
+        let law = MultiReachingLaw::new(surface(), vec![3.0, 4.0], Switching::Sign).unwrap();
+        assert_eq!((law.gain(), law.switching()), (&[3.0, 4.0][..], Switching::Sign));
+        assert_eq!(law.surface().channels(), 2);
+        assert_eq!(law.decoupling(), law.surface().gb_inverse());
+        let (mut s, mut u) = ([0.0; 2], [0.0; 2]);
+        law.control_into(&X, &mut s, &mut u).unwrap();
+        // v = −k ∘ sgn S = [−3, 4]; u = (GB)⁻¹v = [−3 − 1, 2] (GBu = v).
+        assert_eq!((s, u), ([2.5, -1.0], [-4.0, 2.0]));
+        let sat = MultiReachingLaw::new(surface(), vec![3.0, 4.0], Switching::Saturation { width: 5.0 }).unwrap();
+        sat.control_into(&X, &mut s, &mut u).unwrap();
+        assert_eq!(u, [-1.5 - 0.2, 0.4]); // v = [−1.5, 0.8]
+        let unit = MultiReachingLaw::unit_vector(surface(), vec![3.0, 4.0], Switching::Sign).unwrap();
+        assert_eq!(unit.decoupling(), &DMatrix::<f64>::identity(2, 2));
+        unit.control_into(&X, &mut s, &mut u).unwrap();
+        assert_eq!(u, [-3.0, 4.0]);
+        assert!(matches!(law.control_into(&X, &mut s, &mut [0.0; 3]), Err(SmcError::Shape { name: "u", .. })));
+    }
+
+    #[test]
+    fn sixteen_channels_and_no_more() {
+        for (m, ok) in [(16, true), (17, false)] {
+            let surface = MultiSurface::new(DMatrix::identity(m, m), DMatrix::zeros(m, m), DMatrix::identity(m, m)).unwrap();
+            let x = vec![1.0; m];
+            let (mut s, mut u) = (vec![0.0; m], vec![0.0; m]);
+            let law = MultiReachingLaw::new(surface.clone(), vec![2.0; m], Switching::Sign).unwrap();
+            assert_eq!(law.control_into(&x, &mut s, &mut u).is_ok(), ok, "{m} channels");
+            let mut st = MultiSuperTwisting::new(surface, 1.0, 1.0, 0.0).unwrap();
+            assert_eq!(st.control_into(&x, 0.1, &mut s, &mut u).is_ok(), ok, "{m} channels");
+            if ok {
+                assert_eq!(u, vec![-1.0; m]);
+            }
+        }
+    }
+
+    #[test]
+    fn super_twisting_by_value() {
+        let mut st = MultiSuperTwisting::new(surface(), 3.0, 5.0, 1.0).unwrap();
+        let (mut s, mut u) = ([0.0; 2], [0.0; 2]);
+        // w = −k1 |S|^½ sgn S + v = [−3√2.5, 3] with v = 0; then v = −k2 sgn S · dt = [−0.5, 0.5].
+        let r = 3.0 * 2.5f64.sqrt();
+        st.control_into(&X, 0.1, &mut s, &mut u).unwrap();
+        approx::assert_abs_diff_eq!(u[0], -r - 0.75, epsilon = TOL);
+        approx::assert_abs_diff_eq!(u[1], 1.5, epsilon = TOL);
+        st.control_into(&X, 0.1, &mut s, &mut u).unwrap();
+        let w = [-r - 0.5, 3.5];
+        approx::assert_abs_diff_eq!(u[0], w[0] - 0.25 * w[1], epsilon = TOL);
+        approx::assert_abs_diff_eq!(u[1], 0.5 * w[1], epsilon = TOL);
+        // A refused step leaves v alone: at S = 0 (x = 0) u = (GB)⁻¹v with v = [−1, 1].
+        assert!(matches!(st.control_into(&X, -0.1, &mut s, &mut u), Err(SmcError::InvalidParameter { name: "dt", .. })));
+        assert!(st.control_into(&X, f64::INFINITY, &mut s, &mut u).is_err());
+        assert!(matches!(st.control_into(&X, 0.1, &mut s, &mut [0.0; 1]), Err(SmcError::Shape { name: "u", .. })));
+        st.control_into(&[0.0; 4], 0.0, &mut s, &mut u).unwrap();
+        assert_eq!(u, [-1.0 - 0.25, 0.5]);
+        st.reset();
+        st.control_into(&[0.0; 4], 0.0, &mut s, &mut u).unwrap();
+        assert_eq!(u, [0.0, 0.0]);
+        let mut unit = MultiSuperTwisting::unit_vector(surface(), 3.0, 5.0, 1.0).unwrap();
+        unit.control_into(&X, 0.1, &mut s, &mut u).unwrap();
+        assert_eq!(u, [-r, 3.0]);
+    }
 }

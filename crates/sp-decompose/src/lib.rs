@@ -1,4 +1,6 @@
-//! # sp-decompose
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
 //!
 //! Singular-perturbation decomposition of the flexible arm (the paper's section 2, eqs. (2)-(9),
 //! (11), (30); DESIGN.md §4): ε = 1/min eig(D), the slow (rigid) subsystem (A^s, B^s), the

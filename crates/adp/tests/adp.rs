@@ -1,9 +1,12 @@
 //! adp against CAREX (multiprecision references), closed forms, Jiang & Jiang's published
 //! iterates, and a second method (model-based Kleinman vs data-driven RADP).
 
-use crate::common::{load, mat_f64};
+#![allow(non_snake_case, missing_docs)]
+
+mod common;
 use adp::radp::{RadpData, RadpOptions, SumOfSines, integrand_len, radp, write_integrand};
 use adp::{AdpError, CareOptions, KleinmanOptions, care, care_with, kleinman, lyap, lyap_residual, mat_from_row_major};
+use common::{load, mat_f64};
 use faer::Mat;
 use flex_model::sim::{Integrand, LinearPlant, SimOptions, simulate_with_integrals};
 use rand::rngs::SmallRng;
@@ -20,7 +23,7 @@ fn rel(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
 
 #[test]
 fn carex_cases_match_their_references() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
+    let dir = common::data_dir().join("care");
     let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     names.sort();
     assert_eq!(names.len(), 13);
@@ -50,7 +53,7 @@ fn twofold_refinement_reaches_the_references_to_working_precision() {
     // With the refinement always on, X converges to the double nearest the true solution
     // whatever the conditioning: the references are multiprecision, so each case must agree to a
     // few ε. 8ε leaves a factor 14 over the largest error measured (1.3e-16, pycontrol).
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/care");
+    let dir = common::data_dir().join("care");
     let always = CareOptions { twofold_below: f64::INFINITY, ..CareOptions::default() };
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
