@@ -563,34 +563,32 @@ pub fn viridis(t: f64) -> RGBColor {
 /// point centred on its value, the axes spanning the grid only, the value printed in each cell
 /// (3 significant digits; `err` for a failed point, grey), and a colour bar labelled `unit`.
 /// Values are shown as `scale · value` (e.g. 100 for a fraction shown in %).
-pub fn heatmap(
-    path: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    xs: &[f64],
-    ys: &[f64],
-    values: &[Vec<f64>],
-    scale: f64,
-    unit: &str,
-) -> Result<(), String> {
-    let spec = Heat { title, xlabel, ylabel, xs, ys, values, scale, unit };
-    draw_heat(SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area(), &spec)?;
+pub fn heatmap(path: &Path, spec: &Heat<'_>) -> Result<(), String> {
+    draw_heat(SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area(), spec)?;
     if data_files() {
-        draw_heat(BitMapBackend::new(&path.with_extension("png"), (WIDTH, HEIGHT)).into_drawing_area(), &spec)?;
+        draw_heat(BitMapBackend::new(&path.with_extension("png"), (WIDTH, HEIGHT)).into_drawing_area(), spec)?;
     }
     Ok(())
 }
 
-struct Heat<'a> {
-    title: &'a str,
-    xlabel: &'a str,
-    ylabel: &'a str,
-    xs: &'a [f64],
-    ys: &'a [f64],
-    values: &'a [Vec<f64>],
-    scale: f64,
-    unit: &'a str,
+/// What [`heatmap`] draws.
+pub struct Heat<'a> {
+    /// The title.
+    pub title: &'a str,
+    /// The x-axis label.
+    pub xlabel: &'a str,
+    /// The y-axis label.
+    pub ylabel: &'a str,
+    /// The x categories.
+    pub xs: &'a [f64],
+    /// The y categories.
+    pub ys: &'a [f64],
+    /// `values[i][j]` at (xs[i], ys[j]); NaN for a failed point.
+    pub values: &'a [Vec<f64>],
+    /// The factor a value is shown with.
+    pub scale: f64,
+    /// The colour bar's label.
+    pub unit: &'a str,
 }
 
 /// Category labels: each grid value with the fewest decimals (at most 6) that print it exactly.

@@ -628,27 +628,24 @@ pub fn write_sweep(out: &Path, name: &str, rows: &[SweepRow]) -> Result<(), Stri
             })
             .collect()
     };
+    let (settling, gain_error) = (cell(&|m| m.settling_time_s), cell(&|m| m.gain_error));
+    let axes = |title, values, scale, unit| plot::Heat {
+        title,
+        xlabel: "payload [kg]",
+        ylabel: "EI / nominal",
+        xs: &xs,
+        ys: &ys,
+        values,
+        scale,
+        unit,
+    };
     plot::heatmap(
         &out.join(format!("{name}_settling.svg")),
-        "2 % settling time after the step 0 → 1 rad",
-        "payload [kg]",
-        "EI / nominal",
-        &xs,
-        &ys,
-        &cell(&|m| m.settling_time_s),
-        1.0,
-        "settling time [s]",
+        &axes("2 % settling time after the step 0 → 1 rad", &settling, 1.0, "settling time [s]"),
     )?;
     plot::heatmap(
         &out.join(format!("{name}_gain_error.svg")),
-        "learned-gain error against the LQR gain of the true arm",
-        "payload [kg]",
-        "EI / nominal",
-        &xs,
-        &ys,
-        &cell(&|m| m.gain_error),
-        100.0,
-        "gain error [%]",
+        &axes("learned-gain error against the LQR gain of the true arm", &gain_error, 100.0, "gain error [%]"),
     )?;
     Ok(())
 }

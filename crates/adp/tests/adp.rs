@@ -249,9 +249,16 @@ impl Integrand for RadpIntegrand {
     }
 }
 
+/// `count` data intervals of `interval` seconds, simulated at the sample time `dt`.
+struct Sampling {
+    interval: f64,
+    count: usize,
+    dt: f64,
+}
+
 /// Simulates ẋ = Ax + Bu under u = −K_0x + e with exact integrals and returns the RADP data.
-#[allow(clippy::too_many_arguments)]
-fn collect(a: &Mat<f64>, b: &Mat<f64>, k0: &Mat<f64>, x0: &[f64], e: &SumOfSines, interval: f64, count: usize, dt: f64) -> RadpData {
+fn collect(a: &Mat<f64>, b: &Mat<f64>, k0: &Mat<f64>, x0: &[f64], e: &SumOfSines, sampling: Sampling) -> RadpData {
+    let Sampling { interval, count, dt } = sampling;
     let (n, m) = (a.nrows(), b.ncols());
     let ar: Vec<f64> = (0..n * n).map(|i| a[(i / n, i % n)]).collect();
     let br: Vec<f64> = (0..n * m).map(|i| b[(i / m, i % m)]).collect();
@@ -281,7 +288,7 @@ fn radp_on_exact_data_reproduces_kleinman() {
     // solution is the Kleinman step, so the iterates agree to the LS round-off (cond ~1e3-1e4).
     let (a, b, q, r, k0) = slow_problem(1.0 / 2.3411);
     let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
-    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, 0.05, 200, 1e-3);
+    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, Sampling { interval: 0.05, count: 200, dt: 1e-3 });
     let learned = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
     let model =
         kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-8, max_iterations: 50 })
@@ -308,7 +315,14 @@ fn jiang_book_example_2_2() {
         f("freq_max_rad_s"),
         ec["seed"].as_u64().unwrap(),
     );
-    let data = collect(&a, &b, &k0, &x0, &e, ex["interval_s"].as_f64().unwrap(), ex["n_intervals"].as_u64().unwrap() as usize, 1e-4);
+    let data = collect(
+        &a,
+        &b,
+        &k0,
+        &x0,
+        &e,
+        Sampling { interval: ex["interval_s"].as_f64().unwrap(), count: ex["n_intervals"].as_u64().unwrap() as usize, dt: 1e-4 },
+    );
     let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 10 }, ..Default::default() };
     let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts).unwrap();
     let published = &ex["published_iterates"];
@@ -363,7 +377,7 @@ fn bad_inputs_are_typed_errors() {
     assert!(matches!(capped, Err(AdpError::NotConverged { iterations: 2, .. })));
     // No exploration: u = −K_0x, the rank condition fails (DESIGN.md §9 item 4).
     let silent = SumOfSines::multisine(1, 0.0, 1.0, 1.0);
-    let data = collect(&a, &b, &k0, &[0.5, 0.1], &silent, 0.05, 200, 1e-3);
+    let data = collect(&a, &b, &k0, &[0.5, 0.1], &silent, Sampling { interval: 0.05, count: 200, dt: 1e-3 });
     match radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()) {
         // u = −K_0x makes I_xu a combination of I_xx's three columns: rank exactly 3 (a
         // rank test that fails for the wrong reason, e.g. 0 from a degenerate factorisation, fails here).
@@ -372,7 +386,7 @@ fn bad_inputs_are_typed_errors() {
     }
     // RADP cap.
     let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
-    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, 0.05, 200, 1e-3);
+    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, Sampling { interval: 0.05, count: 200, dt: 1e-3 });
     let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-14, max_iterations: 3 }, ..Default::default() };
     assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts), Err(AdpError::NotConverged { method: "RADP", .. })));
     let k_wrong = Mat::<f64>::zeros(2, 2);

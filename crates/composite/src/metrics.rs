@@ -62,18 +62,29 @@ impl Metrics {
     }
 }
 
+/// The recorded series of one run that [`compute`] reads.
+pub(crate) struct Recorded<'a> {
+    /// Recorded times [s].
+    pub times: &'a [f64],
+    /// θ at the recorded times.
+    pub theta: &'a [f64],
+    /// Tip deflection w(L) at the recorded times.
+    pub tip: &'a [f64],
+    /// Tip deflection of the fast part, w^f(L), at the recorded times.
+    pub vibration: &'a [f64],
+    /// τ at every sample (not only the recorded ones), for the chattering metrics.
+    pub torque_full_rate: &'a [f64],
+    /// The sample time of `torque_full_rate` [s].
+    pub dt: f64,
+    /// The first clamped-mass frequency [Hz]: the cut-off of the high-frequency share.
+    pub first_mode_hz: f64,
+    /// θ_d [rad].
+    pub setpoint: f64,
+}
+
 /// Computes the metrics from recorded series.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn compute(
-    times: &[f64],
-    theta: &[f64],
-    tip: &[f64],
-    vibration: &[f64],
-    torque_full_rate: &[f64],
-    dt: f64,
-    first_mode_hz: f64,
-    setpoint: f64,
-) -> Metrics {
+pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
+    let Recorded { times, theta, tip, vibration, torque_full_rate, dt, first_mode_hz, setpoint } = *r;
     // From rest at θ = 0: the step is |θ_d|. A zero step has no overshoot and settles into a
     // band of 0.02 rad (2 % of 1 rad) instead of 2 % of nothing.
     let step = setpoint.abs();

@@ -565,7 +565,16 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     }
     let theta = traj.state_series(0);
     let first_hz = model.first_hz()?;
-    let metrics = metrics::compute(&traj.times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, scenario.setpoint_rad);
+    let metrics = metrics::compute(&metrics::Recorded {
+        times: &traj.times,
+        theta: &theta,
+        tip: &tip,
+        vibration: &vib,
+        torque_full_rate: &torque_full,
+        dt: scenario.sample_time_s,
+        first_mode_hz: first_hz,
+        setpoint: scenario.setpoint_rad,
+    });
     Ok(RunResult {
         q: (0..n).map(|i| traj.state_series(1 + i)).collect(),
         torque: traj.input_series(0),

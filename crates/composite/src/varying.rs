@@ -1410,7 +1410,16 @@ pub fn run_schedule(
         });
     }
     let final_setpoint = scenario.setpoints.last().map_or(0.0, |s| s.1);
-    let metrics = metrics::compute(&times, &theta, &tip, &vib, &torque_full, scenario.sample_time_s, first_hz, final_setpoint);
+    let metrics = metrics::compute(&metrics::Recorded {
+        times: &times,
+        theta: &theta,
+        tip: &tip,
+        vibration: &vib,
+        torque_full_rate: &torque_full,
+        dt: scenario.sample_time_s,
+        first_mode_hz: first_hz,
+        setpoint: final_setpoint,
+    });
     let final_gain = gain_at(scenario.horizon_s);
     let final_gain_error = crate::scenario::gain_error(final_gain, lqr_of(scenario.horizon_s));
     Ok(VaryingResult {

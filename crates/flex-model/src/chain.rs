@@ -542,7 +542,11 @@ impl ChainModel {
             alpha += q[i];
             alpha_d += qd[i];
             // Joint i's hub: motor mass at r (carried by link i−1), rotor turning with α.
-            point_body(l.joint_mass, l.joint_inertia, &jx[..nc], &jy[..nc], &ja[..nc], bx, by, mass.as_deref_mut(), h);
+            point_body(
+                &PointBody { m: l.joint_mass, inertia: l.joint_inertia, jx: &jx[..nc], jy: &jy[..nc], ja: &ja[..nc], bx, by },
+                mass.as_deref_mut(),
+                h,
+            );
             let (s, c) = alpha.sin_cos();
             for k in 0..nc {
                 lx[k] = c * jx[k] + s * jy[k];
@@ -618,7 +622,11 @@ impl ChainModel {
             alpha_d += dot(&l.dphi_tip, dd);
         }
         let tip = self.config.tip;
-        point_body(tip.payload_kg, tip.payload_inertia_kg_m2, &jx[..nc], &jy[..nc], &ja[..nc], bx, by, mass, h);
+        point_body(
+            &PointBody { m: tip.payload_kg, inertia: tip.payload_inertia_kg_m2, jx: &jx[..nc], jy: &jy[..nc], ja: &ja[..nc], bx, by },
+            mass,
+            h,
+        );
     }
 }
 
@@ -639,9 +647,21 @@ fn tip_body(config: &ChainConfig, i: usize) -> (f64, f64) {
     (m, j)
 }
 
-/// A point mass `m` at r (Jacobian jx, jy; bias bx, by) with rotary inertia `inertia` turning with α (Jacobian ja).
-#[allow(clippy::too_many_arguments)]
-fn point_body(m: f64, inertia: f64, jx: &[f64], jy: &[f64], ja: &[f64], bx: f64, by: f64, mass: Option<&mut [f64]>, h: &mut [f64]) {
+/// A point mass `m` at r (Jacobian jx, jy; bias bx, by) with rotary inertia `inertia` turning
+/// with α (Jacobian ja).
+struct PointBody<'a> {
+    m: f64,
+    inertia: f64,
+    jx: &'a [f64],
+    jy: &'a [f64],
+    ja: &'a [f64],
+    bx: f64,
+    by: f64,
+}
+
+/// Adds a point body's terms to the bias forces `h` and, when given, to the mass matrix.
+fn point_body(body: &PointBody<'_>, mass: Option<&mut [f64]>, h: &mut [f64]) {
+    let PointBody { m, inertia, jx, jy, ja, bx, by } = *body;
     let nc = jx.len();
     if m != 0.0 {
         for k in 0..nc {

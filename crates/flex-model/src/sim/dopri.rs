@@ -28,6 +28,13 @@ pub struct DopriStats {
     pub rejected: usize,
 }
 
+/// The error tolerances of one adaptive step: |e_i| ≤ atol + rtol·max(|x_i|, |y_i|) in RMS.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Tolerance {
+    pub(super) rtol: f64,
+    pub(super) atol: f64,
+}
+
 pub(super) struct Dopri {
     k: [Vec<f64>; 7],
     tmp: Vec<f64>,
@@ -50,7 +57,8 @@ impl Dopri {
 
     /// One explicit DP5 step of size `h` from `x`; writes the 5th-order solution to `y5` and
     /// returns the scaled RMS error estimate.
-    pub(super) fn step<P: Plant + ?Sized>(&mut self, p: &P, t: f64, h: f64, x: &[f64], u: &[f64], rtol: f64, atol: f64) -> f64 {
+    pub(super) fn step<P: Plant + ?Sized>(&mut self, p: &P, t: f64, h: f64, x: &[f64], u: &[f64], tol: Tolerance) -> f64 {
+        let Tolerance { rtol, atol } = tol;
         let n = x.len();
         for s in 0..7 {
             for i in 0..n {
@@ -80,14 +88,12 @@ impl Dopri {
     }
 
     /// Integrates `x` over [t, t + dt] adaptively.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn advance<P: Plant + ?Sized>(
         &mut self,
         p: &P,
         t: f64,
         dt: f64,
-        rtol: f64,
-        atol: f64,
+        tol: Tolerance,
         x: &mut [f64],
         u: &[f64],
     ) -> Result<(), ModelError> {
@@ -98,7 +104,7 @@ impl Dopri {
             let remaining = t_end - tc;
             let last = self.h >= remaining;
             let h = if last { remaining } else { self.h };
-            let err = self.step(p, tc, h, x, u, rtol, atol);
+            let err = self.step(p, tc, h, x, u, tol);
             let factor = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
             if err <= 1.0 {
                 x.copy_from_slice(&self.y5);

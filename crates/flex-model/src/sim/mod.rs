@@ -383,7 +383,7 @@ impl Advance for dopri::Dopri {
         u: &[f64],
     ) -> Result<(), ModelError> {
         match options.integrator {
-            Integrator::DormandPrince { rtol, atol } => self.advance(p, t, dt, rtol, atol, z, u),
+            Integrator::DormandPrince { rtol, atol } => self.advance(p, t, dt, dopri::Tolerance { rtol, atol }, z, u),
             Integrator::Rk4 { .. } => unreachable!("the Dormand-Prince stepper is only built for DormandPrince"),
         }
     }

@@ -32,7 +32,7 @@ fn dopri_step_is_fifth_order() {
     let p = oscillator();
     let mut dp = dopri::Dopri::new(2, 0.1);
     let local = |dp: &mut dopri::Dopri, h: f64| {
-        dp.step(&p, 0.0, h, &[1.0, 0.0], &[0.0], 1.0, 1.0);
+        dp.step(&p, 0.0, h, &[1.0, 0.0], &[0.0], super::dopri::Tolerance { rtol: 1.0, atol: 1.0 });
         (dp_y(dp)[0] - h.cos()).abs().max((dp_y(dp)[1] + h.sin()).abs())
     };
     let e: Vec<f64> = [0.1, 0.05, 0.025].iter().map(|&h| local(&mut dp, h)).collect();
