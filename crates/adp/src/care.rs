@@ -2,9 +2,9 @@
 
 use crate::AdpError;
 use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
-use crate::dense::{self, col_major, symmetrize_in_place};
+use crate::kernels::twofold::Acc;
+use crate::kernels::{self, col_major, symmetrize_in_place};
 use crate::lyap::sign_lyap;
-use crate::twofold::Acc;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
@@ -192,8 +192,8 @@ fn solve(
         rc[j] -= 1.0;
     }
     let mut x = vec![0.0; n * n];
-    let (rmax, rmin) = if n2 <= dense::MAX_SMALL {
-        dense::pivoted_lstsq(&mut lhs, &mut rhs, &mut x, n2, n)
+    let (rmax, rmin) = if n2 <= kernels::MAX_SMALL {
+        kernels::pivoted_lstsq_multi(&mut lhs, &mut rhs, &mut x, n2, n)
     } else {
         let qr = MatRef::from_column_major_slice(&lhs, n2, n).col_piv_qr();
         let rd = qr.thin_R();
@@ -208,7 +208,7 @@ fn solve(
     symmetrize_in_place(&mut x, n);
     let mut work = ResidualWork::new(n);
     let mut res = work.residual(&a, &gc, &qc, &x, n);
-    let (qn, an, gn) = (dense::norm(&qc), dense::norm(&a), dense::norm(&gc));
+    let (qn, an, gn) = (kernels::norm(&qc), kernels::norm(&a), kernels::norm(&gc));
     let scale = |xn: f64| qn + 2.0 * an * xn + xn * xn * gn;
     // Newton-Kleinman refinement, unless the residual is already at round-off level (n·ε of the
     // normalising scale), where a Newton step cannot improve it.
@@ -217,7 +217,7 @@ fn solve(
     let mut newton_converged = false;
     let mut last_improvement = f64::NAN;
     for _ in 0..MAX_NEWTON_STEPS {
-        if res <= round_off * scale(dense::norm(&x)) {
+        if res <= round_off * scale(kernels::norm(&x)) {
             newton_converged = true;
             break;
         }
@@ -247,7 +247,7 @@ fn solve(
             break;
         }
     }
-    if !newton_converged && !(res <= round_off * scale(dense::norm(&x))) {
+    if !newton_converged && !(res <= round_off * scale(kernels::norm(&x))) {
         return Err(AdpError::NotConverged {
             method: "CARE Newton refinement (residual ratio of the last step)",
             iterations: MAX_NEWTON_STEPS,
@@ -260,7 +260,7 @@ fn solve(
     type ClosedLoop = (Mat<f64>, Vec<(f64, f64)>, f64);
     let closed_loop = |x: &Mat<f64>| -> Result<ClosedLoop, AdpError> {
         let k = &rinv * B.transpose() * x;
-        let ev = dense::eigenvalues_of((A - B * &k).as_ref(), "closed-loop eigenvalues")?;
+        let ev = kernels::eigenvalues_of((A - B * &k).as_ref(), "closed-loop eigenvalues")?;
         let max_real = ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
         Ok((k, ev, max_real))
     };
@@ -419,9 +419,9 @@ impl ResidualWork {
 
     /// AᵀX, GX and XᵀGX into the buffers.
     fn products(&mut self, a: &[f64], g: &[f64], x: &[f64], n: usize) {
-        dense::square_product(&mut self.s, a, x, n, true);
-        dense::square_product(&mut self.y, g, x, n, false);
-        dense::square_product(&mut self.xgx, x, &self.y, n, true);
+        kernels::square_product(&mut self.s, a, x, n, true);
+        kernels::square_product(&mut self.y, g, x, n, false);
+        kernels::square_product(&mut self.xgx, x, &self.y, n, true);
     }
 
     /// Entry (i, j) of the residual from the buffers of [`Self::products`].
@@ -441,7 +441,7 @@ struct TwofoldData<'a> {
 
 impl TwofoldData<'_> {
     /// Res(X) = Q + AᵀX + XA − (XB)W(XB)ᵀ for symmetric X, each entry summed in twice the
-    /// working precision ([`twofold::Acc`]) and rounded once. XB and (XB)W are carried as
+    /// working precision ([`Acc`]) and rounded once. XB and (XB)W are carried as
     /// double-doubles; W itself is R⁻¹ rounded once (a relative ε perturbation of R).
     fn residual(&self, x: &[f64], n: usize) -> Vec<f64> {
         let m = self.m;
@@ -556,7 +556,7 @@ fn sign(mut z: Vec<f64>, n2: usize) -> Result<Sign, AdpError> {
     let (mut best, mut stalled) = (f64::INFINITY, 0);
     let tolerance = SIGN_TOLERANCE_PER_N * n2 as f64;
     for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = dense::inverse_into(&z, n2, &mut zinv, &mut work);
+        let lu = kernels::inverse_into(&z, n2, &mut zinv, &mut work);
         if !(lu.umin > lu.umax * 1e2 * f64::EPSILON) {
             return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
         }
@@ -600,7 +600,7 @@ fn sign(mut z: Vec<f64>, n2: usize) -> Result<Sign, AdpError> {
 fn pbh_stabilisable(A: MatRef<'_, f64>, B: MatRef<'_, f64>) -> Result<(), AdpError> {
     let n = A.nrows();
     let m = B.ncols();
-    let ev = dense::eigenvalues_of(A, "eigenvalues of A")?;
+    let ev = kernels::eigenvalues_of(A, "eigenvalues of A")?;
     let scale = (A.norm_l2().powi(2) + B.norm_l2().powi(2)).sqrt().max(1.0);
     for &(a, b) in ev.iter().filter(|z| z.0 >= 0.0) {
         let mut e = Mat::<f64>::zeros(2 * n, 2 * (n + m));

@@ -69,9 +69,9 @@ pub(crate) fn symmetric_definite(name: &'static str, m: MatRef<'_, f64>, strict:
 pub(crate) fn min_symmetric_eigenvalue(name: &'static str, m: MatRef<'_, f64>) -> Result<f64, AdpError> {
     let n = m.nrows();
     let sym = symmetrize(m);
-    Ok(if n <= crate::small::MAX_COLS {
+    Ok(if n <= crate::kernels::MAX_COLS {
         // Cyclic Jacobi on small matrices: faer's eigensolver set-up costs more than the work.
-        crate::small::symmetric_eigenvalues(&mut crate::dense::col_major(sym.as_ref()), n).into_iter().fold(f64::INFINITY, f64::min)
+        crate::kernels::symmetric_eigenvalues(&mut crate::kernels::col_major(sym.as_ref()), n).into_iter().fold(f64::INFINITY, f64::min)
     } else {
         let ev = sym.self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| AdpError::Decomposition { what: name })?;
         ev.iter().copied().fold(f64::INFINITY, f64::min)
@@ -89,7 +89,7 @@ pub(crate) fn symmetrize(m: MatRef<'_, f64>) -> Mat<f64> {
 
 /// Max real part of the eigenvalues of a square matrix.
 pub(crate) fn max_real_eig(m: MatRef<'_, f64>) -> Result<f64, AdpError> {
-    let ev = crate::dense::eigenvalues_of(m, "eigenvalues")?;
+    let ev = crate::kernels::eigenvalues_of(m, "eigenvalues")?;
     Ok(ev.iter().map(|z| z.0).fold(f64::NEG_INFINITY, f64::max))
 }
 

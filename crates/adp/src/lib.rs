@@ -25,13 +25,11 @@
 
 mod care;
 mod check;
-mod dense;
 mod error;
+mod kernels;
 mod kleinman;
 mod lyap;
 pub mod radp;
-mod small;
-mod twofold;
 
 pub use care::{CareOptions, CareSolution, RESIDUAL_BOUND_PER_N_EPS, care, care_with};
 pub use error::AdpError;

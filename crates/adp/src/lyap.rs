@@ -2,7 +2,7 @@
 
 use crate::AdpError;
 use crate::check::{max_real_eig, shape, square};
-use crate::dense::{self, col_major, symmetrize_in_place};
+use crate::kernels::{self, col_major, symmetrize_in_place};
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
@@ -69,13 +69,13 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
     let mut work = Vec::new();
     let mut change = f64::NAN;
     for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = dense::inverse_into(&a, n, &mut ainv, &mut work);
+        let lu = kernels::inverse_into(&a, n, &mut ainv, &mut work);
         if !lu.log_abs_det.is_finite() {
             return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });
         }
         let c = (lu.log_abs_det / n as f64).exp();
-        dense::square_product(&mut qa, &q, &ainv, n, false);
-        dense::square_product(&mut aqa, &ainv, &qa, n, true);
+        kernels::square_product(&mut qa, &q, &ainv, n, false);
+        kernels::square_product(&mut aqa, &ainv, &qa, n, true);
         // A ← (A/c + cA⁻¹)/2 and Q ← (Q/c + cA⁻ᵀQA⁻¹)/2 in place, with ‖A_new − A‖_F, ‖A_new‖_F
         // and ‖A_new + I‖_F accumulated in the same pass (no temporaries: at n ≥ 50 the
         // element-wise matrix expressions cost as much as the factorisation).

@@ -3,9 +3,9 @@
 use super::data::{RadpData, sym_index};
 use super::n_quadratic;
 use crate::AdpError;
-use crate::dense::col_major;
+use crate::kernels;
+use crate::kernels::col_major;
 use crate::kleinman::{KleinmanOptions, KleinmanResult};
-use crate::small;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
@@ -118,9 +118,9 @@ pub fn radp(
     }
     let kr_rows = l.min(cd);
     // Unblocked Householder for the narrow data matrices of small n (several times faster there),
-    // faer's blocked QR beyond (n ≥ 4 gives ≥ 24 columns).
-    let rdv: Vec<f64> = if cd <= 24 {
-        small::householder_r(&mut cols, l, cd);
+    // faer's blocked QR beyond (kernels::MAX_UNBLOCKED_QR_COLS).
+    let rdv: Vec<f64> = if cd <= kernels::MAX_UNBLOCKED_QR_COLS {
+        kernels::householder_r(&mut cols, l, cd);
         (0..kr_rows * cd).map(|k| cols[(k / kr_rows) * l + k % kr_rows]).collect()
     } else {
         col_major(Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R())
@@ -151,7 +151,7 @@ pub fn radp(
             }
         }
     }
-    let rd = (unknowns > small::MAX_COLS).then(|| Mat::from_fn(kr_rows, cd, |i, j| rdv[j * kr_rows + i]));
+    let rd = (unknowns > kernels::MAX_COLS).then(|| Mat::from_fn(kr_rows, cd, |i, j| rdv[j * kr_rows + i]));
     let mut ck = vec![0.0f64; cd];
     let mut theta = vec![0.0f64; kr_rows * unknowns];
     let mut rhs = vec![0.0f64; kr_rows];
@@ -203,7 +203,7 @@ pub fn radp(
                 *v = rdot(i, &ck);
             }
         }
-        let rhs_norm = small::dot(&rhs, &rhs).sqrt();
+        let rhs_norm = kernels::dot(&rhs, &rhs).sqrt();
         let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs, &mut work)?;
         residuals.push(residual);
         relative_residuals.push(if rhs_norm > 0.0 { residual / rhs_norm } else { residual });
@@ -292,13 +292,13 @@ pub fn radp(
 /// Rank from the pivots of a column-pivoted QR of the column-major rows × cols matrix `a`:
 /// |R_ii| > tol·|R_00|; also min|R_ii|/|R_00| (0 if rows < cols).
 fn numerical_rank(a: &[f64], rows: usize, cols: usize, tol: f64) -> (usize, f64) {
-    if cols <= small::MAX_COLS && rows >= cols {
+    if cols <= kernels::MAX_COLS && rows >= cols {
         let mut data = a.to_vec();
         let (mut perm, mut r_diag) = (vec![0; cols], vec![0.0; cols]);
         // No right-hand side: only |R_ii| is needed. A pivot column that is exactly zero stops
         // the factorisation there (every later column is zero too, the pivot being the largest),
         // leaving the remaining |R_ii| at 0: the rank found so far stands.
-        let _ = small::pivoted_qr_solve(&mut data, &mut [], &mut [], rows, cols, &mut perm, &mut r_diag);
+        let _ = kernels::pivoted_qr_solve(&mut data, &mut [], &mut [], rows, cols, &mut perm, &mut r_diag);
         let r0 = r_diag[0];
         if !(r0 > 0.0) {
             return (0, 0.0);
@@ -326,7 +326,7 @@ fn to_mat(a: &[f64], rows: usize, cols: usize) -> Mat<f64> {
 /// stay zero); writes the factors applied into `scale` (one per column).
 fn unit_columns_into(a: &mut [f64], rows: usize, scale: &mut [f64]) {
     for (col, sc) in a.chunks_exact_mut(rows.max(1)).zip(scale.iter_mut()) {
-        let nrm = small::dot(col, col).sqrt();
+        let nrm = kernels::dot(col, col).sqrt();
         *sc = if nrm > 0.0 { 1.0 / nrm } else { 1.0 };
         col.iter_mut().for_each(|v| *v *= *sc);
     }
@@ -363,9 +363,9 @@ fn scaled_lstsq(a: &[f64], rows: usize, cols: usize, b: &[f64], w: &mut LstsqWor
     w.data.copy_from_slice(a);
     w.r_ready = false;
     unit_columns_into(&mut w.data, rows, &mut w.scale);
-    let z: Vec<f64> = if cols <= small::MAX_COLS && rows >= cols {
+    let z: Vec<f64> = if cols <= kernels::MAX_COLS && rows >= cols {
         w.rhs.copy_from_slice(b);
-        let res = small::pivoted_lstsq(&mut w.data, &mut w.rhs, rows, cols).ok_or(singular(0.0))?;
+        let res = kernels::pivoted_lstsq(&mut w.data, &mut w.rhs, rows, cols).ok_or(singular(0.0))?;
         let r0 = res.r_diag()[0];
         let rmin = res.r_diag().iter().copied().fold(f64::INFINITY, f64::min);
         if !(rmin > r0 * 1e2 * f64::EPSILON) {
@@ -432,9 +432,9 @@ fn conditions(a: &[f64], rows: usize, cols: usize, w: &LstsqWork) -> Result<(f64
                 rt_unscaled[i * cols + j] = v / w.scale[w.perm[j]];
             }
         }
-        if cols <= small::MAX_COLS {
-            let scaled = ratio(&small::singular_values(&mut rt, cols, cols));
-            let unscaled = ratio(&small::singular_values(&mut rt_unscaled, cols, cols));
+        if cols <= kernels::MAX_COLS {
+            let scaled = ratio(&kernels::singular_values(&mut rt, cols, cols));
+            let unscaled = ratio(&kernels::singular_values(&mut rt_unscaled, cols, cols));
             return Ok((unscaled, scaled));
         }
         return Ok((cond(&rt_unscaled, cols)?, cond(&rt, cols)?));
@@ -451,8 +451,8 @@ mod tests {
     #[test]
     fn numerical_rank_keeps_the_rank_found_before_an_exactly_zero_pivot() {
         // Columns e1, e1 + e2, 2·e3 and two zero columns: rank 3 with the small kernel and with
-        // faer's (more columns than small::MAX_COLS, zero-padded); an all-zero matrix has rank 0.
-        for cols in [5, small::MAX_COLS + 3] {
+        // faer's (more columns than kernels::MAX_COLS, zero-padded); an all-zero matrix has rank 0.
+        for cols in [5, kernels::MAX_COLS + 3] {
             let rows = cols + 2;
             let mut a = vec![0.0; rows * cols];
             a[0] = 1.0;
@@ -487,7 +487,7 @@ mod tests {
             let (rc, rs) = (reference(&a), reference(&sa));
             // Past 16 columns both sides use faer's (normwise backward stable) SVD, one on R and
             // one on Θ, so σ_min agrees only to ~κε relative: 10κε there (measured 1e-9 at κ 2e9).
-            let tol = |k: f64| if cols <= small::MAX_COLS { 1e-12 } else { (10.0 * k * f64::EPSILON).max(1e-12) };
+            let tol = |k: f64| if cols <= kernels::MAX_COLS { 1e-12 } else { (10.0 * k * f64::EPSILON).max(1e-12) };
             assert!((cond / rc - 1.0).abs() < tol(rc), "{rows}×{cols}, grade {grade}: cond {cond} vs {rc}");
             assert!((scaled / rs - 1.0).abs() < tol(rs), "{rows}×{cols}, grade {grade}: scaled cond {scaled} vs {rs}");
         }

@@ -1,0 +1,63 @@
+//! Dense kernels for the small problems of this crate, where a general library's per-call
+//! set-up and blocking cost more than the arithmetic; faer takes over beyond the cut-offs
+//! below. One operation per file:
+//!
+//! | file | operation | used by |
+//! |---|---|---|
+//! | [`vector`] | dot, y ← y − f·x, ‖v‖₂, column-major copy, symmetrisation | all |
+//! | [`householder`] | the Householder reflector; R of a tall narrow matrix | QR, Hessenberg, RADP |
+//! | [`qr_pivoted`] | least squares by column-pivoted QR (one core, stack or many right-hand sides) | RADP, care's subspace |
+//! | [`lu`] | the inverse by LU with partial pivoting (LAPACK getf2/trti2/getri) | the sign iterations |
+//! | [`matmul`] | C = AB, C = AᵀB | lyap, care's residual |
+//! | [`jacobi`] | one-sided Jacobi singular values, cyclic Jacobi symmetric eigenvalues | RADP's rank, definiteness checks |
+//! | [`evd`] | eigenvalues: balance, Hessenberg, EISPACK's hqr | every stability check |
+//! | [`twofold`] | sums of products in twice the working precision | care's twofold refinement |
+//!
+//! Storage: column-major throughout, entry (i, j) of an r × c matrix at `a[i + j * r]`;
+//! [`vector::col_major`] converts from faer at the boundary. Each kernel's shapes are an internal
+//! invariant (checked by `assert!` under `#[track_caller]`; the public functions of the crate
+//! check the user's shapes first and return errors).
+//!
+//! ## The cut-offs, in one place
+//!
+//! Each is where the kernel here stops being faster than faer's general routine (the crossover
+//! is measured by the `adp/cutoffs` group of `cargo bench`, which times both sides at the
+//! cut-off; README.md gives the figures) or a stack-buffer size.
+
+pub(crate) mod evd;
+pub(crate) mod householder;
+pub(crate) mod jacobi;
+pub(crate) mod lu;
+pub(crate) mod matmul;
+pub(crate) mod qr_pivoted;
+pub(crate) mod twofold;
+pub(crate) mod vector;
+
+#[cfg(test)]
+mod tests;
+
+/// Largest order of the square kernels ([`lu`], [`matmul`], [`evd`]): the 2n × 2n Hamiltonian of
+/// a CARE with n ≤ 16 and its eigenvalue checks; faer beyond.
+pub(crate) const MAX_SMALL: usize = 32;
+
+/// Largest number of unknowns of the stack least squares [`qr_pivoted::pivoted_lstsq`] and of
+/// the Jacobi kernels on RADP's rank block and the definiteness checks (RADP with n ≤ 4 states
+/// and one input: 10 + 4 unknowns); faer's column-pivoted QR and SVD beyond.
+pub(crate) const MAX_COLS: usize = 16;
+
+/// Largest number of columns of [`qr_pivoted::pivoted_qr_solve`] (its stack buffers): care's
+/// subspace solve has n ≤ `MAX_SMALL` columns.
+pub(crate) const MAX_QR_COLS: usize = MAX_SMALL;
+
+/// Widest data matrix whose R factor RADP takes from the unblocked [`householder::householder_r`]
+/// (n ≤ 3 states with one input: 6 + 6 + 3 = 15 columns; n = 4 gives 24); faer's blocked QR
+/// beyond.
+pub(crate) const MAX_UNBLOCKED_QR_COLS: usize = 24;
+
+pub(crate) use evd::eigenvalues_of;
+pub(crate) use householder::householder_r;
+pub(crate) use jacobi::{singular_values, symmetric_eigenvalues};
+pub(crate) use lu::inverse_into;
+pub(crate) use matmul::square_product;
+pub(crate) use qr_pivoted::{pivoted_lstsq, pivoted_lstsq_multi, pivoted_qr_solve};
+pub(crate) use vector::{col_major, dot, norm, symmetrize_in_place};
