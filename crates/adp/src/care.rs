@@ -164,97 +164,21 @@ fn solve(
     let r = symmetrize(R);
     let rinv = r.partial_piv_lu().inverse();
     let g = symmetrize((B * &rinv * B.transpose()).as_ref());
-    // The O(n³) work runs on column-major buffers through `dense` (faer beyond its sizes).
+    // The O(n³) work runs on column-major buffers through `kernels` (faer beyond its sizes).
     let (a, gc, qc) = (col_major(A), col_major(g.as_ref()), col_major(q.as_ref()));
 
-    // Hamiltonian and its sign.
+    // The named steps: Hamiltonian, sign iteration, stable subspace, Newton refinement, then
+    // (near the imaginary axis or after a stagnated sign iteration) twofold refinement.
     let n2 = 2 * n;
-    let mut z = vec![0.0; n2 * n2];
-    for j in 0..n {
-        for i in 0..n {
-            z[i + j * n2] = a[i + j * n];
-            z[i + (j + n) * n2] = -gc[i + j * n];
-            z[i + n + j * n2] = -qc[i + j * n];
-            z[i + n + (j + n) * n2] = -a[j + i * n];
-        }
-    }
-    let Sign { w, iterations: sign_iterations, converged: sign_converged } = sign(z, n2)?;
-    // The stable invariant subspace: [W12; W22 + I]X = −[W11 + I; W21].
-    let (mut lhs, mut rhs) = (vec![0.0; n2 * n], vec![0.0; n2 * n]);
-    for j in 0..n {
-        let (lc, rc) = (&mut lhs[j * n2..(j + 1) * n2], &mut rhs[j * n2..(j + 1) * n2]);
-        let (w1, w2) = (&w[j * n2..(j + 1) * n2], &w[(j + n) * n2..(j + n + 1) * n2]);
-        for i in 0..n2 {
-            lc[i] = w2[i];
-            rc[i] = -w1[i];
-        }
-        lc[j + n] += 1.0;
-        rc[j] -= 1.0;
-    }
-    let mut x = vec![0.0; n * n];
-    let (rmax, rmin) = if n2 <= kernels::MAX_SMALL {
-        kernels::pivoted_lstsq_multi(&mut lhs, &mut rhs, &mut x, n2, n)
-    } else {
-        let qr = MatRef::from_column_major_slice(&lhs, n2, n).col_piv_qr();
-        let rd = qr.thin_R();
-        let d = (0..n).fold((0.0f64, f64::INFINITY), |(a, b), i| (a.max(rd[(i, i)].abs()), b.min(rd[(i, i)].abs())));
-        x = col_major(qr.solve_lstsq(MatRef::from_column_major_slice(&rhs, n2, n)).as_ref());
-        d
-    };
-    let subspace_condition = if rmin == 0.0 { f64::INFINITY } else { rmax / rmin };
-    if !(subspace_condition < 1.0 / (1e2 * f64::EPSILON)) {
-        return Err(AdpError::Singular { what: "the stable invariant subspace basis [W12; W22 + I]", rcond: 1.0 / subspace_condition });
-    }
-    symmetrize_in_place(&mut x, n);
+    let Sign { w, iterations: sign_iterations, converged: sign_converged } = sign(hamiltonian(&a, &gc, &qc, n), n2)?;
+    let (x, subspace_condition) = stable_subspace(&w, n)?;
     let mut work = ResidualWork::new(n);
-    let mut res = work.residual(&a, &gc, &qc, &x, n);
+    let res = work.residual(&a, &gc, &qc, &x, n);
     let (qn, an, gn) = (kernels::norm(&qc), kernels::norm(&a), kernels::norm(&gc));
     let scale = |xn: f64| qn + 2.0 * an * xn + xn * xn * gn;
-    // Newton-Kleinman refinement, unless the residual is already at round-off level (n·ε of the
-    // normalising scale), where a Newton step cannot improve it.
     let round_off = n as f64 * f64::EPSILON;
-    let mut newton_steps = 0;
-    let mut newton_converged = false;
-    let mut last_improvement = f64::NAN;
-    for _ in 0..MAX_NEWTON_STEPS {
-        if res <= round_off * scale(kernels::norm(&x)) {
-            newton_converged = true;
-            break;
-        }
-        let xm = MatRef::from_column_major_slice(&x, n, n);
-        let k = &rinv * B.transpose() * xm;
-        let acl = A - B * &k;
-        let qk = &q + k.transpose() * &r * &k;
-        // The sign-function Lyapunov solve fails (rather than returning a wrong P) when A − BK is
-        // not Hurwitz: the refinement stops there, and the checks below decide on X.
-        let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else {
-            newton_converged = true;
-            break;
-        };
-        let mut xn = col_major(p.as_ref());
-        symmetrize_in_place(&mut xn, n);
-        let rn = work.residual(&a, &gc, &qc, &xn, n);
-        // A step that does not halve the residual has reached the attainable accuracy of the
-        // working precision (Newton converges quadratically until then): stop there.
-        newton_converged = !(rn < 0.5 * res);
-        if rn < res {
-            last_improvement = rn / res;
-            x = xn;
-            res = rn;
-            newton_steps += 1;
-        }
-        if newton_converged {
-            break;
-        }
-    }
-    if !newton_converged && !(res <= round_off * scale(kernels::norm(&x))) {
-        return Err(AdpError::NotConverged {
-            method: "CARE Newton refinement (residual ratio of the last step)",
-            iterations: MAX_NEWTON_STEPS,
-            residual: last_improvement,
-            tolerance: 0.5,
-        });
-    }
+    let newton = NewtonData { A, B, q: &q, r: &r, rinv: &rinv, a: &a, gc: &gc, qc: &qc, round_off, scale: &scale };
+    let (newton_steps, (x, mut res)) = newton_refine(&newton, &mut work, x, res)?;
     let mut x = Mat::from_fn(n, n, |i, j| x[i + j * n]);
     // K = R⁻¹BᵀX, the eigenvalues of A − BK and their max real part.
     type ClosedLoop = (Mat<f64>, Vec<(f64, f64)>, f64);
@@ -323,6 +247,119 @@ fn solve(
         newton_steps,
         twofold_steps,
     })
+}
+
+/// H = [[A, −G], [−Q, −Aᵀ]] (column-major 2n × 2n) of the column-major A, G = BR⁻¹Bᵀ, Q.
+fn hamiltonian(a: &[f64], gc: &[f64], qc: &[f64], n: usize) -> Vec<f64> {
+    let n2 = 2 * n;
+    let mut z = vec![0.0; n2 * n2];
+    for j in 0..n {
+        for i in 0..n {
+            z[i + j * n2] = a[i + j * n];
+            z[i + (j + n) * n2] = -gc[i + j * n];
+            z[i + n + j * n2] = -qc[i + j * n];
+            z[i + n + (j + n) * n2] = -a[j + i * n];
+        }
+    }
+    z
+}
+
+/// X from the stable invariant subspace of the sign W = sign(H): [W12; W22 + I]X = −[W11 + I; W21]
+/// by column-pivoted QR, symmetrised, with the condition of the basis (refused beyond 1/(100ε)).
+fn stable_subspace(w: &[f64], n: usize) -> Result<(Vec<f64>, f64), AdpError> {
+    let n2 = 2 * n;
+    let (mut lhs, mut rhs) = (vec![0.0; n2 * n], vec![0.0; n2 * n]);
+    for j in 0..n {
+        let (lc, rc) = (&mut lhs[j * n2..(j + 1) * n2], &mut rhs[j * n2..(j + 1) * n2]);
+        let (w1, w2) = (&w[j * n2..(j + 1) * n2], &w[(j + n) * n2..(j + n + 1) * n2]);
+        for i in 0..n2 {
+            lc[i] = w2[i];
+            rc[i] = -w1[i];
+        }
+        lc[j + n] += 1.0;
+        rc[j] -= 1.0;
+    }
+    let mut x = vec![0.0; n * n];
+    let (rmax, rmin) = if n2 <= kernels::MAX_SMALL {
+        kernels::pivoted_lstsq_multi(&mut lhs, &mut rhs, &mut x, n2, n)
+    } else {
+        let qr = MatRef::from_column_major_slice(&lhs, n2, n).col_piv_qr();
+        let rd = qr.thin_R();
+        let d = (0..n).fold((0.0f64, f64::INFINITY), |(a, b), i| (a.max(rd[(i, i)].abs()), b.min(rd[(i, i)].abs())));
+        x = col_major(qr.solve_lstsq(MatRef::from_column_major_slice(&rhs, n2, n)).as_ref());
+        d
+    };
+    let subspace_condition = if rmin == 0.0 { f64::INFINITY } else { rmax / rmin };
+    if !(subspace_condition < 1.0 / (1e2 * f64::EPSILON)) {
+        return Err(AdpError::Singular { what: "the stable invariant subspace basis [W12; W22 + I]", rcond: 1.0 / subspace_condition });
+    }
+    symmetrize_in_place(&mut x, n);
+    Ok((x, subspace_condition))
+}
+
+/// What the Newton-Kleinman refinement reads: the problem (faer and column-major forms) and the
+/// residual's round-off level and normalising scale.
+struct NewtonData<'a> {
+    A: MatRef<'a, f64>,
+    B: MatRef<'a, f64>,
+    q: &'a Mat<f64>,
+    r: &'a Mat<f64>,
+    rinv: &'a Mat<f64>,
+    a: &'a [f64],
+    gc: &'a [f64],
+    qc: &'a [f64],
+    round_off: f64,
+    scale: &'a dyn Fn(f64) -> f64,
+}
+
+/// Newton-Kleinman refinement of the column-major X with residual `res`, unless the residual is
+/// already at round-off level (n·ε of the normalising scale), where a Newton step cannot
+/// improve it. Returns the steps taken and the refined (X, residual).
+fn newton_refine(d: &NewtonData<'_>, work: &mut ResidualWork, mut x: Vec<f64>, mut res: f64) -> Result<(usize, (Vec<f64>, f64)), AdpError> {
+    let n = d.A.nrows();
+    let mut newton_steps = 0;
+    let mut newton_converged = false;
+    let mut last_improvement = f64::NAN;
+    for _ in 0..MAX_NEWTON_STEPS {
+        if res <= d.round_off * (d.scale)(kernels::norm(&x)) {
+            newton_converged = true;
+            break;
+        }
+        let xm = MatRef::from_column_major_slice(&x, n, n);
+        let k = d.rinv * d.B.transpose() * xm;
+        let acl = d.A - d.B * &k;
+        let qk = d.q + k.transpose() * d.r * &k;
+        // The sign-function Lyapunov solve fails (rather than returning a wrong P) when A − BK is
+        // not Hurwitz: the refinement stops there, and the checks after it decide on X.
+        let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else {
+            newton_converged = true;
+            break;
+        };
+        let mut xn = col_major(p.as_ref());
+        symmetrize_in_place(&mut xn, n);
+        let rn = work.residual(d.a, d.gc, d.qc, &xn, n);
+        // A step that does not halve the residual has reached the attainable accuracy of the
+        // working precision (Newton converges quadratically until then): stop there.
+        newton_converged = !(rn < 0.5 * res);
+        if rn < res {
+            last_improvement = rn / res;
+            x = xn;
+            res = rn;
+            newton_steps += 1;
+        }
+        if newton_converged {
+            break;
+        }
+    }
+    if !newton_converged && !(res <= d.round_off * (d.scale)(kernels::norm(&x))) {
+        return Err(AdpError::NotConverged {
+            method: "CARE Newton refinement (residual ratio of the last step)",
+            iterations: MAX_NEWTON_STEPS,
+            residual: last_improvement,
+            tolerance: 0.5,
+        });
+    }
+    Ok((newton_steps, (x, res)))
 }
 
 /// ‖vec M‖₁ = Σ|M_ij| of a square M (column by column).

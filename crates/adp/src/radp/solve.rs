@@ -85,17 +85,7 @@ pub fn radp(
     K0: MatRef<'_, f64>,
     options: &RadpOptions,
 ) -> Result<RadpResult, AdpError> {
-    options.stop.validate()?;
-    if !(options.max_relative_residual > 0.0) {
-        return Err(AdpError::InvalidParameter {
-            name: "max_relative_residual",
-            value: options.max_relative_residual,
-            expected: "a bound > 0 (∞: none)",
-        });
-    }
-    if !(options.rank_tolerance > 0.0 && options.rank_tolerance < 1.0) {
-        return Err(AdpError::InvalidParameter { name: "rank_tolerance", value: options.rank_tolerance, expected: "a value in (0, 1)" });
-    }
+    options.validate()?;
     let (n, m) = (data.n, data.m);
     crate::check::weights_and_gain(Q, R, K0, n, m)?;
     let s = n_quadratic(n);
@@ -106,26 +96,8 @@ pub fn radp(
     // One QR of the data D = [δ_xx, Ī_xx, I_xu]; iterate on its R factor (kr_rows × cd,
     // column-major in `rdv`).
     let cd = 2 * s + nm;
-    let mut cols: Vec<f64> = Vec::with_capacity(l * cd);
-    for c in 0..s {
-        cols.extend(data.delta_xx.col(c).iter());
-    }
-    for c in 0..s {
-        cols.extend(data.i_xx.col(c).iter());
-    }
-    for c in 0..nm {
-        cols.extend(data.i_xu.col(c).iter());
-    }
     let kr_rows = l.min(cd);
-    // Unblocked Householder for the narrow data matrices of small n (several times faster there),
-    // faer's blocked QR beyond (kernels::MAX_UNBLOCKED_QR_COLS).
-    let rdv: Vec<f64> = if cd <= kernels::MAX_UNBLOCKED_QR_COLS {
-        kernels::householder_r(&mut cols, l, cd);
-        (0..kr_rows * cd).map(|k| cols[(k / kr_rows) * l + k % kr_rows]).collect()
-    } else {
-        col_major(Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R())
-    };
-    drop(cols);
+    let rdv = data_r_factor(data, s, nm);
 
     // Rank condition (23) on the unit-column-scaled [Ī_xx, I_xu]. Since D = Q_D R_D with
     // orthonormal Q_D, these columns of D and of R_D have the same Gram matrix, hence the same
@@ -137,59 +109,22 @@ pub fn radp(
         return Err(AdpError::InsufficientExcitation { rank, required: unknowns, tolerance: options.rank_tolerance });
     }
 
-    // T (cd × unknowns) and c_k (cd), column-major plain vectors: Θ_k = D T, Ξ_k = D c_k.
-    let mut t = vec![0.0f64; cd * unknowns];
-    let ti = |row: usize, col: usize| col * cd + row;
-    for c in 0..s {
-        t[ti(c, c)] = 1.0;
-    }
-    // The I_xu block of T is −2(I_n ⊗ R), independent of k.
-    for j in 0..n {
-        for r in 0..m {
-            for c in 0..m {
-                t[ti(2 * s + j * m + r, s + c + j * m)] = -2.0 * R[(r, c)];
-            }
-        }
-    }
+    let mut system = StepSystem::new(n, m, R);
     let rd = (unknowns > kernels::MAX_COLS).then(|| Mat::from_fn(kr_rows, cd, |i, j| rdv[j * kr_rows + i]));
-    let mut ck = vec![0.0f64; cd];
     let mut theta = vec![0.0f64; kr_rows * unknowns];
     let mut rhs = vec![0.0f64; kr_rows];
-    let mut kr = vec![0.0f64; n * m];
     let mut work = LstsqWork::new(kr_rows, unknowns);
     let mut iterates = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     let mut residuals = vec![];
     let mut relative_residuals = vec![];
     for _ in 0..options.stop.max_iterations {
-        let k = iterates.K();
-        // kr = K_kᵀR (n × m, column-major).
-        for c in 0..m {
-            for j in 0..n {
-                kr[c * n + j] = (0..m).map(|r| k[(r, j)] * R[(r, c)]).sum();
-            }
-        }
-        for u in 0..nm {
-            t[ti(s, s + u)..ti(2 * s, s + u)].iter_mut().for_each(|v| *v = 0.0);
-        }
-        for j in 0..n {
-            for r in 0..n {
-                for cc in 0..m {
-                    t[ti(s + sym_index(n, j, r), s + cc + j * m)] += -2.0 * kr[cc * n + r];
-                }
-            }
-        }
-        // Q_k = Q + K_kᵀRK_k, entered as −(Q_k)_aa and −2(Q_k)_ab (a < b) of x̄ order.
-        for a in 0..n {
-            for b in a..n {
-                let qk = 0.5 * (Q[(a, b)] + Q[(b, a)]) + (0..m).map(|c| kr[c * n + a] * k[(c, b)]).sum::<f64>();
-                ck[s + sym_index(n, a, b)] = if a == b { -qk } else { -2.0 * qk };
-            }
-        }
+        system.update(iterates.K(), Q, R);
+        let (t, ck) = (&system.t, &system.ck);
         if let Some(rd) = &rd {
-            let tm = Mat::from_fn(cd, unknowns, |j, c| t[c * cd + j]);
-            let cm = Mat::from_fn(cd, 1, |j, _| ck[j]);
-            theta = col_major((rd * &tm).as_ref());
-            rhs = col_major((rd * &cm).as_ref());
+            let tm = MatRef::from_column_major_slice(t, cd, unknowns);
+            let cm = MatRef::from_column_major_slice(ck, cd, 1);
+            theta = col_major((rd * tm).as_ref());
+            rhs = col_major((rd * cm).as_ref());
         } else {
             // R_D is upper trapezoidal: (R_D T)_{ic} = Σ_{j ≥ i} R_ij T_jc (plain loops; at these
             // sizes a general matmul's dispatch costs more than the products).
@@ -200,52 +135,16 @@ pub fn radp(
                 }
             }
             for (i, v) in rhs.iter_mut().enumerate() {
-                *v = rdot(i, &ck);
+                *v = rdot(i, ck);
             }
         }
         let rhs_norm = kernels::dot(&rhs, &rhs).sqrt();
         let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs, &mut work)?;
         residuals.push(residual);
         relative_residuals.push(if rhs_norm > 0.0 { residual / rhs_norm } else { residual });
-        let mut p = Mat::<f64>::zeros(n, n);
-        for a in 0..n {
-            for b in a..n {
-                let v = y[sym_index(n, a, b)];
-                let v = if a == b { v } else { 0.5 * v };
-                p[(a, b)] = v;
-                p[(b, a)] = v;
-            }
-        }
-        // Kleinman's theory (Kleinman 1968; Jiang & Jiang 2012, Thm. 7): P_k ≻ 0 and P_k ⪯ P_(k−1).
-        // Positive definiteness is required to round-off. The Loewner order gets a slack of
-        // MONOTONE_SLACK·max|P_(k−1)|: measured on the default arm, exact data are monotone to
-        // 2e-13, 1e-4 rad of θ noise breaks the order by up to 1.4 % (gains still within 9.4 %),
-        // 0.01 N m of Coulomb friction by 1e-4; the broken iterations measured (0.05 N m Coulomb
-        // friction, 0.02 N m of band-limited torque noise) end in an indefinite P_k, which the
-        // first test refuses.
+        let p = value_matrix(&y, n);
         let k_index = iterates.values.len();
-        let min_p = crate::check::min_symmetric_eigenvalue("P_k", p.as_ref())?;
-        if !(min_p > crate::check::roundoff_level(p.as_ref())) {
-            return Err(AdpError::PolicyIteration {
-                method: "RADP",
-                iteration: k_index,
-                what: "P_k is not positive definite",
-                min_eigenvalue: min_p,
-            });
-        }
-        if let Some(prev) = iterates.values.last() {
-            let diff = prev - &p;
-            let min_d = crate::check::min_symmetric_eigenvalue("P_(k-1) - P_k", diff.as_ref())?;
-            let scale = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| prev[(i, j)].abs()).fold(0.0, f64::max);
-            if !(min_d >= -MONOTONE_SLACK * scale) {
-                return Err(AdpError::PolicyIteration {
-                    method: "RADP",
-                    iteration: k_index,
-                    what: "P_k is not below P_(k-1) in the Loewner order",
-                    min_eigenvalue: min_d,
-                });
-            }
-        }
+        kleinman_theory_check(&p, iterates.values.last(), k_index)?;
         let k_next = Mat::from_fn(m, n, |c, j| y[s + c + j * m]);
         let change = iterates.values.last().map(|prev| {
             let mut d2 = 0.0;
@@ -287,6 +186,158 @@ pub fn radp(
         residual: iterates.changes.last().copied().unwrap_or(f64::NAN),
         tolerance: options.stop.tolerance,
     })
+}
+
+impl RadpOptions {
+    /// Checks the stopping rule, the data-fit bound and the rank tolerance.
+    fn validate(&self) -> Result<(), AdpError> {
+        self.stop.validate()?;
+        if !(self.max_relative_residual > 0.0) {
+            return Err(AdpError::InvalidParameter {
+                name: "max_relative_residual",
+                value: self.max_relative_residual,
+                expected: "a bound > 0 (∞: none)",
+            });
+        }
+        if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
+            return Err(AdpError::InvalidParameter { name: "rank_tolerance", value: self.rank_tolerance, expected: "a value in (0, 1)" });
+        }
+        Ok(())
+    }
+}
+
+/// The R factor (min(l, cd) × cd, column-major) of the data matrix D = [δ_xx, Ī_xx, I_xu]
+/// (l rows, cd = 2s + nm columns): unblocked Householder for the narrow data matrices of small n
+/// (several times faster there), faer's blocked QR beyond [`kernels::MAX_UNBLOCKED_QR_COLS`].
+fn data_r_factor(data: &RadpData, s: usize, nm: usize) -> Vec<f64> {
+    let l = data.n_rows();
+    let cd = 2 * s + nm;
+    let mut cols: Vec<f64> = Vec::with_capacity(l * cd);
+    for c in 0..s {
+        cols.extend(data.delta_xx.col(c).iter());
+    }
+    for c in 0..s {
+        cols.extend(data.i_xx.col(c).iter());
+    }
+    for c in 0..nm {
+        cols.extend(data.i_xu.col(c).iter());
+    }
+    let kr_rows = l.min(cd);
+    if cd <= kernels::MAX_UNBLOCKED_QR_COLS {
+        kernels::householder_r(&mut cols, l, cd);
+        (0..kr_rows * cd).map(|k| cols[(k / kr_rows) * l + k % kr_rows]).collect()
+    } else {
+        col_major(Mat::from_fn(l, cd, |i, j| cols[j * l + i]).qr().thin_R())
+    }
+}
+
+/// The policy-evaluation system of one iteration in terms of the data: T (cd × unknowns) and
+/// c_k (cd), column-major, with Θ_k = D T and Ξ_k = D c_k.
+struct StepSystem {
+    n: usize,
+    m: usize,
+    s: usize,
+    t: Vec<f64>,
+    ck: Vec<f64>,
+    /// K_kᵀR (n × m, column-major).
+    kr: Vec<f64>,
+}
+
+impl StepSystem {
+    /// The parts of T independent of k: the identity on δ_xx and −2(I_n ⊗ R) on I_xu.
+    fn new(n: usize, m: usize, R: MatRef<'_, f64>) -> Self {
+        let s = n_quadratic(n);
+        let (cd, unknowns) = (2 * s + n * m, s + n * m);
+        let mut t = vec![0.0f64; cd * unknowns];
+        for c in 0..s {
+            t[c * cd + c] = 1.0;
+        }
+        for j in 0..n {
+            for r in 0..m {
+                for c in 0..m {
+                    t[(s + c + j * m) * cd + 2 * s + j * m + r] = -2.0 * R[(r, c)];
+                }
+            }
+        }
+        Self { n, m, s, t, ck: vec![0.0; cd], kr: vec![0.0; n * m] }
+    }
+
+    /// The parts that depend on K_k: −2 K_kᵀR on the Ī_xx rows of the gain's columns, and
+    /// Q_k = Q + K_kᵀRK_k entered in c_k as −(Q_k)_aa and −2(Q_k)_ab (a < b) of x̄ order.
+    fn update(&mut self, k: &Mat<f64>, Q: MatRef<'_, f64>, R: MatRef<'_, f64>) {
+        let (n, m, s) = (self.n, self.m, self.s);
+        let cd = 2 * s + n * m;
+        let kr = &mut self.kr;
+        for c in 0..m {
+            for j in 0..n {
+                kr[c * n + j] = (0..m).map(|r| k[(r, j)] * R[(r, c)]).sum();
+            }
+        }
+        for u in 0..n * m {
+            self.t[(s + u) * cd + s..(s + u) * cd + 2 * s].iter_mut().for_each(|v| *v = 0.0);
+        }
+        for j in 0..n {
+            for r in 0..n {
+                for cc in 0..m {
+                    self.t[(s + cc + j * m) * cd + s + sym_index(n, j, r)] += -2.0 * kr[cc * n + r];
+                }
+            }
+        }
+        for a in 0..n {
+            for b in a..n {
+                let qk = 0.5 * (Q[(a, b)] + Q[(b, a)]) + (0..m).map(|c| kr[c * n + a] * k[(c, b)]).sum::<f64>();
+                self.ck[s + sym_index(n, a, b)] = if a == b { -qk } else { -2.0 * qk };
+            }
+        }
+    }
+}
+
+/// P (n × n, symmetric) from the x̄-ordered unknowns y (off-diagonal entries carry the factor 2).
+fn value_matrix(y: &[f64], n: usize) -> Mat<f64> {
+    let mut p = Mat::<f64>::zeros(n, n);
+    for a in 0..n {
+        for b in a..n {
+            let v = y[sym_index(n, a, b)];
+            let v = if a == b { v } else { 0.5 * v };
+            p[(a, b)] = v;
+            p[(b, a)] = v;
+        }
+    }
+    p
+}
+
+/// Kleinman's theory (Kleinman 1968; Jiang & Jiang 2012, Thm. 7): P_k ≻ 0 and P_k ⪯ P_(k−1).
+/// Positive definiteness is required to round-off. The Loewner order gets a slack of
+/// MONOTONE_SLACK·max|P_(k−1)|: measured on the default arm, exact data are monotone to
+/// 2e-13, 1e-4 rad of θ noise breaks the order by up to 1.4 % (gains still within 9.4 %),
+/// 0.01 N m of Coulomb friction by 1e-4; the broken iterations measured (0.05 N m Coulomb
+/// friction, 0.02 N m of band-limited torque noise) end in an indefinite P_k, which the
+/// first test refuses.
+fn kleinman_theory_check(p: &Mat<f64>, prev: Option<&Mat<f64>>, k_index: usize) -> Result<(), AdpError> {
+    let min_p = crate::check::min_symmetric_eigenvalue("P_k", p.as_ref())?;
+    if !(min_p > crate::check::roundoff_level(p.as_ref())) {
+        return Err(AdpError::PolicyIteration {
+            method: "RADP",
+            iteration: k_index,
+            what: "P_k is not positive definite",
+            min_eigenvalue: min_p,
+        });
+    }
+    if let Some(prev) = prev {
+        let diff = prev - p;
+        let min_d = crate::check::min_symmetric_eigenvalue("P_(k-1) - P_k", diff.as_ref())?;
+        let n = p.nrows();
+        let scale = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| prev[(i, j)].abs()).fold(0.0, f64::max);
+        if !(min_d >= -MONOTONE_SLACK * scale) {
+            return Err(AdpError::PolicyIteration {
+                method: "RADP",
+                iteration: k_index,
+                what: "P_k is not below P_(k-1) in the Loewner order",
+                min_eigenvalue: min_d,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Rank from the pivots of a column-pivoted QR of the column-major rows × cols matrix `a`:
