@@ -29,7 +29,7 @@ fn slow_subsystem_response_is_the_rigid_arm() {
     let m = arm(0.2);
     let d = Decomposition::new(&m).unwrap();
     let s = d.slow();
-    let p = LinearPlant::new(s.A.transpose().as_slice(), s.B.as_slice(), 2, 1).unwrap();
+    let p = LinearPlant::from_matrices(&s.A, &s.B).unwrap();
     let traj = simulate(
         &p,
         &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.7,

@@ -630,13 +630,14 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             let t = seg.times[k];
             traj.times.push(t);
             let tips = model.tip_deflections(s)?;
+            let st = flex_model::ArmState::new(s, n, nc - n)?;
             for i in 0..n {
-                traj.theta[i].push(s[i]);
+                traj.theta[i].push(st.theta[i]);
                 traj.theta_d[i].push(sp[i]);
                 traj.tip[i].push(tips[i]);
             }
-            for j in 0..nc - n {
-                traj.q[j].push(s[n + j]);
+            for (series, q) in traj.q.iter_mut().zip(st.q) {
+                series.push(*q);
             }
             traj.payload_kg.push(cfg.tip.payload_kg);
             // The split logged at this sample (one log entry per sample from t0; the final
@@ -688,13 +689,14 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
 fn project_chain_state(from: &ChainModel, to: &ChainModel, x: &[f64]) -> Result<Vec<f64>, CompositeError> {
     let (n, nc) = (from.n_links(), from.n_coords());
     let mut y = x.to_vec();
+    let xs = flex_model::ArmState::new(x, n, nc - n)?;
+    let ys = flex_model::ArmStateMut::new(&mut y, n, nc - n)?;
     for i in 0..n {
         if let (Some(a), Some(b)) = (from.link_model(i), to.link_model(i)) {
-            let (o, nm) = (from.link_offset(i), from.link_modes(i));
-            let q = b.project_deflection(a, &x[o..o + nm])?;
-            let qd = b.project_deflection(a, &x[nc + o..nc + o + nm])?;
-            y[o..o + nm].copy_from_slice(&q);
-            y[nc + o..nc + o + nm].copy_from_slice(&qd);
+            // The link's modes within q: link_offset counts from the state's start (θ first).
+            let (o, nm) = (from.link_offset(i) - n, from.link_modes(i));
+            ys.q[o..o + nm].copy_from_slice(&b.project_deflection(a, &xs.q[o..o + nm])?);
+            ys.q_dot[o..o + nm].copy_from_slice(&b.project_deflection(a, &xs.q_dot[o..o + nm])?);
         }
     }
     Ok(y)

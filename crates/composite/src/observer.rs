@@ -149,7 +149,8 @@ impl Observer {
     /// Writes the estimate for this sample into `out` and advances with the measurement of the
     /// truth state `x` (θ already as measured) and the input of the previous sample.
     pub(crate) fn estimate(&mut self, x: &[f64], out: &mut [f64]) {
-        let theta = x[0];
+        let x = crate::scenario::one_link(x);
+        let theta = x.hub_angle();
         if !self.started {
             // Start from the first measured angle, at rest and undeflected (the runs start at rest).
             self.xhat[0] = theta;
@@ -158,7 +159,7 @@ impl Observer {
         out.copy_from_slice(self.xhat.as_slice());
         let mut y = 0.0;
         for j in 0..self.n_truth {
-            y += self.sensor_row[j] * x[1 + j];
+            y += self.sensor_row[j] * x.q[j];
         }
         if self.noise > 0.0 {
             y += self.noise * self.rng.next_gaussian();

@@ -49,12 +49,14 @@ impl Projection {
     /// Writes the design state of the truth state `x` into `out`.
     pub(crate) fn apply(&self, x: &[f64], out: &mut [f64]) {
         let (nf, nt) = (self.n_from, self.n_to);
-        out[0] = x[0];
-        out[nt + 1] = x[nf + 1];
+        let x = crate::scenario::one_link(x);
+        let out = crate::scenario::one_link_mut(out);
+        out.theta[0] = x.hub_angle();
+        out.theta_dot[0] = x.hub_rate();
         for i in 0..nt {
             let row = &self.p[i * nf..(i + 1) * nf];
-            out[1 + i] = row.iter().zip(&x[1..=nf]).map(|(a, b)| a * b).sum();
-            out[nt + 2 + i] = row.iter().zip(&x[nf + 2..]).map(|(a, b)| a * b).sum();
+            out.q[i] = row.iter().zip(x.q).map(|(a, b)| a * b).sum();
+            out.q_dot[i] = row.iter().zip(x.q_dot).map(|(a, b)| a * b).sum();
         }
     }
 }

@@ -10,7 +10,7 @@ use adp::radp::{DataFilter, RadpData, RadpOptions, RadpResult, SplitMix64, SumOf
 use adp::{KleinmanOptions, mat_from_row_major};
 use flex_model::sim::Plant as _;
 use flex_model::sim::{Controller, Integrand, Integrator, SimOptions};
-use flex_model::{ArmConfig, ArmModel, ArmParams};
+use flex_model::{ArmConfig, ArmModel, ArmParams, ArmState, SlowState};
 use serde::{Deserialize, Serialize};
 use sp_decompose::Decomposition;
 
@@ -286,13 +286,44 @@ pub(crate) fn gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
     ((k[0] - reference[0]).powi(2) + (k[1] - reference[1]).powi(2)).sqrt() / (reference[0].powi(2) + reference[1].powi(2)).sqrt()
 }
 
+/// The view of a one-link state inside composite (the simulator's and the projections' states,
+/// of even length ≥ 2 by construction).
+///
+/// # Panics
+/// If `x` has an odd length or fewer than 2 entries (internal invariant).
+#[track_caller]
+pub(crate) fn one_link(x: &[f64]) -> ArmState<'_> {
+    match ArmState::one_link_of(x) {
+        Ok(v) => v,
+        Err(e) => panic!("internal invariant: {e}"),
+    }
+}
+
+/// The mutable view of a one-link state inside composite (see [`one_link`]).
+///
+/// # Panics
+/// If `x` has an odd length or fewer than 2 entries (internal invariant).
+#[track_caller]
+pub(crate) fn one_link_mut(x: &mut [f64]) -> flex_model::ArmStateMut<'_> {
+    let modes = (x.len() / 2).saturating_sub(1);
+    match flex_model::ArmStateMut::one_link(x, modes) {
+        Ok(v) => v,
+        Err(e) => panic!("internal invariant: {e}"),
+    }
+}
+
+/// A nalgebra matrix (the model side: sp-decompose) as a faer matrix (the solver side: adp):
+/// the one place where composite converts between them.
+pub(crate) fn to_faer(m: &nalgebra::DMatrix<f64>) -> faer::Mat<f64> {
+    faer::Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
+}
+
 /// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.
 pub fn lqr_gain(arm: &ArmConfig, q: [f64; 2], r: f64) -> Result<[f64; 2], CompositeError> {
     let model = ArmModel::new(&ArmParams::new(arm.clone())?)?;
     let dec = Decomposition::new(&model)?;
     let s = dec.slow();
-    let a = mat_from_row_major(s.A.transpose().as_slice(), 2, 2);
-    let b = mat_from_row_major(s.B.as_slice(), 2, 1);
+    let (a, b) = (to_faer(&s.A), to_faer(&s.B));
     let qm = mat_from_row_major(&[q[0], 0.0, 0.0, q[1]], 2, 2);
     let rm = mat_from_row_major(&[r], 1, 1);
     let sol = adp::care(a.as_ref(), b.as_ref(), qm.as_ref(), rm.as_ref())?;
@@ -310,7 +341,8 @@ impl Integrand for SlowIntegrand {
         integrand_len(2, 1)
     }
     fn eval(&self, _t: f64, x: &[f64], u: &[f64], out: &mut [f64]) {
-        write_integrand(&[x[0] - self.setpoint, x[self.n_modes + 1]], u, out);
+        let xs = ArmState::one_link(x, self.n_modes).map_or([f64::NAN; 2], |st| SlowState::of(&st, self.setpoint, 0.0).to_array());
+        write_integrand(&xs, u, out);
     }
 }
 
@@ -349,7 +381,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
         // measured slow state and the applied torque at every sample and integrate them by the
         // trapezoidal rule (the sampled-data fallback of adp), through the data filter when one
         // is set (adp::radp::filter: the same ẋ = Ax + Bu, with the noise attenuated).
-        let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, n, true);
+        let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed, true);
         let full = SimOptions { record_every: 1, ..sim };
         let run = simulate_arm(&model, &scenario.disturbance, &mut noisy, None, &x0, &full);
         let (times, xs, us) = noisy.take_record(scenario.setpoint_rad);
@@ -368,12 +400,8 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
             return Err(e);
         }
         let traj = traj?;
-        let xs: Vec<f64> = (0..traj.len())
-            .flat_map(|k| {
-                let x = traj.state(k);
-                [x[0] - scenario.setpoint_rad, x[n + 1]]
-            })
-            .collect();
+        let xs: Vec<f64> =
+            (0..traj.len()).flat_map(|k| SlowState::of(&one_link(traj.state(k)), scenario.setpoint_rad, 0.0).to_array()).collect();
         RadpData::from_integrals(2, 1, &xs, &traj.integrals)?
     };
     let q = mat_from_row_major(&[options.q[0], 0.0, 0.0, options.q[1]], 2, 2);
@@ -414,7 +442,6 @@ pub(crate) struct Noisy<'a, C: Controller> {
     pub(crate) inner: &'a mut C,
     sensor: Sensor,
     rng: SplitMix64,
-    n_modes: usize,
     buf: Vec<f64>,
     record: bool,
     times: Vec<f64>,
@@ -424,19 +451,8 @@ pub(crate) struct Noisy<'a, C: Controller> {
 }
 
 impl<'a, C: Controller> Noisy<'a, C> {
-    pub(crate) fn new(inner: &'a mut C, sensor: Sensor, seed: u64, n_modes: usize, record: bool) -> Self {
-        Self {
-            inner,
-            sensor,
-            rng: SplitMix64::new(seed),
-            n_modes,
-            buf: vec![],
-            record,
-            times: vec![],
-            theta: vec![],
-            rate: vec![],
-            inputs: vec![],
-        }
+    pub(crate) fn new(inner: &'a mut C, sensor: Sensor, seed: u64, record: bool) -> Self {
+        Self { inner, sensor, rng: SplitMix64::new(seed), buf: vec![], record, times: vec![], theta: vec![], rate: vec![], inputs: vec![] }
     }
     /// (times, measured x^s row-major, inputs).
     fn take_record(self, setpoint: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -453,17 +469,19 @@ impl<C: Controller> Controller for Noisy<'_, C> {
         self.buf.clear();
         self.buf.extend_from_slice(x);
         if self.sensor.sigma > 0.0 {
-            self.buf[0] += self.sensor.sigma * self.rng.next_gaussian();
+            one_link_mut(&mut self.buf).theta[0] += self.sensor.sigma * self.rng.next_gaussian();
         }
         if self.sensor.step > 0.0 {
-            self.buf[0] = (self.buf[0] / self.sensor.step).round() * self.sensor.step;
+            let th = &mut one_link_mut(&mut self.buf).theta[0];
+            *th = (*th / self.sensor.step).round() * self.sensor.step;
         }
         let measured = std::mem::take(&mut self.buf);
         self.inner.control(t, &measured, u);
         if self.record {
             self.times.push(t);
-            self.theta.push(measured[0]);
-            self.rate.push(measured[self.n_modes + 1]);
+            let st = one_link(&measured);
+            self.theta.push(st.hub_angle());
+            self.rate.push(st.hub_rate());
             self.inputs.push(u[0]);
         }
         self.buf = measured;
@@ -516,7 +534,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
     let mut parts = Vec::with_capacity(expected_samples / scenario.record_every + 2);
     let mut estimates: Vec<Vec<f64>> = vec![];
-    let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), n, false);
+    let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), false);
     let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
         flex_model::sim::Controller::control(&mut noisy, t, x, u);
         // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
@@ -587,8 +605,8 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         metrics,
         boundary_width,
         estimate: (!estimates.is_empty()).then(|| {
-            let nd = estimates[0].len() / 2 - 1;
-            (0..nd).map(|i| estimates.iter().map(|e| e[1 + i]).collect()).collect()
+            let nd = one_link(&estimates[0]).q.len();
+            (0..nd).map(|i| estimates.iter().map(|e| one_link(e).q[i]).collect()).collect()
         }),
     })
 }

@@ -143,12 +143,13 @@ impl VibrationReference {
         match self {
             VibrationReference::Modes { dec, phi_tip } => {
                 let n = phi_tip.len();
-                let zs = dec.quasi_steady_z(slow_torque, x[n + 1])?;
-                Ok((0..n).map(|i| phi_tip[i] * (x[1 + i] - dec.epsilon() * zs[i])).sum())
+                let x = flex_model::ArmState::one_link(x, n)?;
+                let zs = dec.quasi_steady_z(slow_torque, x.hub_rate())?;
+                Ok((0..n).map(|i| phi_tip[i] * (x.q[i] - dec.epsilon() * zs[i])).sum())
             }
             VibrationReference::Fe { k, nc, m, jt } => {
-                let n = m.len();
-                let thd = x[n + 1];
+                let x = flex_model::ArmState::one_link(x, m.len())?;
+                let thd = x.hub_rate();
                 let op = k - nc * (thd * thd);
                 let rhs = m * (-slow_torque / jt);
                 let us = op.lu().solve(&rhs).ok_or(CompositeError::InvalidParameter {
@@ -156,7 +157,9 @@ impl VibrationReference {
                     value: thd,
                     expected: "a hub rate below the finite-element arm's centrifugal buckling",
                 })?;
-                Ok(x[n - 1] - us[n - 2])
+                // The tip's transverse displacement: the last node's first degree of freedom.
+                let n = m.len();
+                Ok(x.q[n - 2] - us[n - 2])
             }
         }
     }

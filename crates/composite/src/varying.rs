@@ -519,14 +519,14 @@ impl Row {
     /// The row of ψ = θ + cᵀq.
     fn project(&self, c: &[f64]) -> SlowRow {
         let nz = self.z0.len();
-        let n = (nz - 2) / 2;
+        // The weights of ψ = θ + cᵀq (w0) and of ψ̇ = θ̇ + cᵀq̇ (w1) on the state's layout.
         let (mut w0, mut w1) = (vec![0.0; nz], vec![0.0; nz]);
-        w0[0] = 1.0;
-        w1[n + 1] = 1.0;
-        for i in 0..n {
-            w0[1 + i] = c[i];
-            w1[n + 2 + i] = c[i];
-        }
+        let v0 = crate::scenario::one_link_mut(&mut w0);
+        v0.theta[0] = 1.0;
+        v0.q.copy_from_slice(&c[..v0.q.len()]);
+        let v1 = crate::scenario::one_link_mut(&mut w1);
+        v1.theta_dot[0] = 1.0;
+        v1.q_dot.copy_from_slice(&c[..v1.q_dot.len()]);
         let dot = |w: &[f64], z: &[f64]| w.iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
         let quad = |a: &[f64], b: &[f64]| {
             let mut s = 0.0;
@@ -555,10 +555,10 @@ impl Row {
     /// the linearised arm, G = 1/M_θθ): its coefficients [Δq̇, −∫u] and right side −Δθ̇.
     fn hub_relation(&self) -> (Vec<f64>, f64) {
         let nz = self.z0.len();
-        let n = (nz - 2) / 2;
-        let mut a: Vec<f64> = (0..n).map(|i| self.z1[n + 2 + i] - self.z0[n + 2 + i]).collect();
+        let (z0, z1) = (crate::scenario::one_link(&self.z0), crate::scenario::one_link(&self.z1));
+        let mut a: Vec<f64> = z1.q_dot.iter().zip(z0.q_dot).map(|(b, a)| b - a).collect();
         a.push(-self.ints[nz * (nz + 1) / 2 + nz]);
-        (a, -(self.z1[n + 1] - self.z0[n + 1]))
+        (a, -(z1.hub_rate() - z0.hub_rate()))
     }
 }
 
@@ -1170,7 +1170,7 @@ impl RelearningController {
         let d = self.options.detection;
         if since >= 0.0 && since < d.boost_duration_s {
             // The tracking error bound: full boost up to half the bound, none at the bound.
-            let err = (x[0] - sp).abs() / d.boost_max_error_rad;
+            let err = (crate::scenario::one_link(x).hub_angle() - sp).abs() / d.boost_max_error_rad;
             let fade = (2.0 - 2.0 * err).clamp(0.0, 1.0);
             let mut b = [0.0];
             self.boost.eval(t, &mut b)?;
@@ -1291,13 +1291,14 @@ pub fn run_schedule(
         let arm = scenario.arm_at(w[0]);
         if seg > 0 {
             let new = ArmModel::new(&ArmParams::new(arm.clone())?)?;
-            let q = new.project_deflection(&model, &x[1..=n])?;
-            let qd = new.project_deflection(&model, &x[n + 2..])?;
+            let old = flex_model::ArmState::one_link(&x, n)?;
+            let (q, qd) = (new.project_deflection(&model, old.q)?, new.project_deflection(&model, old.q_dot)?);
             let mut xn = vec![0.0; 2 * (n + 1)];
-            xn[0] = x[0];
-            xn[n + 1] = x[n + 1];
-            xn[1..=n].copy_from_slice(&q);
-            xn[n + 2..].copy_from_slice(&qd);
+            let v = flex_model::ArmStateMut::one_link(&mut xn, n)?;
+            v.theta[0] = old.hub_angle();
+            v.theta_dot[0] = old.hub_rate();
+            v.q.copy_from_slice(&q);
+            v.q_dot.copy_from_slice(&qd);
             x = xn;
             model = new;
             // The design model keeps its t = 0 payload; the truth's modes moved with the payload.
@@ -1319,7 +1320,7 @@ pub fn run_schedule(
         let mut calls = 0usize;
         let mut act = Actuated::new(&mut ctrl, scenario.actuator, scenario.sample_time_s);
         act.set_last(actuated_last);
-        let mut noisy = Noisy::new(&mut act, scenario.sensor(), noise_seed, n, false);
+        let mut noisy = Noisy::new(&mut act, scenario.sensor(), noise_seed, false);
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
             noisy.control(t, x, u);
             if calls.is_multiple_of(scenario.record_every) {
@@ -1344,10 +1345,11 @@ pub fn run_schedule(
         let skip = usize::from(seg > 0);
         for k in skip..traj.len() {
             let xk = traj.state(k);
+            let st = flex_model::ArmState::one_link(xk, n)?;
             times.push(traj.times[k]);
-            theta.push(xk[0]);
-            for (i, qi) in q.iter_mut().enumerate() {
-                qi.push(xk[1 + i]);
+            theta.push(st.hub_angle());
+            for (qi, v) in q.iter_mut().zip(st.q) {
+                qi.push(*v);
             }
             tip.push(model.tip_deflection(xk)?);
             torque.push(traj.input(k)[0]);
@@ -1356,8 +1358,9 @@ pub fn run_schedule(
             sliding.push(parts[k].s);
             payload.push(arm.payload_kg);
             // Vibration: q minus the true quasi-static deflection under the applied slow torque.
-            let zs = truth.quasi_steady_z(parts[k].slow, xk[n + 1])?;
-            vib.push((0..n).map(|i| phi_tip[i] * (xk[1 + i] - truth.epsilon() * zs[i])).sum::<f64>());
+            let st = flex_model::ArmState::one_link(xk, n)?;
+            let zs = truth.quasi_steady_z(parts[k].slow, st.hub_rate())?;
+            vib.push((0..n).map(|i| phi_tip[i] * (st.q[i] - truth.epsilon() * zs[i])).sum::<f64>());
         }
         x = traj.final_state().to_vec();
     }

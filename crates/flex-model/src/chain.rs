@@ -334,7 +334,7 @@ impl ChainModel {
     pub fn link_modes(&self, i: usize) -> usize {
         self.links[i].n_modes
     }
-    /// Index of link `i`'s first modal coordinate in q.
+    /// Index of link `i`'s first modal coordinate in the generalised coordinates [θ_1..θ_n, δ] (so ≥ n).
     pub fn link_offset(&self, i: usize) -> usize {
         self.links[i].offset
     }

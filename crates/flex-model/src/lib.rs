@@ -34,9 +34,11 @@ pub mod modes;
 mod params;
 mod quadrature;
 pub mod sim;
+mod state;
 
 pub use chain::{ChainConfig, ChainModel, LinkConfig, TipConfig};
 pub use error::ModelError;
 pub use fe::FeArm;
 pub use model::{ArmModel, ModalIntegrals};
 pub use params::{ArmConfig, ArmParams, MAX_MODES, Nonlinearity};
+pub use state::{ArmState, ArmStateMut, SlowState};

@@ -25,7 +25,7 @@
 
 use crate::DecomposeError;
 use flex_model::sim::{SimOptions, simulate};
-use flex_model::{ChainConfig, ChainModel};
+use flex_model::{ArmState, ChainConfig, ChainModel};
 use nalgebra::{DMatrix, DVector};
 
 /// The decomposition of an n-link arm linearised at a joint configuration.
@@ -179,12 +179,13 @@ impl ChainDecomposition {
         self.check("theta_d", theta_d.len(), n)?;
         self.check("out", out.len(), 2 * n)?;
         let nm = self.n_modes;
+        let x = ArmState::new(x, n, nm)?;
         for i in 0..n {
-            let (mut p, mut v) = (x[i] - theta_d[i], x[nc + i]);
+            let (mut p, mut v) = (x.theta[i] - theta_d[i], x.theta_dot[i]);
             for j in 0..nm {
                 let c = self.rigid_coupling[(i, j)];
-                p += c * x[n + j];
-                v += c * x[nc + n + j];
+                p += c * x.q[j];
+                v += c * x.q_dot[j];
             }
             out[i] = p;
             out[n + i] = v;
@@ -200,10 +201,11 @@ impl ChainDecomposition {
         self.check("slow_torque", slow_torque.len(), n)?;
         self.check("out", out.len(), 2 * nm)?;
         let sq = self.epsilon.sqrt();
+        let x = ArmState::new(x, n, nm)?;
         for i in 0..nm {
             let zs: f64 = (0..n).map(|j| self.quasi_steady[(i, j)] * slow_torque[j]).sum();
-            out[i] = x[n + i] / self.epsilon - zs;
-            out[nm + i] = sq * x[nc + n + i];
+            out[i] = x.q[i] / self.epsilon - zs;
+            out[nm + i] = sq * x.q_dot[i];
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! ε, the slow and fast subsystems and the state maps.
 
 use crate::DecomposeError;
-use flex_model::ArmModel;
+use flex_model::{ArmModel, ArmState, SlowState};
 use nalgebra::{DMatrix, DVector};
 
 /// The slow (rigid) subsystem of eq. (11): ẋ^s = A^s x^s + B^s τ^s, x^s = [e_1, e_2].
@@ -266,7 +266,7 @@ impl Decomposition {
 
     /// [`Self::fast_state`] written into `out` (length 2N) without allocating.
     pub fn fast_state_into(&self, x: &[f64], slow_torque: f64, out: &mut DVector<f64>) -> Result<(), DecomposeError> {
-        self.check_state(x)?;
+        let st = self.check_state(x)?;
         let n = self.n_modes;
         if out.len() != 2 * n {
             return Err(DecomposeError::Shape {
@@ -278,19 +278,18 @@ impl Decomposition {
             });
         }
         let (zpart, vpart) = out.as_mut_slice().split_at_mut(n);
-        self.quasi_steady_z_into(slow_torque, x[n + 1], zpart)?;
+        self.quasi_steady_z_into(slow_torque, st.hub_rate(), zpart)?;
         let inv_sqrt = 1.0 / self.epsilon.sqrt();
         for i in 0..n {
-            zpart[i] = x[1 + i] / self.epsilon - zpart[i];
-            vpart[i] = x[n + 2 + i] * inv_sqrt;
+            zpart[i] = st.q[i] / self.epsilon - zpart[i];
+            vpart[i] = st.q_dot[i] * inv_sqrt;
         }
         finite_out("x^f", out.as_slice())
     }
 
     /// Slow state x^s = [θ − θ_d, θ̇ − θ̇_d] of a full state x = [θ, q, θ̇, q̇].
     pub fn slow_state(&self, x: &[f64], theta_d: f64, theta_dot_d: f64) -> Result<[f64; 2], DecomposeError> {
-        self.check_state(x)?;
-        let xs = [x[0] - theta_d, x[self.n_modes + 1] - theta_dot_d];
+        let xs = SlowState::of(&self.check_state(x)?, theta_d, theta_dot_d).to_array();
         finite_out("x^s (θ − θ_d, θ̇ − θ̇_d)", &xs)?;
         Ok(xs)
     }
@@ -319,15 +318,16 @@ impl Decomposition {
         Ok(q)
     }
 
-    fn check_state(&self, x: &[f64]) -> Result<(), DecomposeError> {
+    /// The view of a full state x = [θ, q, θ̇, q̇] of this decomposition's arm, with finite entries.
+    fn check_state<'a>(&self, x: &'a [f64]) -> Result<ArmState<'a>, DecomposeError> {
         let len = 2 * (self.n_modes + 1);
         if x.len() != len {
             return Err(DecomposeError::Shape { name: "x", expected_rows: len, expected_cols: 1, found_rows: x.len(), found_cols: 1 });
         }
-        match x.iter().find(|v| !v.is_finite()) {
-            Some(v) => Err(DecomposeError::InvalidParameter { name: "x (state)", value: *v, expected: "finite entries" }),
-            None => Ok(()),
+        if let Some(v) = x.iter().find(|v| !v.is_finite()) {
+            return Err(DecomposeError::InvalidParameter { name: "x (state)", value: *v, expected: "finite entries" });
         }
+        Ok(ArmState::one_link(x, self.n_modes)?)
     }
 }
 

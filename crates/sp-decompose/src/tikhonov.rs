@@ -3,7 +3,7 @@
 
 use crate::{DecomposeError, Decomposition};
 use flex_model::sim::{LinearPlant, SimOptions, simulate};
-use flex_model::{ArmConfig, ArmModel, ArmParams};
+use flex_model::{ArmConfig, ArmModel, ArmParams, ArmState, SlowState};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
@@ -67,10 +67,13 @@ pub fn tikhonov(model: &ArmModel, options: &TikhonovOptions) -> Result<TikhonovR
         ..Default::default()
     };
     let nx = 2 * (n + 1);
-    let mut full_ctrl = |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -k1 * (x[0] - thd) - k2 * x[n + 1];
+    let mut full_ctrl = |_t: f64, x: &[f64], u: &mut [f64]| {
+        let xs = ArmState::one_link(x, n).map_or([f64::NAN; 2], |st| SlowState::of(&st, thd, 0.0).to_array());
+        u[0] = -k1 * xs[0] - k2 * xs[1];
+    };
     let full = simulate(model, &mut full_ctrl, &vec![0.0; nx], &sim)?;
     let s = dec.slow();
-    let slow_plant = LinearPlant::new(s.A.transpose().as_slice(), s.B.as_slice(), 2, 1)?;
+    let slow_plant = LinearPlant::from_matrices(&s.A, &s.B)?;
     let mut slow_ctrl = |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -k1 * (x[0] - thd) - k2 * x[1];
     let slow = simulate(&slow_plant, &mut slow_ctrl, &[0.0, 0.0], &sim)?;
 
@@ -99,15 +102,15 @@ pub fn tikhonov(model: &ArmModel, options: &TikhonovOptions) -> Result<TikhonovR
         let w = &eig.eigenvectors * modal;
         let xs = slow.state(k);
         let zs = dec.quasi_steady_z(slow.input(k)[0], xs[1])?;
-        let x = full.state(k);
+        let x = ArmState::one_link(full.state(k), n)?;
         for i in 0..n {
             let approx = eps * (zs[i] + w[i] / dt_sqrt[i]);
-            q_full[i].push(x[1 + i]);
+            q_full[i].push(x.q[i]);
             q_approx[i].push(approx);
-            max_q = max_q.max(x[1 + i].abs());
-            max_q_err = max_q_err.max((x[1 + i] - approx).abs());
+            max_q = max_q.max(x.q[i].abs());
+            max_q_err = max_q_err.max((x.q[i] - approx).abs());
         }
-        max_th_err = max_th_err.max((x[0] - xs[0]).abs());
+        max_th_err = max_th_err.max((x.hub_angle() - xs[0]).abs());
     }
     Ok(TikhonovReport {
         epsilon: eps,

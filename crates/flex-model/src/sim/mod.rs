@@ -409,6 +409,18 @@ impl LinearPlant {
         }
         Ok(Self { a: a.to_vec(), b: b.to_vec(), n, m })
     }
+
+    /// Builds the plant from nalgebra matrices (column-major; converted to the row-major storage
+    /// of [`Self::new`] here, the one place where the two conventions meet).
+    ///
+    /// # Errors
+    /// [`ModelError::ShapeMismatch`] unless A is square and B has A's rows; as [`Self::new`].
+    pub fn from_matrices(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>) -> Result<Self, ModelError> {
+        let n = a.nrows();
+        check_len("A (columns)", a.ncols(), n)?;
+        check_len("B (rows)", b.nrows(), n)?;
+        Self::new(a.transpose().as_slice(), b.transpose().as_slice(), n, b.ncols())
+    }
 }
 
 impl Plant for LinearPlant {
