@@ -385,15 +385,37 @@ fn residual_rounding(A: MatRef<'_, f64>, G: MatRef<'_, f64>, Q: MatRef<'_, f64>,
 /// estimate of [`CareSolution::forward_error`]. Each step solves L(Y) = C and its adjoint
 /// L*(Z) = A_cl Z + Z A_clᵀ = Ξ; a solve that fails (A_cl numerically not Hurwitz) is an error.
 fn forward_error(acl: MatRef<'_, f64>, res: &[f64], rounding: f64, X: MatRef<'_, f64>) -> Result<f64, AdpError> {
-    let n = acl.nrows();
     let xn = one_norm(X);
     let rn = res.iter().map(|v| v.abs()).sum::<f64>() + rounding;
     if xn == 0.0 || rn == 0.0 {
         return Ok(0.0);
     }
+    Ok(lyap_inverse_norm(acl)? * rn / xn)
+}
+
+/// Largest order whose ‖L⁻¹‖₁ is computed exactly, column by column (n² Lyapunov solves, about
+/// as many as the eleven of the estimate below for n ≤ 4).
+const EXACT_INVERSE_NORM_MAX_N: usize = 4;
+
+/// ‖L⁻¹‖₁ for L(E) = A_clᵀE + EA_cl on the vectorised 1-norm: exactly (the largest ‖L⁻¹(E_ij)‖₁
+/// over the unit matrices) up to order [`EXACT_INVERSE_NORM_MAX_N`], beyond by Hager's estimate
+/// as LAPACK's dlacn2 does it (at most five solves with L and five with Lᵀ, then Higham's
+/// alternative vector against an underestimate): a lower bound, exact on most problems.
+fn lyap_inverse_norm(acl: MatRef<'_, f64>) -> Result<f64, AdpError> {
+    let n = acl.nrows();
+    let nn = n * n;
     // L(Y) = C ⇔ A_clᵀY + YA_cl + (−C) = 0.
     let solve = |a: MatRef<'_, f64>, c: &Mat<f64>| sign_lyap(a, (-c).as_ref()).map(|(y, _)| y);
-    let mut x = Mat::from_fn(n, n, |_, _| 1.0 / (n * n) as f64);
+    if n <= EXACT_INVERSE_NORM_MAX_N {
+        let mut norm = 0.0f64;
+        for c in 0..nn {
+            let mut e = Mat::<f64>::zeros(n, n);
+            e[(c % n, c / n)] = 1.0;
+            norm = norm.max(one_norm(solve(acl, &e)?.as_ref()));
+        }
+        return Ok(norm);
+    }
+    let mut x = Mat::from_fn(n, n, |_, _| 1.0 / nn as f64);
     let mut est = 0.0;
     for step in 0..5 {
         let y = solve(acl, &x)?;
@@ -419,7 +441,13 @@ fn forward_error(acl: MatRef<'_, f64>, res: &[f64], rounding: f64, X: MatRef<'_,
         x = Mat::zeros(n, n);
         x[jmax] = 1.0;
     }
-    Ok(est * rn / xn)
+    // Higham's alternative: x_k = (−1)^k (1 + k/(N − 1)) in vec order, est ≥ 2‖L⁻¹x‖₁/(3N).
+    let alt = Mat::from_fn(n, n, |i, j| {
+        let k = i + j * n;
+        let v = 1.0 + k as f64 / (nn - 1) as f64;
+        if k % 2 == 0 { v } else { -v }
+    });
+    Ok(est.max(2.0 * one_norm(solve(acl, &alt)?.as_ref()) / (3 * nn) as f64))
 }
 
 /// Buffers for the Riccati residual.
@@ -661,4 +689,149 @@ fn pbh_stabilisable(A: MatRef<'_, f64>, B: MatRef<'_, f64>) -> Result<(), AdpErr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The steps of `care` one by one, each against a second computation.
+    use super::*;
+    use crate::radp::SplitMix64;
+
+    fn random(rng: &mut SplitMix64, r: usize, c: usize) -> Mat<f64> {
+        Mat::from_fn(r, c, |_, _| rng.next_f64() - 0.5)
+    }
+
+    /// A seeded stable A (shifted left of its spectral abscissa) of order n.
+    fn stable(rng: &mut SplitMix64, n: usize) -> Mat<f64> {
+        let a = random(rng, n, n);
+        let shift = crate::check::max_real_eig(a.as_ref()).unwrap() + 0.5;
+        Mat::from_fn(n, n, |i, j| a[(i, j)] - if i == j { shift } else { 0.0 })
+    }
+
+    /// ‖L⁻¹‖₁ of L(E) = AᵀE + EA, exactly: the largest column sum of |K⁻¹|, K = I⊗Aᵀ + Aᵀ⊗I.
+    fn exact_inverse_norm(a: &Mat<f64>) -> f64 {
+        let n = a.nrows();
+        let k = Mat::from_fn(n * n, n * n, |r, c| {
+            let (i, j, p, q) = (r % n, r / n, c % n, c / n);
+            // vec index r = i + j n: (AᵀE + EA)_ij = Σ_p A_pi E_pj + Σ_q E_iq A_qj.
+            (if j == q { a[(p, i)] } else { 0.0 }) + (if i == p { a[(q, j)] } else { 0.0 })
+        });
+        let kinv = k.partial_piv_lu().inverse();
+        (0..n * n).map(|c| (0..n * n).map(|r| kinv[(r, c)].abs()).sum::<f64>()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn lyapunov_inverse_norm_against_the_kronecker_inverse() {
+        // Up to order 4 the norm is computed column by column: equal to the Kronecker inverse's
+        // largest column sum up to the solves' round-off (1e-12 relative). Beyond, Hager's
+        // estimate is a lower bound; on these 10 seeded operators of order 5-6 it lies within
+        // the factor 10 that Higham (Accuracy and Stability, §15.3) gives as the practical worst
+        // case (measured: worst estimate/exact 0.29, printed by the test).
+        let mut rng = SplitMix64::new(41);
+        let mut worst: f64 = 1.0;
+        for n in 1..=6 {
+            for _ in 0..5 {
+                let a = stable(&mut rng, n);
+                let (est, exact) = (lyap_inverse_norm(a.as_ref()).unwrap(), exact_inverse_norm(&a));
+                if n <= EXACT_INVERSE_NORM_MAX_N {
+                    assert!((est - exact).abs() <= 1e-12 * exact, "n = {n}: {est} vs exact {exact}");
+                } else {
+                    assert!(est <= exact * (1.0 + 1e-12) && est >= exact / 10.0, "n = {n}: estimate {est} vs exact {exact}");
+                    worst = worst.min(est / exact);
+                }
+            }
+        }
+        eprintln!("Hager's estimate, orders 5-6: worst estimate/exact = {worst:.4}");
+    }
+
+    #[test]
+    fn residual_buffers_match_the_residual_in_faer() {
+        // AᵀX + XA − XGX + Q entry by entry, and its Frobenius norm (same sums: 1e-13 relative).
+        let mut rng = SplitMix64::new(43);
+        for n in [1, 2, 3, 5] {
+            let (a, x0, g0, q0) = (random(&mut rng, n, n), random(&mut rng, n, n), random(&mut rng, n, n), random(&mut rng, n, n));
+            let (x, g, q) = (&x0 + x0.transpose(), &g0 * g0.transpose(), &q0 + q0.transpose());
+            let reference = a.transpose() * &x + &x * &a - &x * &g * &x + &q;
+            let mut work = ResidualWork::new(n);
+            let (ac, gc, qc, xc) = (col_major(a.as_ref()), col_major(g.as_ref()), col_major(q.as_ref()), col_major(x.as_ref()));
+            let m = work.residual_matrix(&ac, &gc, &qc, &xc, n);
+            for j in 0..n {
+                for i in 0..n {
+                    assert!((m[i + j * n] - reference[(i, j)]).abs() <= 1e-13 * (1.0 + reference.norm_l2()), "({i}, {j})");
+                }
+            }
+            let norm = work.residual(&ac, &gc, &qc, &xc, n);
+            assert!((norm - reference.norm_l2()).abs() <= 1e-13 * (1.0 + reference.norm_l2()));
+        }
+    }
+
+    #[test]
+    fn newton_refinement_recovers_a_perturbed_solution() {
+        // X* of a seeded stabilisable problem, perturbed by 1e-4: Newton converges
+        // quadratically back to X* in a few steps (to the round-off of X*, 1e-12 relative).
+        let mut rng = SplitMix64::new(47);
+        let n = 4;
+        let (a, b) = (random(&mut rng, n, n), random(&mut rng, n, 2));
+        let (q, r) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(2, 2));
+        let exact = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap().X;
+        let rinv = r.partial_piv_lu().inverse();
+        let g = &b * &rinv * b.transpose();
+        let (ac, gc, qc) = (col_major(a.as_ref()), col_major(g.as_ref()), col_major(q.as_ref()));
+        let mut start = col_major(exact.as_ref());
+        for (k, v) in start.iter_mut().enumerate() {
+            *v += 1e-4 * ((k % n) + (k / n)) as f64; // symmetric
+        }
+        let mut work = ResidualWork::new(n);
+        let res0 = work.residual(&ac, &gc, &qc, &start, n);
+        let (qn, an, gn) = (kernels::norm(&qc), kernels::norm(&ac), kernels::norm(&gc));
+        let scale = |xn: f64| qn + 2.0 * an * xn + xn * xn * gn;
+        let d = NewtonData {
+            A: a.as_ref(),
+            B: b.as_ref(),
+            q: &q,
+            r: &r,
+            rinv: &rinv,
+            a: &ac,
+            gc: &gc,
+            qc: &qc,
+            round_off: n as f64 * f64::EPSILON,
+            scale: &scale,
+        };
+        let (steps, (x, res)) = newton_refine(&d, &mut work, start, res0).unwrap();
+        assert!((2..=MAX_NEWTON_STEPS).contains(&steps), "{steps} steps");
+        assert!(res < 1e-10 * res0, "{res} vs {res0}");
+        let err = (MatRef::from_column_major_slice(&x, n, n) - &exact).norm_l2() / exact.norm_l2();
+        assert!(err < 1e-12, "{err}");
+    }
+
+    #[test]
+    fn pbh_names_the_uncontrollable_unstable_mode() {
+        let m = |r: usize, c: usize, v: &[f64]| Mat::from_fn(r, c, |i, j| v[i * c + j]);
+        // A real unstable mode (λ = 1) that B does not reach.
+        let (a, b) = (m(2, 2, &[1.0, 0.0, 0.0, -1.0]), m(2, 1, &[0.0, 1.0]));
+        assert!(
+            matches!(pbh_stabilisable(a.as_ref(), b.as_ref()), Err(AdpError::NotStabilisable { re, im, .. }) if re == 1.0 && im == 0.0)
+        );
+        // An unstable complex pair 0.1 ± i, unreachable, with two inputs on the stable mode.
+        let a = m(3, 3, &[0.1, 1.0, 0.0, -1.0, 0.1, 0.0, 0.0, 0.0, -1.0]);
+        let b = m(3, 2, &[0.0, 0.0, 0.0, 0.0, 1.0, 1.0]);
+        let e = pbh_stabilisable(a.as_ref(), b.as_ref());
+        assert!(
+            matches!(e, Err(AdpError::NotStabilisable { re, im, .. }) if (re - 0.1).abs() < 1e-12 && (im.abs() - 1.0).abs() < 1e-12),
+            "{e:?}"
+        );
+        assert!(matches!(
+            care(a.as_ref(), b.as_ref(), Mat::<f64>::identity(3, 3).as_ref(), Mat::<f64>::identity(2, 2).as_ref()),
+            Err(AdpError::NotStabilisable { .. })
+        ));
+        // Stabilisable: the unstable modes reached (through either input), the stable one not.
+        let b = m(3, 2, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+        assert!(pbh_stabilisable(a.as_ref(), b.as_ref()).is_ok());
+        let b = m(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert!(pbh_stabilisable(a.as_ref(), b.as_ref()).is_ok());
+        // Large entries: the threshold scales with ‖[A B]‖, so a reachable mode stays reachable.
+        let a = m(2, 2, &[1e6, 0.0, 0.0, -1e6]);
+        let b = m(2, 1, &[1.0, 0.0]);
+        assert!(pbh_stabilisable(a.as_ref(), b.as_ref()).is_ok());
+    }
 }

@@ -531,6 +531,9 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
                 "δ = {delta:e}: estimate {:e} vs error {err:e}",
                 sol.forward_error
             );
+            // After the twofold refinement the estimate is the next correction plus X's own
+            // rounding ε: never below ε, even where the measured error is 0.
+            assert!(sol.twofold_steps == 0 || sol.forward_error >= f64::EPSILON, "δ = {delta:e}: estimate {:e}", sol.forward_error);
             // Without the twofold refinement the error is ε‖L⁻¹‖‖L‖-sized, and the estimate
             // (then SLICOT's bound) still bounds it.
             if c == 1e-3 && delta <= 1e-6 {

@@ -282,3 +282,43 @@ fn eigenvalues_match_faer_on_random_and_special_matrices() {
     let ev = eigenvalues(&mut shift, n).unwrap();
     assert!(ev.iter().all(|z| z.0.abs() < 1e-2 && z.1.abs() < 1e-2), "{ev:?}");
 }
+
+#[test]
+fn eigenvalues_of_cyclic_permutations_need_the_exceptional_shifts() {
+    // The cyclic shift C e_j = e_(j+1): eigenvalues the n-th roots of unity. The Francis shifts
+    // of an orthogonal Hessenberg C leave it unchanged (the iteration stalls) until EISPACK's
+    // exceptional shift at step 10 breaks the symmetry; 1e-13 is a few ε of these unit
+    // eigenvalues after ~30 steps.
+    for n in 3..=8 {
+        let mut a = vec![0.0; n * n];
+        for j in 0..n {
+            a[(j + 1) % n + j * n] = 1.0;
+        }
+        let ev = sorted(eigenvalues(&mut a, n).expect("converges"));
+        let mut want: Vec<(f64, f64)> =
+            (0..n).map(|k| (2.0 * std::f64::consts::PI * k as f64 / n as f64).sin_cos()).map(|(s, c)| (c, s)).collect();
+        want = sorted(want);
+        for (g, w) in ev.iter().zip(&want) {
+            assert!((g.0 - w.0).abs() < 1e-13 && (g.1 - w.1).abs() < 1e-13, "n = {n}: {ev:?}");
+        }
+    }
+}
+
+#[test]
+fn balancing_recovers_eigenvalues_of_a_badly_scaled_similarity() {
+    // A = D M D⁻¹ with D = diag(2^-30, 1, 2^30, 2^60) has M's eigenvalues exactly, but entries
+    // from 2^-90 to 2^90: unbalanced, the QR iteration's errors ~ ε‖A‖ ~ 1e11 would swamp
+    // them. Balancing by powers of 2 undoes D exactly, so the eigenvalues match M's (computed
+    // the same way, already balanced) to 1e-12 relative.
+    let mut rng = SplitMix64::new(77);
+    let n = 4;
+    let m = random(&mut rng, n);
+    let d = [2f64.powi(-30), 1.0, 2f64.powi(30), 2f64.powi(60)];
+    let mut a: Vec<f64> = (0..n * n).map(|k| d[k % n] * m[k] / d[k / n]).collect();
+    let got = sorted(eigenvalues(&mut a, n).unwrap());
+    let want = sorted(eigenvalues(&mut m.clone(), n).unwrap());
+    let scale = want.iter().fold(0.0f64, |s, e| s.max(e.0.hypot(e.1)));
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g.0 - w.0).abs() < 1e-12 * scale && (g.1 - w.1).abs() < 1e-12 * scale, "{got:?} vs {want:?}");
+    }
+}
