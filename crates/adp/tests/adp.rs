@@ -162,7 +162,16 @@ fn kleinman_on_the_default_slow_problem_is_newton_for_sqrt_one() {
         assert!((res.K()[(0, 0)] - 1.0).abs() < 1e-12 && (res.K()[(0, 1)] - k2).abs() < 1e-12);
         let c = care(a.as_ref(), bm.as_ref(), q.as_ref(), r.as_ref()).unwrap();
         assert!(rel(res.P(), &c.X) < 1e-12);
+        // One value matrix per iteration, one more gain (K_0), one change per step after the first.
+        assert!(res.iterations() >= 5 && res.iterations() == res.values.len() && res.gains.len() == res.values.len() + 1);
+        assert_eq!(res.changes.len(), res.values.len() - 1);
     }
+    // K_0 = [0, 1] leaves the double integrator's closed loop [[0, 1], [0, −1]] with an
+    // eigenvalue exactly 0: not Hurwitz, K_0 is refused before any Lyapunov solve.
+    let (a, bm, q, r, _) = slow_problem(1.0);
+    let k0 = mat_from_row_major(&[0.0, 1.0], 1, 2);
+    let e = kleinman(a.as_ref(), bm.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default());
+    assert!(matches!(e, Err(AdpError::NotStabilising { name: "K0", max_real }) if max_real == 0.0), "{e:?}");
 }
 
 /// Seeded random stabilisable systems: Kleinman's P_k decrease monotonically (P_k − P_{k+1} ⪰ 0)
