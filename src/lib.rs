@@ -20,3 +20,19 @@ pub mod plot;
 pub mod report;
 pub mod scenario_file;
 pub mod sweep;
+
+/// A progress bar of `len` steps on an interactive stderr, hidden otherwise (a pipe or a CI log
+/// gets no control characters): the one bar of the `flexarm` binary and `cargo xtask`.
+pub fn progress_bar(len: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    let bar = indicatif::ProgressBar::new(len);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points, {per_sec}, eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar
+}

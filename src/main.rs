@@ -11,7 +11,7 @@ use flexarm::report;
 use flexarm::scenario_file::{self, AnyScenario, FileError};
 use flexarm::sweep::{self, Sweep, metric_columns};
 use serde_json::Value;
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -430,15 +430,7 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
     prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;
     let (shard, of) = args.shard.unwrap_or((1, 1));
     let indices: Vec<usize> = (0..sw.len()).filter(|i| i % of == shard - 1).collect();
-    let bar = indicatif::ProgressBar::new(indices.len() as u64);
-    if std::io::stderr().is_terminal() {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points, {per_sec}, eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
+    let bar = flexarm::progress_bar(indices.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.unwrap_or(0)).build().map_err(|e| Failure::Run(e.to_string()))?;
     let start = std::time::Instant::now();
     let rows: Vec<Vec<String>> = pool.install(|| {

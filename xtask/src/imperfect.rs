@@ -81,10 +81,8 @@ fn meets(r: &RunResult, horizon: f64) -> bool {
     m.settling_time_s.is_finite() && m.settling_time_s < horizon && m.vibration_decay_time_s < 5.0 && m.peak_torque_n_m.is_finite()
 }
 
-/// Writes the imperfect-plant figures and `imperfect.md`; returns (files, summary entry).
-pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
-    let per = flexarm::plot::files_per_figure();
-    let mut files = 0;
+/// Writes the imperfect-plant figures and `imperfect.md`; returns the summary entry.
+pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
     let horizon = if quick { 4.0 } else { 20.0 };
     let base = Scenario { horizon_s: horizon, record_every: 10, ..Scenario::paper(0.1) };
     let k = learn(&Scenario { horizon_s: 20.0, ..Scenario::paper(0.1) }, &LearningOptions::default()).map_err(e)?.k_learned;
@@ -169,7 +167,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         Figure::new(&format!("{label}: tip deflection under each fast law"), "t [s]", "w(L) [mm]")
             .lines(&series)
             .draw(&out.join(format!("imperfect_{slug}.svg")))?;
-        files += per;
     }
     // The default, by the rule: the law meeting the limits on the most imperfections, ties to the
     // lowest total variation summed over the runs that meet them.
@@ -315,7 +312,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         fig = fig.reference(Series { label: l.clone(), x: &xs, y }, i);
     }
     fig.draw(&out.join("imperfect_truth_modes.svg"))?;
-    files += per;
     // Every payload 0-0.5 kg on the 8-mode and the FE truths (the gain learned on the 2-mode arm
     // of each payload; learning on the truths' data gives the same gain to 3 digits, tests/fe_beam.rs).
     let payloads: Vec<f64> = if quick { vec![0.0] } else { (0..=5).map(|i| i as f64 * 0.1).collect() };
@@ -389,7 +385,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
                 Series { label: "q̂2".into(), x: times, y: &qh[1] },
             ])
             .draw(&out.join("imperfect_observer.svg"))?;
-        files += per;
         let _ = writeln!(
             md,
             "\n## Observer\n\nTip sensor, 1e-4 rad θ noise, default law: settling {:.2} s, vibration below 1 % after {:.2} s; RMS estimation error \
@@ -398,10 +393,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         );
     }
     std::fs::write(out.join("imperfect.md"), &md).map_err(e)?;
-    files += 1;
-    Ok((
-        files,
-        json!({"runs": rows_json, "meets_count": meets_count, "default_by_rule": laws[best].0, "switching_matters": switching_matters,
-               "truth_modes": truth_json, "payloads_on_truths": payload_json, "observer_rms": rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect::<Vec<_>>()}),
-    ))
+    Ok(json!({"runs": rows_json, "meets_count": meets_count, "default_by_rule": laws[best].0, "switching_matters": switching_matters,
+               "truth_modes": truth_json, "payloads_on_truths": payload_json, "observer_rms": rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect::<Vec<_>>()}))
 }

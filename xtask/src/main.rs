@@ -1,57 +1,84 @@
-//! `cargo xtask figures [--out DIR] [--quick]`: writes the paper's figures, Table 1 and
-//! `summary.json` (default `target/figures/`). `--no-data` skips the CSV and PNG copies.
+//! `cargo xtask COMMAND [OPTIONS]`, one command per file of the library:
+//!
+//! - `figures [--out DIR] [--quick] [--no-data]`: the paper's figures, Table 1 and
+//!   `summary.json` (default `target/figures/`); `--no-data` skips the CSV and PNG copies;
+//! - `sweep [--out DIR] [--quick]`: the robustness sweep (`--quick`: its 4 corners).
 
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut out = std::path::PathBuf::from("target/figures");
-    let mut quick = false;
-    let mut data_files = true;
-    let mut cmd = None;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--out" => out = it.next().map(Into::into).unwrap_or_else(|| usage("--out needs a directory")),
-            "--quick" => quick = true,
-            "--no-data" => data_files = false,
-            "figures" => cmd = Some("figures"),
-            "sweep" => cmd = Some("sweep"),
-            other => usage(&format!("unknown argument `{other}`")),
+use std::path::PathBuf;
+
+const USAGE: &str = "usage: cargo xtask figures [--out DIR] [--quick] [--no-data]
+       cargo xtask sweep [--out DIR] [--quick]
+  --out DIR   output folder (default target/figures)
+  --quick     short horizons (figures: the test suite's mode; sweep: the 4 corners of the plane)
+  --no-data   figures only: SVG, tables and summary (no CSV, no PNG), as in docs/figures";
+
+#[derive(Debug)]
+enum Command {
+    Figures,
+    Sweep,
+}
+
+#[derive(Debug)]
+struct Args {
+    command: Command,
+    out: PathBuf,
+    quick: bool,
+    data_files: bool,
+}
+
+fn parse() -> Result<Args, lexopt::Error> {
+    use lexopt::prelude::*;
+    let mut parser = lexopt::Parser::from_env();
+    let (mut command, mut out, mut quick, mut data_files) = (None, PathBuf::from("target/figures"), false, true);
+    while let Some(arg) = parser.next()? {
+        match arg {
+            Long("out") => out = parser.value()?.into(),
+            Long("quick") => quick = true,
+            Long("no-data") => data_files = false,
+            Long("help") | Short('h') => {
+                eprintln!("{USAGE}");
+                std::process::exit(0);
+            }
+            Value(v) if command.is_none() => {
+                command = Some(match v.to_string_lossy().as_ref() {
+                    "figures" => Command::Figures,
+                    "sweep" => Command::Sweep,
+                    other => return Err(format!("unknown command `{other}` (expected `figures` or `sweep`)").into()),
+                })
+            }
+            _ => return Err(arg.unexpected()),
         }
     }
-    if cmd == Some("sweep") {
-        match xtask::full_sweep(&out) {
-            Ok(s) => eprintln!(
+    let command = command.ok_or_else(|| lexopt::Error::from("expected the `figures` or `sweep` command"))?;
+    if matches!(command, Command::Sweep) && !data_files {
+        return Err("`--no-data` applies to `figures` only".into());
+    }
+    Ok(Args { command, out, quick, data_files })
+}
+
+fn main() {
+    let args = parse().unwrap_or_else(|err| {
+        eprintln!("error: {err}\n{USAGE}");
+        std::process::exit(2);
+    });
+    let start = std::time::Instant::now();
+    let result = match args.command {
+        Command::Sweep => xtask::full_sweep(&args.out, args.quick).map(|s| {
+            eprintln!(
                 "sweep: {} runs, {} typed errors, {:.1} % meeting the limits, max gain error {:.3e}, wall time {:.1} s; written under {}",
                 s["runs"],
                 s["errors"],
                 100.0 * s["share_meeting_limits"].as_f64().unwrap_or(f64::NAN),
                 s["max_gain_error"].as_f64().unwrap_or(f64::NAN),
                 s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
-                out.display()
-            ),
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(1);
-            }
-        }
-        return;
+                args.out.display()
+            )
+        }),
+        Command::Figures => xtask::figures(&args.out, xtask::FigureOptions { quick: args.quick, data_files: args.data_files })
+            .map(|files| eprintln!("wrote {files} files under {} in {:.2} s", args.out.display(), start.elapsed().as_secs_f64())),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(1);
     }
-    if cmd != Some("figures") {
-        usage("expected the `figures` or `sweep` command");
-    }
-    let start = std::time::Instant::now();
-    match xtask::figures(&out, xtask::FigureOptions { quick, data_files }) {
-        Ok(files) => eprintln!("wrote {} files under {} in {:.2} s", files, out.display(), start.elapsed().as_secs_f64()),
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::exit(1);
-        }
-    }
-}
-
-fn usage(msg: &str) -> ! {
-    eprintln!(
-        "error: {msg}\nusage: cargo xtask figures [--out DIR] [--quick] [--no-data]\n       cargo xtask sweep [--out DIR]   (the full robustness sweep, 180 runs)\n  --out DIR   output folder (default target/figures)\n  --quick     short horizons (the test suite's mode)\n  --no-data   SVG, tables and summary only (no CSV, no PNG): for docs/figures"
-    );
-    std::process::exit(2);
 }

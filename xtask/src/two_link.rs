@@ -42,10 +42,8 @@ fn control(spec: &ChainSpec, gain: Vec<f64>, fast: ChainFastLaw, payloads: Vec<(
 }
 
 /// Writes the two-link figures, `two_link.md` (Table 2 and the run metrics) and returns
-/// (files written, the summary's `two_link` entry).
-pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
-    let per = flexarm::plot::files_per_figure();
-    let mut files = 0;
+/// the summary's `two_link` entry.
+pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
     let horizon = if quick { 4.0 } else { 10.0 };
     let mut md = String::from(
         "# Two links: De Luca & Siciliano's arm (written by `cargo xtask figures`)\n\n\
@@ -197,7 +195,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         Figure::new("Two links (0.1 kg): joint angles and setpoints, RADP + SMC", "t [s]", "θ [rad]")
             .lines(&series)
             .draw(&out.join("two_link_theta.svg"))?;
-        files += per;
         let mut series = vec![];
         for i in 0..2 {
             series.push(Series { label: format!("τ{}", i + 1), x: &t.times, y: &t.torque[i] });
@@ -206,7 +203,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         Figure::new("Two links (0.1 kg): joint torques and their fast parts", "t [s]", "torque [N m]")
             .lines(&series)
             .draw(&out.join("two_link_torque.svg"))?;
-        files += per;
     }
     let with = fig_runs.iter().find(|(l, _)| l == "RADP + SMC");
     let without = fig_runs.iter().find(|(l, _)| l == "RADP, no fast control");
@@ -224,7 +220,6 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
                 Series { label: "RADP, no fast control".into(), x: &b.times, y: &yb },
             ])
             .draw(&out.join(format!("two_link_tip{}.svg", i + 1)))?;
-            files += per;
         }
     }
     // RADP iterates against the LQR gain (0.1 kg).
@@ -241,10 +236,8 @@ pub fn figures(out: &Path, quick: bool) -> Result<(usize, Value), String> {
         fig = fig.reference(Series { label: format!("{n} LQR"), x: &it, y: &refs[c] }, c);
     }
     fig.draw(&out.join("two_link_iterates.svg"))?;
-    files += per;
     std::fs::write(out.join("two_link.md"), &md).map_err(e)?;
-    files += 1;
-    Ok((files, json!({"table2": table, "runs": runs_json, "payload_change": change_json, "horizon_s": horizon})))
+    Ok(json!({"table2": table, "runs": runs_json, "payload_change": change_json, "horizon_s": horizon}))
 }
 
 /// The learning options a shipped two-link scenario resolves to (the same as `flexarm learn`).
