@@ -603,7 +603,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
         if t1 <= t0 {
             continue;
         }
-        let sp = control.setpoints.iter().rev().find(|s| s.0 <= t0 + 1e-12).map_or(first, |s| &s.1).clone();
+        let sp = crate::schedule::in_force(&control.setpoints, |s| s.0, t0).map_or(first, |s| &s.1).clone();
         ctrl.set_setpoint(&model, &sp)?;
         let opts = SimOptions {
             sample_time_s: control.sample_time_s,

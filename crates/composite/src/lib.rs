@@ -26,6 +26,7 @@ mod metrics;
 pub mod observer;
 mod projection;
 mod scenario;
+mod schedule;
 pub mod spec;
 mod sweep;
 mod truth;
@@ -40,7 +41,7 @@ pub use scenario::{
 };
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
-    Adaptation, ChangeDetection, Comparison, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate,
+    Adaptation, ChangeDetection, Comparison, Decision, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate,
     StepMetrics, VaryingResult, VaryingScenario, adaptation, adaptation_table, compare_relearning, longest_excess_s, run_schedule,
     run_varying,
 };

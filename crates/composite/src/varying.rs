@@ -14,6 +14,7 @@ use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
 use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
 use crate::scenario::{Noisy, Sensor};
+use crate::schedule::in_force;
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, radp, sym_index, write_integrand};
 use adp::{KleinmanOptions, mat_from_row_major};
@@ -134,13 +135,13 @@ impl VaryingScenario {
 
     /// θ_d at time t.
     pub fn setpoint_at(&self, t: f64) -> f64 {
-        self.setpoints.iter().rev().find(|s| s.0 <= t + 1e-12).map_or(0.0, |s| s.1)
+        in_force(&self.setpoints, |s| s.0, t).map_or(0.0, |s| s.1)
     }
 
     /// The arm configuration in force at time t.
     pub fn arm_at(&self, t: f64) -> ArmConfig {
         let mut arm = self.arm.clone();
-        for s in self.switches.iter().filter(|s| s.time_s <= t + 1e-12) {
+        if let Some(s) = in_force(&self.switches, |s| s.time_s, t) {
             arm.payload_kg = s.payload_kg;
             arm.payload_inertia_kg_m2 = s.payload_inertia_kg_m2;
         }
@@ -418,6 +419,84 @@ impl RelearnOptions {
     }
 }
 
+/// The outcome of one re-solve of the window (or of a recall from the library).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "decision", rename_all = "snake_case")]
+pub enum Decision {
+    /// The learned gain was switched in.
+    Accepted {
+        /// ‖K_new − K_old‖/‖K_old‖.
+        relative_change: f64,
+    },
+    /// After a detection, the stored gain that fits the new rows best (switched in unless it is
+    /// the gain in force).
+    Recalled {
+        /// Its merged relative Bellman residual on the new rows.
+        relative_residual: f64,
+        /// That of the gain in force.
+        in_force_residual: f64,
+        /// Whether the gain changed.
+        switched: bool,
+    },
+    /// The window does not excite the policy-evaluation unknowns.
+    InsufficientExcitation {
+        /// Its numerical rank.
+        rank: usize,
+        /// The rank needed.
+        required: usize,
+    },
+    /// RADP failed otherwise (its error).
+    SolverError(String),
+    /// The learned P is not positive definite.
+    NotPositiveDefinite,
+    /// The learned gain has a non-positive entry.
+    GainNotPositive,
+    /// The change from the gain in force is above `max_relative_change`.
+    Outlier {
+        /// ‖K_new − K_old‖/‖K_old‖.
+        relative_change: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// After a detection, waiting for two successive solves to agree.
+    AwaitingConfirmation {
+        /// The relative distance from the previous candidate (NaN if none).
+        distance: f64,
+        /// The confirmation tolerance.
+        tolerance: f64,
+    },
+    /// The controller refused the gain (its error).
+    RefusedByController(String),
+}
+
+impl Decision {
+    /// Whether the gain in force changed.
+    pub fn accepted(&self) -> bool {
+        matches!(self, Decision::Accepted { .. } | Decision::Recalled { switched: true, .. })
+    }
+}
+
+impl std::fmt::Display for Decision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Decision::Accepted { relative_change } => write!(f, "accepted (relative change {relative_change:.2e})"),
+            Decision::Recalled { relative_residual, in_force_residual, .. } => write!(
+                f,
+                "recalled the stored gain that fits the new rows best (relative residual {relative_residual:.2e}; gain in force {in_force_residual:.2e})"
+            ),
+            Decision::InsufficientExcitation { rank, required } => write!(f, "insufficient excitation: rank {rank} of {required}"),
+            Decision::SolverError(e) => write!(f, "{e}"),
+            Decision::NotPositiveDefinite => write!(f, "learned P is not positive definite"),
+            Decision::GainNotPositive => write!(f, "learned gain is not positive"),
+            Decision::Outlier { relative_change, bound } => write!(f, "outlier: relative change {relative_change:.3} above {bound}"),
+            Decision::AwaitingConfirmation { distance, tolerance } => {
+                write!(f, "awaiting confirmation: {distance:.2e} from the previous candidate (needs <= {tolerance})")
+            }
+            Decision::RefusedByController(e) => write!(f, "refused by the controller: {e}"),
+        }
+    }
+}
+
 /// One re-solve of the window.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RelearnEvent {
@@ -427,10 +506,8 @@ pub struct RelearnEvent {
     pub k_before: [f64; 2],
     /// Gain learned (None if the solve failed).
     pub k_learned: Option<[f64; 2]>,
-    /// Whether the gain was switched.
-    pub accepted: bool,
-    /// Why (accepted, rank-deficient, not converged, outlier, …).
-    pub reason: String,
+    /// What became of the solve, and why.
+    pub decision: Decision,
     /// Rank of the window (0 if not computed).
     pub rank: usize,
     /// The LQR gain of the payload in force (filled in by [`run_varying`], unknown to the controller).
@@ -888,10 +965,7 @@ impl RelearningController {
             time_s: t,
             k_before: self.k,
             k_learned: Some(v.k),
-            accepted: false,
-            reason: format!(
-                "recalled the stored gain that fits the new rows best (relative residual {rho:.2e}; gain in force {current:.2e})"
-            ),
+            decision: Decision::Recalled { relative_residual: rho, in_force_residual: current, switched: false },
             rank: 0,
             k_lqr_current: [f64::NAN; 2],
             error_before: f64::NAN,
@@ -899,7 +973,7 @@ impl RelearningController {
         };
         // A stored gain is a gain that was accepted, finite: the controller takes it.
         if v.k != self.k && self.inner.set_slow(SlowLaw::Gain(v.k)).is_ok() {
-            event.accepted = true;
+            event.decision = Decision::Recalled { relative_residual: rho, in_force_residual: current, switched: true };
             self.k = v.k;
             self.gain_history.push((t, v.k));
         }
@@ -916,7 +990,7 @@ impl RelearningController {
     }
 
     fn setpoint_at(&self, t: f64) -> f64 {
-        self.schedule.iter().rev().find(|s| s.0 <= t + 1e-12).map_or(0.0, |s| s.1)
+        in_force(&self.schedule, |s| s.0, t).map_or(0.0, |s| s.1)
     }
 
     /// A completed data row: checked by the detector, then added to the window.
@@ -995,8 +1069,7 @@ impl RelearningController {
             time_s: t,
             k_before: self.k,
             k_learned: None,
-            accepted: false,
-            reason: String::new(),
+            decision: Decision::SolverError(String::new()),
             rank: 0,
             k_lqr_current: [f64::NAN; 2],
             error_before: f64::NAN,
@@ -1009,10 +1082,13 @@ impl RelearningController {
             .and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
         match result {
             Err(e) => {
-                if let adp::AdpError::InsufficientExcitation { rank, .. } = e {
-                    event.rank = rank;
-                }
-                event.reason = e.to_string();
+                event.decision = match e {
+                    adp::AdpError::InsufficientExcitation { rank, required, .. } => {
+                        event.rank = rank;
+                        Decision::InsufficientExcitation { rank, required }
+                    }
+                    other => Decision::SolverError(other.to_string()),
+                };
             }
             Ok(res) => {
                 let kn = [res.K()[(0, 0)], res.K()[(0, 1)]];
@@ -1022,28 +1098,24 @@ impl RelearningController {
                 let pd = p[(0, 0)] > 0.0 && p[(0, 0)] * p[(1, 1)] - p[(0, 1)] * p[(1, 0)] > 0.0;
                 let change = crate::scenario::gain_error(kn, self.k);
                 if !pd {
-                    event.reason = "learned P is not positive definite".into();
+                    event.decision = Decision::NotPositiveDefinite;
                 } else if !(kn[0] > 0.0 && kn[1] > 0.0) {
-                    event.reason = "learned gain is not positive".into();
+                    event.decision = Decision::GainNotPositive;
                 } else if !(change <= self.options.max_relative_change) {
-                    event.reason = format!("outlier: relative change {change:.3} above {}", self.options.max_relative_change);
+                    event.decision = Decision::Outlier { relative_change: change, bound: self.options.max_relative_change };
                 } else if let Phase::Searching { candidate } | Phase::Growing { candidate } = self.phase
                     && !candidate.is_some_and(|c| crate::scenario::gain_error(kn, c) <= self.options.detection.confirm_tolerance)
                 {
                     let d = candidate.map_or(f64::NAN, |c| crate::scenario::gain_error(kn, c));
-                    event.reason = format!(
-                        "awaiting confirmation: {d:.2e} from the previous candidate (needs <= {})",
-                        self.options.detection.confirm_tolerance
-                    );
+                    event.decision = Decision::AwaitingConfirmation { distance: d, tolerance: self.options.detection.confirm_tolerance };
                     self.phase = match self.phase {
                         Phase::Growing { .. } => Phase::Growing { candidate: Some(kn) },
                         _ => Phase::Searching { candidate: Some(kn) },
                     };
                 } else if let Err(e) = self.inner.set_slow(SlowLaw::Gain(kn)) {
-                    event.reason = format!("refused by the controller: {e}");
+                    event.decision = Decision::RefusedByController(e.to_string());
                 } else {
-                    event.accepted = true;
-                    event.reason = format!("accepted (relative change {change:.2e})");
+                    event.decision = Decision::Accepted { relative_change: change };
                     self.k = kn;
                     self.gain_history.push((t, kn));
                     let pv = [p[(0, 0)], 0.5 * (p[(0, 1)] + p[(1, 0)]), p[(1, 1)]];
@@ -1055,7 +1127,7 @@ impl RelearningController {
                 }
             }
         }
-        tracing::debug!(time = t, accepted = event.accepted, reason = %event.reason, "RADP re-solve");
+        tracing::debug!(time = t, accepted = event.decision.accepted(), decision = %event.decision, "RADP re-solve");
         self.events.push(event);
     }
 }
@@ -1364,7 +1436,7 @@ pub fn run_schedule(
         }
         x = traj.final_state().to_vec();
     }
-    let lqr_of = |t: f64| lqr_at.iter().rev().find(|(s, _)| *s <= t + 1e-12).map_or(lqr_at[0].1, |(_, k)| *k);
+    let lqr_of = |t: f64| in_force(&lqr_at, |e| e.0, t).map_or(lqr_at[0].1, |e| e.1);
     let mut events = ctrl.inner.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
@@ -1374,7 +1446,7 @@ pub fn run_schedule(
     let history = ctrl.inner.gain_history().to_vec();
     let detections = ctrl.inner.detections().to_vec();
     let detection_statistic = ctrl.inner.detection_statistic().to_vec();
-    let gain_at = |t: f64| history.iter().rev().find(|(s, _)| *s <= t).map_or(k0, |(_, k)| *k);
+    let gain_at = |t: f64| in_force(&history, |e| e.0, t).map_or(k0, |e| e.1);
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
         let k = gain_at(tc - 1e-9);
