@@ -398,6 +398,22 @@ fn bad_inputs_are_typed_errors() {
     let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, Sampling { interval: 0.05, count: 200, dt: 1e-3 });
     let opts = RadpOptions { stop: KleinmanOptions { tolerance: 1e-14, max_iterations: 3 }, ..Default::default() };
     assert!(matches!(radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts), Err(AdpError::NotConverged { method: "RADP", .. })));
+    // The rank tolerance is a fraction in (0, 1); the data-fit bound is > 0.
+    for tol in [0.0, 1.0, f64::NAN] {
+        let opts = RadpOptions { rank_tolerance: tol, ..Default::default() };
+        assert!(matches!(
+            radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts),
+            Err(AdpError::InvalidParameter { name: "rank_tolerance", .. })
+        ));
+    }
+    let opts = RadpOptions { max_relative_residual: 0.0, ..Default::default() };
+    assert!(matches!(
+        radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts),
+        Err(AdpError::InvalidParameter { name: "max_relative_residual", .. })
+    ));
+    // Sampled data of the wrong shape name the rows found.
+    let e = RadpData::from_samples(2, 1, &[0.0, 0.1, 0.2], &[0.0; 4], &[0.0; 3], &[0, 2]);
+    assert!(matches!(e, Err(AdpError::Shape { name: "states", expected_rows: 3, found_rows: 2, .. })), "{e:?}");
     let k_wrong = Mat::<f64>::zeros(2, 2);
     assert!(matches!(
         radp(&data, q.as_ref(), r.as_ref(), k_wrong.as_ref(), &RadpOptions::default()),
@@ -567,4 +583,90 @@ fn near_marginal_family_is_solved_to_its_twofold_newton_reference() {
             }
         }
     }
+}
+
+/// A seeded n × n A shifted to be Hurwitz (abscissa −0.3), B n × m.
+fn stable_system(seed: u64, n: usize, m: usize) -> (Mat<f64>, Mat<f64>) {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let a0 = Mat::from_fn(n, n, |_, _| rng.random_range(-0.5..0.5));
+    let abscissa = a0.eigenvalues().unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+    let a = Mat::from_fn(n, n, |i, j| a0[(i, j)] - if i == j { abscissa + 0.3 } else { 0.0 });
+    (a, Mat::from_fn(n, m, |_, _| rng.random_range(-1.0..1.0)))
+}
+
+#[test]
+fn radp_beyond_the_small_kernels_reproduces_kleinman() {
+    // n = 5, m = 1: 20 unknowns and 35 data columns, past the stack least squares (16) and the
+    // unblocked QR (24), so faer's QR, rank and SVD paths run. Exact integrals of a linear plant:
+    // every RADP step solves a consistent system whose solution is the Kleinman step.
+    let n = 5;
+    let (a, b) = stable_system(5, n, 1);
+    let (q, r, k0) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(1, 1), Mat::<f64>::zeros(1, n));
+    let e = SumOfSines::multisine(30, 2.0, 0.3, 9.0);
+    let x0 = [0.5, -0.3, 0.2, 0.1, -0.4];
+    let data = collect(&a, &b, &k0, &x0, &e, Sampling { interval: 0.05, count: 600, dt: 1e-3 });
+    let learned = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
+    let model = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()).unwrap();
+    let err = rel(learned.K(), model.K());
+    eprintln!("RADP n = 5: gain error {err:.1e} against Kleinman, rank {}, cond {:.1e}", learned.rank, learned.condition);
+    // Measured 8.7e-14 (cond 3.6e3 on RK4-exact integrals); 1e-11 is about 100 times that.
+    assert!(err < 1e-11, "{err:e}");
+    assert_eq!((learned.rank, learned.required_rank), (20, 20));
+    // The data fit ẋ = Ax + Bu to round-off at every iteration.
+    assert!(learned.relative_residuals.iter().all(|v| *v < 1e-9), "{:?}", learned.relative_residuals);
+    assert!(learned.condition >= learned.scaled_condition && learned.scaled_condition >= 1.0);
+}
+
+#[test]
+fn radp_relative_residuals_are_scale_free_and_two_inputs_filtered() {
+    // (a) Q, R → 1e6·Q, 1e6·R scales Ξ_k and the residual alike: the relative residuals do not
+    // change (to the 1e-6 relative of data at round-off), the absolute ones scale by 1e6.
+    let (a, b, q, r, k0) = slow_problem(1.0 / 2.3411);
+    let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
+    // Inconsistent data (trapezoid integrals of samples 1e-2 s apart), so that the residuals are
+    // well above round-off.
+    let plant = LinearPlant::new(&[0.0, 1.0, 0.0, 0.0], &[0.0, b[(1, 0)]], 2, 1).unwrap();
+    let mut ev = [0.0];
+    let mut ctrl = |t: f64, x: &[f64], u: &mut [f64]| {
+        e.eval(t, &mut ev).unwrap();
+        u[0] = ev[0] - k0[(0, 0)] * x[0] - k0[(0, 1)] * x[1];
+    };
+    let opts = SimOptions { sample_time_s: 1e-2, horizon_s: 10.0, record_every: 1, ..Default::default() };
+    let traj = flex_model::sim::simulate(&plant, &mut ctrl, &[0.5, 0.0], &opts).unwrap();
+    let boundaries: Vec<usize> = (0..traj.len()).step_by(5).collect();
+    let data = RadpData::from_samples(2, 1, &traj.times, &traj.states, &traj.inputs, &boundaries).unwrap();
+    let one = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
+    let big = radp(&data, (&q * 1e6).as_ref(), (&r * 1e6).as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
+    assert!(one.relative_residuals.iter().all(|v| *v > 1e-6), "{:?}", one.relative_residuals);
+    for (x, y) in one.relative_residuals.iter().zip(&big.relative_residuals) {
+        assert!((x - y).abs() <= 1e-6 * x, "{x} vs {y}");
+    }
+    for (x, y) in one.residuals.iter().zip(&big.residuals) {
+        assert!((y / x / 1e6 - 1.0).abs() <= 1e-6, "{x} vs {y}");
+    }
+    // (b) Two inputs through the data filter, from samples: learned K against Kleinman. The
+    // trapezoid integrals of samples at 1e-3 s leave an O(h²) misfit; measured 5.9e-5.
+    let (a, b) = stable_system(9, 3, 2);
+    let (q, r, k0) = (Mat::<f64>::identity(3, 3), Mat::<f64>::identity(2, 2), Mat::<f64>::zeros(2, 3));
+    let (n, m) = (3, 2);
+    let ar: Vec<f64> = (0..n * n).map(|i| a[(i / n, i % n)]).collect();
+    let br: Vec<f64> = (0..n * m).map(|i| b[(i / m, i % m)]).collect();
+    let plant = LinearPlant::new(&ar, &br, n, m).unwrap();
+    let e = SumOfSines::seeded(m, 12, 0.5, 0.3, 6.0, 3);
+    let mut ev = vec![0.0; m];
+    let mut ctrl = |t: f64, _x: &[f64], u: &mut [f64]| {
+        e.eval(t, &mut ev).unwrap();
+        u.copy_from_slice(&ev);
+    };
+    let opts = SimOptions { sample_time_s: 1e-3, horizon_s: 20.0, record_every: 1, ..Default::default() };
+    let traj = flex_model::sim::simulate(&plant, &mut ctrl, &[0.0; 3], &opts).unwrap();
+    let boundaries: Vec<usize> = (0..traj.len()).step_by(50).collect();
+    let filter = adp::radp::DataFilter { cutoff_rad_s: 30.0, order: 2 };
+    let data = RadpData::from_filtered_samples(n, m, &traj.times, &traj.states, &traj.inputs, &boundaries, filter).unwrap();
+    assert_eq!((data.n_rows(), data.delta_xx().ncols(), data.i_xu().ncols()), (boundaries.len() - 1, 6, 6));
+    let learned = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).unwrap();
+    let model = kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions::default()).unwrap();
+    let err = rel(learned.K(), model.K());
+    eprintln!("RADP n = 3, m = 2, filtered samples: gain error {err:.1e}");
+    assert!(err < 1e-4, "{err:e}");
 }

@@ -82,6 +82,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_correction_carries_what_the_leading_sum_cannot_hold() {
+        // 1 + 16·2⁻⁵⁴: each 2⁻⁵⁴ is below half an ulp of 1, so s stays 1 and the correction
+        // gathers 2⁻⁵⁰ exactly; pair() rounds it into hi with nothing left over.
+        let mut acc = Acc::default();
+        acc.add(1.0);
+        for _ in 0..16 {
+            acc.add(2f64.powi(-54));
+        }
+        assert_eq!(acc.pair(), (1.0 + 2f64.powi(-50), 0.0));
+        assert_eq!(acc.value(), 1.0 + 2f64.powi(-50));
+        // 1 + 2⁻⁶⁰ - 1 = 2⁻⁶⁰ exactly (working precision gives 0).
+        let mut acc = Acc::default();
+        acc.add(1.0);
+        acc.add(2f64.powi(-60));
+        acc.add(-1.0);
+        assert_eq!(acc.value(), 2f64.powi(-60));
+        // a·b − fl(a·b) is recovered: (1 + 2⁻³⁰)² − fl((1 + 2⁻³⁰)²) = 2⁻⁶⁰.
+        let a = 1.0 + 2f64.powi(-30);
+        let mut acc = Acc::default();
+        acc.add_prod(a, a);
+        acc.add(-(a * a));
+        assert_eq!(acc.value(), 2f64.powi(-60));
+        let mut acc = Acc::default();
+        acc.add(3.0);
+        acc.add_low(0.5);
+        assert_eq!(acc.pair(), (3.5, 0.0));
+    }
+
+    #[test]
     fn sums_that_cancel_are_exact() {
         // Analytic: (1 + 2^-30)(1 − 2^-30) − 1 = −2^-60, which plain f64 arithmetic returns as 0
         // (the product rounds to 1). The twofold sum returns it exactly.

@@ -260,6 +260,49 @@ mod tests {
     use super::*;
 
     #[test]
+    fn multisine_by_value() {
+        // 3 terms on [1, 2] rad/s: ω = 1, 1.5, 2, Schroeder phases −πk(k+1)/3, amplitude 0.9/3.
+        let e = SumOfSines::multisine(3, 0.9, 1.0, 2.0);
+        let mut out = [0.0];
+        for t in [0.0, 0.37, 11.0] {
+            e.eval(t, &mut out).unwrap();
+            let want: f64 =
+                (0..3).map(|k| 0.3 * ((1.0 + 0.5 * k as f64) * t - std::f64::consts::PI * (k * (k + 1)) as f64 / 3.0).sin()).sum();
+            assert!((out[0] - want).abs() < 1e-15, "t = {t}: {} vs {want}", out[0]);
+        }
+        // One term: the frequency f_min.
+        let one = SumOfSines::multisine(1, 2.0, 3.0, 5.0);
+        one.eval(0.25, &mut out).unwrap();
+        assert!((out[0] - 2.0 * 0.75f64.sin()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn tracker_restarts_off_the_grid() {
+        // On a 1e-3 s grid the tracker rotates; a step of 1.5·dt (0.5e-3 off the grid, far
+        // beyond its 1e-9 tolerance) must restart it from the direct values, and it must stay
+        // within 1e-12 of the direct sum through a resynchronisation (RESYNC steps).
+        let e = SumOfSines::seeded(2, 5, 0.4, 0.5, 20.0, 11);
+        let mut tracker = SinesTracker::new(e.clone()).unwrap();
+        let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+        let mut t = 0.0;
+        let mut check = |t: f64, tracker: &mut SinesTracker| {
+            tracker.eval(t, &mut a).unwrap();
+            e.eval(t, &mut b).unwrap();
+            assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12, "t = {t}: {a:?} vs {b:?}");
+        };
+        for k in 0..(SinesTracker::RESYNC + 50) {
+            t = k as f64 * 1e-3;
+            check(t, &mut tracker);
+        }
+        t += 1.5e-3;
+        check(t, &mut tracker);
+        for _ in 0..10 {
+            t += 1e-3;
+            check(t, &mut tracker);
+        }
+    }
+
+    #[test]
     fn the_tracker_equals_the_direct_sum() {
         let s = SumOfSines::seeded(1, 5, 0.2, 0.2, 2.2, 7);
         let mut tracker = SinesTracker::new(s.clone()).unwrap();
