@@ -621,7 +621,7 @@ fn radp_beyond_the_small_kernels_reproduces_kleinman() {
 fn radp_relative_residuals_are_scale_free_and_two_inputs_filtered() {
     // (a) Q, R → 1e6·Q, 1e6·R scales Ξ_k and the residual alike: the relative residuals do not
     // change (to the 1e-6 relative of data at round-off), the absolute ones scale by 1e6.
-    let (a, b, q, r, k0) = slow_problem(1.0 / 2.3411);
+    let (_, b, q, r, k0) = slow_problem(1.0 / 2.3411);
     let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
     // Inconsistent data (trapezoid integrals of samples 1e-2 s apart), so that the residuals are
     // well above round-off.
