@@ -85,24 +85,16 @@ pub(crate) struct Recorded<'a> {
 /// Computes the metrics from recorded series.
 pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
     let Recorded { times, theta, tip, vibration, torque_full_rate, dt, first_mode_hz, setpoint } = *r;
-    // From rest at θ = 0: the step is |θ_d|. A zero step has no overshoot and settles into a
-    // band of 0.02 rad (2 % of 1 rad) instead of 2 % of nothing.
-    let step = setpoint.abs();
+    // From rest at θ = 0: the step is θ_d.
     let err: Vec<f64> = theta.iter().map(|t| t - setpoint).collect();
-    let band = if step > 0.0 { 0.02 * step } else { 0.02 };
-    let settling_time_s = match err.iter().rposition(|e| e.abs() > band) {
-        None => 0.0,
-        Some(k) if k + 1 < times.len() => times[k + 1],
-        Some(_) => f64::NAN,
-    };
-    let over = err.iter().map(|e| e * setpoint.signum()).fold(0.0f64, f64::max);
+    let (settling_time_s, overshoot_percent) = step_response(times, theta, 0.0, setpoint, setpoint);
     let peak_vib = vibration.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // No vibration at all has decayed from the start.
     let decay = if peak_vib > 0.0 { vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]) } else { 0.0 };
     let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz).ok();
     Metrics {
         settling_time_s,
-        overshoot_percent: if step > 0.0 { 100.0 * over / step } else { 0.0 },
+        overshoot_percent,
         steady_state_error_rad: err.last().copied().unwrap_or(f64::NAN).abs(),
         rms_error_rad: (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt(),
         peak_tip_deflection_m: tip.iter().fold(0.0f64, |m, v| m.max(v.abs())),
@@ -112,4 +104,22 @@ pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
         torque_total_variation: ch.map_or(f64::NAN, |c| c.total_variation),
         torque_high_frequency_share: ch.map_or(f64::NAN, |c| c.high_frequency_share),
     }
+}
+
+/// Settling time and overshoot of θ (sampled at `times`) after a step of size `step` to
+/// `target` at `t0`: the settling time is from t0 to the first sample after the last one outside
+/// the band 2 % of |step| (0.02 rad for a zero step) around the target: 0 if none is outside,
+/// NaN if the last sample still is. The overshoot is max((θ − target)·sgn(step), 0) in percent
+/// of |step| (0 for a zero step). The one definition of both, for whole runs and for each
+/// step of a schedule.
+pub(crate) fn step_response(times: &[f64], theta: &[f64], t0: f64, target: f64, step: f64) -> (f64, f64) {
+    let size = step.abs();
+    let band = if size > 0.0 { 0.02 * size } else { 0.02 };
+    let settling = match theta.iter().rposition(|t| (t - target).abs() > band) {
+        None => 0.0,
+        Some(k) if k + 1 < times.len() => times[k + 1] - t0,
+        Some(_) => f64::NAN,
+    };
+    let over = theta.iter().map(|t| (t - target) * step.signum()).fold(0.0f64, f64::max);
+    (settling, if size > 0.0 { 100.0 * over / size } else { 0.0 })
 }

@@ -1463,24 +1463,27 @@ pub fn run_schedule(
         if step == 0.0 {
             continue;
         }
-        let idx: Vec<usize> = (0..times.len()).filter(|&k| times[k] >= ts && times[k] < end).collect();
-        // From the step until `outside` stops holding: 0 if it never holds, NaN if it still
-        // holds at the last sample before the next step.
-        let until = |outside: &dyn Fn(usize) -> bool| match idx.iter().rposition(|&k| outside(k)) {
-            None => 0.0,
-            Some(j) if j + 1 < idx.len() => times[idx[j + 1]] - ts,
-            Some(_) => f64::NAN,
+        // The samples of this step: from ts to the next step (times increase).
+        let (a, b) = (times.partition_point(|&t| t < ts), times.partition_point(|&t| t < end));
+        let (settling, overshoot) = metrics::step_response(&times[a..b], &theta[a..b], ts, sp, step);
+        // Vibration: from the step until it stays below 1 % of its peak (0 if never above, NaN
+        // if still above at the last sample before the next step).
+        let window = &vib[a..b];
+        let peak = window.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let decay = if peak > 0.0 {
+            match window.iter().rposition(|v| v.abs() >= 0.01 * peak) {
+                None => 0.0,
+                Some(j) if a + j + 1 < b => times[a + j + 1] - ts,
+                Some(_) => f64::NAN,
+            }
+        } else {
+            0.0
         };
-        let band = 0.02 * step.abs();
-        let settling = until(&|k| (theta[k] - sp).abs() > band);
-        let over = idx.iter().map(|&k| (theta[k] - sp) * step.signum()).fold(0.0f64, f64::max);
-        let peak = idx.iter().map(|&k| vib[k].abs()).fold(0.0f64, f64::max);
-        let decay = if peak > 0.0 { until(&|k| vib[k].abs() >= 0.01 * peak) } else { 0.0 };
         steps.push(StepMetrics {
             time_s: ts,
             payload_kg: scenario.arm_at(ts).payload_kg,
             settling_time_s: settling,
-            overshoot_percent: 100.0 * over / step.abs(),
+            overshoot_percent: overshoot,
             vibration_decay_time_s: decay,
         });
     }
