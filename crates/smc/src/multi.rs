@@ -395,6 +395,22 @@ mod tests {
     }
 
     #[test]
+    fn complex_sliding_modes_are_kept_and_the_zero_dropped() {
+        // A triple integrator with S = 4x₁ + x₂ + x₃: on S = 0 the motion is ẍ₁ + ẋ₁ + 4x₁ = 0,
+        // eigenvalues −1/2 ± i√15/2; the equivalent-control matrix adds the zero across S,
+        // which is the one dropped (the smallest in modulus, not in any other order).
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        let b = DMatrix::from_row_slice(3, 1, &[0.0, 0.0, 1.0]);
+        let s = MultiSurface::new(DMatrix::from_row_slice(1, 3, &[4.0, 1.0, 1.0]), a, b).unwrap();
+        let ev = s.sliding_motion_eigenvalues();
+        assert_eq!(ev.len(), 2, "{ev:?}");
+        for (re, im) in &ev {
+            approx::assert_abs_diff_eq!(*re, -0.5, epsilon = 1e-12);
+            approx::assert_abs_diff_eq!(im.abs(), 15f64.sqrt() / 2.0, epsilon = 1e-12);
+        }
+    }
+
+    #[test]
     fn sixteen_channels_and_no_more() {
         for (m, ok) in [(16, true), (17, false)] {
             let surface = MultiSurface::new(DMatrix::identity(m, m), DMatrix::zeros(m, m), DMatrix::identity(m, m)).unwrap();
