@@ -1,9 +1,9 @@
 //! The one integration-test binary of flexarm. Modules mirror the crates (adp's own tests, CAREX,
 //! Kleinman, RADP vs Kleinman and Jiang & Jiang, live in `crates/adp/tests/` so that a mutant of
-//! adp is judged by rebuilding adp alone):
+//! adp is judged by rebuilding adp alone; likewise sp-decompose's Schur identity, spectra, state maps and
+//! Tikhonov slopes in `crates/sp-decompose/tests/`):
 //!
 //! - `flex_model`: modal data against published values, Rayleigh-Ritz bounds, energy, errors.
-//! - `sp_decompose`: Schur identity, spectra, state maps, Tikhonov slopes.
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
 //! - `varying`: grasp/release with online re-learning, typed errors.
@@ -20,6 +20,5 @@ mod fuzz;
 mod observer;
 mod readme;
 mod smc;
-mod sp_decompose;
 mod two_link;
 mod varying;

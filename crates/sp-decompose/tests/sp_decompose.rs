@@ -1,3 +1,5 @@
+#![allow(non_snake_case, missing_docs)]
+
 //! sp-decompose against identities (Schur complement, spectra) and Tikhonov's theorem.
 
 use flex_model::sim::{LinearPlant, SimOptions, simulate};
