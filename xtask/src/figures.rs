@@ -22,6 +22,61 @@ fn controllers(k_radp: [f64; 2], k_lqr: [f64; 2]) -> Vec<(&'static str, Controll
     ]
 }
 
+/// Table 1 (learned gain per payload against the LQR gain): its fields, formatted once for the
+/// Markdown table, the CSV file and `summary.json`.
+struct Table1Row {
+    payload_kg: f64,
+    k_radp: [f64; 2],
+    k_lqr: [f64; 2],
+    rel_error: f64,
+    iterations: usize,
+    rank: usize,
+    condition: f64,
+}
+
+const TABLE1_MD_HEADER: &str =
+    "| payload [kg] | RADP K | LQR K | rel. error | iterations | rank | condition |\n|---|---|---|---|---|---|---|\n";
+const TABLE1_CSV_HEADER: [&str; 9] =
+    ["payload_kg", "k1_radp", "k2_radp", "k1_lqr", "k2_lqr", "rel_error", "iterations", "rank", "condition"];
+
+impl Table1Row {
+    fn of(r: &PayloadRuns) -> Self {
+        Self {
+            payload_kg: r.payload,
+            k_radp: r.k_radp,
+            k_lqr: r.k_lqr,
+            rel_error: r.rel_error,
+            iterations: r.iterations,
+            rank: r.rank,
+            condition: r.condition,
+        }
+    }
+    fn markdown(&self) -> String {
+        format!(
+            "| {} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
+            self.payload_kg,
+            self.k_radp[0],
+            self.k_radp[1],
+            self.k_lqr[0],
+            self.k_lqr[1],
+            self.rel_error,
+            self.iterations,
+            self.rank,
+            self.condition
+        )
+    }
+    fn csv(&self) -> Vec<String> {
+        [self.payload_kg, self.k_radp[0], self.k_radp[1], self.k_lqr[0], self.k_lqr[1], self.rel_error]
+            .iter()
+            .map(f64::to_string)
+            .chain([self.iterations.to_string(), self.rank.to_string(), self.condition.to_string()])
+            .collect()
+    }
+    fn json(&self) -> Value {
+        json!({"payload_kg": self.payload_kg, "k_radp": self.k_radp, "k_lqr": self.k_lqr, "rel_error": self.rel_error, "iterations": self.iterations, "rank": self.rank, "condition": self.condition})
+    }
+}
+
 /// The names of the runs that figures 6 and 7 compare.
 const RADP_SMC: &str = "RADP + SMC (corrected)";
 const RADP_NO_FAST: &str = "RADP, no fast control";
@@ -160,8 +215,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     }
     std::fs::write(out.join("fast_laws.md"), &laws_md).map_err(e)?;
     let laws_json: Vec<Value> = laws.iter().map(|(n, p, r)| json!({"fast_law": n, "payload_kg": p, "metrics": r.metrics})).collect();
-    let mut table_md =
-        String::from("| payload [kg] | RADP K | LQR K | rel. error | iterations | rank | condition |\n|---|---|---|---|---|---|---|\n");
+    let mut table_md = String::from(TABLE1_MD_HEADER);
     let mut table_rows: Vec<Vec<String>> = vec![];
     let mut table1 = vec![];
     let mut runs_json = vec![];
@@ -181,18 +235,10 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
             .reference(Series { label: "K2 (LQR)".into(), x: &its, y: &l2 }, 1)
             .draw(&out.join(format!("fig4_gains_m{p}.svg")))?;
 
-        table_md += &format!(
-            "| {p} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
-            r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error, r.iterations, r.rank, r.condition
-        );
-        table_rows.push(
-            [p, r.k_radp[0], r.k_radp[1], r.k_lqr[0], r.k_lqr[1], r.rel_error]
-                .iter()
-                .map(f64::to_string)
-                .chain([r.iterations.to_string(), r.rank.to_string(), r.condition.to_string()])
-                .collect(),
-        );
-        table1.push(json!({"payload_kg": p, "k_radp": r.k_radp, "k_lqr": r.k_lqr, "rel_error": r.rel_error, "iterations": r.iterations, "rank": r.rank, "condition": r.condition}));
+        let row = Table1Row::of(&r);
+        table_md += &row.markdown();
+        table_rows.push(row.csv());
+        table1.push(row.json());
         let th: Vec<Series> = r.runs.iter().map(|(name, run)| Series { label: name.to_string(), x: &run.times, y: &run.theta }).collect();
         line_plot(
             &out.join(format!("fig5_theta_m{p}.svg")),
@@ -221,11 +267,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
         }
     }
     std::fs::write(out.join("table1.md"), &table_md).map_err(e)?;
-    plot::write_table(
-        &out.join("table1.csv"),
-        &["payload_kg", "k1_radp", "k2_radp", "k1_lqr", "k2_lqr", "rel_error", "iterations", "rank", "condition"],
-        &table_rows,
-    )?;
+    plot::write_table(&out.join("table1.csv"), &TABLE1_CSV_HEADER, &table_rows)?;
 
     // The literal law (32) next to the corrected law.
     let lit = literal_comparison(if quick { 3.0 } else { 10.0 })?;
