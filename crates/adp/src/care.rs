@@ -724,9 +724,10 @@ mod tests {
     fn lyapunov_inverse_norm_against_the_kronecker_inverse() {
         // Up to order 4 the norm is computed column by column: equal to the Kronecker inverse's
         // largest column sum up to the solves' round-off (1e-12 relative). Beyond, Hager's
-        // estimate is a lower bound; on these 10 seeded operators of order 5-6 it lies within
-        // the factor 10 that Higham (Accuracy and Stability, §15.3) gives as the practical worst
-        // case (measured: worst estimate/exact 0.29, printed by the test).
+        // estimate is a lower bound; on these 10 seeded operators of order 5-6 the worst
+        // estimate/exact measured is 0.286 (printed by the test), within the factor 10 that Higham
+        // (Accuracy and Stability, §15.3) gives as the practical worst case; the test holds it
+        // at 0.25, just below the measured worst.
         let mut rng = SplitMix64::new(41);
         let mut worst: f64 = 1.0;
         for n in 1..=6 {
@@ -736,7 +737,7 @@ mod tests {
                 if n <= EXACT_INVERSE_NORM_MAX_N {
                     assert!((est - exact).abs() <= 1e-12 * exact, "n = {n}: {est} vs exact {exact}");
                 } else {
-                    assert!(est <= exact * (1.0 + 1e-12) && est >= exact / 10.0, "n = {n}: estimate {est} vs exact {exact}");
+                    assert!(est <= exact * (1.0 + 1e-12) && est >= 0.25 * exact, "n = {n}: estimate {est} vs exact {exact}");
                     worst = worst.min(est / exact);
                 }
             }
@@ -802,6 +803,46 @@ mod tests {
         assert!(res < 1e-10 * res0, "{res} vs {res0}");
         let err = (MatRef::from_column_major_slice(&x, n, n) - &exact).norm_l2() / exact.norm_l2();
         assert!(err < 1e-12, "{err}");
+    }
+
+    #[test]
+    fn residual_rounding_bound_entry_by_entry() {
+        // γ_(n+3) Σ_ij (|Q| + |Aᵀ||X| + |X||A| + |X||G||X|)_ij, written out with plain loops
+        // (a second implementation of the same sum; 1e-13 relative for its reordering).
+        let mut rng = SplitMix64::new(53);
+        let n = 3;
+        let (a, g, q, x) = (random(&mut rng, n, n), random(&mut rng, n, n), random(&mut rng, n, n), random(&mut rng, n, n));
+        let mut total = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let mut t = q[(i, j)].abs();
+                for k in 0..n {
+                    t += a[(k, i)].abs() * x[(k, j)].abs() + x[(i, k)].abs() * a[(k, j)].abs();
+                    for l in 0..n {
+                        t += x[(i, k)].abs() * g[(k, l)].abs() * x[(l, j)].abs();
+                    }
+                }
+                total += t;
+            }
+        }
+        let k = (n + 3) as f64 * f64::EPSILON;
+        let want = k / (1.0 - k) * total;
+        let got = residual_rounding(a.as_ref(), g.as_ref(), q.as_ref(), x.as_ref());
+        assert!((got - want).abs() <= 1e-13 * want, "{got} vs {want}");
+    }
+
+    #[test]
+    fn forward_error_is_the_inverse_norm_times_the_residual() {
+        // ‖L⁻¹‖₁ (‖vec Res‖₁ + rounding)/‖vec X‖₁ with a residual ‖Res‖ far above ‖X‖ (so that
+        // no other combination of the three agrees).
+        let mut rng = SplitMix64::new(59);
+        let acl = stable(&mut rng, 2);
+        let x = Mat::from_fn(2, 2, |i, j| if i == j { 1e-3 } else { 0.0 });
+        let res = [1.0, -2.0, 0.5, 3.0];
+        let got = forward_error(acl.as_ref(), &res, 0.25, x.as_ref()).unwrap();
+        let want = exact_inverse_norm(&acl) * (6.5 + 0.25) / 2e-3;
+        assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
+        assert_eq!(forward_error(acl.as_ref(), &[0.0; 4], 0.0, x.as_ref()).unwrap(), 0.0);
     }
 
     #[test]

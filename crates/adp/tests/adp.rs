@@ -39,6 +39,8 @@ fn carex_cases_match_their_references() {
             sol.forward_error, sol.sign_iterations, sol.newton_steps, sol.twofold_steps, sol.subspace_condition
         );
         assert!(err <= tol, "{name}: relative error {err:e} > {tol:e}");
+        // max|R_ii|/min|R_ii| of the subspace basis: at least 1.
+        assert!(sol.subspace_condition >= 1.0 && sol.subspace_condition.is_finite(), "{name}: {}", sol.subspace_condition);
         // The estimate is of the vectorised 1-norm; ‖E‖_F/‖X‖_F ≤ n·‖vec E‖₁/‖vec X‖₁, so it
         // bounds the Frobenius error measured against the multiprecision reference after that
         // factor. It must also say something: within 1e6 of the error or at the ε level.
@@ -380,6 +382,20 @@ fn bad_inputs_are_typed_errors() {
         kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), kbad.as_ref(), &KleinmanOptions::default()),
         Err(AdpError::NotStabilising { name: "K0", .. })
     ));
+    // Tolerances must be > 0 and caps ≥ 1.
+    for tolerance in [0.0, -1.0, f64::NAN] {
+        let o = KleinmanOptions { tolerance, max_iterations: 10 };
+        assert!(matches!(
+            kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &o),
+            Err(AdpError::InvalidParameter { .. })
+        ));
+    }
+    // lyap: an eigenvalue exactly 0 is not Hurwitz; the Kronecker form is then singular (0 + 0 = 0).
+    let a0 = mat_from_row_major(&[0.0, 1.0, 0.0, -1.0], 2, 2);
+    assert!(matches!(lyap(a0.as_ref(), q.as_ref()), Err(AdpError::Singular { .. })), "{:?}", lyap(a0.as_ref(), q.as_ref()));
+    // The residual of a wrong P: P = 0 leaves ‖Q‖/‖Q‖ = 1.
+    let stable = mat_from_row_major(&[-1.0, 0.0, 0.0, -2.0], 2, 2);
+    assert_eq!(lyap_residual(stable.as_ref(), q.as_ref(), Mat::<f64>::zeros(2, 2).as_ref()), 1.0);
     // Iteration cap.
     let capped =
         kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &KleinmanOptions { tolerance: 1e-12, max_iterations: 2 });
