@@ -427,6 +427,15 @@ fn bad_inputs_are_typed_errors() {
         radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &opts),
         Err(AdpError::InvalidParameter { name: "max_relative_residual", .. })
     ));
+    // Samples beyond the last boundary are read but make no row.
+    let d = RadpData::from_samples(1, 1, &[0.0, 0.1, 0.2, 0.3], &[0.0, 1.0, 2.0, 3.0], &[1.0; 4], &[0, 2]).unwrap();
+    assert_eq!(d.n_rows(), 1);
+    let e = RadpData::from_samples(2, 2, &[0.0, 0.1], &[0.0; 4], &[0.0; 6], &[0, 1]);
+    assert!(matches!(e, Err(AdpError::Shape { name: "inputs", expected_rows: 2, found_rows: 3, .. })), "{e:?}");
+    // An options file without the data-fit bound means no bound.
+    let mut v = serde_json::to_value(RadpOptions::default()).unwrap();
+    v.as_object_mut().unwrap().remove("max_relative_residual");
+    assert_eq!(serde_json::from_value::<RadpOptions>(v).unwrap().max_relative_residual, f64::INFINITY);
     // Sampled data of the wrong shape name the rows found.
     let e = RadpData::from_samples(2, 1, &[0.0, 0.1, 0.2], &[0.0; 4], &[0.0; 3], &[0, 2]);
     assert!(matches!(e, Err(AdpError::Shape { name: "states", expected_rows: 3, found_rows: 2, .. })), "{e:?}");

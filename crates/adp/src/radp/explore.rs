@@ -260,6 +260,15 @@ mod tests {
     use super::*;
 
     #[test]
+    fn splitmix64_matches_the_reference_sequence() {
+        // Vigna's splitmix64 from seed 0: its first outputs, as published with the algorithm.
+        let mut rng = SplitMix64::new(0);
+        assert_eq!(rng.next_u64(), 0xe220_a839_7b1d_cdaf);
+        assert_eq!(rng.next_u64(), 0x6e78_9e6a_a1b9_65f4);
+        assert_eq!(rng.next_u64(), 0x06c4_5d18_8009_454f);
+    }
+
+    #[test]
     fn multisine_by_value() {
         // 3 terms on [1, 2] rad/s: ω = 1, 1.5, 2, Schroeder phases −πk(k+1)/3, amplitude 0.9/3.
         let e = SumOfSines::multisine(3, 0.9, 1.0, 2.0);

@@ -215,6 +215,21 @@ impl FilterState {
 mod tests {
     use super::*;
 
+    #[test]
+    fn tiny_cutoff_steps_by_the_series() {
+        // ω_c h = 1e-13 (the series branch of c): from rest, a state that ramps from 0 to 1 over
+        // the step leaves the first stage at ω_c h/2 (the first-order filter of a ramp, to
+        // O((ω_c h)²)); the exact branch at ω_c h = 1e-6 gives the same law, scaled.
+        for (cutoff, h) in [(1e-10, 1e-3), (1e-3, 1e-3)] {
+            let mut f = FilterState::new(DataFilter { cutoff_rad_s: cutoff, order: 1 }, &[0.0], &[0.0]).unwrap();
+            f.step(h, &[1.0], &[0.0]).unwrap();
+            let wh = cutoff * h;
+            // The stage is a convex combination with weight 1 − c on the new sample: that
+            // difference carries an absolute rounding of a few ε (2e-3 relative at 1e-13).
+            assert!((f.state()[0] - 0.5 * wh).abs() < 1e-6 * wh + 4.0 * f64::EPSILON, "ω_c h = {wh}: {}", f.state()[0]);
+        }
+    }
+
     fn filt(order: usize) -> DataFilter {
         DataFilter { cutoff_rad_s: 10.0, order }
     }
