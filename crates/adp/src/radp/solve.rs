@@ -500,6 +500,38 @@ mod tests {
     use super::*;
 
     #[test]
+    fn kleinman_theory_check_names_the_iteration() {
+        let d = |a: f64, b: f64| {
+            Mat::from_fn(2, 2, |i, j| {
+                if i != j {
+                    0.0
+                } else if i == 0 {
+                    a
+                } else {
+                    b
+                }
+            })
+        };
+        // P_k ≻ 0 and below P_(k−1): accepted.
+        assert!(kleinman_theory_check(&d(9.0, 5.0), Some(&d(10.0, 10.0)), 3).is_ok());
+        assert!(kleinman_theory_check(&d(9.0, 5.0), None, 0).is_ok());
+        // Not positive definite (an eigenvalue −1, and one exactly 0).
+        for p in [d(1.0, -1.0), d(1.0, 0.0)] {
+            assert!(matches!(
+                kleinman_theory_check(&p, None, 2),
+                Err(AdpError::PolicyIteration { iteration: 2, what: "P_k is not positive definite", .. })
+            ));
+        }
+        // Above P_(k−1) by 0.3 = 3 % of max|P_(k−1)| = 10: within the 5 % slack; by 1 (10 %): refused.
+        assert!(kleinman_theory_check(&d(10.3, 5.0), Some(&d(10.0, 10.0)), 4).is_ok());
+        let e = kleinman_theory_check(&d(11.0, 5.0), Some(&d(10.0, 10.0)), 4);
+        assert!(
+            matches!(e, Err(AdpError::PolicyIteration { iteration: 4, what: "P_k is not below P_(k-1) in the Loewner order", min_eigenvalue, .. }) if (min_eigenvalue + 1.0).abs() < 1e-12),
+            "{e:?}"
+        );
+    }
+
+    #[test]
     fn numerical_rank_keeps_the_rank_found_before_an_exactly_zero_pivot() {
         // Columns e1, e1 + e2, 2·e3 and two zero columns: rank 3 with the small kernel and with
         // faer's (more columns than kernels::MAX_COLS, zero-padded); an all-zero matrix has rank 0.
