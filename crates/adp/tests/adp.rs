@@ -637,6 +637,8 @@ fn radp_beyond_the_small_kernels_reproduces_kleinman() {
     // Measured 8.7e-14 (cond 3.6e3 on RK4-exact integrals); 1e-11 is about 100 times that.
     assert!(err < 1e-11, "{err:e}");
     assert_eq!((learned.rank, learned.required_rank), (20, 20));
+    // The excitation ratio min|R_ii|/|R_00| of the rank test: positive when the rank is full.
+    assert!(learned.excitation_ratio > 1e-8 && learned.excitation_ratio <= 1.0, "{}", learned.excitation_ratio);
     // The data fit ẋ = Ax + Bu to round-off at every iteration.
     assert!(learned.relative_residuals.iter().all(|v| *v < 1e-9), "{:?}", learned.relative_residuals);
     assert!(learned.condition >= learned.scaled_condition && learned.scaled_condition >= 1.0);
