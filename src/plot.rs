@@ -583,7 +583,7 @@ pub struct Heat<'a> {
     pub xs: &'a [f64],
     /// The y categories.
     pub ys: &'a [f64],
-    /// `values[i][j]` at (xs[i], ys[j]); NaN for a failed point.
+    /// `values[i][j]` at `(xs[i], ys[j])`; NaN for a failed point.
     pub values: &'a [Vec<f64>],
     /// The factor a value is shown with.
     pub scale: f64,

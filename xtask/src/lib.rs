@@ -1,7 +1,7 @@
 //! The commands of `cargo xtask` (DESIGN.md §8), one file each, and the only place besides the
 //! `flexarm` binary that writes files:
 //!
-//! - [`figures`] (`figures.rs`): the paper's figures, Table 1, the varying-load, two-link and
+//! - [`figures`](mod@figures) (`figures.rs`): the paper's figures, Table 1, the varying-load, two-link and
 //!   imperfect-plant figures ([`two_link`], [`imperfect`]) and `summary.json`;
 //! - [`sweep`] (`sweep.rs`): the robustness sweep over payload, stiffness, hub inertia and noise;
 //! - [`output`]: what a command wrote, counted from its folder.
