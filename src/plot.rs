@@ -73,11 +73,6 @@ fn data_files() -> bool {
     DATA_FILES.load(std::sync::atomic::Ordering::Relaxed)
 }
 
-/// Files written per figure.
-pub fn files_per_figure() -> usize {
-    if data_files() { 3 } else { 1 }
-}
-
 /// A line plot with optional markers, references and vertical event lines.
 #[derive(Debug, Clone, Default)]
 pub struct Figure<'a> {
