@@ -5,11 +5,11 @@ use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
 use crate::kernels::twofold::Acc;
 use crate::kernels::{self, col_major, symmetrize_in_place};
 use crate::lyap::sign_lyap;
+use crate::sign::{self, SignFailure, SignRun, newton_sign};
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
-const MAX_SIGN_ITERATIONS: usize = 100;
 /// The normalised residual of a returned CARE solution is at most this · n · ε.
 pub const RESIDUAL_BOUND_PER_N_EPS: f64 = 1e3;
 const MAX_NEWTON_STEPS: usize = 6;
@@ -170,7 +170,7 @@ fn solve(
     // The named steps: Hamiltonian, sign iteration, stable subspace, Newton refinement, then
     // (near the imaginary axis or after a stagnated sign iteration) twofold refinement.
     let n2 = 2 * n;
-    let Sign { w, iterations: sign_iterations, converged: sign_converged } = sign(hamiltonian(&a, &gc, &qc, n), n2)?;
+    let (w, SignRun { iterations: sign_iterations, converged: sign_converged }) = sign(hamiltonian(&a, &gc, &qc, n), n2)?;
     let (x, subspace_condition) = stable_subspace(&w, n)?;
     let mut work = ResidualWork::new(n);
     let res = work.residual(&a, &gc, &qc, &x, n);
@@ -592,71 +592,17 @@ fn refine_twofold(data: &TwofoldData<'_>, A: MatRef<'_, f64>, G: MatRef<'_, f64>
     })
 }
 
-/// What the sign iteration ended with.
-struct Sign {
-    /// The last iterate (column-major, n2 × n2).
-    w: Vec<f64>,
-    iterations: usize,
-    /// The stopping rule was met (false: stagnated, see [`sign`]).
-    converged: bool,
-}
-
-/// Relative change of the sign iterate below which it counts as converged (per unit of n2).
-const SIGN_TOLERANCE_PER_N: f64 = 1e-14;
-/// Relative change below which a sign iteration whose change no longer decreases has stagnated
-/// at its attainable accuracy: with Hamiltonian eigenvalues within δ of the imaginary axis the
-/// iterate is accurate to ~ε/δ only, and the change stalls there (measured: 2e-12 at δ = 1e-10
-/// on the near-marginal family of the tests). Such an iterate is only a starting point: X is
-/// then refined (Newton, twofold) and returned only if it passes every check.
-const SIGN_STAGNATION: f64 = 1e-6;
-
-/// The matrix sign function of the column-major n2 × n2 `z` by the scaled Newton iteration.
-/// Stops when the relative change is below `SIGN_TOLERANCE_PER_N`·n2 (converged), or when it
-/// is below [`SIGN_STAGNATION`] and did not decrease in three successive iterations
-/// (stagnated); the cap reached otherwise is [`AdpError::NotConverged`] with the last change.
-fn sign(mut z: Vec<f64>, n2: usize) -> Result<Sign, AdpError> {
-    let mut zinv = vec![0.0; n2 * n2];
-    let mut work = Vec::new();
-    let mut change = f64::INFINITY;
-    let (mut best, mut stalled) = (f64::INFINITY, 0);
-    let tolerance = SIGN_TOLERANCE_PER_N * n2 as f64;
-    for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = kernels::inverse_into(&z, n2, &mut zinv, &mut work);
-        if !(lu.umin > lu.umax * 1e2 * f64::EPSILON) {
-            return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
-        }
-        // Determinant scaling while far from convergence, plain Newton near it.
-        let c = if change > 1e-2 { (lu.log_abs_det / n2 as f64).exp() } else { 1.0 };
-        // Z ← (Z/c + cZ⁻¹)/2 in place, with ‖Z_new − Z‖_F and ‖Z_new‖_F in the same pass (the
-        // iterates are O(‖H‖), far from overflow in their squares for any finite CAREX-like data;
-        // a non-finite sum is caught by the stopping test, which it fails).
-        let (a, b) = (0.5 / c, 0.5 * c);
-        let (mut diff2, mut next2) = (0.0, 0.0);
-        for (zv, iv) in z.iter_mut().zip(&zinv) {
-            let next = *zv * a + iv * b;
-            diff2 += (next - *zv) * (next - *zv);
-            next2 += next * next;
-            *zv = next;
-        }
-        change = (diff2 / next2).sqrt();
-        if !change.is_finite() {
-            return Err(AdpError::ImaginaryAxisEigenvalues { iterations: it, change });
-        }
-        if change < tolerance {
-            return Ok(Sign { w: z, iterations: it, converged: true });
-        }
-        if change < best {
-            (best, stalled) = (change, 0);
-        } else {
-            stalled += 1;
-            if best < SIGN_STAGNATION && stalled >= 3 {
-                return Ok(Sign { w: z, iterations: it, converged: false });
-            }
+/// The sign of the column-major n2 × n2 Hamiltonian `z` by the shared scaled Newton
+/// iteration ([`crate::sign`]); a Z_k singular to 1e2·ε in its LU pivots is
+/// [`AdpError::ImaginaryAxisEigenvalues`].
+fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, SignRun), AdpError> {
+    match newton_sign(&mut z, n2, 1e2 * f64::EPSILON, |_, _, _| {}) {
+        Ok(run) => Ok((z, run)),
+        Err(SignFailure::Singular { iterations, change }) => Err(AdpError::ImaginaryAxisEigenvalues { iterations, change }),
+        Err(SignFailure::Cap { change, tolerance }) => {
+            Err(AdpError::NotConverged { method: "CARE sign iteration", iterations: sign::MAX_ITERATIONS, residual: change, tolerance })
         }
     }
-    // The cap reached: not converged, whatever the last change (no iterate is accepted as if
-    // it had met the stopping rule).
-    Err(AdpError::NotConverged { method: "CARE sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: change, tolerance })
 }
 
 /// PBH test: every eigenvalue λ of A with Re λ ≥ 0 must have rank [A − λI, B] = n.

@@ -30,6 +30,7 @@ mod kernels;
 mod kleinman;
 mod lyap;
 pub mod radp;
+mod sign;
 
 pub use care::{CareOptions, CareSolution, RESIDUAL_BOUND_PER_N_EPS, care, care_with};
 pub use error::AdpError;

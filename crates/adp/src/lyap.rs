@@ -3,12 +3,12 @@
 use crate::AdpError;
 use crate::check::{max_real_eig, shape, square};
 use crate::kernels::{self, col_major, symmetrize_in_place};
+use crate::sign::{self, SignFailure, newton_sign};
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
 /// Largest n solved by the Kronecker (n² × n²) method when A is not Hurwitz.
 pub const MAX_KRONECKER_N: usize = 30;
-const MAX_SIGN_ITERATIONS: usize = 100;
 
 /// Solution of a Lyapunov equation.
 #[derive(Debug, Clone)]
@@ -57,62 +57,58 @@ pub fn lyap_residual(A: MatRef<'_, f64>, Q: MatRef<'_, f64>, P: MatRef<'_, f64>)
     if den == 0.0 { 0.0 } else { r.norm_l2() / den }
 }
 
-/// The sign-function iteration; fails unless A_k → −I, i.e. unless A is Hurwitz. Runs on
-/// column-major buffers with the kernels of [`dense`] (faer beyond their size limit).
+/// The sign-function iteration of [`crate::sign`] on A with Q carried along; fails unless
+/// A_k → −I, i.e. unless A is Hurwitz. Runs on column-major buffers with the kernels of
+/// [`crate::kernels`] (faer beyond their size limit).
 pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f64>, usize), AdpError> {
     let n = A.nrows();
     let mut a = col_major(A);
     let sym_q = (0..n).all(|j| (0..j).all(|i| Q[(i, j)] == Q[(j, i)]));
     // An exactly symmetric Q keeps its iterates exactly symmetric (re-symmetrised each step).
     let mut q = col_major(Q);
-    let (mut ainv, mut qa, mut aqa) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
-    let mut work = Vec::new();
-    let mut change = f64::NAN;
-    for it in 1..=MAX_SIGN_ITERATIONS {
-        let lu = kernels::inverse_into(&a, n, &mut ainv, &mut work);
-        if !lu.log_abs_det.is_finite() {
-            return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });
-        }
-        let c = (lu.log_abs_det / n as f64).exp();
-        kernels::square_product(&mut qa, &q, &ainv, n, false);
-        kernels::square_product(&mut aqa, &ainv, &qa, n, true);
-        // A ← (A/c + cA⁻¹)/2 and Q ← (Q/c + cA⁻ᵀQA⁻¹)/2 in place, with ‖A_new − A‖_F, ‖A_new‖_F
-        // and ‖A_new + I‖_F accumulated in the same pass (no temporaries: at n ≥ 50 the
-        // element-wise matrix expressions cost as much as the factorisation).
-        let (h, g) = (0.5 / c, 0.5 * c);
-        let (mut diff2, mut next2, mut dist2) = (0.0, 0.0, 0.0);
-        for (j, (acol, icol)) in a.chunks_exact_mut(n).zip(ainv.chunks_exact(n)).enumerate() {
-            for (i, (av, iv)) in acol.iter_mut().zip(icol).enumerate() {
-                let next = *av * h + iv * g;
-                diff2 += (next - *av) * (next - *av);
-                next2 += next * next;
-                let d = if i == j { next + 1.0 } else { next };
-                dist2 += d * d;
-                *av = next;
-            }
-        }
+    let (mut qa, mut aqa) = (vec![0.0; n * n], vec![0.0; n * n]);
+    // Q ← hQ + gA⁻ᵀQA⁻¹ with the same inverse and weights as A's step, which keeps
+    // A_kᵀP + PA_k + Q_k = 0 invariant.
+    let carry = |ainv: &[f64], h: f64, g: f64| {
+        kernels::square_product(&mut qa, &q, ainv, n, false);
+        kernels::square_product(&mut aqa, ainv, &qa, n, true);
         for (qv, mv) in q.iter_mut().zip(&aqa) {
             *qv = *qv * h + mv * g;
         }
         if sym_q {
             symmetrize_in_place(&mut q, n);
         }
-        change = (diff2 / next2).sqrt();
-        if change < 1e-13 || dist2.sqrt() < 1e-14 * (n as f64).sqrt() {
-            // Converged: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
-            // eigenvalues, and P would be wrong).
-            let dist = dist2.sqrt() / (n as f64).sqrt();
-            if !dist.is_finite() || dist > 1e-6 {
-                return Err(AdpError::NotStabilising {
-                    name: "A (the Lyapunov sign iteration did not converge to −I)",
-                    max_real: f64::NAN,
-                });
-            }
-            // The invariant A_kᵀP + PA_k + Q_k = 0 makes P = Q_∞/2 exact up to round-off.
-            return Ok((Mat::from_fn(n, n, |i, j| 0.5 * q[i + j * n]), it));
+    };
+    // Only an exactly singular A_k is refused here (a Hurwitz A with a wide spread of time
+    // constants has a small pivot ratio and is still solved); the limit is checked below.
+    let run = match newton_sign(&mut a, n, 0.0, carry) {
+        Ok(run) => run,
+        Err(SignFailure::Singular { .. }) => {
+            return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });
         }
+        Err(SignFailure::Cap { change, tolerance }) => {
+            return Err(AdpError::NotConverged {
+                method: "lyap sign iteration",
+                iterations: sign::MAX_ITERATIONS,
+                residual: change,
+                tolerance,
+            });
+        }
+    };
+    // Converged or stagnated: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
+    // eigenvalues, and P would be wrong). 1e-6 RMS per entry: a converged run is at ~nε; a
+    // stagnated one at ~ε/δ for eigenvalues within δ of the axis, refused beyond δ ≈ 1e-10.
+    let dist2: f64 = a
+        .chunks_exact(n)
+        .enumerate()
+        .map(|(j, col)| col.iter().enumerate().map(|(i, v)| if i == j { (v + 1.0).powi(2) } else { v * v }).sum::<f64>())
+        .sum();
+    let dist = (dist2 / n as f64).sqrt();
+    if !(dist <= 1e-6) {
+        return Err(AdpError::NotStabilising { name: "A (the Lyapunov sign iteration did not converge to −I)", max_real: f64::NAN });
     }
-    Err(AdpError::NotConverged { method: "lyap sign iteration", iterations: MAX_SIGN_ITERATIONS, residual: change, tolerance: 1e-13 })
+    // The invariant makes P = Q_∞/2 exact up to round-off.
+    Ok((Mat::from_fn(n, n, |i, j| 0.5 * q[i + j * n]), run.iterations))
 }
 
 fn kron_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<Mat<f64>, AdpError> {
