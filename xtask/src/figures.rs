@@ -491,8 +491,8 @@ fn varying_plots(out: &Path, prefix: &str, title: &str, sc: &VaryingScenario, c:
     // The gain in force at every recorded sample, against the LQR gain of the payload in force.
     let k2: Vec<f64> = on.gain.iter().map(|k| k[1]).collect();
     let lqr_k2: Vec<f64> = c.relearning_adaptation.lqr_gain.iter().map(|k| k[1]).collect();
-    let accepted_t: Vec<f64> = on.gain_history.iter().skip(1).map(|(t, _)| *t).collect();
-    let accepted_k2: Vec<f64> = on.gain_history.iter().skip(1).map(|(_, k)| k[1]).collect();
+    let accepted_t: Vec<f64> = on.gain_history.iter().skip(1).map(|g| g.time_s).collect();
+    let accepted_k2: Vec<f64> = on.gain_history.iter().skip(1).map(|g| g.k[1]).collect();
     plot::Figure::new(&format!("{title}: K2 in force (re-learning) vs the LQR K2 of the payload in force"), "t [s]", "K2")
         .lines(&[
             Series { label: "K2 in force".into(), x: &on.times, y: &k2 },

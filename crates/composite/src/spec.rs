@@ -1046,8 +1046,8 @@ pub struct ScenarioRun {
     pub relearn_events: Vec<RelearnEvent>,
     /// Times of the payload changes the detector found (with detection on).
     pub detections: Vec<f64>,
-    /// (time, ρ/baseline) of every row the detector checked.
-    pub detection_statistic: Vec<(f64, f64)>,
+    /// Every row the detector checked, with its ratio ρ/baseline.
+    pub detection_statistic: Vec<crate::varying::DetectionSample>,
     /// The recorded series.
     pub trajectory: ScenarioTrajectory,
 }

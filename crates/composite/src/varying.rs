@@ -764,7 +764,7 @@ pub struct RelearningController {
     last_setpoint_change_s: f64,
     dt: f64,
     events: Vec<RelearnEvent>,
-    gain_history: Vec<(f64, [f64; 2])>,
+    gain_history: Vec<GainChange>,
     ebuf: [f64; 1],
     exploration: SinesTracker,
     last: Split,
@@ -783,7 +783,7 @@ pub struct RelearningController {
     /// Whether the stored gains were tried since the last detection.
     recalled: bool,
     detections: Vec<f64>,
-    residuals: Vec<(f64, f64)>,
+    residuals: Vec<DetectionSample>,
 }
 
 impl RelearningController {
@@ -863,7 +863,7 @@ impl RelearningController {
             last_setpoint_change_s: 0.0,
             dt: sample_time_s,
             events: vec![],
-            gain_history: vec![(0.0, k0)],
+            gain_history: vec![GainChange { time_s: 0.0, k: k0 }],
             ebuf: [0.0],
             exploration: SinesTracker::new(options.exploration.clone())?,
             last: Split::default(),
@@ -905,7 +905,7 @@ impl RelearningController {
     }
 
     /// (time, ρ/baseline) of every row checked by the detector.
-    pub fn detection_statistic(&self) -> &[(f64, f64)] {
+    pub fn detection_statistic(&self) -> &[DetectionSample] {
         &self.residuals
     }
 
@@ -941,7 +941,7 @@ impl RelearningController {
             return false;
         }
         let z = merged_rho(self.recent.iter().copied()) / baseline;
-        self.residuals.push((t, z));
+        self.residuals.push(DetectionSample { time_s: t, ratio: z });
         z > opts.threshold
     }
 
@@ -975,7 +975,7 @@ impl RelearningController {
         if v.k != self.k && self.inner.set_slow(SlowLaw::Gain(v.k)).is_ok() {
             event.decision = Decision::Recalled { relative_residual: rho, in_force_residual: current, switched: true };
             self.k = v.k;
-            self.gain_history.push((t, v.k));
+            self.gain_history.push(GainChange { time_s: t, k: v.k });
         }
         self.events.push(event);
     }
@@ -985,7 +985,7 @@ impl RelearningController {
         &self.events
     }
     /// (time, gain) each time the gain changed, starting with the initial one.
-    pub fn gain_history(&self) -> &[(f64, [f64; 2])] {
+    pub fn gain_history(&self) -> &[GainChange] {
         &self.gain_history
     }
 
@@ -1117,7 +1117,7 @@ impl RelearningController {
                 } else {
                     event.decision = Decision::Accepted { relative_change: change };
                     self.k = kn;
-                    self.gain_history.push((t, kn));
+                    self.gain_history.push(GainChange { time_s: t, k: kn });
                     let pv = [p[(0, 0)], 0.5 * (p[(0, 1)] + p[(1, 0)]), p[(1, 1)]];
                     self.value = Some(self.value_of(pv, kn));
                     self.recent.clear();
@@ -1255,6 +1255,37 @@ impl RelearningController {
     }
 }
 
+/// The slow gain taking effect at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GainChange {
+    /// When the gain took effect \[s\].
+    pub time_s: f64,
+    /// The gain from then on (u^s = −K x_s).
+    pub k: [f64; 2],
+}
+
+/// The gain in force just before a check time (each payload switch and the end of the run),
+/// against the LQR gain of the payload it was controlling.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GainCheck {
+    /// The check time \[s\].
+    pub time_s: f64,
+    /// The gain in force just before it.
+    pub k: [f64; 2],
+    /// ‖K − K_lqr‖/‖K_lqr‖ with the LQR gain of the payload in force just before it.
+    pub gain_error: f64,
+}
+
+/// One row the change detector checked.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetectionSample {
+    /// The row's time \[s\].
+    pub time_s: f64,
+    /// ρ/baseline: the merged relative Bellman residual of the last rows over the baseline of
+    /// the gain in force; a change is detected above [`ChangeDetection::threshold`].
+    pub ratio: f64,
+}
+
 /// The tracking of one setpoint step, measured until the next step (or the end).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StepMetrics {
@@ -1300,22 +1331,22 @@ pub struct VaryingResult {
     /// its 2 % band, measured from t = 0).
     pub metrics: Metrics,
     /// (time, K) whenever the gain changed.
-    pub gain_history: Vec<(f64, [f64; 2])>,
+    pub gain_history: Vec<GainChange>,
     /// Every re-solve, with the LQR gain of the payload in force.
     pub events: Vec<RelearnEvent>,
     /// Times of the changes the detector found.
     pub detections: Vec<f64>,
-    /// (time, ρ/baseline) of every row the detector checked.
-    pub detection_statistic: Vec<(f64, f64)>,
+    /// Every row the detector checked, with its ratio ρ/baseline.
+    pub detection_statistic: Vec<DetectionSample>,
     /// The tracking metrics of every setpoint step.
     pub steps: Vec<StepMetrics>,
     /// The gain in force at the end and its error against the final payload's LQR gain.
     pub final_gain: [f64; 2],
     /// ‖K_final − K_lqr(final payload)‖/‖K_lqr‖.
     pub final_gain_error: f64,
-    /// Gain in force just before each switch and at the end, with its error against the LQR gain
-    /// of the payload it was controlling: (time, K, error).
-    pub gain_checks: Vec<(f64, [f64; 2], f64)>,
+    /// The gain in force just before each switch and at the end, with its error against the LQR
+    /// gain of the payload it was controlling.
+    pub gain_checks: Vec<GainCheck>,
 }
 
 /// Runs a varying-load scenario with a relearning controller started from gain `k0`.
@@ -1446,11 +1477,11 @@ pub fn run_schedule(
     let history = ctrl.inner.gain_history().to_vec();
     let detections = ctrl.inner.detections().to_vec();
     let detection_statistic = ctrl.inner.detection_statistic().to_vec();
-    let gain_at = |t: f64| in_force(&history, |e| e.0, t).map_or(k0, |e| e.1);
+    let gain_at = |t: f64| in_force(&history, |e| e.time_s, t).map_or(k0, |e| e.k);
     let mut gain_checks = vec![];
     for &tc in scenario.switches.iter().map(|s| &s.time_s).chain(std::iter::once(&scenario.horizon_s)) {
         let k = gain_at(tc - 1e-9);
-        gain_checks.push((tc, k, crate::scenario::gain_error(k, lqr_of(tc - 1e-9))));
+        gain_checks.push(GainCheck { time_s: tc, k, gain_error: crate::scenario::gain_error(k, lqr_of(tc - 1e-9)) });
     }
     let setpoint: Vec<f64> = times.iter().map(|&t| scenario.setpoint_at(t)).collect();
     let gain: Vec<[f64; 2]> = times.iter().map(|&t| gain_at(t)).collect();
