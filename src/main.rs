@@ -398,7 +398,7 @@ fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String>
                 return *k;
             }
             let arm = flex_model::ArmConfig { payload_kg: p, ..spec.arm.clone() };
-            let k = composite::lqr_gain(&arm, spec.controller.q, spec.controller.r).unwrap_or([f64::NAN; 2]);
+            let k = composite::lqr_gain(&arm, spec.controller.weights()).unwrap_or([f64::NAN; 2]);
             cache.push((p, k));
             k
         };

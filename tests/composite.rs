@@ -105,7 +105,7 @@ fn the_papers_printed_variant_fails_loudly() {
     // The literal law (32), as `cargo xtask figures` runs it (0.1 kg, 10 s, the LQR gain of
     // Q = diag(1, 0.1)): with sat, τ^s + τ^f ≡ 0 (to round-off: the peak torque is 4e-16 N m)
     // and θ stays at 0; with sgn the arm runs away (7.9 rad under 643 N m peaks, measured).
-    let k = lqr_gain(&Scenario::paper(0.1).arm, [1.0, 0.1], 1.0).unwrap();
+    let k = lqr_gain(&Scenario::paper(0.1).arm, composite::SlowWeights::PAPER).unwrap();
     let sc = Scenario { horizon_s: 10.0, ..Scenario::paper(0.1) };
     let literal = |sw| run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::PaperLiteral(sw) }).unwrap();
     let sat = literal(Switching::Saturation { width: 1.0 });

@@ -1,6 +1,8 @@
 //! `cargo xtask figures`: every figure and table of the paper and of the later issues.
 
-use composite::{ControllerKind, FastLaw, FuzzyPd, PayloadSwitch, RunResult, Scenario, SlowLaw, VaryingScenario, learn, run, sweep_grid};
+use composite::{
+    ControllerKind, FastLaw, FuzzyPd, PayloadSwitch, RunResult, Scenario, SlowLaw, SlowWeights, VaryingScenario, learn, run, sweep_grid,
+};
 use flex_model::{ArmConfig, ArmModel, ArmParams};
 use flexarm::plot::{self, Series, line_plot};
 use serde_json::{Value, json};
@@ -379,7 +381,7 @@ fn fast_law_comparison(horizon: f64) -> LawRuns {
             .map(|&p| {
                 s.spawn(move || {
                     let sc = Scenario { horizon_s: horizon, ..Scenario::paper(p) };
-                    let k = composite::lqr_gain(&sc.arm, [1.0, 0.1], 1.0).map_err(e)?;
+                    let k = composite::lqr_gain(&sc.arm, SlowWeights::PAPER).map_err(e)?;
                     laws.iter()
                         .map(|&(name, fast)| {
                             run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast })
@@ -515,7 +517,7 @@ fn varying_plots(out: &Path, prefix: &str, title: &str, sc: &VaryingScenario, c:
 
 fn literal_comparison(horizon: f64) -> Result<Vec<(&'static str, RunResult)>, String> {
     let sc = Scenario { horizon_s: horizon, ..Scenario::paper(0.1) };
-    let k = composite::lqr_gain(&sc.arm, [1.0, 0.1], 1.0).map_err(e)?;
+    let k = composite::lqr_gain(&sc.arm, SlowWeights::PAPER).map_err(e)?;
     let mut out = vec![];
     for (name, fast) in [
         ("literal (32), sat(s/1)", FastLaw::PaperLiteral(Switching::Saturation { width: 1.0 })),

@@ -37,11 +37,12 @@ pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
 pub use metrics::Metrics;
 pub use scenario::{
-    DEFAULT_DATA_FILTER, LearnResult, LearningOptions, MAX_DATA_RESIDUAL, RunResult, Scenario, learn, lqr_gain, relative_gain_error, run,
+    DEFAULT_DATA_FILTER, LearnResult, LearningOptions, MAX_DATA_RESIDUAL, RunResult, Scenario, SlowWeights, learn, lqr_gain,
+    relative_gain_error, run,
 };
 pub use sweep::{SweepMetrics, SweepPoint, nominal_arm, sweep_grid, sweep_point};
 pub use varying::{
-    Adaptation, ChangeDetection, Comparison, Decision, PayloadSwitch, RelearnEvent, RelearnOptions, RelearningController, SlowCoordinate,
-    StepMetrics, VaryingResult, VaryingScenario, adaptation, adaptation_table, compare_relearning, longest_excess_s, run_schedule,
-    run_varying,
+    Adaptation, ChangeDetection, Comparison, Decision, DetectionSample, GainChange, GainCheck, PayloadSwitch, RelearnEvent, RelearnOptions,
+    RelearningController, SlowCoordinate, StepMetrics, VaryingResult, VaryingScenario, adaptation, adaptation_table, compare_relearning,
+    longest_excess_s, run_schedule, run_varying,
 };

@@ -178,15 +178,47 @@ pub(crate) fn design(plant: &ArmModel, design: Option<&ArmConfig>) -> Result<(De
     }
 }
 
+/// The LQ weights of the slow subsystem, cost ∫ x_sᵀ diag(q) x_s + r (u^s)² dt (DESIGN.md §7):
+/// one type for the learning phase, the re-learning, the model-based LQR reference
+/// ([`lqr_gain`]) and the figures. In files and JSON, its two fields sit flat beside the
+/// options that hold it (`q = [1.0, 0.1]`, `r = 1.0`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SlowWeights {
+    /// Q = diag(q1, q2) on x_s = [θ − θ_d, θ̇].
+    pub q: [f64; 2],
+    /// R on u^s.
+    pub r: f64,
+}
+
+impl SlowWeights {
+    /// The paper's weights (section 4): Q = diag(1, 0.1), R = 1.
+    pub const PAPER: Self = Self { q: [1.0, 0.1], r: 1.0 };
+
+    /// Q as a 2 × 2 matrix (for adp).
+    pub fn q_matrix(&self) -> faer::Mat<f64> {
+        mat_from_row_major(&[self.q[0], 0.0, 0.0, self.q[1]], 2, 2)
+    }
+
+    /// R as a 1 × 1 matrix (for adp).
+    pub fn r_matrix(&self) -> faer::Mat<f64> {
+        mat_from_row_major(&[self.r], 1, 1)
+    }
+}
+
+impl Default for SlowWeights {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
 /// Options of the learning phase (DESIGN.md §7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearningOptions {
     /// Initial stabilising gain K_0.
     pub k0: [f64; 2],
-    /// Q = diag(q1, q2).
-    pub q: [f64; 2],
-    /// R.
-    pub r: f64,
+    /// The LQ weights (Q, R) the gain is learned for.
+    #[serde(flatten)]
+    pub weights: SlowWeights,
     /// Exploration e(t) added to τ^s (None: the paper's γ = 0, which is rank-deficient).
     pub exploration: Option<SumOfSines>,
     /// Data length \[s\].
@@ -226,8 +258,7 @@ impl Default for LearningOptions {
     fn default() -> Self {
         Self {
             k0: [3.0, 5.0],
-            q: [1.0, 0.1],
-            r: 1.0,
+            weights: SlowWeights::PAPER,
             exploration: Some(SumOfSines::sines(10, 1.0, 0.2, 2.2)),
             duration_s: 10.0,
             interval_s: 0.05,
@@ -319,14 +350,12 @@ pub(crate) fn to_faer(m: &nalgebra::DMatrix<f64>) -> faer::Mat<f64> {
 }
 
 /// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.
-pub fn lqr_gain(arm: &ArmConfig, q: [f64; 2], r: f64) -> Result<[f64; 2], CompositeError> {
+pub fn lqr_gain(arm: &ArmConfig, weights: SlowWeights) -> Result<[f64; 2], CompositeError> {
     let model = ArmModel::new(&ArmParams::new(arm.clone())?)?;
     let dec = Decomposition::new(&model)?;
     let s = dec.slow();
     let (a, b) = (to_faer(&s.A), to_faer(&s.B));
-    let qm = mat_from_row_major(&[q[0], 0.0, 0.0, q[1]], 2, 2);
-    let rm = mat_from_row_major(&[r], 1, 1);
-    let sol = adp::care(a.as_ref(), b.as_ref(), qm.as_ref(), rm.as_ref())?;
+    let sol = adp::care(a.as_ref(), b.as_ref(), weights.q_matrix().as_ref(), weights.r_matrix().as_ref())?;
     Ok([sol.K[(0, 0)], sol.K[(0, 1)]])
 }
 
@@ -404,12 +433,10 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
             (0..traj.len()).flat_map(|k| SlowState::of(&one_link(traj.state(k)), scenario.setpoint_rad, 0.0).to_array()).collect();
         RadpData::from_integrals(2, 1, &xs, &traj.integrals)?
     };
-    let q = mat_from_row_major(&[options.q[0], 0.0, 0.0, options.q[1]], 2, 2);
-    let r = mat_from_row_major(&[options.r], 1, 1);
     let k0 = mat_from_row_major(&options.k0, 1, 2);
-    let res = radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options.radp)?;
+    let res = radp(&data, options.weights.q_matrix().as_ref(), options.weights.r_matrix().as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned = [res.K()[(0, 0)], res.K()[(0, 1)]];
-    let k_lqr = lqr_gain(&scenario.arm, options.q, options.r)?;
+    let k_lqr = lqr_gain(&scenario.arm, options.weights)?;
     let relative_error = gain_error(k_learned, k_lqr);
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
     Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })

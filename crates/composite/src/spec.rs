@@ -11,7 +11,7 @@
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuator, Disturbance};
 use crate::varying::{ChangeDetection, PayloadSwitch, RelearnEvent, RelearnOptions, SlowCoordinate, VaryingScenario, run_schedule};
-use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, learn, lqr_gain, run};
+use crate::{CompositeError, FuzzyPd, LearnResult, LearningOptions, Metrics, Scenario, SlowWeights, learn, lqr_gain, run};
 use adp::KleinmanOptions;
 use adp::radp::{DataFilter, RadpOptions, SumOfSines};
 use flex_model::sim::Integrator;
@@ -180,7 +180,16 @@ pub struct ControllerSpec {
 
 impl Default for ControllerSpec {
     fn default() -> Self {
-        Self { kind: ControllerKindSpec::Composite, q: [1.0, 0.1], r: 1.0, pd_gains: [2.0, 3.0], fast: FastSpec::default() }
+        let SlowWeights { q, r } = SlowWeights::PAPER;
+        Self { kind: ControllerKindSpec::Composite, q, r, pd_gains: [2.0, 3.0], fast: FastSpec::default() }
+    }
+}
+
+impl ControllerSpec {
+    /// `q` and `r` as the weights of learning, re-learning and the LQR reference (the file
+    /// keeps them as two keys of `[controller]`, DESIGN.md §11).
+    pub fn weights(&self) -> SlowWeights {
+        SlowWeights { q: self.q, r: self.r }
     }
 }
 
@@ -847,8 +856,7 @@ impl ScenarioSpec {
         let l = &self.learning;
         LearningOptions {
             k0: l.k0,
-            q: self.controller.q,
-            r: self.controller.r,
+            weights: self.controller.weights(),
             exploration: l.exploration.signal(),
             duration_s: l.duration_s,
             interval_s: l.interval_s,
@@ -879,8 +887,7 @@ impl ScenarioSpec {
             interval_s: r.interval_s,
             window_rows: rows(r.window_s),
             resolve_every_rows: rows(r.resolve_every_s),
-            q: self.controller.q,
-            r: self.controller.r,
+            weights: self.controller.weights(),
             radp: RadpOptions { rank_tolerance: r.rank_tolerance, ..d.radp },
             guard_after_setpoint_s: r.guard_after_setpoint_s,
             max_relative_change: r.max_relative_change,
@@ -1057,7 +1064,7 @@ pub struct ScenarioRun {
 pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> {
     spec.check()?;
     let scenario = spec.scenario();
-    let k_lqr = lqr_gain(&scenario.arm, spec.controller.q, spec.controller.r)?;
+    let k_lqr = lqr_gain(&scenario.arm, spec.controller.weights())?;
     let learned = if spec.controller.kind.learns() { Some(learn(&scenario, &spec.learning_options())?) } else { None };
     let k_learned = learned.as_ref().map(|l| l.k_learned);
     let kind = spec.controller_kind(k_learned, k_lqr);

@@ -68,7 +68,7 @@ pub fn sweep_point(point: &SweepPoint, horizon_s: f64) -> Result<SweepMetrics, C
     };
     let options = LearningOptions::default();
     let learned = learn(&sc, &options)?;
-    let k_lqr_true = lqr_gain(&arm, options.q, options.r)?;
+    let k_lqr_true = lqr_gain(&arm, options.weights)?;
     let k = learned.k_learned;
     let gain_error = crate::scenario::gain_error(k, k_lqr_true);
     let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT })?;

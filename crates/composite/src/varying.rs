@@ -13,7 +13,7 @@
 use crate::controller::{CompositeController, FastLaw, SlowLaw, Split};
 use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::projection::Projected;
-use crate::scenario::{Noisy, Sensor};
+use crate::scenario::{Noisy, Sensor, SlowWeights};
 use crate::schedule::in_force;
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{DataFilter, FilterState, RadpData, RadpOptions, SinesTracker, SumOfSines, radp, sym_index, write_integrand};
@@ -162,10 +162,9 @@ pub struct RelearnOptions {
     pub window_rows: usize,
     /// Re-solve every this many new rows once the window is full.
     pub resolve_every_rows: usize,
-    /// Q = diag(q1, q2), R.
-    pub q: [f64; 2],
-    /// R.
-    pub r: f64,
+    /// The LQ weights (Q, R) the gain is re-learned for.
+    #[serde(flatten)]
+    pub weights: SlowWeights,
     /// RADP options (rank tolerance, stopping rule).
     pub radp: RadpOptions,
     /// Rows starting less than this after a setpoint change are dropped \[s\]: the torque step
@@ -362,8 +361,7 @@ impl Default for RelearnOptions {
             interval_s: 0.05,
             window_rows: 200,
             resolve_every_rows: 20,
-            q: [1.0, 0.1],
-            r: 1.0,
+            weights: SlowWeights::PAPER,
             // No residual bound: a window's fit is judged by the re-learning's own acceptance rules
             // (confirmation, outliers), and transients after a change raise its residual.
             radp: RadpOptions {
@@ -554,10 +552,11 @@ struct Value {
 /// The Bellman residual of one row (or of merged rows) under (P, K), and the sum of its terms'
 /// magnitudes: δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx, which vanishes on data of the plant whose
 /// value P is.
-fn bellman_terms(q: [f64; 2], r: f64, p: &[f64; 3], k: &[f64; 2], row: &SlowRow) -> (f64, f64) {
+fn bellman_terms(w: SlowWeights, p: &[f64; 3], k: &[f64; 2], row: &SlowRow) -> (f64, f64) {
     let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
     let d = quad(&row.x1) - quad(&row.x0);
     let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
+    let (q, r) = (w.q, w.r);
     let xqx = q[0] * i[0] + q[1] * i[2];
     let xkrkx = r * (k[0] * k[0] * i[0] + 2.0 * k[0] * k[1] * i[1] + k[1] * k[1] * i[2]);
     let urkx = r * (k[0] * i[3] + k[1] * i[4]);
@@ -914,8 +913,7 @@ impl RelearningController {
     fn value_of(&self, p: [f64; 3], k: [f64; 2]) -> Value {
         let n = self.options.detection.rows.max(1);
         let c = self.c.clone();
-        let terms: Vec<(f64, f64)> =
-            self.window.iter().map(|row| bellman_terms(self.options.q, self.options.r, &p, &k, &row.project(&c))).collect();
+        let terms: Vec<(f64, f64)> = self.window.iter().map(|row| bellman_terms(self.options.weights, &p, &k, &row.project(&c))).collect();
         let rhos: Vec<f64> = terms.windows(n.min(terms.len()).max(1)).map(|w| merged_rho(w.iter().copied())).collect();
         // The largest, not the RMS: the window mixes rows at rest and in motion, whose relative
         // residuals differ by the slow model's mismatch; with the RMS, data at rest after a
@@ -931,7 +929,7 @@ impl RelearningController {
     fn detect(&mut self, t: f64, row: &Row) -> bool {
         let opts = self.options.detection;
         let Some(v) = self.value.as_ref().filter(|_| opts.enabled && self.phase == Phase::Steady) else { return false };
-        let terms = bellman_terms(self.options.q, self.options.r, &v.p, &v.k, &row.project(&v.c));
+        let terms = bellman_terms(self.options.weights, &v.p, &v.k, &row.project(&v.c));
         let baseline = v.baseline;
         self.recent.push_back(terms);
         if self.recent.len() > opts.rows.max(1) {
@@ -954,8 +952,8 @@ impl RelearningController {
             return;
         }
         let rows: Vec<&Row> = self.window.iter().rev().take(n).collect();
-        let (q, r) = (self.options.q, self.options.r);
-        let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(q, r, &v.p, &v.k, &row.project(&v.c))));
+        let w = self.options.weights;
+        let fit = |v: &Value| merged_rho(rows.iter().map(|row| bellman_terms(w, &v.p, &v.k, &row.project(&v.c))));
         let Some((rho, v)) = self.library.iter().map(|v| (fit(v), v.clone())).min_by(|a, b| a.0.total_cmp(&b.0)) else { return };
         // No hysteresis: measured, the fit of the gain in force over the best one's was 1.6 and
         // 6 on true changes and 10 after the one false alarm of the shipped runs (multi-step,
@@ -1075,8 +1073,7 @@ impl RelearningController {
             error_before: f64::NAN,
             error_learned: f64::NAN,
         };
-        let q = mat_from_row_major(&[self.options.q[0], 0.0, 0.0, self.options.q[1]], 2, 2);
-        let r = mat_from_row_major(&[self.options.r], 1, 1);
+        let (q, r) = (self.options.weights.q_matrix(), self.options.weights.r_matrix());
         let k0 = mat_from_row_major(&self.k, 1, 2);
         let result = RadpData::from_interval_rows(2, 1, &x0, &x1, &ints)
             .and_then(|d| radp(&d, q.as_ref(), r.as_ref(), k0.as_ref(), &self.options.radp));
@@ -1410,7 +1407,7 @@ pub fn run_schedule(
                 ctrl.set_map(Some(crate::projection::Projection::new(&dm, &model)?));
             }
         }
-        lqr_at.push((w[0], crate::lqr_gain(&arm, options.q, options.r)?));
+        lqr_at.push((w[0], crate::lqr_gain(&arm, options.weights)?));
         let sim = SimOptions {
             sample_time_s: scenario.sample_time_s,
             horizon_s: w[1] - w[0],
@@ -1574,8 +1571,8 @@ pub struct Adaptation {
     pub recovery_s: Vec<f64>,
 }
 
-/// The [`Adaptation`] of a run of `scenario` with LQ weights (q, r).
-pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2], r: f64) -> Result<Adaptation, CompositeError> {
+/// The [`Adaptation`] of a run of `scenario` against the LQR gains for `weights`.
+pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, weights: SlowWeights) -> Result<Adaptation, CompositeError> {
     let mut lqr: Vec<(f64, [f64; 2])> = vec![];
     let mut error = Vec::with_capacity(result.times.len());
     let mut lqr_gain = Vec::with_capacity(result.times.len());
@@ -1584,7 +1581,7 @@ pub fn adaptation(result: &VaryingResult, scenario: &VaryingScenario, q: [f64; 2
         let kl = match lqr.iter().find(|(m, _)| *m == p) {
             Some((_, kl)) => *kl,
             None => {
-                let kl = crate::lqr_gain(&scenario.arm_at(t), q, r)?;
+                let kl = crate::lqr_gain(&scenario.arm_at(t), weights)?;
                 lqr.push((p, kl));
                 kl
             }
@@ -1705,8 +1702,8 @@ pub fn compare_relearning(
     let relearning = on?;
     // A panic in the fixed-gain run is an internal invariant broken: it goes on as a panic.
     let fixed = off.unwrap_or_else(|p| std::panic::resume_unwind(p))?;
-    let relearning_adaptation = adaptation(&relearning, scenario, options.q, options.r)?;
-    let fixed_adaptation = adaptation(&fixed, scenario, options.q, options.r)?;
+    let relearning_adaptation = adaptation(&relearning, scenario, options.weights)?;
+    let fixed_adaptation = adaptation(&fixed, scenario, options.weights)?;
     let longest_excess_s = longest_excess_s(&relearning.times, &relearning_adaptation, &fixed_adaptation, 0.01);
     Ok(Comparison { relearning, fixed, relearning_adaptation, fixed_adaptation, longest_excess_s })
 }
