@@ -495,7 +495,9 @@ pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning
 /// Per-joint and per-link measures of an n-link run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChainMetrics {
-    /// Per joint: last time |θ_i − θ_d,i| > 2 % of the step (or 2 mrad for a zero step) after the last setpoint change \[s\]; NaN if never inside.
+    /// Per joint: from the last setpoint change until θ_i stays within 2 % of that joint's step
+    /// (2 mrad at least) \[s\]; NaN if still outside at the end (the one-link definition,
+    /// [`Metrics::settling_time_s`](crate::Metrics::settling_time_s)).
     pub settling_time_s: Vec<f64>,
     /// Per joint: overshoot beyond the setpoint in percent of the step.
     pub overshoot_percent: Vec<f64>,
@@ -710,6 +712,7 @@ fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<Chain
     }
     let (t_last_change, last_sp) = control.setpoints.last().map(|s| (s.0, s.1.clone())).unwrap_or_default();
     let previous_sp = if control.setpoints.len() >= 2 { control.setpoints[control.setpoints.len() - 2].1.clone() } else { vec![0.0; n] };
+    let from = t.partition_point(|&tk| tk < t_last_change);
     let mut m = ChainMetrics {
         settling_time_s: vec![],
         overshoot_percent: vec![],
@@ -723,24 +726,12 @@ fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<Chain
     };
     for i in 0..n {
         let step = last_sp[i] - previous_sp[i];
-        let band = (0.02 * step.abs()).max(2e-3);
-        let mut settle = t_last_change;
-        let mut over: f64 = 0.0;
-        for (k, &tk) in t.iter().enumerate() {
-            if tk < t_last_change {
-                continue;
-            }
-            let e = traj.theta[i][k] - last_sp[i];
-            if e.abs() > band {
-                settle = tk;
-            }
-            if step != 0.0 {
-                over = over.max(e * step.signum() / step.abs() * 100.0);
-            }
-        }
+        // The one-link definitions of settling and overshoot (crate::metrics), on the samples
+        // from the last setpoint change.
+        let (settling, overshoot) = crate::metrics::step_response(&t[from..], &traj.theta[i][from..], t_last_change, last_sp[i], step);
         let end_err = (traj.theta[i][t.len() - 1] - last_sp[i]).abs();
-        m.settling_time_s.push(if end_err > band { f64::NAN } else { settle - t_last_change });
-        m.overshoot_percent.push(over.max(0.0));
+        m.settling_time_s.push(settling);
+        m.overshoot_percent.push(overshoot);
         m.steady_state_error_rad.push(end_err);
         let decay = |series: &[f64]| {
             let peak = series.iter().fold(0.0f64, |a, v| a.max(v.abs()));

@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 /// Metrics of a setpoint run (DESIGN.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
-    /// Last time |θ − θ_d| > 2 % of the step, \[s\] (NaN if it never settles in the horizon).
+    /// Until θ stays within 2 % of the step (2 mrad at least): the first recorded sample after
+    /// the last one outside \[s\] (NaN if it never settles in the horizon).
     pub settling_time_s: f64,
     /// max(θ − θ_d)/step, in percent (0 if no overshoot).
     pub overshoot_percent: f64,
@@ -106,15 +107,21 @@ pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
     }
 }
 
+/// The settling band: this share of the step's size …
+pub const SETTLING_BAND: f64 = 0.02;
+/// … and at least this \[rad\] (0.11°), for a joint held still (a zero step) or a step under
+/// 0.1 rad, whose 2 % band would be narrower than the ripple of the exploration and the sensor.
+pub const SETTLING_BAND_FLOOR_RAD: f64 = 2e-3;
+
 /// Settling time and overshoot of θ (sampled at `times`) after a step of size `step` to
 /// `target` at `t0`: the settling time is from t0 to the first sample after the last one outside
-/// the band 2 % of |step| (0.02 rad for a zero step) around the target: 0 if none is outside,
-/// NaN if the last sample still is. The overshoot is max((θ − target)·sgn(step), 0) in percent
-/// of |step| (0 for a zero step). The one definition of both, for whole runs and for each
-/// step of a schedule.
+/// the band max([`SETTLING_BAND`]·|step|, [`SETTLING_BAND_FLOOR_RAD`]) around the target: 0 if
+/// none is outside, NaN if the last sample still is. The overshoot is
+/// max((θ − target)·sgn(step), 0) in percent of |step| (0 for a zero step). The one definition
+/// of both, for whole runs, each step of a schedule and each joint of an n-link arm.
 pub(crate) fn step_response(times: &[f64], theta: &[f64], t0: f64, target: f64, step: f64) -> (f64, f64) {
     let size = step.abs();
-    let band = if size > 0.0 { 0.02 * size } else { 0.02 };
+    let band = (SETTLING_BAND * size).max(SETTLING_BAND_FLOOR_RAD);
     let settling = match theta.iter().rposition(|t| (t - target).abs() > band) {
         None => 0.0,
         Some(k) if k + 1 < times.len() => times[k + 1] - t0,
