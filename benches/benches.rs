@@ -156,6 +156,24 @@ fn adp_benches(c: &mut Criterion) {
 fn composite_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("composite");
     g.sample_size(10);
+    // The yardstick of `learn_and_control_m0.1` (issue 13's target: within 3× of it): the same
+    // arm simulated bare for the same 30 s (10 s learning + 20 s control) at the scenario's
+    // sample time, integrator and recording interval, under a joint PD and nothing else.
+    {
+        let sc = Scenario::paper(0.1);
+        let m = ArmModel::new(&ArmParams::new(sc.arm.clone()).unwrap()).unwrap();
+        let opts = SimOptions {
+            horizon_s: 30.0,
+            sample_time_s: sc.sample_time_s,
+            record_every: sc.record_every,
+            integrator: sc.integrator,
+            ..Default::default()
+        };
+        let x0 = vec![0.0; m.n_states()];
+        g.bench_function("bare_simulation_30s_m0.1", |b| {
+            b.iter(|| simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -(x[0] - 1.0) - 2.14 * x[m.n_states() / 2], &x0, &opts).unwrap())
+        });
+    }
     g.bench_function("learn_and_control_m0.1", |b| {
         b.iter(|| {
             let sc = Scenario::paper(0.1);
