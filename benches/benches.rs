@@ -171,7 +171,10 @@ fn composite_benches(c: &mut Criterion) {
         };
         let x0 = vec![0.0; m.n_states()];
         g.bench_function("bare_simulation_30s_m0.1", |b| {
-            b.iter(|| simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -(x[0] - 1.0) - 2.14 * x[m.n_states() / 2], &x0, &opts).unwrap())
+            b.iter(|| {
+                simulate(&m, &mut |_t: f64, x: &[f64], u: &mut [f64]| u[0] = -(x[0] - 1.0) - 2.14 * x[m.n_states() / 2], &x0, &opts)
+                    .unwrap()
+            })
         });
     }
     g.bench_function("learn_and_control_m0.1", |b| {

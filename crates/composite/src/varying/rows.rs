@@ -1,0 +1,174 @@
+//! The data rows of the re-learning window: moments of the full state, their projection on a
+//! slow coordinate, and the Bellman residual of a row under a value (P, K).
+
+use crate::scenario::SlowWeights;
+use adp::radp::{sym_index, write_integrand};
+use faer::linalg::solvers::SolveLstsq;
+use std::collections::VecDeque;
+
+/// The Bellman residual of one row (or of merged rows) under (P, K), and the sum of its terms'
+/// magnitudes: δ(xᵀPx) + ∫xᵀQx − ∫xᵀKᵀRKx − 2∫uᵀRKx, which vanishes on data of the plant whose
+/// value P is.
+pub(crate) fn bellman_terms(w: SlowWeights, p: &[f64; 3], k: &[f64; 2], row: &SlowRow) -> (f64, f64) {
+    let quad = |x: &[f64; 2]| p[0] * x[0] * x[0] + 2.0 * p[1] * x[0] * x[1] + p[2] * x[1] * x[1];
+    let d = quad(&row.x1) - quad(&row.x0);
+    let i = &row.ints; // ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u
+    let (q, r) = (w.q, w.r);
+    let xqx = q[0] * i[0] + q[1] * i[2];
+    let xkrkx = r * (k[0] * k[0] * i[0] + 2.0 * k[0] * k[1] * i[1] + k[1] * k[1] * i[2]);
+    let urkx = r * (k[0] * i[3] + k[1] * i[4]);
+    (d + xqx - xkrkx - 2.0 * urkx, d.abs() + xqx.abs() + xkrkx.abs() + 2.0 * urkx.abs())
+}
+
+/// |Σ residual| / Σ scale of merged rows (0 for no scale): the relative residual of the
+/// merged interval, whose end-point noise does not grow with its length.
+pub(crate) fn merged_rho(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (res, scale) = terms.fold((0.0, 0.0), |(a, b), (r, s)| (a + r, b + s));
+    if scale > 0.0 { res.abs() / scale } else { 0.0 }
+}
+
+/// One data row as moments of the full state z = [θ − θ_d, q, θ̇, q̇] (filtered), enough to
+/// form the row of any angle ψ = θ + cᵀq afterwards ([`Row::project`]): c can then be
+/// identified from the same rows.
+#[derive(Debug, Clone)]
+pub(crate) struct Row {
+    /// Start time \[s\].
+    pub(crate) t0: f64,
+    pub(crate) z0: Vec<f64>,
+    pub(crate) z1: Vec<f64>,
+    /// ∫zzᵀ (the distinct products in `adp::radp::write_integrand`'s order), ∫z u, ∫u.
+    pub(crate) ints: Vec<f64>,
+}
+
+/// A data row of RADP on x = [ψ − θ_d, ψ̇]: the ends and ∫[x̄, x⊗u].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SlowRow {
+    pub(crate) x0: [f64; 2],
+    pub(crate) x1: [f64; 2],
+    pub(crate) ints: [f64; 5],
+}
+
+impl Row {
+    /// The row of ψ = θ + cᵀq.
+    pub(crate) fn project(&self, c: &[f64]) -> SlowRow {
+        let nz = self.z0.len();
+        // The weights of ψ = θ + cᵀq (w0) and of ψ̇ = θ̇ + cᵀq̇ (w1) on the state's layout.
+        let (mut w0, mut w1) = (vec![0.0; nz], vec![0.0; nz]);
+        let v0 = crate::scenario::one_link_mut(&mut w0);
+        v0.theta[0] = 1.0;
+        v0.q.copy_from_slice(&c[..v0.q.len()]);
+        let v1 = crate::scenario::one_link_mut(&mut w1);
+        v1.theta_dot[0] = 1.0;
+        v1.q_dot.copy_from_slice(&c[..v1.q_dot.len()]);
+        let dot = |w: &[f64], z: &[f64]| w.iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
+        let quad = |a: &[f64], b: &[f64]| {
+            let mut s = 0.0;
+            for i in 0..nz {
+                if a[i] == 0.0 {
+                    continue;
+                }
+                for j in 0..nz {
+                    if b[j] != 0.0 {
+                        s += a[i] * b[j] * self.ints[sym_index(nz, i, j)];
+                    }
+                }
+            }
+            s
+        };
+        let nzz = nz * (nz + 1) / 2;
+        let zu = &self.ints[nzz..nzz + nz];
+        SlowRow {
+            x0: [dot(&w0, &self.z0), dot(&w1, &self.z0)],
+            x1: [dot(&w0, &self.z1), dot(&w1, &self.z1)],
+            ints: [quad(&w0, &w0), quad(&w0, &w1), quad(&w1, &w1), dot(&w0, zu), dot(&w1, zu)],
+        }
+    }
+
+    /// The hub row's velocity relation over the row, Δθ̇ + cᵀΔq̇ = G∫u (M_θθθ̈ + M_θqq̈ = τ of
+    /// the linearised arm, G = 1/M_θθ): its coefficients [Δq̇, −∫u] and right side −Δθ̇.
+    pub(crate) fn hub_relation(&self) -> (Vec<f64>, f64) {
+        let nz = self.z0.len();
+        let (z0, z1) = (crate::scenario::one_link(&self.z0), crate::scenario::one_link(&self.z1));
+        let mut a: Vec<f64> = z1.q_dot.iter().zip(z0.q_dot).map(|(b, a)| b - a).collect();
+        a.push(-self.ints[nz * (nz + 1) / 2 + nz]);
+        (a, -(z1.hub_rate() - z0.hub_rate()))
+    }
+}
+
+/// c of ψ = θ + cᵀq identified from the rows' hub relation: the first mode's coefficient and
+/// G = 1/M_θθ by column-pivoted QR least squares (columns scaled to unit norm first), the higher
+/// modes' coefficients kept at `design` (their coordinates are too small at the slow band to
+/// determine them: measured, c_2 came out 100× off on 1.5 s of rows while c_1 and G were right
+/// to 1e-3). None if the rows do not determine it (fewer than 10 rows, a scaled pivot below
+/// 1e-6 of the largest, or G ≤ 0).
+pub(crate) fn identify_coupling(rows: &VecDeque<Row>, design: &[f64]) -> Option<Vec<f64>> {
+    let first = rows.front()?;
+    let n = (first.z0.len() - 2) / 2;
+    let l = rows.len();
+    if n == 0 || l < 10 {
+        return None;
+    }
+    let mut a = faer::Mat::<f64>::zeros(l, 2);
+    let mut y = faer::Mat::<f64>::zeros(l, 1);
+    for (r, row) in rows.iter().enumerate() {
+        let (coef, rhs) = row.hub_relation();
+        // Δθ̇ + c_1Δq̇_1 + Σ_(i>1) c_i^design Δq̇_i = G∫u.
+        a[(r, 0)] = coef[0];
+        a[(r, 1)] = coef[n];
+        y[(r, 0)] = rhs - (1..n).map(|i| design[i] * coef[i]).sum::<f64>();
+    }
+    let scale: Vec<f64> = (0..2).map(|c| (0..l).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt()).collect();
+    if scale.iter().any(|s| !(*s > 0.0 && s.is_finite())) {
+        return None;
+    }
+    for c in 0..2 {
+        for r in 0..l {
+            a[(r, c)] /= scale[c];
+        }
+    }
+    let qr = a.col_piv_qr();
+    let rd = qr.thin_R();
+    let (rmax, rmin) = (0..2).fold((0.0f64, f64::INFINITY), |(x, y), i| (x.max(rd[(i, i)].abs()), y.min(rd[(i, i)].abs())));
+    if !(rmin > 1e-6 * rmax) {
+        return None;
+    }
+    let sol = qr.solve_lstsq(&y);
+    let (c1, g) = (sol[(0, 0)] / scale[0], sol[(1, 0)] / scale[1]);
+    if !(g > 0.0 && c1.is_finite()) {
+        return None;
+    }
+    let mut c = design.to_vec();
+    c[0] = c1;
+    Some(c)
+}
+
+/// The data row being accumulated.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RowAccumulator {
+    /// z at the row's start (None before the first sample).
+    pub(crate) start: Option<Vec<f64>>,
+    /// ∫zzᵀ (packed), ∫z u, ∫u so far.
+    pub(crate) ints: Vec<f64>,
+    /// Samples so far.
+    pub(crate) samples: usize,
+    /// False once the row spans a setpoint change.
+    pub(crate) valid: bool,
+    /// Start time \[s\].
+    pub(crate) start_time_s: f64,
+}
+
+impl RowAccumulator {
+    pub(crate) fn start(z: Vec<f64>, len: usize, t: f64) -> Self {
+        Self { start: Some(z), ints: vec![0.0; len], samples: 0, valid: true, start_time_s: t }
+    }
+}
+
+/// Writes [z̄, z u, u] (`adp::radp::write_integrand` of z and u, then u) for z with θ_d
+/// subtracted from its first entry; `shifted` is scratch of z's length.
+pub(crate) fn write_moments(z: &[f64], setpoint: f64, u: f64, shifted: &mut [f64], out: &mut [f64]) {
+    shifted.copy_from_slice(z);
+    shifted[0] -= setpoint;
+    let (integrand, last) = out.split_at_mut(out.len() - 1);
+    write_integrand(shifted, &[u], integrand);
+    last[0] = u;
+}
