@@ -108,9 +108,55 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let payloads = Scenario::paper_payloads();
     let horizon = if quick { 4.0 } else { 20.0 };
 
+    mode_figures(out, &payloads)?;
+    let (tk, sweep) = tikhonov_figures(out, quick)?;
+    // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
+    let (results, laws): (Vec<Result<PayloadRuns, String>>, LawRuns) = std::thread::scope(|s| {
+        let handles: Vec<_> = payloads.iter().map(|&p| s.spawn(move || payload_runs(p, horizon))).collect();
+        let laws = s.spawn(move || fast_law_comparison(if quick { 3.0 } else { 12.0 }));
+        (
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect(),
+            laws.join().unwrap_or_else(|_| Err("a worker panicked".into())),
+        )
+    });
+    let laws = laws?;
+    let laws_json = fast_law_table(out, &laws)?;
+    let (table1, runs_json) = payload_figures(out, results)?;
+    let literal = literal_figure(out, quick)?;
+    // Varying loads: the schedules of VARYING, with and without re-learning.
+    let vary = varying_figures(out, quick)?;
+    let coarse = coarse_sweep(out, quick)?;
+    let two_link = two_link::figures(out, quick)?;
+    let imperfect = imperfect::figures(out, quick)?;
+
+    let summary = json!({
+        "quick": quick,
+        "two_link": two_link,
+        "imperfect": imperfect,
+        "table1": table1,
+        "runs": runs_json,
+        "literal_law": literal,
+        "varying_loads": vary,
+        "sweep_coarse": coarse,
+        "fast_law_comparison": laws_json,
+        "tikhonov": {"epsilon": tk.epsilon, "max_theta_error": tk.max_theta_error, "max_q_error": tk.max_q_error, "max_q_relative_error": tk.max_q_relative_error},
+        "tikhonov_sweep": sweep,
+        "frequencies_csv": "frequencies.csv",
+    });
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
+    // The full robustness sweep too (sweep.csv, its two heat maps as SVG and PNG and
+    // sweep_summary.json), so that one command regenerates docs/figures.
+    if !quick {
+        full_sweep(out, false)?;
+    }
+    Ok(written.count())
+}
+
+/// The clamped-mass modes of each payload (one figure each) and `frequencies.csv`.
+fn mode_figures(out: &Path, payloads: &[f64]) -> Result<(), String> {
     // Modes and frequencies.
     let mut freq_rows: Vec<Vec<String>> = vec![];
-    for &p in &payloads {
+    for &p in payloads {
         let model = ArmModel::new(&ArmParams::default_arm(p).map_err(e)?).map_err(e)?;
         let xs: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
         let ys: Vec<Vec<f64>> = model.modes().iter().map(|m| xs.iter().map(|&x| m.eval(x).phi).collect()).collect();
@@ -128,6 +174,11 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     }
     plot::write_table(&out.join("frequencies.csv"), &["payload_kg", "mode", "lambda", "omega_rad_s", "frequency_hz"], &freq_rows)?;
 
+    Ok(())
+}
+
+/// Figures 1-3 (the Tikhonov check on the default arm, m_p = 0) and the ε sweep with its slopes.
+fn tikhonov_figures(out: &Path, quick: bool) -> Result<(sp_decompose::TikhonovReport, sp_decompose::TikhonovSweep), String> {
     // Figures 1-3: Tikhonov check on the default arm (m_p = 0), and the ε sweep.
     let model0 = ArmModel::new(&ArmParams::default_arm(0.0).map_err(e)?).map_err(e)?;
     let tk = tikhonov(&model0, &TikhonovOptions { horizon_s: if quick { 2.0 } else { 5.0 }, ..Default::default() }).map_err(e)?;
@@ -189,20 +240,15 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     .reference(Series { label: "slope 1 (O(ε))".into(), x: &sweep.epsilons, y: &slope_one }, 7)
     .draw(&out.join("tikhonov_slope.svg"))?;
 
-    // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
-    let (results, laws): (Vec<Result<PayloadRuns, String>>, LawRuns) = std::thread::scope(|s| {
-        let handles: Vec<_> = payloads.iter().map(|&p| s.spawn(move || payload_runs(p, horizon))).collect();
-        let laws = s.spawn(move || fast_law_comparison(if quick { 3.0 } else { 12.0 }));
-        (
-            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into()))).collect(),
-            laws.join().unwrap_or_else(|_| Err("a worker panicked".into())),
-        )
-    });
-    let laws = laws?;
+    Ok((tk, sweep))
+}
+
+/// `fast_laws.md`: every fast-law candidate on every payload; returns their summary entries.
+fn fast_law_table(out: &Path, laws: &[LawRun]) -> Result<Vec<Value>, String> {
     let mut laws_md = String::from(
         "Fast-law candidates in the composite loop (LQR slow gain, θ 0 → 1 rad; the default is picked by the worst vibration decay over the payloads).\n\n| fast law | payload [kg] | settling [s] | overshoot [%] | vibration < 1 % after [s] | peak vibration [mm] | peak τ [N m] | TV(τ) [N m] | power above ω₁ |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    for (name, p, r) in &laws {
+    for (name, p, r) in laws {
         let m = &r.metrics;
         laws_md += &format!(
             "| {name} | {p} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} | {:.3e} | {:.3} |\n",
@@ -217,6 +263,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     }
     std::fs::write(out.join("fast_laws.md"), &laws_md).map_err(e)?;
     let laws_json: Vec<Value> = laws.iter().map(|(n, p, r)| json!({"fast_law": n, "payload_kg": p, "metrics": r.metrics})).collect();
+    Ok(laws_json)
+}
+
+/// Figure 4 (the RADP iterates), Table 1 and figures 5-7 of every payload; returns Table 1's
+/// and the runs' summary entries.
+fn payload_figures(out: &Path, results: Vec<Result<PayloadRuns, String>>) -> Result<(Vec<Value>, Vec<Value>), String> {
     let mut table_md = String::from(TABLE1_MD_HEADER);
     let mut table_rows: Vec<Vec<String>> = vec![];
     let mut table1 = vec![];
@@ -271,6 +323,11 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     std::fs::write(out.join("table1.md"), &table_md).map_err(e)?;
     plot::write_table(&out.join("table1.csv"), &TABLE1_CSV_HEADER, &table_rows)?;
 
+    Ok((table1, runs_json))
+}
+
+/// The paper's literal law (32) next to the corrected law.
+fn literal_figure(out: &Path, quick: bool) -> Result<Vec<Value>, String> {
     // The literal law (32) next to the corrected law.
     let lit = literal_comparison(if quick { 3.0 } else { 10.0 })?;
     let series: Vec<Series> = lit.iter().map(|(n, r)| Series { label: n.to_string(), x: &r.times, y: &r.theta }).collect();
@@ -285,9 +342,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let literal: Vec<Value> =
         lit.iter().map(|(n, r)| json!({"controller": n, "theta_final": r.theta.last(), "metrics": r.metrics})).collect();
 
-    // Varying loads: the schedules of VARYING, with and without re-learning.
-    let vary = varying_figures(out, quick)?;
-    // A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask sweep`).
+    Ok(literal)
+}
+
+/// A coarse robustness sweep over the payload-stiffness plane (the full one: `cargo xtask
+/// sweep`): its two heat maps and CSV; returns its summary entry.
+fn coarse_sweep(out: &Path, quick: bool) -> Result<Value, String> {
     let coarse = if quick {
         sweep_grid(&[0.0, 0.5], &[0.8, 1.2], &[1.0], &[0.0])
     } else {
@@ -295,32 +355,7 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     };
     let coarse_rows = run_sweep(&coarse, if quick { 10.0 } else { 20.0 }, false);
     write_sweep(out, "sweep_coarse", &coarse_rows)?;
-    // Two heat maps (SVG, and PNG with the data files; no CSV of their own) and the sweep CSV.
-
-    let two_link = two_link::figures(out, quick)?;
-    let imperfect = imperfect::figures(out, quick)?;
-
-    let summary = json!({
-        "quick": quick,
-        "two_link": two_link,
-        "imperfect": imperfect,
-        "table1": table1,
-        "runs": runs_json,
-        "literal_law": literal,
-        "varying_loads": vary,
-        "sweep_coarse": sweep_json(&coarse_rows),
-        "fast_law_comparison": laws_json,
-        "tikhonov": {"epsilon": tk.epsilon, "max_theta_error": tk.max_theta_error, "max_q_error": tk.max_q_error, "max_q_relative_error": tk.max_q_relative_error},
-        "tikhonov_sweep": sweep,
-        "frequencies_csv": "frequencies.csv",
-    });
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
-    // The full robustness sweep too (sweep.csv, its two heat maps as SVG and PNG and
-    // sweep_summary.json), so that one command regenerates docs/figures.
-    if !quick {
-        full_sweep(out, false)?;
-    }
-    Ok(written.count())
+    Ok(sweep_json(&coarse_rows))
 }
 
 struct PayloadRuns {

@@ -95,7 +95,18 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
          without a layer). A run *meets* the limits when it settles within the horizon and the vibration decays within 5 s.\n\n",
         k[0], k[1]
     );
-    let imps = imperfections(&base, quick);
+    let mut summary = laws_on_imperfections(out, &mut md, &base, k, quick, horizon)?;
+    summary["truth_modes"] = truth_modes(out, &mut md, &base, k, quick)?;
+    summary["payloads_on_truths"] = payloads_on_truths(&mut md, quick);
+    summary["observer_rms"] = observer(out, &mut md, &base, k)?;
+    std::fs::write(out.join("imperfect.md"), &md).map_err(e)?;
+    Ok(summary)
+}
+
+/// Every fast law on every imperfection: one table and one tip-deflection figure per
+/// imperfection, then the default law chosen by the rule.
+fn laws_on_imperfections(out: &Path, md: &mut String, base: &Scenario, k: [f64; 2], quick: bool, horizon: f64) -> Result<Value, String> {
+    let imps = imperfections(base, quick);
     let laws = laws();
     let mut rows_json = vec![];
     let mut meets_count = vec![0usize; laws.len()];
@@ -211,6 +222,12 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             switching_matters.join("; ")
         }
     );
+    Ok(json!({"runs": rows_json, "meets_count": meets_count, "default_by_rule": laws[best].0, "switching_matters": switching_matters}))
+}
+
+/// Tracking and vibration against the number of truth modes (2-mode design), with the
+/// finite-element truth as the reference.
+fn truth_modes(out: &Path, md: &mut String, base: &Scenario, k: [f64; 2], quick: bool) -> Result<Value, String> {
     // Truth modes: tracking and vibration against the number of truth modes, default law and a
     // stiffer (5 Hz) boundary layer, with the FE truth as the reference.
     let ns: Vec<usize> = if quick { vec![2, 4] } else { vec![2, 4, 6, 8] };
@@ -312,6 +329,11 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
         fig = fig.reference(Series { label: l.clone(), x: &xs, y }, i);
     }
     fig.draw(&out.join("imperfect_truth_modes.svg"))?;
+    Ok(Value::Array(truth_json))
+}
+
+/// Every payload 0-0.5 kg on the 8-mode and finite-element truths.
+fn payloads_on_truths(md: &mut String, quick: bool) -> Value {
     // Every payload 0-0.5 kg on the 8-mode and the FE truths (the gain learned on the 2-mode arm
     // of each payload; learning on the truths' data gives the same gain to 3 digits, tests/fe_beam.rs).
     let payloads: Vec<f64> = if quick { vec![0.0] } else { (0..=5).map(|i| i as f64 * 0.1).collect() };
@@ -360,6 +382,11 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             }
         }
     }
+    Value::Array(payload_json)
+}
+
+/// The observer's estimate q̂ against the true q (tip sensor, 1e-4 rad θ noise).
+fn observer(out: &Path, md: &mut String, base: &Scenario, k: [f64; 2]) -> Result<Value, String> {
     // The observer: q̂ against the true q (tip sensor, 1e-4 rad θ noise).
     let sc = Scenario { measured: Measured::Tip, measurement_noise_rad: 1e-4, noise_seed: 5, ..base.clone() };
     let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT }).map_err(e)?;
@@ -392,7 +419,5 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             r.metrics.settling_time_s, r.metrics.vibration_decay_time_s, rms[0].0, rms[0].1, rms[1].0, rms[1].1
         );
     }
-    std::fs::write(out.join("imperfect.md"), &md).map_err(e)?;
-    Ok(json!({"runs": rows_json, "meets_count": meets_count, "default_by_rule": laws[best].0, "switching_matters": switching_matters,
-               "truth_modes": truth_json, "payloads_on_truths": payload_json, "observer_rms": rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect::<Vec<_>>()}))
+    Ok(rms.iter().map(|(e, s)| json!({"rms_error_mm": e, "rms_mm": s})).collect())
 }

@@ -28,6 +28,11 @@ pub fn dls(p: f64) -> Result<ChainSpec, String> {
     Ok(spec)
 }
 
+/// Per-joint (or per-link) values joined by " / ", `d` decimals, NaN as —.
+fn pair(v: &[f64], d: usize) -> String {
+    v.iter().map(|x| if x.is_nan() { "—".to_string() } else { format!("{x:.*}", d) }).collect::<Vec<_>>().join(" / ")
+}
+
 fn fmt_gain(k: &[f64]) -> String {
     format!(
         "[{}; {}]",
@@ -52,6 +57,24 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
          Q = diag(4, 4, 0.4, 0.4), R = I on x^s = [ψ − θ_d, ψ̇] (ψ the rigid-body coordinates, `docs/two_link.md`); \
          fast law: sliding mode per channel on the LQ surface (R_f = 0.15, k = 1 N m, Φ = 0.7 N m). Sample time 1e-4 s, RK4.\n\n",
     );
+    let (table, learned) = table2(&mut md)?;
+    let (runs_json, fig_runs) = step_responses(&mut md, &learned, horizon)?;
+    let change_json = payload_change(&mut md, &learned[1].1, horizon)?;
+    run_figures(out, &fig_runs)?;
+    iterates_figure(out, &learned[1].1)?;
+    std::fs::write(out.join("two_link.md"), &md).map_err(e)?;
+    Ok(json!({"table2": table, "runs": runs_json, "payload_change": change_json, "horizon_s": horizon}))
+}
+
+/// A run's trajectory with its controller's label.
+type LabelledRun = (String, ChainTrajectory);
+
+/// A payload's learning on the flexible arm, with its payload.
+type Learned = (f64, composite::chain::ChainLearnResult);
+
+/// Table 2: the learned against the LQR gain per payload, and the same learning on the rigid
+/// arm; returns the table's summary entries and the learned gains.
+fn table2(md: &mut String) -> Result<(Vec<Value>, Vec<Learned>), String> {
     // Table 2.
     let _ = writeln!(md, "## Table 2: learned vs LQR gain of the linearised slow subsystem\n");
     let _ = writeln!(
@@ -93,11 +116,17 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             "relative_error_rigid_arm": lr.relative_error, "iterations": l.radp.iterates.iterations(), "rank": l.radp.rank, "condition": l.radp.condition}));
         learned.push((p, l));
     }
+    Ok((table, learned))
+}
+
+/// The step responses of every payload under each controller; returns their summary entries
+/// and the 0.1 kg trajectories for the figures.
+fn step_responses(md: &mut String, learned: &[Learned], horizon: f64) -> Result<(Vec<Value>, Vec<LabelledRun>), String> {
     // Runs per payload and controller.
     let _ = writeln!(md, "\n## Step responses ({horizon} s)\n");
     let _ = writeln!(
         md,
-        "Settling: last time |θ_i − θ_d,i| > 2 % of the step; vibration: last time the fast part of link i's tip deflection \
+        "Settling: from the step until θ_i stays within 2 % of the step (2 mrad at least; the one-link definition); vibration: last time the fast part of link i's tip deflection \
          w^f_i ≥ 1 % of its peak; deflection: the same for the whole tip deflection w_i. Per joint / per link.\n"
     );
     let _ = writeln!(
@@ -105,11 +134,8 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
         "| m_p [kg] | controller | settling [s] | overshoot [%] | vibration < 1 % after [s] | deflection < 1 % after [s] | peak torque [N m] |\n|---|---|---|---|---|---|---|"
     );
     let mut runs_json = vec![];
-    let mut fig_runs: Vec<(String, ChainTrajectory)> = vec![];
-    let pair = |v: &[f64], d: usize| {
-        v.iter().map(|x| if x.is_nan() { "—".to_string() } else { format!("{x:.*}", d) }).collect::<Vec<_>>().join(" / ")
-    };
-    for (p, l) in &learned {
+    let mut fig_runs: Vec<LabelledRun> = vec![];
+    for (p, l) in learned {
         let spec = dls(*p)?;
         let model = ChainModel::new(&spec.arm()).map_err(e)?;
         let mut pd = vec![0.0; 8];
@@ -152,9 +178,12 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             }
         }
     }
-    // A payload change: 0.1 → 0.2 kg at half the horizon, gain learned at 0.1 kg kept.
+    Ok((runs_json, fig_runs))
+}
+
+/// A payload change 0.1 → 0.2 kg at half the horizon, the gain learned at 0.1 kg (`l01`) kept.
+fn payload_change(md: &mut String, l01: &composite::chain::ChainLearnResult, horizon: f64) -> Result<Value, String> {
     let spec = dls(0.1)?;
-    let l01 = &learned[1].1;
     let t_change = (horizon / 2.0).round();
     let mut sp = spec.clone();
     sp.setpoint = vec![
@@ -182,6 +211,11 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             json!({"error": err.to_string()})
         }
     };
+    Ok(change_json)
+}
+
+/// The joint angles, torques and tip deflections of the 0.1 kg runs.
+fn run_figures(out: &Path, fig_runs: &[LabelledRun]) -> Result<(), String> {
     // Figures (m_p = 0.1 kg).
     if let Some((_, t)) = fig_runs.iter().find(|(l, _)| l == "RADP + SMC") {
         let series: Vec<Series> = (0..2)
@@ -222,8 +256,12 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
             .draw(&out.join(format!("two_link_tip{}.svg", i + 1)))?;
         }
     }
+    Ok(())
+}
+
+/// The RADP iterates of the 0.1 kg learning (`l`) against the LQR gain.
+fn iterates_figure(out: &Path, l: &composite::chain::ChainLearnResult) -> Result<(), String> {
     // RADP iterates against the LQR gain (0.1 kg).
-    let l = &learned[1].1;
     let it: Vec<f64> = (0..l.radp.iterates.gains.len()).map(|k| k as f64).collect();
     let entries: Vec<(String, Vec<f64>, f64)> = [(0usize, 0usize), (0, 2), (1, 1), (1, 3)]
         .iter()
@@ -236,8 +274,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
         fig = fig.reference(Series { label: format!("{n} LQR"), x: &it, y: &refs[c] }, c);
     }
     fig.draw(&out.join("two_link_iterates.svg"))?;
-    std::fs::write(out.join("two_link.md"), &md).map_err(e)?;
-    Ok(json!({"table2": table, "runs": runs_json, "payload_change": change_json, "horizon_s": horizon}))
+    Ok(())
 }
 
 /// The learning options a shipped two-link scenario resolves to (the same as `flexarm learn`).
