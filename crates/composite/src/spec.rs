@@ -636,33 +636,27 @@ pub(crate) fn validate_payloads(payload: &[PayloadEntry], sim: &SimulationSpec) 
     Ok(())
 }
 
-impl ScenarioSpec {
-    /// Checks every value (ranges, schedules) and returns the first that is out of range.
-    pub fn validate(&self) -> Result<(), SpecError> {
-        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
-            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
-        }
-        let sim = &self.simulation;
-        sim.validate()?;
-        if self.setpoint.is_empty() {
-            return Err(SpecError::new("setpoint", "an empty schedule", "at least one [[setpoint]] entry"));
-        }
-        let mut last = f64::NEG_INFINITY;
-        for (i, s) in self.setpoint.iter().enumerate() {
-            let p = format!("setpoint[{i}].time_s");
-            check(&p, s.time_s, s.time_s.is_finite() && s.time_s >= 0.0, "a finite time >= 0")?;
-            check(&p, s.time_s, s.time_s > last, &format!("a time after the previous entry's ({})", fmt_value(last)))?;
-            check(
-                &p,
-                s.time_s,
-                s.time_s < sim.horizon_s,
-                &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s),
-            )?;
-            check(&format!("setpoint[{i}].theta_rad"), s.theta_rad, s.theta_rad.is_finite(), "a finite angle")?;
-            last = s.time_s;
-        }
-        validate_payloads(&self.payload, sim)?;
-        let c = &self.controller;
+/// `[[setpoint]]`: a non-empty schedule of increasing times inside the horizon.
+fn validate_setpoints(setpoint: &[SetpointEntry], sim: &SimulationSpec) -> Result<(), SpecError> {
+    if setpoint.is_empty() {
+        return Err(SpecError::new("setpoint", "an empty schedule", "at least one [[setpoint]] entry"));
+    }
+    let mut last = f64::NEG_INFINITY;
+    for (i, s) in setpoint.iter().enumerate() {
+        let p = format!("setpoint[{i}].time_s");
+        check(&p, s.time_s, s.time_s.is_finite() && s.time_s >= 0.0, "a finite time >= 0")?;
+        check(&p, s.time_s, s.time_s > last, &format!("a time after the previous entry's ({})", fmt_value(last)))?;
+        check(&p, s.time_s, s.time_s < sim.horizon_s, &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s))?;
+        check(&format!("setpoint[{i}].theta_rad"), s.theta_rad, s.theta_rad.is_finite(), "a finite angle")?;
+        last = s.time_s;
+    }
+    Ok(())
+}
+
+impl ControllerSpec {
+    /// `[controller]` and `[controller.fast]`.
+    fn validate(&self) -> Result<(), SpecError> {
+        let c = self;
         positive("controller.q[0]", c.q[0])?;
         non_negative("controller.q[1]", c.q[1])?;
         positive("controller.r", c.r)?;
@@ -680,7 +674,14 @@ impl ScenarioSpec {
         positive("controller.fast.lq_r", f.lq_r)?;
         positive("controller.fast.k1", f.k1)?;
         positive("controller.fast.k2", f.k2)?;
-        let l = &self.learning;
+        Ok(())
+    }
+}
+
+impl LearningSpec {
+    /// `[learning]` for the controller `kind` (the sample-time bounds only when it learns).
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+        let l = self;
         for (i, k) in l.k0.iter().enumerate() {
             check(
                 &format!("learning.k0[{i}]"),
@@ -690,7 +691,7 @@ impl ScenarioSpec {
             )?;
         }
         positive("learning.interval_s", l.interval_s)?;
-        if c.kind.learns() {
+        if kind.learns() {
             check(
                 "learning.interval_s",
                 l.interval_s,
@@ -725,7 +726,14 @@ impl ScenarioSpec {
         }
         l.exploration.validate("learning.exploration")?;
         l.filter.validate("learning")?;
-        let r = &self.relearning;
+        Ok(())
+    }
+}
+
+impl RelearningSpec {
+    /// `[relearning]` for the controller `kind`.
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+        let r = self;
         positive("relearning.interval_s", r.interval_s)?;
         if r.enabled {
             check(
@@ -757,14 +765,21 @@ impl ScenarioSpec {
         if let Err(CompositeError::InvalidParameter { name, value, expected }) = r.detection.validate() {
             return Err(SpecError::new(format!("relearning.{name}"), fmt_value(value), expected));
         }
-        if r.enabled && c.kind == ControllerKindSpec::Fuzzy {
+        if r.enabled && kind == ControllerKindSpec::Fuzzy {
             return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
         }
-        let s = &self.sensors;
+        Ok(())
+    }
+}
+
+impl SensorsSpec {
+    /// `[sensors]`; an observer (`measured` other than modal) runs single steps only.
+    fn validate(&self, has_schedule: bool) -> Result<(), SpecError> {
+        let s = self;
         non_negative("sensors.theta_noise_rad", s.theta_noise_rad)?;
         non_negative("sensors.tip_noise_m", s.tip_noise_m)?;
         non_negative("sensors.root_strain_noise_per_m", s.root_strain_noise_per_m)?;
-        if s.measured != MeasuredKind::Modal && self.has_schedule() {
+        if s.measured != MeasuredKind::Modal && has_schedule {
             let found = if s.measured == MeasuredKind::Tip { "\"tip\"" } else { "\"root-strain\"" };
             return Err(SpecError::new(
                 "sensors.measured",
@@ -772,12 +787,14 @@ impl ScenarioSpec {
                 "\"modal\" with payload or setpoint schedules or re-learning (the observer runs single steps)",
             ));
         }
-        for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
-            if let Err(CompositeError::InvalidParameter { name, value, expected }) = r {
-                return Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected));
-            }
-        }
-        let t = &self.truth;
+        Ok(())
+    }
+}
+
+impl TruthSpec {
+    /// `[truth]`; the finite-element truth runs single steps only.
+    fn validate(&self, has_schedule: bool) -> Result<(), SpecError> {
+        let t = self;
         if t.model == TruthModel::FiniteElement {
             if let Some(n) = t.n_modes {
                 return Err(SpecError::new(
@@ -791,7 +808,7 @@ impl ScenarioSpec {
             {
                 return Err(SpecError::new("truth.elements", e.to_string(), format!("an integer in 2..={}", flex_model::fe::MAX_ELEMENTS)));
             }
-            if self.has_schedule() {
+            if has_schedule {
                 return Err(SpecError::new(
                     "truth.model",
                     "\"finite-element\"",
@@ -807,6 +824,30 @@ impl ScenarioSpec {
             return Err(SpecError::new("truth.n_modes", n.to_string(), format!("an integer in 1..={}", flex_model::MAX_MODES)));
         }
         Ok(())
+    }
+}
+
+impl ScenarioSpec {
+    /// Checks every value (ranges, schedules) and returns the first that is out of range, table
+    /// by table in the file's order.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
+            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
+        }
+        let sim = &self.simulation;
+        sim.validate()?;
+        validate_setpoints(&self.setpoint, sim)?;
+        validate_payloads(&self.payload, sim)?;
+        self.controller.validate()?;
+        self.learning.validate(self.controller.kind, sim)?;
+        self.relearning.validate(self.controller.kind, sim)?;
+        self.sensors.validate(self.has_schedule())?;
+        for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
+            if let Err(CompositeError::InvalidParameter { name, value, expected }) = r {
+                return Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected));
+            }
+        }
+        self.truth.validate(self.has_schedule())
     }
 
     /// The true plant's arm at t = 0: `[arm]` with the truth's number of modes.
