@@ -298,11 +298,45 @@ impl Axis {
     }
 }
 
+/// Where a figure's frame sits and what it spans.
+struct Frame {
+    /// The x range drawn (the y range is in `ya`).
+    x0: f64,
+    x1: f64,
+    left: f64,
+    right: f64,
+    top: f64,
+    bottom: f64,
+    xa: Axis,
+    ya: Axis,
+    /// The y tick candidates and the width of their widest label.
+    yticks: Vec<Tick>,
+    ylab_w: f64,
+}
+
+impl Frame {
+    /// Pixel coordinates of a data point.
+    fn px(&self, x: f64, y: f64) -> (i32, i32) {
+        (self.xa.map(x).round() as i32, self.ya.map(y).round() as i32)
+    }
+}
+
 fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure<'_>) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(err)?;
+    let fr = layout(f);
+    draw_axes(&root, f, &fr)?;
+    draw_events(&root, f, &fr)?;
+    draw_data(&root, f, &fr)?;
+    draw_legend(&root, f, &fr)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The data range (padded to whole ticks), the frame's pixels and the legend's room.
+fn layout(f: &Figure<'_>) -> Frame {
     let log = f.log;
     let (mut x0, mut x1, mut y0, mut y1) = bounds(f.all(), log);
     if log {
@@ -343,7 +377,17 @@ where
     let (left, right, bottom) = (14.0 + DESC_PX + 10.0 + ylab_w + 8.0, WIDTH as f64 - 14.0 - legend_w, HEIGHT as f64 - 52.0);
     let xa = Axis { lo: x0, hi: x1, p0: left, p1: right, log };
     let ya = Axis { lo: y0, hi: y1, p0: bottom, p1: top, log };
-    let px = |x: f64, y: f64| (xa.map(x).round() as i32, ya.map(y).round() as i32);
+    Frame { x0, x1, left, right, top, bottom, xa, ya, yticks, ylab_w }
+}
+
+/// The title, grid, frame, ticks and axis descriptions.
+fn draw_axes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figure<'_>, fr: &Frame) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let &Frame { x0, x1, left, right, top, bottom, xa, ya, ylab_w, .. } = fr;
+    let log = f.log;
+    let yticks = fr.yticks.clone();
     // Title.
     root.draw(&Text::new(f.title.clone(), ((0.5 * (left + right)) as i32, 12), font(TITLE_PX).pos(Pos::new(HPos::Center, VPos::Top))))
         .map_err(err)?;
@@ -391,8 +435,16 @@ where
     let ydesc = font(DESC_PX).transform(FontTransform::Rotate270).pos(Pos::new(HPos::Center, VPos::Top));
     root.draw(&Text::new(f.ylabel.clone(), ((left - ylab_w - 8.0 - 10.0 - DESC_PX) as i32, (0.5 * (top + bottom)) as i32), ydesc))
         .map_err(err)?;
-    // Events: dashed verticals, labels above the frame, each in the lowest row where it does
-    // not run into the previous label of that row.
+    Ok(())
+}
+
+/// Events: dashed verticals, labels above the frame, each in the lowest row where it does not
+/// run into the previous label of that row.
+fn draw_events<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figure<'_>, fr: &Frame) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let &Frame { x0, x1, top, bottom, xa, .. } = fr;
     let mut last_label_end = [f64::NEG_INFINITY; EVENT_ROWS];
     for (t, label) in &f.events {
         if !(*t >= x0 && *t <= x1) {
@@ -417,10 +469,19 @@ where
         ))
         .map_err(err)?;
     }
-    // Data, clipped to the frame.
+    Ok(())
+}
+
+/// Lines, dashed references and markers, clipped to the frame.
+fn draw_data<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figure<'_>, fr: &Frame) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let &Frame { left, right, top, bottom, .. } = fr;
+    let log = f.log;
     let plot = root.clone().shrink((left as i32, top as i32), ((right - left) as u32 + 1, (bottom - top) as u32 + 1));
     let local = |x: f64, y: f64| {
-        let (a, b) = px(x, y);
+        let (a, b) = fr.px(x, y);
         (a - left as i32, b - top as i32)
     };
     let ok = |x: f64, y: f64| x.is_finite() && y.is_finite() && (!log || (x > 0.0 && y > 0.0));
@@ -445,7 +506,15 @@ where
             }
         }
     }
-    // Legend, in its own panel.
+    Ok(())
+}
+
+/// The legend, in its own panel right of the frame.
+fn draw_legend<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figure<'_>, fr: &Frame) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let &Frame { right, top, .. } = fr;
     let lx = (right + 16.0) as i32;
     let mut ly = top as i32 + 8;
     let entries = f
@@ -471,7 +540,6 @@ where
         root.draw(&Text::new(label, (lx + 32, ly), font(LEGEND_PX).pos(Pos::new(HPos::Left, VPos::Center)))).map_err(err)?;
         ly += 22;
     }
-    root.present().map_err(err)?;
     Ok(())
 }
 

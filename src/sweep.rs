@@ -92,141 +92,156 @@ pub fn point_seed(seed: u64, index: usize) -> u64 {
 pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<ScenarioSpec, FileError>) -> Result<Sweep, FileError> {
     let doc = Located::parse(file, text)?;
     let raw: RawSweep = doc.deserialize()?;
-    let base = match (&raw.base, raw.scenario) {
-        (Some(_), Some(_)) => return Err(doc.error("scenario", "found both `base` and `[scenario]`, expected one of them")),
-        (None, None) => return Err(doc.error("", "found neither `base` nor `[scenario]`, expected a base scenario")),
+    let base = base_scenario(&doc, raw.base.as_deref(), raw.scenario, load_base)?;
+    let name = raw.name.unwrap_or_else(|| base.name.clone());
+    match (raw.grid, raw.monte_carlo) {
+        (Some(_), Some(_)) => Err(doc.error("monte_carlo", "found both `[grid]` and `[monte_carlo]`, expected one of them")),
+        (None, None) => Err(doc.error("", "found neither `[grid]` nor `[monte_carlo]`, expected one of them")),
+        (Some(grid), None) => {
+            let sweep = Sweep { name, base, design: Design::Grid(grid_keys(&doc, grid)?), seed: raw.seed.unwrap_or(0) };
+            check_grid(&doc, &sweep)?;
+            Ok(sweep)
+        }
+        (None, Some(mc)) => {
+            let (samples, keys, seed) = monte_carlo_keys(&doc, mc)?;
+            if raw.seed.is_some() {
+                return Err(doc.error("seed", "found a top-level `seed` with `[monte_carlo]`, expected the seed in `[monte_carlo]`"));
+            }
+            let sweep = Sweep { name, base, design: Design::MonteCarlo { samples, keys }, seed: seed.unwrap_or(0) };
+            check_monte_carlo(&doc, &sweep)?;
+            Ok(sweep)
+        }
+    }
+}
+
+/// The base scenario: `base` (a file, read by `load_base`) or an inline `[scenario]`, exactly one.
+fn base_scenario(
+    doc: &Located<'_>,
+    base: Option<&str>,
+    scenario: Option<ScenarioSpec>,
+    load_base: &dyn Fn(&str) -> Result<ScenarioSpec, FileError>,
+) -> Result<ScenarioSpec, FileError> {
+    match (base, scenario) {
+        (Some(_), Some(_)) => Err(doc.error("scenario", "found both `base` and `[scenario]`, expected one of them")),
+        (None, None) => Err(doc.error("", "found neither `base` nor `[scenario]`, expected a base scenario")),
         (Some(path), None) => load_base(path).map_err(|e| {
             let mut outer = doc.error("base", &format!("found an invalid base scenario, expected a valid one ({e})"));
             outer.message = format!("found an invalid base scenario: {e}");
             outer
-        })?,
+        }),
         (None, Some(spec)) => {
             spec.validate().map_err(|e| {
                 let mut e = e;
                 e.path = format!("scenario.{}", e.path);
-                locate_spec_error(&doc, &e)
+                locate_spec_error(doc, &e)
             })?;
-            spec
+            Ok(spec)
         }
-    };
-    let design = match (raw.grid, raw.monte_carlo) {
-        (Some(_), Some(_)) => return Err(doc.error("monte_carlo", "found both `[grid]` and `[monte_carlo]`, expected one of them")),
-        (None, None) => return Err(doc.error("", "found neither `[grid]` nor `[monte_carlo]`, expected one of them")),
-        (Some(grid), None) => {
-            let mut keys = vec![];
-            for (k, v) in grid {
-                match v {
-                    Value::Array(a) if !a.is_empty() => keys.push((k, a)),
-                    other => {
-                        return Err(located(
-                            &doc,
-                            &["grid", &k],
-                            &format!("found {}, expected a non-empty array of values", describe(&other)),
-                        ));
-                    }
-                }
-            }
-            if keys.is_empty() {
-                return Err(doc.error("grid", "found an empty [grid], expected at least one key"));
-            }
-            Design::Grid(keys)
-        }
-        (None, Some(mc)) => {
-            let mut samples = None;
-            let mut keys = vec![];
-            let mut seed = None;
-            for (k, v) in mc {
-                match k.as_str() {
-                    "samples" => match v.as_integer() {
-                        Some(n) if n >= 1 => samples = Some(n as usize),
-                        _ => {
-                            return Err(located(
-                                &doc,
-                                &["monte_carlo", "samples"],
-                                &format!("found {}, expected an integer >= 1", describe(&v)),
-                            ));
-                        }
-                    },
-                    "seed" => match v.as_integer() {
-                        Some(n) if n >= 0 => seed = Some(n as u64),
-                        _ => {
-                            return Err(located(
-                                &doc,
-                                &["monte_carlo", "seed"],
-                                &format!("found {}, expected an integer >= 0", describe(&v)),
-                            ));
-                        }
-                    },
-                    _ => keys.push((k.clone(), distribution(&v).map_err(|m| located(&doc, &["monte_carlo", &k], &m))?)),
-                }
-            }
-            let Some(samples) = samples else {
-                return Err(doc.error("monte_carlo", "found no `samples`, expected a `samples` key"));
-            };
-            if keys.is_empty() {
-                return Err(doc.error("monte_carlo", "found no varied key, expected at least one `\"key.path\" = { uniform = [lo, hi] }`"));
-            }
-            if raw.seed.is_some() {
-                return Err(doc.error("seed", "found a top-level `seed` with `[monte_carlo]`, expected the seed in `[monte_carlo]`"));
-            }
-            let sweep = Sweep {
-                name: raw.name.unwrap_or_else(|| base.name.clone()),
-                base,
-                design: Design::MonteCarlo { samples, keys },
-                seed: seed.unwrap_or(0),
-            };
-            // Every key must exist and take the distribution's values: try a typical value of
-            // each (the middle of a uniform, the mean of a normal, every choice). Draws that fall
-            // out of range stay per-point errors (their row's `error` column).
-            if let Design::MonteCarlo { keys, .. } = &sweep.design {
-                for (k, d) in keys {
-                    let tries: Vec<Value> = match d {
-                        Distribution::Uniform(lo, hi) => vec![Value::Float(0.5 * (lo + hi))],
-                        Distribution::Normal(m, _) => vec![Value::Float(m.to_owned())],
-                        Distribution::Choice(c) => c.clone(),
-                    };
-                    for v in tries {
-                        if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v)]) {
-                            return Err(located(&doc, &["monte_carlo", k], &m));
-                        }
-                    }
-                }
-            }
-            return Ok(sweep);
-        }
-    };
-    let sweep = Sweep { name: raw.name.unwrap_or_else(|| base.name.clone()), base, design, seed: raw.seed.unwrap_or(0) };
-    // A grid value of the wrong type or for an unknown key is the file's mistake: say where.
-    // Then every combination must make a valid scenario (values may be valid only together).
-    if let Design::Grid(keys) = &sweep.design {
-        for (k, values) in keys {
-            for (i, v) in values.iter().enumerate() {
-                if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v.clone())]) {
-                    let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
-                    return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &m));
-                }
-            }
-        }
-        if sweep.len() <= 1_000_000 {
-            for index in 0..sweep.len() {
-                let p = sweep.point(index);
-                if let Err(m) = &p.scenario {
-                    // A value invalid on its own is located at the value; a combination of valid
-                    // values that is invalid together, at the [grid] table.
-                    for ((k, v), (_, values)) in sweep.keys().iter().zip(&p.values).zip(keys) {
-                        if let Err(alone) = sweep.apply(&[(k.clone(), v.clone())], 0) {
-                            let i = values.iter().position(|x| x == v).unwrap_or(0);
-                            let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
-                            return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &alone));
-                        }
-                    }
-                    let at: Vec<String> = sweep.keys().iter().zip(&p.values).map(|(k, v)| format!("{k} = {v}")).collect();
-                    return Err(doc.error("grid", &format!("found point {index} ({}) invalid: {m}", at.join(", "))));
-                }
+    }
+}
+
+/// The keys of `[grid]`, each with its non-empty array of values.
+fn grid_keys(doc: &Located<'_>, grid: toml::Table) -> Result<Vec<(String, Vec<Value>)>, FileError> {
+    let mut keys = vec![];
+    for (k, v) in grid {
+        match v {
+            Value::Array(a) if !a.is_empty() => keys.push((k, a)),
+            other => {
+                return Err(located(doc, &["grid", &k], &format!("found {}, expected a non-empty array of values", describe(&other))));
             }
         }
     }
-    Ok(sweep)
+    if keys.is_empty() {
+        return Err(doc.error("grid", "found an empty [grid], expected at least one key"));
+    }
+    Ok(keys)
+}
+
+/// The varied keys of a grid sweep. A value of the wrong type or for an unknown key is the
+/// file's mistake: say where. Then every combination must make a valid scenario (values may be
+/// valid only together).
+fn check_grid(doc: &Located<'_>, sweep: &Sweep) -> Result<(), FileError> {
+    let Design::Grid(keys) = &sweep.design else { return Ok(()) };
+    for (k, values) in keys {
+        for (i, v) in values.iter().enumerate() {
+            if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v.clone())]) {
+                let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
+                return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &m));
+            }
+        }
+    }
+    if sweep.len() > 1_000_000 {
+        return Ok(());
+    }
+    for index in 0..sweep.len() {
+        let p = sweep.point(index);
+        if let Err(m) = &p.scenario {
+            // A value invalid on its own is located at the value; a combination of valid
+            // values that is invalid together, at the [grid] table.
+            for ((k, v), (_, values)) in sweep.keys().iter().zip(&p.values).zip(keys) {
+                if let Err(alone) = sweep.apply(&[(k.clone(), v.clone())], 0) {
+                    let i = values.iter().position(|x| x == v).unwrap_or(0);
+                    let parts = [PathPart::Key("grid".into()), PathPart::Key(k.clone()), PathPart::Index(i)];
+                    return Err(doc.error_parts(&parts, &format!("grid.\"{k}\"[{i}]"), &alone));
+                }
+            }
+            let at: Vec<String> = sweep.keys().iter().zip(&p.values).map(|(k, v)| format!("{k} = {v}")).collect();
+            return Err(doc.error("grid", &format!("found point {index} ({}) invalid: {m}", at.join(", "))));
+        }
+    }
+    Ok(())
+}
+
+/// A Monte Carlo design's keys.
+type MonteCarloKeys = (usize, Vec<(String, Distribution)>, Option<u64>);
+
+/// `[monte_carlo]`: `samples`, an optional `seed` and the varied keys with their distributions.
+fn monte_carlo_keys(doc: &Located<'_>, mc: toml::Table) -> Result<MonteCarloKeys, FileError> {
+    let mut samples = None;
+    let mut keys = vec![];
+    let mut seed = None;
+    for (k, v) in mc {
+        match k.as_str() {
+            "samples" => match v.as_integer() {
+                Some(n) if n >= 1 => samples = Some(n as usize),
+                _ => {
+                    return Err(located(doc, &["monte_carlo", "samples"], &format!("found {}, expected an integer >= 1", describe(&v))));
+                }
+            },
+            "seed" => match v.as_integer() {
+                Some(n) if n >= 0 => seed = Some(n as u64),
+                _ => return Err(located(doc, &["monte_carlo", "seed"], &format!("found {}, expected an integer >= 0", describe(&v)))),
+            },
+            _ => keys.push((k.clone(), distribution(&v).map_err(|m| located(doc, &["monte_carlo", &k], &m))?)),
+        }
+    }
+    let Some(samples) = samples else {
+        return Err(doc.error("monte_carlo", "found no `samples`, expected a `samples` key"));
+    };
+    if keys.is_empty() {
+        return Err(doc.error("monte_carlo", "found no varied key, expected at least one `\"key.path\" = { uniform = [lo, hi] }`"));
+    }
+    Ok((samples, keys, seed))
+}
+
+/// Every Monte Carlo key must exist and take the distribution's values: try a typical value of
+/// each (the middle of a uniform, the mean of a normal, every choice). Draws that fall out of
+/// range stay per-point errors (their row's `error` column).
+fn check_monte_carlo(doc: &Located<'_>, sweep: &Sweep) -> Result<(), FileError> {
+    let Design::MonteCarlo { keys, .. } = &sweep.design else { return Ok(()) };
+    for (k, d) in keys {
+        let tries: Vec<Value> = match d {
+            Distribution::Uniform(lo, hi) => vec![Value::Float(0.5 * (lo + hi))],
+            Distribution::Normal(m, _) => vec![Value::Float(m.to_owned())],
+            Distribution::Choice(c) => c.clone(),
+        };
+        for v in tries {
+            if let Err(m) = sweep.apply_unchecked(&[(k.clone(), v)]) {
+                return Err(located(doc, &["monte_carlo", k], &m));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn located(doc: &Located<'_>, keys: &[&str], message: &str) -> FileError {
