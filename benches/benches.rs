@@ -153,6 +153,55 @@ fn adp_benches(c: &mut Criterion) {
     g.finish();
 }
 
+/// Both sides of each size cut-off of adp's kernels (`adp::cutoffs`): the kernel used up to the
+/// cut-off against the faer routine used beyond it, at sizes up to the cut-off (the kernels'
+/// stack buffers end there), on seeded dense data. README.md gives the measured figures.
+fn cutoff_benches(c: &mut Criterion) {
+    use adp::cutoffs as cut;
+    let mut g = c.benchmark_group("adp/cutoffs");
+    g.sample_size(20);
+    let data = |len: usize, seed: u64| {
+        let mut rng = SplitMix64::new(seed);
+        (0..len).map(|_| rng.next_f64() - 0.5).collect::<Vec<f64>>()
+    };
+    for n in [8, 16, 24, cut::MAX_SMALL] {
+        // Diagonally shifted so that the LU is well conditioned.
+        let mut z = data(n * n, 3 + n as u64);
+        for i in 0..n {
+            z[i + i * n] += n as f64;
+        }
+        let b = data(n * n, 5 + n as u64);
+        g.bench_with_input(BenchmarkId::new("inverse/kernel", n), &n, |bch, &n| bch.iter(|| cut::inverse_kernel(black_box(&z), n)));
+        g.bench_with_input(BenchmarkId::new("inverse/faer", n), &n, |bch, &n| bch.iter(|| cut::inverse_faer(black_box(&z), n)));
+        g.bench_with_input(BenchmarkId::new("product/kernel", n), &n, |bch, &n| bch.iter(|| cut::product_kernel(black_box(&z), &b, n)));
+        g.bench_with_input(BenchmarkId::new("product/faer", n), &n, |bch, &n| bch.iter(|| cut::product_faer(black_box(&z), &b, n)));
+        g.bench_with_input(BenchmarkId::new("eigenvalues/kernel", n), &n, |bch, &n| bch.iter(|| cut::eigenvalues_kernel(black_box(&b), n)));
+        g.bench_with_input(BenchmarkId::new("eigenvalues/faer", n), &n, |bch, &n| bch.iter(|| cut::eigenvalues_faer(black_box(&b), n)));
+    }
+    // RADP's data matrices: 200 rows, 2s + nm columns (15 for n = 3, 24 for n = 4, m = 1).
+    for cols in [6, 15, cut::MAX_UNBLOCKED_QR_COLS] {
+        let a = data(200 * cols, 7 + cols as u64);
+        g.bench_with_input(BenchmarkId::new("r_factor/kernel", cols), &cols, |bch, &c| {
+            bch.iter(|| cut::r_factor_kernel(black_box(&a), 200, c))
+        });
+        g.bench_with_input(BenchmarkId::new("r_factor/faer", cols), &cols, |bch, &c| {
+            bch.iter(|| cut::r_factor_faer(black_box(&a), 200, c))
+        });
+    }
+    // RADP's step least squares: cd rows (the R factor's), `cols` unknowns.
+    for cols in [5, 10, cut::MAX_COLS] {
+        let rows = 2 * cols;
+        let (a, b) = (data(rows * cols, 9 + cols as u64), data(rows, 11 + cols as u64));
+        g.bench_with_input(BenchmarkId::new("lstsq/kernel", cols), &cols, |bch, &c| {
+            bch.iter(|| cut::lstsq_kernel(black_box(&a), &b, 2 * c, c))
+        });
+        g.bench_with_input(BenchmarkId::new("lstsq/faer", cols), &cols, |bch, &c| {
+            bch.iter(|| cut::lstsq_faer(black_box(&a), &b, 2 * c, c))
+        });
+    }
+    g.finish();
+}
+
 fn composite_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("composite");
     g.sample_size(10);
@@ -196,5 +245,5 @@ fn composite_benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, flex_model_benches, adp_benches, composite_benches);
+criterion_group!(benches, flex_model_benches, adp_benches, cutoff_benches, composite_benches);
 criterion_main!(benches);

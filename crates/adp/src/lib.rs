@@ -25,6 +25,9 @@
 
 mod care;
 mod check;
+#[cfg(feature = "bench-internals")]
+#[doc(hidden)]
+pub mod cutoffs;
 mod error;
 mod kernels;
 mod kleinman;
