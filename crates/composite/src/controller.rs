@@ -249,13 +249,13 @@ impl CompositeController {
         let dot = |k: &[f64]| k.iter().zip(xf.iter()).map(|(k, x)| k * x).sum::<f64>();
         let (tf, s) = match &mut self.fast {
             FastImpl::None => (0.0, 0.0),
-            FastImpl::Paper(l) => (l.control(xf)?, l.surface().s(xf)?),
-            FastImpl::Reaching(l) => (l.control(xf)?, l.surface().s(xf)?),
+            FastImpl::Paper(l) => l.control_and_s(xf)?,
+            FastImpl::Reaching(l) => l.control_and_s(xf)?,
             FastImpl::SuperTwisting { law, last_t } => {
                 // The integral state advances by the elapsed sample, in fast time ξ = t/√ε.
                 let dt = last_t.map_or(0.0, |l| (t - l).max(0.0)) / self.dec.epsilon().sqrt();
                 *last_t = Some(t);
-                (law.control(xf, dt)?, law.surface().s(xf)?)
+                law.control_and_s(xf, dt)?
             }
             FastImpl::Lq(k) => (-dot(k), dot(k)),
         };

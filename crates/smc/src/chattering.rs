@@ -3,6 +3,11 @@
 use crate::SmcError;
 use serde::{Deserialize, Serialize};
 
+thread_local! {
+    /// FFT plans by length, shared by the calls of [`measure`] on this thread.
+    static PLANNER: std::cell::RefCell<realfft::RealFftPlanner<f64>> = std::cell::RefCell::new(realfft::RealFftPlanner::new());
+}
+
 /// Chattering measures of u sampled at a fixed step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Chattering {
@@ -46,7 +51,9 @@ pub fn measure(u: &[f64], dt_s: f64, cutoff_hz: f64) -> Result<Chattering, SmcEr
     let n = u.len().next_power_of_two();
     let mean = u.iter().map(|v| v * scale).sum::<f64>() / u.len() as f64;
     let mut input: Vec<f64> = u.iter().map(|v| v * scale - mean).chain(std::iter::repeat(0.0)).take(n).collect();
-    let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(n);
+    // The plan (its twiddle factors: ~5 % of a whole learning + control run when made anew)
+    // is kept per thread and length, so that a sweep of runs plans each length once.
+    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n));
     let mut spectrum = fft.make_output_vec();
     fft.process(&mut input, &mut spectrum).map_err(|_| SmcError::Shape { name: "u", expected: n, found: input.len() })?;
     let df = 1.0 / (n as f64 * dt_s);

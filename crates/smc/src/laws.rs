@@ -185,8 +185,16 @@ impl PaperLaw {
     /// # Errors
     /// As [`SlidingSurface::s`].
     pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
+        self.control_and_s(x).map(|(u, _)| u)
+    }
+    /// (u(x), s(x)) from one check of x and one evaluation of s.
+    ///
+    /// # Errors
+    /// As [`SlidingSurface::s`].
+    pub fn control_and_s(&self, x: &DVector<f64>) -> Result<(f64, f64), SmcError> {
         let s = self.surface.s(x)?;
-        finite_result("u", -(self.surface.ga_x(x)? + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb)
+        let ga_x = finite_result("GAx", self.surface.ga.dot(x))?;
+        Ok((finite_result("u", -(ga_x + (self.eta + self.gf) * self.switching.apply(s)) / self.surface.gb)?, s))
     }
     /// The surface.
     pub fn surface(&self) -> &SlidingSurface {
@@ -225,7 +233,15 @@ impl ReachingLaw {
     /// # Errors
     /// As [`SlidingSurface::s`].
     pub fn control(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
-        finite_result("u", -self.gain * self.switching.apply(self.surface.s(x)?) / self.surface.gb)
+        self.control_and_s(x).map(|(u, _)| u)
+    }
+    /// (u(x), s(x)) from one check of x and one evaluation of s.
+    ///
+    /// # Errors
+    /// As [`SlidingSurface::s`].
+    pub fn control_and_s(&self, x: &DVector<f64>) -> Result<(f64, f64), SmcError> {
+        let s = self.surface.s(x)?;
+        Ok((finite_result("u", -self.gain * self.switching.apply(s) / self.surface.gb)?, s))
     }
     /// The switching function (its boundary-layer width Φ for sat and tanh).
     pub fn switching(&self) -> Switching {
@@ -266,6 +282,13 @@ impl SuperTwisting {
     /// As [`SlidingSurface::s`]; [`SmcError::InvalidParameter`] if dt is negative or not
     /// finite. The integral state is not advanced then.
     pub fn control(&mut self, x: &DVector<f64>, dt: f64) -> Result<f64, SmcError> {
+        self.control_and_s(x, dt).map(|(u, _)| u)
+    }
+    /// (u(x), s(x)) from one check of x and one evaluation of s, advancing v by `dt`.
+    ///
+    /// # Errors
+    /// As [`Self::control`].
+    pub fn control_and_s(&mut self, x: &DVector<f64>, dt: f64) -> Result<(f64, f64), SmcError> {
         if !(dt >= 0.0 && dt.is_finite()) {
             return Err(SmcError::InvalidParameter { name: "dt", value: dt, expected: "a finite step >= 0" });
         }
@@ -274,7 +297,7 @@ impl SuperTwisting {
         let u = finite_result("u", (-self.k1 * s.abs().sqrt() * sg + self.v) / self.surface.gb)?;
         let v = finite_result("v (super-twisting integral state)", self.v - self.k2 * sg * dt)?;
         self.v = v;
-        Ok(u)
+        Ok((u, s))
     }
     /// Resets the integral state.
     pub fn reset(&mut self) {
@@ -380,6 +403,9 @@ mod tests {
         // u = −(GAx + 3.5 sw(s))/GB.
         assert_abs_diff_eq!(law.control(&x(1.0, 2.0)).unwrap(), 0.25, epsilon = TOL);
         assert_abs_diff_eq!(law.control(&x(-1.0, -2.0)).unwrap(), -0.25, epsilon = TOL);
+        let (u, s) = law.control_and_s(&x(1.0, 2.0)).unwrap();
+        assert_abs_diff_eq!(u, 0.25, epsilon = TOL);
+        assert_eq!(s, 4.0);
         let sat = PaperLaw::new(surface(), 0.5, &f, Switching::Saturation { width: 8.0 }).unwrap();
         assert_abs_diff_eq!(sat.control(&x(1.0, 2.0)).unwrap(), (4.0 - 1.75) / 2.0, epsilon = TOL);
         let tanh = PaperLaw::new(surface(), 0.5, &f, Switching::Tanh { width: 4.0 }).unwrap();
@@ -411,6 +437,8 @@ mod tests {
     fn reaching_law_by_value() {
         let law = ReachingLaw::new(surface(), 3.0, Switching::Sign).unwrap();
         assert_eq!(law.control(&x(1.0, 2.0)).unwrap(), -1.5);
+        // The composite loop takes u and s together: s = 4 at x = [1, 2].
+        assert_eq!(law.control_and_s(&x(1.0, 2.0)).unwrap(), (-1.5, 4.0));
         assert_eq!(law.control(&x(-1.0, 0.0)).unwrap(), 1.5);
         assert_eq!(law.control(&x(1.0, -2.0)).unwrap(), 0.0); // on the surface
         let sat = ReachingLaw::new(surface(), 3.0, Switching::Saturation { width: 8.0 }).unwrap();
@@ -447,7 +475,9 @@ mod tests {
         assert_abs_diff_eq!(st.control(&x(1.0, 2.0), 0.1).unwrap(), -3.0, epsilon = TOL);
         assert_abs_diff_eq!(st.control(&x(1.0, 2.0), 0.1).unwrap(), (-6.0 - 0.5) / 2.0, epsilon = TOL);
         // s = −1 (x = [−1, 1]): u = (3·1 + v)/2 with v = −1, then v rises by 0.5.
-        assert_abs_diff_eq!(st.control(&x(-1.0, 1.0), 0.1).unwrap(), (3.0 - 1.0) / 2.0, epsilon = TOL);
+        let (u, s) = st.control_and_s(&x(-1.0, 1.0), 0.1).unwrap();
+        assert_abs_diff_eq!(u, (3.0 - 1.0) / 2.0, epsilon = TOL);
+        assert_eq!(s, -1.0);
         assert_abs_diff_eq!(st.control(&x(1.0, -2.0), 0.0).unwrap(), -0.25, epsilon = TOL); // s = 0, v = −0.5
         // A rejected step leaves the integral state alone.
         assert!(matches!(st.control(&x(1.0, 2.0), -0.1), Err(SmcError::InvalidParameter { name: "dt", .. })));
