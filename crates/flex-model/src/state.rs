@@ -31,6 +31,7 @@ pub struct ArmStateMut<'a> {
     pub q_dot: &'a mut [f64],
 }
 
+#[inline]
 fn check_len(x_len: usize, joints: usize, modes: usize) -> Result<(), ModelError> {
     let expected = 2 * (joints + modes);
     if x_len == expected { Ok(()) } else { Err(ModelError::ShapeMismatch { name: "x (state)", expected, found: x_len }) }
@@ -41,6 +42,7 @@ impl<'a> ArmState<'a> {
     ///
     /// # Errors
     /// [`ModelError::ShapeMismatch`] unless x has 2(joints + modes) entries.
+    #[inline]
     pub fn new(x: &'a [f64], joints: usize, modes: usize) -> Result<Self, ModelError> {
         check_len(x.len(), joints, modes)?;
         let (pos, vel) = x.split_at(joints + modes);
@@ -52,6 +54,7 @@ impl<'a> ArmState<'a> {
     ///
     /// # Errors
     /// As [`Self::new`].
+    #[inline]
     pub fn one_link(x: &'a [f64], modes: usize) -> Result<Self, ModelError> {
         Self::new(x, 1, modes)
     }
@@ -70,10 +73,12 @@ impl<'a> ArmState<'a> {
         Self::one_link(x, x.len() / 2 - 1)
     }
     /// θ of the first joint (the one-link arm's hub angle).
+    #[inline]
     pub fn hub_angle(&self) -> f64 {
         self.theta[0]
     }
     /// θ̇ of the first joint.
+    #[inline]
     pub fn hub_rate(&self) -> f64 {
         self.theta_dot[0]
     }
@@ -112,10 +117,12 @@ pub struct SlowState {
 
 impl SlowState {
     /// The tracking error of the first joint of `x` against (θ_d, θ̇_d).
+    #[inline]
     pub fn of(x: &ArmState<'_>, theta_d: f64, theta_dot_d: f64) -> Self {
         Self { error: x.hub_angle() - theta_d, rate_error: x.hub_rate() - theta_dot_d }
     }
     /// As the array [θ − θ_d, θ̇ − θ̇_d] that the gains multiply.
+    #[inline]
     pub fn to_array(self) -> [f64; 2] {
         [self.error, self.rate_error]
     }

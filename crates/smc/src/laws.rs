@@ -9,6 +9,7 @@ const AUTHORITY_TOL: f64 = 1e-10;
 
 /// A computed value that overflowed (a finite state whose products are not) is an error, never
 /// an infinite or NaN control.
+#[inline]
 fn finite_result(name: &'static str, v: f64) -> Result<f64, SmcError> {
     if v.is_finite() {
         Ok(v)
@@ -47,6 +48,7 @@ impl Switching {
         }
     }
     /// sw(s).
+    #[inline]
     pub fn apply(&self, s: f64) -> f64 {
         match *self {
             Switching::Sign => {
@@ -104,11 +106,13 @@ impl SlidingSurface {
     /// # Errors
     /// [`SmcError::Shape`] if x is not of the surface's size, [`SmcError::InvalidParameter`]
     /// if an entry is not finite.
+    #[inline]
     pub fn s(&self, x: &DVector<f64>) -> Result<f64, SmcError> {
         self.check_state(x)?;
         finite_result("s = Gx", self.G.dot(x))
     }
     /// Checks that x has the fast state's size and finite entries.
+    #[inline]
     pub fn check_state(&self, x: &DVector<f64>) -> Result<(), SmcError> {
         if x.len() != self.G.len() {
             return Err(SmcError::Shape { name: "x (fast state)", expected: self.G.len(), found: x.len() });
@@ -239,6 +243,7 @@ impl ReachingLaw {
     ///
     /// # Errors
     /// As [`SlidingSurface::s`].
+    #[inline]
     pub fn control_and_s(&self, x: &DVector<f64>) -> Result<(f64, f64), SmcError> {
         let s = self.surface.s(x)?;
         Ok((finite_result("u", -self.gain * self.switching.apply(s) / self.surface.gb)?, s))

@@ -163,6 +163,7 @@ impl Decomposition {
     /// # Errors
     /// [`DecomposeError::Shape`] for an `out` of the wrong length, [`DecomposeError::InvalidParameter`]
     /// for a non-finite τ^s or θ̇, or a z^s that overflows (|τ^s| near the f64 range).
+    #[inline]
     pub fn quasi_steady_z_into(&self, slow_torque: f64, theta_dot: f64, out: &mut [f64]) -> Result<(), DecomposeError> {
         for (name, v) in [("slow_torque", slow_torque), ("theta_dot", theta_dot)] {
             if !v.is_finite() {
@@ -265,6 +266,7 @@ impl Decomposition {
     }
 
     /// [`Self::fast_state`] written into `out` (length 2N) without allocating.
+    #[inline]
     pub fn fast_state_into(&self, x: &[f64], slow_torque: f64, out: &mut DVector<f64>) -> Result<(), DecomposeError> {
         let st = self.check_state(x)?;
         let n = self.n_modes;
@@ -288,6 +290,7 @@ impl Decomposition {
     }
 
     /// Slow state x^s = [θ − θ_d, θ̇ − θ̇_d] of a full state x = [θ, q, θ̇, q̇].
+    #[inline]
     pub fn slow_state(&self, x: &[f64], theta_d: f64, theta_dot_d: f64) -> Result<[f64; 2], DecomposeError> {
         let xs = SlowState::of(&self.check_state(x)?, theta_d, theta_dot_d).to_array();
         finite_out("x^s (θ − θ_d, θ̇ − θ̇_d)", &xs)?;
@@ -319,6 +322,7 @@ impl Decomposition {
     }
 
     /// The view of a full state x = [θ, q, θ̇, q̇] of this decomposition's arm, with finite entries.
+    #[inline]
     fn check_state<'a>(&self, x: &'a [f64]) -> Result<ArmState<'a>, DecomposeError> {
         let len = 2 * (self.n_modes + 1);
         if x.len() != len {
@@ -332,6 +336,7 @@ impl Decomposition {
 }
 
 /// A result computed from finite data that overflowed (or met NaN in the data) is an error.
+#[inline]
 fn finite_out(name: &'static str, v: &[f64]) -> Result<(), DecomposeError> {
     match v.iter().find(|v| !v.is_finite()) {
         Some(bad) => Err(DecomposeError::InvalidParameter { name, value: *bad, expected: "finite entries (the inputs overflow this map)" }),
