@@ -178,6 +178,12 @@ fn cutoff_benches(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("eigenvalues/kernel", n), &n, |bch, &n| bch.iter(|| cut::eigenvalues_kernel(black_box(&b), n)));
         g.bench_with_input(BenchmarkId::new("eigenvalues/faer", n), &n, |bch, &n| bch.iter(|| cut::eigenvalues_faer(black_box(&b), n)));
     }
+    // The product's crossover lies below the square kernels' sizes: measured from n = 2.
+    for n in [2, 3, 4, 6] {
+        let (a, b) = (data(n * n, 13 + n as u64), data(n * n, 17 + n as u64));
+        g.bench_with_input(BenchmarkId::new("product/kernel", n), &n, |bch, &n| bch.iter(|| cut::product_kernel(black_box(&a), &b, n)));
+        g.bench_with_input(BenchmarkId::new("product/faer", n), &n, |bch, &n| bch.iter(|| cut::product_faer(black_box(&a), &b, n)));
+    }
     // RADP's data matrices: 200 rows, 2s + nm columns (15 for n = 3, 24 for n = 4, m = 1).
     for cols in [6, 15, cut::MAX_UNBLOCKED_QR_COLS] {
         let a = data(200 * cols, 7 + cols as u64);

@@ -5,7 +5,7 @@ use crate::check::{finite, shape, square, symmetric_definite, symmetrize};
 use crate::kernels::twofold::Acc;
 use crate::kernels::{self, col_major, symmetrize_in_place};
 use crate::lyap::sign_lyap;
-use crate::sign::{self, SignFailure, SignRun, newton_sign};
+use crate::sign::{self, Limit, SignFailure, SignRun, newton_sign};
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::{Mat, MatRef};
@@ -160,31 +160,29 @@ fn solve(
     opts: &CareOptions,
 ) -> Result<CareSolution, AdpError> {
     let n = A.nrows();
-    let q = symmetrize(Q);
-    let r = symmetrize(R);
-    let rinv = r.partial_piv_lu().inverse();
-    let g = symmetrize((B * &rinv * B.transpose()).as_ref());
-    // The O(n³) work runs on column-major buffers through `kernels` (faer beyond its sizes).
-    let (a, gc, qc) = (col_major(A), col_major(g.as_ref()), col_major(q.as_ref()));
+    // The O(n³) work runs on the problem's column-major buffers through `kernels` (faer beyond
+    // its sizes, and for the small products, through views of the same buffers).
+    let p = Problem::new(A, B, Q, R);
+    let (a, gc, qc) = (&p.a[..], &p.g[..], &p.q[..]);
 
     // The named steps: Hamiltonian, sign iteration, stable subspace, Newton refinement, then
     // (near the imaginary axis or after a stagnated sign iteration) twofold refinement.
     let n2 = 2 * n;
-    let (w, SignRun { iterations: sign_iterations, converged: sign_converged }) = sign(hamiltonian(&a, &gc, &qc, n), n2)?;
+    let (w, SignRun { iterations: sign_iterations, converged: sign_converged }) = sign(hamiltonian(a, gc, qc, n), n2)?;
     let (x, subspace_condition) = stable_subspace(&w, n)?;
     let mut work = ResidualWork::new(n);
-    let res = work.residual(&a, &gc, &qc, &x, n);
-    let (qn, an, gn) = (kernels::norm(&qc), kernels::norm(&a), kernels::norm(&gc));
+    let res = work.residual(a, gc, qc, &x, n);
+    let (qn, an, gn) = (kernels::norm(qc), kernels::norm(a), kernels::norm(gc));
     let scale = |xn: f64| qn + 2.0 * an * xn + xn * xn * gn;
     let round_off = n as f64 * f64::EPSILON;
-    let newton = NewtonData { A, B, q: &q, r: &r, rinv: &rinv, a: &a, gc: &gc, qc: &qc, round_off, scale: &scale };
+    let newton = NewtonData { p: &p, round_off, scale: &scale };
     let (newton_steps, (x, mut res)) = newton_refine(&newton, &mut work, x, res)?;
     let mut x = Mat::from_fn(n, n, |i, j| x[i + j * n]);
     // K = R⁻¹BᵀX, the eigenvalues of A − BK and their max real part.
     type ClosedLoop = (Mat<f64>, Vec<(f64, f64)>, f64);
     let closed_loop = |x: &Mat<f64>| -> Result<ClosedLoop, AdpError> {
-        let k = &rinv * B.transpose() * x;
-        let ev = kernels::eigenvalues_of((A - B * &k).as_ref(), "closed-loop eigenvalues")?;
+        let k = p.rinv() * p.b().transpose() * x;
+        let ev = kernels::eigenvalues_of((p.a() - p.b() * &k).as_ref(), "closed-loop eigenvalues")?;
         let max_real = ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
         Ok((k, ev, max_real))
     };
@@ -197,12 +195,12 @@ fn solve(
     // solution rounded.
     let radius = closed_loop_eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0f64, f64::max);
     let near_axis = closed_loop_max_real.abs() < opts.twofold_below * radius;
-    let twofold = TwofoldData { a: &a, b: col_major(B), w: col_major(rinv.as_ref()), q: &qc, m: B.ncols() };
+    let twofold = TwofoldData { a, b: &p.b, w: &p.rinv, q: qc, m: p.m };
     let mut twofold_steps = 0;
     if near_axis || !sign_converged {
-        twofold_steps = refine_twofold(&twofold, A, g.as_ref(), &mut x)?;
+        twofold_steps = refine_twofold(&twofold, p.a(), p.g(), &mut x)?;
         if twofold_steps > 0 {
-            res = work.residual(&a, &gc, &qc, &col_major(x.as_ref()), n);
+            res = work.residual(a, gc, qc, &col_major(x.as_ref()), n);
             (k, closed_loop_eigenvalues, closed_loop_max_real) = closed_loop(&x)?;
         }
     }
@@ -218,7 +216,7 @@ fn solve(
     if !(normalised_residual <= bound) {
         return Err(AdpError::ResidualTooLarge { what: "CARE solution", residual: normalised_residual, bound });
     }
-    let acl = A - g.as_ref() * &x;
+    let acl = p.a() - p.g() * &x;
     let forward_error = if !opts.estimate_forward_error {
         f64::INFINITY
     } else if twofold_steps > 0 {
@@ -230,8 +228,8 @@ fn solve(
         let xn1 = one_norm(x.as_ref());
         if xn1 == 0.0 { 0.0 } else { one_norm(e.as_ref()) / xn1 + f64::EPSILON }
     } else {
-        let resm = work.residual_matrix(&a, &gc, &qc, &col_major(x.as_ref()), n);
-        forward_error(acl.as_ref(), &resm, residual_rounding(A, g.as_ref(), Q, x.as_ref()), x.as_ref())?
+        let resm = work.residual_matrix(a, gc, qc, &col_major(x.as_ref()), n);
+        forward_error(acl.as_ref(), &resm, residual_rounding(p.a(), p.g(), Q, x.as_ref()), x.as_ref())?
     };
     Ok(CareSolution {
         relative_residual: if xn == 0.0 { res } else { res / xn },
@@ -297,17 +295,71 @@ fn stable_subspace(w: &[f64], n: usize) -> Result<(Vec<f64>, f64), AdpError> {
     Ok((x, subspace_condition))
 }
 
-/// What the Newton-Kleinman refinement reads: the problem (faer and column-major forms) and the
-/// residual's round-off level and normalising scale.
+/// The problem in one storage form: column-major buffers, read by the kernels directly and by
+/// faer through zero-copy views (`a()`, `b()`, …).
+struct Problem {
+    n: usize,
+    m: usize,
+    /// A (n × n).
+    a: Vec<f64>,
+    /// B (n × m).
+    b: Vec<f64>,
+    /// Q, symmetrised (n × n).
+    q: Vec<f64>,
+    /// R, symmetrised (m × m).
+    r: Vec<f64>,
+    /// R⁻¹ (m × m).
+    rinv: Vec<f64>,
+    /// G = BR⁻¹Bᵀ, symmetrised (n × n).
+    g: Vec<f64>,
+}
+
+impl Problem {
+    fn new(A: MatRef<'_, f64>, B: MatRef<'_, f64>, Q: MatRef<'_, f64>, R: MatRef<'_, f64>) -> Self {
+        let r = symmetrize(R);
+        let rinv = r.partial_piv_lu().inverse();
+        let g = symmetrize((B * &rinv * B.transpose()).as_ref());
+        Self {
+            n: A.nrows(),
+            m: B.ncols(),
+            a: col_major(A),
+            b: col_major(B),
+            q: col_major(symmetrize(Q).as_ref()),
+            r: col_major(r.as_ref()),
+            rinv: col_major(rinv.as_ref()),
+            g: col_major(g.as_ref()),
+        }
+    }
+
+    fn a(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.a, self.n, self.n)
+    }
+
+    fn b(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.b, self.n, self.m)
+    }
+
+    fn q(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.q, self.n, self.n)
+    }
+
+    fn r(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.r, self.m, self.m)
+    }
+
+    fn rinv(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.rinv, self.m, self.m)
+    }
+
+    fn g(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.g, self.n, self.n)
+    }
+}
+
+/// What the Newton-Kleinman refinement reads: the problem and the residual's round-off level and
+/// normalising scale.
 struct NewtonData<'a> {
-    A: MatRef<'a, f64>,
-    B: MatRef<'a, f64>,
-    q: &'a Mat<f64>,
-    r: &'a Mat<f64>,
-    rinv: &'a Mat<f64>,
-    a: &'a [f64],
-    gc: &'a [f64],
-    qc: &'a [f64],
+    p: &'a Problem,
     round_off: f64,
     scale: &'a dyn Fn(f64) -> f64,
 }
@@ -316,7 +368,7 @@ struct NewtonData<'a> {
 /// already at round-off level (n·ε of the normalising scale), where a Newton step cannot
 /// improve it. Returns the steps taken and the refined (X, residual).
 fn newton_refine(d: &NewtonData<'_>, work: &mut ResidualWork, mut x: Vec<f64>, mut res: f64) -> Result<(usize, (Vec<f64>, f64)), AdpError> {
-    let n = d.A.nrows();
+    let (pr, n) = (d.p, d.p.n);
     let mut newton_steps = 0;
     let mut newton_converged = false;
     let mut last_improvement = f64::NAN;
@@ -326,9 +378,9 @@ fn newton_refine(d: &NewtonData<'_>, work: &mut ResidualWork, mut x: Vec<f64>, m
             break;
         }
         let xm = MatRef::from_column_major_slice(&x, n, n);
-        let k = d.rinv * d.B.transpose() * xm;
-        let acl = d.A - d.B * &k;
-        let qk = d.q + k.transpose() * d.r * &k;
+        let k = pr.rinv() * pr.b().transpose() * xm;
+        let acl = pr.a() - pr.b() * &k;
+        let qk = pr.q() + k.transpose() * pr.r() * &k;
         // The sign-function Lyapunov solve fails (rather than returning a wrong P) when A − BK is
         // not Hurwitz: the refinement stops there, and the checks after it decide on X.
         let Ok((p, _)) = sign_lyap(acl.as_ref(), qk.as_ref()) else {
@@ -337,7 +389,7 @@ fn newton_refine(d: &NewtonData<'_>, work: &mut ResidualWork, mut x: Vec<f64>, m
         };
         let mut xn = col_major(p.as_ref());
         symmetrize_in_place(&mut xn, n);
-        let rn = work.residual(d.a, d.gc, d.qc, &xn, n);
+        let rn = work.residual(&pr.a, &pr.g, &pr.q, &xn, n);
         // A step that does not halve the residual has reached the attainable accuracy of the
         // working precision (Newton converges quadratically until then): stop there.
         newton_converged = !(rn < 0.5 * res);
@@ -498,8 +550,8 @@ impl ResidualWork {
 /// The data of the twofold residual, column-major: A (n × n), B (n × m), W = R⁻¹ (m × m), Q.
 struct TwofoldData<'a> {
     a: &'a [f64],
-    b: Vec<f64>,
-    w: Vec<f64>,
+    b: &'a [f64],
+    w: &'a [f64],
     q: &'a [f64],
     m: usize,
 }
@@ -596,7 +648,7 @@ fn refine_twofold(data: &TwofoldData<'_>, A: MatRef<'_, f64>, G: MatRef<'_, f64>
 /// iteration ([`crate::sign`]); a Z_k singular to 1e2·ε in its LU pivots is
 /// [`AdpError::ImaginaryAxisEigenvalues`].
 fn sign(mut z: Vec<f64>, n2: usize) -> Result<(Vec<f64>, SignRun), AdpError> {
-    match newton_sign(&mut z, n2, 1e2 * f64::EPSILON, |_, _, _| {}) {
+    match newton_sign(&mut z, n2, 1e2 * f64::EPSILON, Limit::Unknown, |_, _, _| {}) {
         Ok(run) => Ok((z, run)),
         Err(SignFailure::Singular { iterations, change }) => Err(AdpError::ImaginaryAxisEigenvalues { iterations, change }),
         Err(SignFailure::Cap { change, tolerance }) => {
@@ -721,29 +773,16 @@ mod tests {
         let (a, b) = (random(&mut rng, n, n), random(&mut rng, n, 2));
         let (q, r) = (Mat::<f64>::identity(n, n), Mat::<f64>::identity(2, 2));
         let exact = care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap().X;
-        let rinv = r.partial_piv_lu().inverse();
-        let g = &b * &rinv * b.transpose();
-        let (ac, gc, qc) = (col_major(a.as_ref()), col_major(g.as_ref()), col_major(q.as_ref()));
+        let p = Problem::new(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref());
         let mut start = col_major(exact.as_ref());
         for (k, v) in start.iter_mut().enumerate() {
             *v += 1e-4 * ((k % n) + (k / n)) as f64; // symmetric
         }
         let mut work = ResidualWork::new(n);
-        let res0 = work.residual(&ac, &gc, &qc, &start, n);
-        let (qn, an, gn) = (kernels::norm(&qc), kernels::norm(&ac), kernels::norm(&gc));
+        let res0 = work.residual(&p.a, &p.g, &p.q, &start, n);
+        let (qn, an, gn) = (kernels::norm(&p.q), kernels::norm(&p.a), kernels::norm(&p.g));
         let scale = |xn: f64| qn + 2.0 * an * xn + xn * xn * gn;
-        let d = NewtonData {
-            A: a.as_ref(),
-            B: b.as_ref(),
-            q: &q,
-            r: &r,
-            rinv: &rinv,
-            a: &ac,
-            gc: &gc,
-            qc: &qc,
-            round_off: n as f64 * f64::EPSILON,
-            scale: &scale,
-        };
+        let d = NewtonData { p: &p, round_off: n as f64 * f64::EPSILON, scale: &scale };
         let (steps, (x, res)) = newton_refine(&d, &mut work, start, res0).unwrap();
         assert!((2..=MAX_NEWTON_STEPS).contains(&steps), "{steps} steps");
         assert!(res < 1e-10 * res0, "{res} vs {res0}");

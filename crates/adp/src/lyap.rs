@@ -3,7 +3,7 @@
 use crate::AdpError;
 use crate::check::{max_real_eig, shape, square};
 use crate::kernels::{self, col_major, symmetrize_in_place};
-use crate::sign::{self, SignFailure, newton_sign};
+use crate::sign::{self, Limit, SignFailure, newton_sign};
 use faer::prelude::*;
 use faer::{Mat, MatRef};
 
@@ -81,7 +81,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
     };
     // Only an exactly singular A_k is refused here (a Hurwitz A with a wide spread of time
     // constants has a small pivot ratio and is still solved); the limit is checked below.
-    let run = match newton_sign(&mut a, n, 0.0, carry) {
+    let run = match newton_sign(&mut a, n, 0.0, Limit::MinusIdentity, carry) {
         Ok(run) => run,
         Err(SignFailure::Singular { .. }) => {
             return Err(AdpError::Singular { what: "A_k in the Lyapunov sign iteration", rcond: 0.0 });

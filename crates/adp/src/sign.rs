@@ -3,8 +3,12 @@
 //! and [`crate::lyap()`] (the sign of A, with Q carried along by the same inverse).
 //!
 //! One stopping rule for both (see [`newton_sign`]):
-//! - converged: the relative change ‖Z_{k+1} − Z_k‖_F / ‖Z_{k+1}‖_F is below
-//!   [`TOLERANCE_PER_N`]·n;
+//! - converged: the distance of the iterate to the limit S, ‖Z_{k+1} − S‖_F / ‖Z_{k+1}‖_F, is
+//!   below [`TOLERANCE_PER_N`]·n. Where S is known in advance ([`Limit::MinusIdentity`]: lyap's
+//!   A_k → −I) the distance is measured; otherwise ([`Limit::Unknown`]: care's Hamiltonian) it is
+//!   estimated by the relative change ‖Z_{k+1} − Z_k‖_F / ‖Z_{k+1}‖_F, which under quadratic
+//!   convergence bounds the distance of Z_k and so costs one confirming iteration (measured: the
+//!   lyap benches take 6 iterations with the estimate, 5 with the distance, to the same residual);
 //! - stagnated: the change is below [`STAGNATION`] and has not decreased in three successive
 //!   iterations. With eigenvalues within δ of the imaginary axis the iterate is accurate to
 //!   ~ε/δ only and the change stalls there (measured: 2e-12 at δ = 1e-10 on the near-marginal
@@ -30,6 +34,15 @@ pub(crate) const TOLERANCE_PER_N: f64 = 1e-14;
 pub(crate) const STAGNATION: f64 = 1e-6;
 /// Determinant scaling while the relative change is above this; plain Newton below.
 const SCALE_WHILE_CHANGE_ABOVE: f64 = 1e-2;
+
+/// What the caller knows of the limit S of the iteration (the stopping rule's distance).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Limit {
+    /// Nothing: the distance is estimated by the last change.
+    Unknown,
+    /// S = −I (the sign of a Hurwitz matrix): the distance is measured.
+    MinusIdentity,
+}
 
 /// How a sign iteration that returned a matrix ended.
 #[derive(Debug, Clone, Copy)]
@@ -60,6 +73,7 @@ pub(crate) fn newton_sign(
     z: &mut [f64],
     n: usize,
     pivot_floor: f64,
+    limit: Limit,
     mut carry: impl FnMut(&[f64], f64, f64),
 ) -> Result<SignRun, SignFailure> {
     let mut zinv = vec![0.0; n * n];
@@ -79,18 +93,25 @@ pub(crate) fn newton_sign(
         // temporaries: at n ≥ 50 element-wise matrix expressions cost as much as the LU). The
         // iterates are O(‖Z_0‖), far from overflow in their squares for finite data; a
         // non-finite sum is caught below.
-        let (mut diff2, mut next2) = (0.0, 0.0);
-        for (zv, iv) in z.iter_mut().zip(&zinv) {
-            let next = *zv * h + iv * g;
-            diff2 += (next - *zv) * (next - *zv);
-            next2 += next * next;
-            *zv = next;
+        let (mut diff2, mut next2, mut dist2) = (0.0, 0.0, 0.0);
+        for (j, (zcol, icol)) in z.chunks_exact_mut(n).zip(zinv.chunks_exact(n)).enumerate() {
+            for (i, (zv, iv)) in zcol.iter_mut().zip(icol).enumerate() {
+                let next = *zv * h + iv * g;
+                diff2 += (next - *zv) * (next - *zv);
+                next2 += next * next;
+                if limit == Limit::MinusIdentity {
+                    let d = if i == j { next + 1.0 } else { next };
+                    dist2 += d * d;
+                }
+                *zv = next;
+            }
         }
         change = (diff2 / next2).sqrt();
         if !change.is_finite() {
             return Err(SignFailure::Singular { iterations, change });
         }
-        if change < tolerance {
+        let distance = if limit == Limit::MinusIdentity { (dist2 / next2).sqrt() } else { change };
+        if distance < tolerance {
             return Ok(SignRun { iterations, converged: true });
         }
         if change < best {
@@ -115,7 +136,7 @@ mod tests {
         // V = [[1, 2], [0, 1]], V⁻¹ = [[1, −2], [0, 1]], λ = (−3, 0.5).
         // Z = V diag(λ) V⁻¹ = [[−3, 6 + 1], [0, 0.5]] = [[−3, 7], [0, 0.5]] (row-major).
         let mut z = vec![-3.0, 0.0, 7.0, 0.5]; // column-major
-        let run = newton_sign(&mut z, 2, 0.0, |_, _, _| {}).expect("converges");
+        let run = newton_sign(&mut z, 2, 0.0, Limit::Unknown, |_, _, _| {}).expect("converges");
         assert!(run.converged);
         // sign(Z) = V diag(−1, 1) V⁻¹ = [[−1, 4], [0, 1]].
         let want = [-1.0, 0.0, 4.0, 1.0];
@@ -131,7 +152,7 @@ mod tests {
     fn eigenvalue_on_the_imaginary_axis_is_singular() {
         // Rotation generator [[0, 1], [−1, 0]]: Z_1 = (Z + Z⁻¹)/2 = 0 exactly, then singular.
         let mut z = vec![0.0, -1.0, 1.0, 0.0];
-        let e = newton_sign(&mut z, 2, 1e2 * f64::EPSILON, |_, _, _| {}).unwrap_err();
+        let e = newton_sign(&mut z, 2, 1e2 * f64::EPSILON, Limit::Unknown, |_, _, _| {}).unwrap_err();
         assert!(matches!(e, SignFailure::Singular { .. }), "{e:?}");
     }
 
@@ -140,7 +161,7 @@ mod tests {
         // Z = diag(−2, −8): c = 4, h = 1/8, g = 2; Z⁻¹ = diag(−1/2, −1/8).
         let mut z = vec![-2.0, 0.0, 0.0, -8.0];
         let mut first = None;
-        newton_sign(&mut z, 2, 0.0, |zinv, h, g| {
+        newton_sign(&mut z, 2, 0.0, Limit::MinusIdentity, |zinv, h, g| {
             first.get_or_insert((zinv.to_vec(), h, g));
         })
         .expect("converges");

@@ -1,17 +1,17 @@
-//! Products of column-major matrices: C = AB and C = AᵀB, unblocked up to [`MAX_SMALL`],
+//! Products of column-major matrices: C = AB and C = AᵀB, unblocked up to [`MAX_SMALL_PRODUCT`],
 //! faer's sequential product beyond.
 
-use super::MAX_SMALL;
+use super::MAX_SMALL_PRODUCT;
 use super::vector::{dot, sub_scaled};
 
 /// C ← A·B (or Aᵀ·B with `transpose_a`) for n × n column-major matrices: the kernels below up to
-/// [`MAX_SMALL`], faer's sequential product beyond.
+/// [`MAX_SMALL_PRODUCT`], faer's sequential product beyond.
 ///
 /// # Panics
 /// If the slice lengths do not match n (internal invariant).
 #[track_caller]
 pub(crate) fn square_product(c: &mut [f64], a: &[f64], b: &[f64], n: usize, transpose_a: bool) {
-    if n <= MAX_SMALL {
+    if n <= MAX_SMALL_PRODUCT {
         if transpose_a {
             matmul_tn(c, a, b, n, n)
         } else {

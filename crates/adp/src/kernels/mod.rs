@@ -8,7 +8,7 @@
 //! | [`householder`] | the Householder reflector; R of a tall narrow matrix | QR, Hessenberg, RADP |
 //! | [`qr_pivoted`] | least squares by column-pivoted QR (one core, stack or many right-hand sides) | RADP, care's subspace |
 //! | [`lu`] | the inverse by LU with partial pivoting (LAPACK getf2/trti2/getri) | the sign iterations |
-//! | [`matmul`] | C = AB, C = AᵀB | lyap, care's residual |
+//! | [`matmul`] | C = AB, C = AᵀB (faer's product from n = 3) | lyap, care's residual |
 //! | [`jacobi`] | one-sided Jacobi singular values, cyclic Jacobi symmetric eigenvalues | RADP's rank, definiteness checks |
 //! | [`evd`] | eigenvalues: balance, Hessenberg, EISPACK's hqr | every stability check |
 //! | [`twofold`] | sums of products in twice the working precision | care's twofold refinement |
@@ -20,9 +20,10 @@
 //!
 //! ## The cut-offs, in one place
 //!
-//! Each is where the kernel here stops being faster than faer's general routine (the crossover
-//! is measured by the `adp/cutoffs` group of `cargo bench`, which times both sides at the
-//! cut-off; README.md gives the figures) or a stack-buffer size.
+//! Each is where the kernel here stops being faster than faer's general routine, or the size of
+//! its stack buffers where it is still faster there. Both sides are timed by the `adp/cutoffs`
+//! group of `cargo bench` (through `crate::cutoffs`, feature `bench-internals`); the figures
+//! below are from its run of 2026-12-17 (README.md, "Speed").
 
 pub(crate) mod evd;
 pub(crate) mod householder;
@@ -36,13 +37,22 @@ pub(crate) mod vector;
 #[cfg(test)]
 mod tests;
 
-/// Largest order of the square kernels ([`lu`], [`matmul`], [`evd`]): the 2n × 2n Hamiltonian of
-/// a CARE with n ≤ 16 and its eigenvalue checks; faer beyond.
+/// Largest order of the square kernels [`lu`] and [`evd`]: the 2n × 2n Hamiltonian of a CARE
+/// with n ≤ 16 and its eigenvalue checks; faer beyond. Both kernels are still faster than faer
+/// here (measured by `adp/cutoffs`: the inverse 9.0 against 12.4 µs, the eigenvalues 96 against
+/// 253 µs at n = 32), so the cut-off is the kernels' stack buffers, not a crossover.
 pub(crate) const MAX_SMALL: usize = 32;
+
+/// Largest order of the unblocked square product in [`matmul::square_product`]: faer's product is
+/// faster from n = 3 (measured by `adp/cutoffs/product`: 39 against 179 ns at n = 2, 70 against
+/// 56 ns at n = 3, 0.22 against 0.10 µs at n = 8, 7.9 against 1.9 µs at n = 32).
+pub(crate) const MAX_SMALL_PRODUCT: usize = 2;
 
 /// Largest number of unknowns of the stack least squares [`qr_pivoted::pivoted_lstsq`] and of
 /// the Jacobi kernels on RADP's rank block and the definiteness checks (RADP with n ≤ 4 states
-/// and one input: 10 + 4 unknowns); faer's column-pivoted QR and SVD beyond.
+/// and one input: 10 + 4 unknowns); faer's column-pivoted QR and SVD beyond. The stack kernel is
+/// 5× faster than faer's at the cut-off (`adp/cutoffs/lstsq`: 3.3 against 17.4 µs at 16
+/// unknowns), which is its buffers' size.
 pub(crate) const MAX_COLS: usize = 16;
 
 /// Largest number of columns of [`qr_pivoted::pivoted_qr_solve`] (its stack buffers): care's
@@ -51,7 +61,9 @@ pub(crate) const MAX_QR_COLS: usize = MAX_SMALL;
 
 /// Widest data matrix whose R factor RADP takes from the unblocked [`householder::householder_r`]
 /// (n ≤ 3 states with one input: 6 + 6 + 3 = 15 columns; n = 4 gives 24); faer's blocked QR
-/// beyond.
+/// beyond. At 200 rows the unblocked factor is 4-9× faster up to the cut-off
+/// (`adp/cutoffs/r_factor`: 1.6 against 15 µs at 6 columns, 22 against 88 µs at 24); beyond,
+/// faer's blocking pays as the matrix widens (RADP with n ≥ 5 states).
 pub(crate) const MAX_UNBLOCKED_QR_COLS: usize = 24;
 
 pub(crate) use evd::eigenvalues_of;
