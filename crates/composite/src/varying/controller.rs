@@ -55,7 +55,7 @@ struct Value {
 /// change are dropped, since x^s jumps there, and so are rows in a guard time after it). At each
 /// re-solve the rows are projected onto x = [ψ − θ_d, ψ̇], ψ = θ + cᵀq (`SlowCoordinate`), and
 /// RADP runs from the current gain: once the window holds `window_rows` rows every
-/// `resolve_every_rows` new rows, and after a detected change as [`ChangeDetection`] describes.
+/// `resolve_every_rows` new rows, and after a detected change as [`ChangeDetection`](super::ChangeDetection) describes.
 /// Rule: the new gain is taken if RADP converged with the rank condition met, the learned P is
 /// positive definite, both gains are positive (necessary for the slow double integrator to be
 /// stabilised), it moved by at most `max_relative_change` and, after a change, it agrees with the
@@ -474,7 +474,7 @@ impl Controller for RelearningController {
 
 impl RelearningController {
     /// The first error met by [`Controller::control`] since the last call (see there);
-    /// [`run_varying`] returns it in place of the simulator's divergence report.
+    /// [`run_varying`](super::run_varying) returns it in place of the simulator's divergence report.
     pub fn take_failure(&mut self) -> Option<CompositeError> {
         self.failure.take().or_else(|| self.inner.take_failure())
     }

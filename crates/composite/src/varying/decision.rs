@@ -93,7 +93,7 @@ pub struct RelearnEvent {
     pub decision: Decision,
     /// Rank of the window (0 if not computed).
     pub rank: usize,
-    /// The LQR gain of the payload in force (filled in by [`run_varying`], unknown to the controller).
+    /// The LQR gain of the payload in force (filled in by [`run_varying`](super::run_varying), unknown to the controller).
     pub k_lqr_current: [f64; 2],
     /// ‖k_before − K_lqr‖/‖K_lqr‖.
     pub error_before: f64,

@@ -39,7 +39,7 @@ pub struct DetectionSample {
     /// The row's time \[s\].
     pub time_s: f64,
     /// ρ/baseline: the merged relative Bellman residual of the last rows over the baseline of
-    /// the gain in force; a change is detected above [`ChangeDetection::threshold`].
+    /// the gain in force; a change is detected above [`ChangeDetection::threshold`](super::ChangeDetection::threshold).
     pub ratio: f64,
 }
 
@@ -119,9 +119,9 @@ pub fn run_varying(
 /// [`run_varying`] for any slow law (re-learning, when enabled, needs a gain law).
 ///
 /// The run in named steps: one simulation segment per payload (the state carried across each
-/// switch by [`carry_across_switch`]), the recorded samples collected by [`Recorder`], then the
-/// events annotated with the LQR gain of the payload in force, the gain checks, the per-step
-/// metrics ([`step_metrics`]) and the whole-run metrics.
+/// switch as the module doc says), the recorded samples collected, then the events annotated
+/// with the LQR gain of the payload in force, the gain checks, the per-step metrics and the
+/// whole-run metrics.
 pub fn run_schedule(
     scenario: &VaryingScenario,
     slow: SlowLaw,
