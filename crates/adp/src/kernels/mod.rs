@@ -44,8 +44,10 @@ mod tests;
 pub(crate) const MAX_SMALL: usize = 32;
 
 /// Largest order of the unblocked square product in [`matmul::square_product`]: faer's product is
-/// faster from n = 3 (measured by `adp/cutoffs/product`: 39 against 179 ns at n = 2, 70 against
-/// 56 ns at n = 3, 0.22 against 0.10 µs at n = 8, 7.9 against 1.9 µs at n = 32).
+/// faster from n = 3 (measured by `adp/cutoffs/product` in two runs: 57-70 against 46-56 ns at
+/// n = 3, 0.21-0.22 against 0.10 µs at n = 8, 7.0-7.9 against 1.8-1.9 µs at n = 32). At n = 2 the
+/// two are level (36-39 against 33-179 ns); the kernel is kept there, which leaves every result
+/// of the one-link arm (slow subsystem n = 2) bit for bit as it was.
 pub(crate) const MAX_SMALL_PRODUCT: usize = 2;
 
 /// Largest number of unknowns of the stack least squares [`qr_pivoted::pivoted_lstsq`] and of

@@ -1,0 +1,537 @@
+//! Scenario files (DESIGN.md §11) as plain data: what `flexarm run`, `learn`, `modes`, `sweep`
+//! and `cargo xtask figures` read, and how a scenario is run.
+//!
+//! Every table and key has a default (the default arm of DESIGN.md §3 and the settings of §7),
+//! so an empty scenario is the paper's run at 0 kg. Unknown keys are rejected by serde
+//! (`deny_unknown_fields`); values are checked by [`ScenarioSpec::validate`], whose
+//! [`SpecError`] names the dotted key path, what was found and what was expected. This module
+//! parses nothing and reads no file: the front end turns TOML text into a [`ScenarioSpec`] and
+//! maps a [`SpecError`]'s path to a line and column.
+
+use crate::imperfect::{Actuator, Disturbance};
+use crate::varying::{ChangeDetection, RelearnOptions, SlowCoordinate};
+use crate::{LearningOptions, SlowWeights};
+use adp::radp::{DataFilter, SumOfSines};
+use flex_model::ArmConfig;
+use serde::{Deserialize, Serialize};
+
+mod resolve;
+mod run;
+mod validate;
+
+pub use run::*;
+pub use validate::SpecError;
+pub(crate) use validate::{check, fmt_value, pair, positive, validate_payloads};
+
+/// A scenario file, every key resolved (DESIGN.md §11).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioSpec {
+    /// A label for the outputs.
+    pub name: String,
+    /// The arm the controller is designed on, with its payload at t = 0.
+    pub arm: ArmConfig,
+    /// Payload changes during the control run (increasing times, inside the horizon).
+    pub payload: Vec<PayloadEntry>,
+    /// The θ_d schedule (increasing times; before the first entry θ_d = 0).
+    pub setpoint: Vec<SetpointEntry>,
+    /// Horizon, sample time, integrator, recording.
+    pub simulation: SimulationSpec,
+    /// Which controller, its weights and its fast law.
+    pub controller: ControllerSpec,
+    /// The learning phase (for the controllers that learn).
+    pub learning: LearningSpec,
+    /// Online re-learning of the slow gain.
+    pub relearning: RelearningSpec,
+    /// What is measured, and how well.
+    pub sensors: SensorsSpec,
+    /// The actuator (torque and rate limits, delay; DESIGN.md §13).
+    pub actuator: Actuator,
+    /// Hub friction and torque disturbances (DESIGN.md §13).
+    pub disturbance: Disturbance,
+    /// The plant the controller is judged on.
+    pub truth: TruthSpec,
+}
+
+impl Default for ScenarioSpec {
+    fn default() -> Self {
+        Self {
+            name: "default arm".into(),
+            arm: ArmConfig::default(),
+            payload: vec![],
+            setpoint: vec![SetpointEntry { time_s: 0.0, theta_rad: 1.0 }],
+            simulation: SimulationSpec::default(),
+            controller: ControllerSpec::default(),
+            learning: LearningSpec::default(),
+            relearning: RelearningSpec::default(),
+            sensors: SensorsSpec::default(),
+            actuator: Actuator::default(),
+            disturbance: Disturbance::default(),
+            truth: TruthSpec::default(),
+        }
+    }
+}
+
+/// One `[[payload]]` entry: the payload from `time_s` on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadEntry {
+    /// From when \[s\] (control-run time, strictly inside the horizon).
+    pub time_s: f64,
+    /// Payload mass \[kg\].
+    pub payload_kg: f64,
+    /// Payload rotary inertia \[kg m²\].
+    #[serde(default)]
+    pub payload_inertia_kg_m2: f64,
+}
+
+/// One `[[setpoint]]` entry: θ_d from `time_s` on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetpointEntry {
+    /// From when \[s\].
+    pub time_s: f64,
+    /// θ_d \[rad\].
+    pub theta_rad: f64,
+}
+
+/// The integrators of `[simulation]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKind {
+    /// Fixed-step RK4, `substeps` per sample.
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4) with `rtol`, `atol`.
+    Dopri5,
+}
+
+/// `[simulation]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSpec {
+    /// Horizon of the control run \[s\].
+    pub horizon_s: f64,
+    /// ZOH sample time \[s\].
+    pub sample_time_s: f64,
+    /// Integrator between samples.
+    pub integrator: IntegratorKind,
+    /// RK4 steps per sample.
+    pub substeps: usize,
+    /// Dormand-Prince relative tolerance.
+    pub rtol: f64,
+    /// Dormand-Prince absolute tolerance.
+    pub atol: f64,
+    /// Record every k-th sample in the trajectory.
+    pub record_every: usize,
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self {
+            horizon_s: 20.0,
+            sample_time_s: 1e-4,
+            integrator: IntegratorKind::Rk4,
+            substeps: 1,
+            rtol: 1e-8,
+            atol: 1e-10,
+            record_every: 50,
+        }
+    }
+}
+
+/// The controller kinds of `[controller] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKindSpec {
+    /// RADP-learned slow gain + the fast law (the paper's method).
+    Composite,
+    /// Model-based LQR slow gain + the fast law.
+    LqrComposite,
+    /// τ^s = −k_p e − k_d ė with `pd_gains` + the fast law.
+    Pd,
+    /// The fuzzy PD slow law + the fast law.
+    Fuzzy,
+    /// The RADP-learned slow gain alone (τ^f = 0 in the control run).
+    SlowOnly,
+    /// The RADP-learned slow gain + the paper's literal law (32) with `fast.switching`.
+    Literal,
+}
+
+impl ControllerKindSpec {
+    /// Whether the controller runs the learning phase.
+    pub fn learns(self) -> bool {
+        matches!(self, Self::Composite | Self::SlowOnly | Self::Literal)
+    }
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSpec {
+    /// Which controller.
+    pub kind: ControllerKindSpec,
+    /// Q = diag(q1, q2) of the slow LQ problem.
+    #[serde(deserialize_with = "pair")]
+    pub q: [f64; 2],
+    /// R of the slow LQ problem.
+    pub r: f64,
+    /// [k_p, k_d] of the `pd` kind.
+    #[serde(deserialize_with = "pair")]
+    pub pd_gains: [f64; 2],
+    /// The fast law.
+    pub fast: FastSpec,
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        let SlowWeights { q, r } = SlowWeights::PAPER;
+        Self { kind: ControllerKindSpec::Composite, q, r, pd_gains: [2.0, 3.0], fast: FastSpec::default() }
+    }
+}
+
+impl ControllerSpec {
+    /// `q` and `r` as the weights of learning, re-learning and the LQR reference (the file
+    /// keeps them as two keys of `[controller]`, DESIGN.md §11).
+    pub fn weights(&self) -> SlowWeights {
+        SlowWeights { q: self.q, r: self.r }
+    }
+}
+
+/// The fast laws of `[controller.fast] law`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FastLawKind {
+    /// The corrected reaching law on the paper's G (the default).
+    Reaching,
+    /// The reaching law on an LQ-designed (Hurwitz) surface.
+    LqSurface,
+    /// The paper's literal law (32).
+    Paper,
+    /// Super-twisting on the paper's G.
+    SuperTwisting,
+    /// Linear LQ fast feedback.
+    Lq,
+    /// No fast control.
+    None,
+}
+
+/// The switching functions of `[controller.fast] switching`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchingKind {
+    /// sgn(s).
+    Sgn,
+    /// sat(s/Φ).
+    Sat,
+    /// tanh(s/Φ).
+    Tanh,
+}
+
+/// `[controller.fast]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FastSpec {
+    /// Which law.
+    pub law: FastLawKind,
+    /// Switching function of the reaching, LQ-surface and paper laws.
+    pub switching: SwitchingKind,
+    /// Reaching bandwidth inside the boundary layer \[Hz\] (reaching, lq-surface): Φ follows.
+    pub bandwidth_hz: f64,
+    /// Boundary-layer width Φ of the paper's law with sat or tanh.
+    pub boundary_width: f64,
+    /// R_f of the LQ fast law.
+    pub lq_r: f64,
+    /// Super-twisting k1 (fast time). The defaults (k1 = 0.03, k2 = 5e-4) match the reaching
+    /// law's linear gain at the measured |s| ≈ 1e-3; measured on the default arm: the arm does
+    /// not settle into the 2 % band within 20 s (the integral state v absorbs part of τ^s, as
+    /// the literal law's GA^f x^f term does), and larger k2 drifts further (295 % overshoot at
+    /// k2 = 5e-3). Provided for comparison, not as a working default.
+    pub k1: f64,
+    /// Super-twisting k2 (fast time).
+    pub k2: f64,
+}
+
+impl Default for FastSpec {
+    fn default() -> Self {
+        Self {
+            law: FastLawKind::Reaching,
+            switching: SwitchingKind::Sat,
+            bandwidth_hz: 1.0,
+            boundary_width: 1.0,
+            lq_r: 1.0,
+            k1: 0.03,
+            k2: 5e-4,
+        }
+    }
+}
+
+/// `[learning.filter]` and `[relearning.filter]`: the low-pass filter of measured RADP data
+/// (`adp::radp::filter`: state and input filtered alike, so the rows keep ẋ = Ax + Bu).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterSpec {
+    /// Filter on (false: raw samples).
+    pub enabled: bool,
+    /// Cutoff of each stage \[rad/s\].
+    pub cutoff_rad_s: f64,
+    /// Number of first-order stages (1..=4).
+    pub order: usize,
+}
+
+impl Default for FilterSpec {
+    fn default() -> Self {
+        let d = crate::DEFAULT_DATA_FILTER;
+        Self { enabled: true, cutoff_rad_s: d.cutoff_rad_s, order: d.order }
+    }
+}
+
+impl FilterSpec {
+    /// The filter (`None` when off).
+    pub fn filter(&self) -> Option<DataFilter> {
+        self.enabled.then_some(DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order })
+    }
+
+    /// `DataFilter::validate`, its error located under `table` (e.g. `learning`).
+    fn validate(&self, table: &str) -> Result<(), SpecError> {
+        match (DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order }).validate() {
+            Err(adp::AdpError::InvalidParameter { name, value, expected }) => {
+                Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// `[learning.exploration]` and `[relearning.exploration]`: a sum of sines.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExplorationSpec {
+    /// Total amplitude, split evenly over the terms \[N m\] (0: no exploration).
+    pub amplitude_n_m: f64,
+    /// Lowest frequency \[rad/s\].
+    pub freq_min_rad_s: f64,
+    /// Highest frequency \[rad/s\].
+    pub freq_max_rad_s: f64,
+    /// Number of sines.
+    pub terms: usize,
+    /// Omitted: equally spaced frequencies with zero phases; given: frequencies drawn uniformly
+    /// in the band from this seed (splitmix64), zero phases.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+impl ExplorationSpec {
+    const LEARNING: Self = Self { amplitude_n_m: 1.0, freq_min_rad_s: 0.2, freq_max_rad_s: 2.2, terms: 10, seed: None };
+    const RELEARNING: Self = Self { amplitude_n_m: 0.015, freq_min_rad_s: 0.3, freq_max_rad_s: 2.0, terms: 10, seed: None };
+
+    /// The signal (`None` for zero amplitude).
+    pub fn signal(&self) -> Option<SumOfSines> {
+        if self.amplitude_n_m == 0.0 {
+            return None;
+        }
+        Some(match self.seed {
+            None => SumOfSines::sines(self.terms, self.amplitude_n_m, self.freq_min_rad_s, self.freq_max_rad_s),
+            Some(seed) => {
+                SumOfSines::seeded(1, self.terms, self.amplitude_n_m / self.terms as f64, self.freq_min_rad_s, self.freq_max_rad_s, seed)
+            }
+        })
+    }
+
+    fn validate(&self, table: &str) -> Result<(), SpecError> {
+        let key = |k: &str| format!("{table}.{k}");
+        check(
+            &key("amplitude_n_m"),
+            self.amplitude_n_m,
+            self.amplitude_n_m.is_finite() && self.amplitude_n_m >= 0.0,
+            "a finite amplitude >= 0",
+        )?;
+        check(
+            &key("freq_min_rad_s"),
+            self.freq_min_rad_s,
+            self.freq_min_rad_s.is_finite() && self.freq_min_rad_s > 0.0,
+            "a finite frequency > 0",
+        )?;
+        check(
+            &key("freq_max_rad_s"),
+            self.freq_max_rad_s,
+            self.freq_max_rad_s.is_finite() && self.freq_max_rad_s >= self.freq_min_rad_s,
+            "a finite frequency >= freq_min_rad_s",
+        )?;
+        if !(1..=1000).contains(&self.terms) {
+            return Err(SpecError::new(key("terms"), self.terms.to_string(), "an integer in 1..=1000"));
+        }
+        Ok(())
+    }
+}
+
+impl Default for ExplorationSpec {
+    fn default() -> Self {
+        Self::LEARNING
+    }
+}
+
+/// `[learning]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearningSpec {
+    /// The initial stabilising gain K_0.
+    #[serde(deserialize_with = "pair")]
+    pub k0: [f64; 2],
+    /// Data length \[s\].
+    pub duration_s: f64,
+    /// Interval of one data row \[s\].
+    pub interval_s: f64,
+    /// θ(0) − θ_d at the start of the learning run \[rad\].
+    pub initial_error_rad: f64,
+    /// Relative rank tolerance of the rank test on [I_xx, I_xu].
+    pub rank_tolerance: f64,
+    /// Largest accepted relative least-squares residual of the converged RADP iteration (the
+    /// data's misfit to ẋ = Ax + Bu; default 1.5e-2, see [`crate::MAX_DATA_RESIDUAL`];
+    /// `inf` switches the check off).
+    pub max_relative_residual: f64,
+    /// Stop when ‖P_k − P_{k−1}‖ is below this.
+    pub tolerance: f64,
+    /// Iteration cap (reaching it is an error).
+    pub max_iterations: usize,
+    /// The exploration e(t).
+    pub exploration: ExplorationSpec,
+    /// The filter of measured data (used when `[sensors]` adds noise or an encoder).
+    pub filter: FilterSpec,
+}
+
+impl Default for LearningSpec {
+    fn default() -> Self {
+        let d = LearningOptions::default();
+        Self {
+            k0: d.k0,
+            duration_s: d.duration_s,
+            interval_s: d.interval_s,
+            initial_error_rad: d.initial_error_rad,
+            rank_tolerance: d.radp.rank_tolerance,
+            max_relative_residual: d.radp.max_relative_residual,
+            tolerance: d.radp.stop.tolerance,
+            max_iterations: d.radp.stop.max_iterations,
+            exploration: ExplorationSpec::LEARNING,
+            filter: FilterSpec::default(),
+        }
+    }
+}
+
+/// `[relearning]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RelearningSpec {
+    /// Re-learn the slow gain online.
+    pub enabled: bool,
+    /// Length of the sliding data window \[s\].
+    pub window_s: f64,
+    /// Interval of one data row \[s\].
+    pub interval_s: f64,
+    /// Re-solve every this long once the window is full \[s\].
+    pub resolve_every_s: f64,
+    /// Rows starting less than this after a setpoint change are dropped \[s\].
+    pub guard_after_setpoint_s: f64,
+    /// A learned gain that moves further than this (relative) is rejected as an outlier.
+    pub max_relative_change: f64,
+    /// Relative rank tolerance of the window's rank test.
+    pub rank_tolerance: f64,
+    /// The persistent exploration (used only while re-learning is enabled).
+    pub exploration: ExplorationSpec,
+    /// Change detection and the exploration boost after a detected change.
+    pub detection: ChangeDetection,
+    /// The filter of the data rows.
+    pub filter: FilterSpec,
+    /// The angle of the data rows: "rigid-body" (ψ = θ + cᵀq of the design arm) or "hub" (θ).
+    pub slow_coordinate: SlowCoordinate,
+}
+
+impl Default for RelearningSpec {
+    fn default() -> Self {
+        let d = RelearnOptions::default();
+        Self {
+            enabled: false,
+            window_s: d.window_rows as f64 * d.interval_s,
+            interval_s: d.interval_s,
+            resolve_every_s: d.resolve_every_rows as f64 * d.interval_s,
+            guard_after_setpoint_s: d.guard_after_setpoint_s,
+            max_relative_change: d.max_relative_change,
+            rank_tolerance: d.radp.rank_tolerance,
+            exploration: ExplorationSpec::RELEARNING,
+            detection: d.detection,
+            filter: d.filter.map_or(FilterSpec { enabled: false, ..FilterSpec::default() }, |f| FilterSpec {
+                enabled: true,
+                cutoff_rad_s: f.cutoff_rad_s,
+                order: f.order,
+            }),
+            slow_coordinate: d.slow_coordinate,
+        }
+    }
+}
+
+/// What `[sensors] measured` gives the fast law: the observer's own enum, so that the file's
+/// value and the run's sensor are one type.
+pub type MeasuredKind = crate::observer::Measured;
+
+/// `[sensors]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsSpec {
+    /// Standard deviation of white noise on the measured θ \[rad\].
+    pub theta_noise_rad: f64,
+    /// Encoder counts per revolution (0: a continuous θ).
+    pub encoder_counts_per_rev: u64,
+    /// Seed of the measurement noise.
+    pub seed: u64,
+    /// What the fast law measures.
+    pub measured: MeasuredKind,
+    /// White noise on the tip deflection of `measured = "tip"` \[m\].
+    pub tip_noise_m: f64,
+    /// White noise on the root curvature of `measured = "root-strain"` \[1/m\].
+    pub root_strain_noise_per_m: f64,
+}
+
+impl Default for SensorsSpec {
+    fn default() -> Self {
+        Self {
+            theta_noise_rad: 0.0,
+            encoder_counts_per_rev: 0,
+            seed: 0,
+            measured: MeasuredKind::Modal,
+            tip_noise_m: 0.0,
+            root_strain_noise_per_m: 0.0,
+        }
+    }
+}
+
+/// Elements of the finite-element truth when `[truth] elements` is omitted (DESIGN.md §13 asks for at least 20).
+pub const DEFAULT_ELEMENTS: usize = 20;
+
+/// The truth models of `[truth] model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TruthModel {
+    /// The assumed-modes arm with `n_modes` modes.
+    AssumedModes,
+    /// The finite-element arm (`flex_model::FeArm`, `elements` Hermite elements, default 20).
+    FiniteElement,
+}
+
+/// `[truth]`: the same physical arm as `[arm]`, discretised differently.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TruthSpec {
+    /// Which model.
+    pub model: TruthModel,
+    /// Modes of the truth plant (omitted: those of `[arm]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_modes: Option<usize>,
+    /// Elements of the finite-element model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elements: Option<usize>,
+}
+
+impl Default for TruthSpec {
+    fn default() -> Self {
+        Self { model: TruthModel::AssumedModes, n_modes: None, elements: None }
+    }
+}

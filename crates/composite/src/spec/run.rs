@@ -1,0 +1,247 @@
+//! Running a scenario: the learning phase, the control run (single step or scheduled), the
+//! modal report.
+
+use super::{DEFAULT_ELEMENTS, ScenarioSpec, TruthModel};
+use crate::controller::{ControllerKind, SlowLaw};
+use crate::varying::{RelearnEvent, run_schedule};
+use crate::{CompositeError, LearnResult, Metrics, learn, lqr_gain, run};
+use flex_model::{ArmModel, ArmParams};
+use serde::Serialize;
+
+/// The learning phase of a scenario (checked first).
+pub fn learn_scenario(spec: &ScenarioSpec) -> Result<LearnResult, CompositeError> {
+    spec.check()?;
+    learn(&spec.scenario(), &spec.learning_options())
+}
+
+/// The recorded series of a scenario run, one entry per recorded sample.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioTrajectory {
+    /// t \[s\].
+    pub times: Vec<f64>,
+    /// θ \[rad\].
+    pub theta: Vec<f64>,
+    /// θ_d \[rad\].
+    pub theta_d: Vec<f64>,
+    /// q_i per mode of the true plant.
+    pub q: Vec<Vec<f64>>,
+    /// w(L) \[m\].
+    pub tip: Vec<f64>,
+    /// τ \[N m\].
+    pub torque: Vec<f64>,
+    /// τ^s \[N m\].
+    pub torque_slow: Vec<f64>,
+    /// τ^f \[N m\].
+    pub torque_fast: Vec<f64>,
+    /// s.
+    pub sliding: Vec<f64>,
+    /// The true payload in force \[kg\].
+    pub payload_kg: Vec<f64>,
+    /// The slow gain in force (`None` for the fuzzy law, which has none).
+    pub gain: Vec<Option<[f64; 2]>>,
+}
+
+/// What `learning` reports in a run's summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LearningSummary {
+    /// Policy iterations.
+    pub iterations: usize,
+    /// Rank of [I_xx, I_xu].
+    pub rank: usize,
+    /// The rank needed.
+    pub required_rank: usize,
+    /// Condition estimate of the last Θ_k.
+    pub condition: f64,
+}
+
+/// What a scenario run produced.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioRun {
+    /// The learned gain (for the kinds that learn).
+    pub k_learned: Option<[f64; 2]>,
+    /// The slow LQR gain of the true arm at t = 0 (for comparison).
+    pub k_lqr: [f64; 2],
+    /// ‖K_learned − K_lqr‖/‖K_lqr‖ (for the kinds that learn).
+    pub gain_error: Option<f64>,
+    /// The learning phase's rank, condition and iterations.
+    pub learning: Option<LearningSummary>,
+    /// Every RADP iterate K_k of the learning phase.
+    pub iterates: Vec<[f64; 2]>,
+    /// Metrics of the control run.
+    pub metrics: Metrics,
+    /// The tracking of every setpoint step of a scheduled run.
+    pub steps: Vec<crate::varying::StepMetrics>,
+    /// Re-learning events (with re-learning on).
+    pub relearn_events: Vec<RelearnEvent>,
+    /// Times of the payload changes the detector found (with detection on).
+    pub detections: Vec<f64>,
+    /// Every row the detector checked, with its ratio ρ/baseline.
+    pub detection_statistic: Vec<crate::varying::DetectionSample>,
+    /// The recorded series.
+    pub trajectory: ScenarioTrajectory,
+}
+
+/// Runs a scenario: the learning phase if the controller learns, then the control run (the
+/// schedule engine [`run_schedule`] when there are schedules or re-learning, [`run`] otherwise).
+pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> {
+    spec.check()?;
+    let scenario = spec.scenario();
+    let k_lqr = lqr_gain(&scenario.arm, spec.controller.weights())?;
+    let learned = if spec.controller.kind.learns() { Some(learn(&scenario, &spec.learning_options())?) } else { None };
+    let k_learned = learned.as_ref().map(|l| l.k_learned);
+    let kind = spec.controller_kind(k_learned, k_lqr);
+    let ControllerKind::Composite { slow, fast } = kind;
+    let gain_of = |s: SlowLaw| match s {
+        SlowLaw::Gain(k) => Some(k),
+        SlowLaw::Fuzzy(_) => None,
+    };
+    let (mut detections, mut detection_statistic) = (vec![], vec![]);
+    let (metrics, steps, relearn_events, trajectory) = if spec.has_schedule() {
+        let r = run_schedule(&spec.varying(), slow, fast, &spec.relearn_options())?;
+        let gain = r.gain.iter().map(|k| gain_of(slow).map(|_| *k)).collect();
+        let t = ScenarioTrajectory {
+            theta_d: r.setpoint,
+            q: r.q,
+            tip: r.tip,
+            torque: r.torque,
+            torque_slow: r.torque_slow,
+            torque_fast: r.torque_fast,
+            sliding: r.sliding,
+            payload_kg: r.payload,
+            gain,
+            times: r.times,
+            theta: r.theta,
+        };
+        let events = if spec.relearning.enabled { r.events } else { vec![] };
+        detections = r.detections;
+        detection_statistic = r.detection_statistic;
+        (r.metrics, r.steps, events, t)
+    } else {
+        let r = run(&scenario, &kind)?;
+        let len = r.times.len();
+        let t = ScenarioTrajectory {
+            theta_d: vec![scenario.setpoint_rad; len],
+            q: r.q,
+            tip: r.tip,
+            torque: r.torque,
+            torque_slow: r.torque_slow,
+            torque_fast: r.torque_fast,
+            sliding: r.sliding,
+            payload_kg: vec![scenario.arm.payload_kg; len],
+            gain: vec![gain_of(slow); len],
+            times: r.times,
+            theta: r.theta,
+        };
+        (r.metrics, vec![], vec![], t)
+    };
+    Ok(ScenarioRun {
+        k_learned,
+        k_lqr,
+        gain_error: k_learned.map(|k| crate::scenario::gain_error(k, k_lqr)),
+        learning: learned.as_ref().map(|l| LearningSummary {
+            iterations: l.radp.iterates.iterations(),
+            rank: l.radp.rank,
+            required_rank: l.radp.required_rank,
+            condition: l.radp.condition,
+        }),
+        iterates: learned.as_ref().map_or(vec![], |l| l.radp.iterates.gains.iter().map(|g| [g[(0, 0)], g[(0, 1)]]).collect()),
+        metrics,
+        steps,
+        relearn_events,
+        detections,
+        detection_statistic,
+        trajectory,
+    })
+}
+
+/// The modal data of one link (DESIGN.md §11 `modes`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkModes {
+    /// Clamped-mass frequencies \[Hz\].
+    pub frequencies_hz: Vec<f64>,
+    /// Roots λ_i = β_iL of the characteristic equation.
+    pub lambda: Vec<f64>,
+    /// φ_i(L) (unit modal mass, φ''(0) > 0).
+    pub phi_tip: Vec<f64>,
+    /// φ_i'(L) \[1/m\].
+    pub dphi_tip: Vec<f64>,
+    /// ∫ρφ_i dx \[kg\].
+    pub int_rho_phi: Vec<f64>,
+    /// ∫ρxφ_i dx \[kg m\].
+    pub int_rho_x_phi: Vec<f64>,
+    /// Mass of the tip body the modes carry (the payload for one link; everything beyond the
+    /// link for a chain) \[kg\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_body_kg: Option<f64>,
+    /// Its inertia about the link tip \[kg m²\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_body_inertia_kg_m2: Option<f64>,
+}
+
+/// `flexarm modes`: per link the clamped-mass modes, and the free frequencies of the arm.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModesReport {
+    /// One entry per link.
+    pub links: Vec<LinkModes>,
+    /// Frequencies \[Hz\] of the whole arm linearised at rest with a free joint (the assumed
+    /// modes bound the exact ones from above).
+    pub free_frequencies_hz: Vec<f64>,
+    /// The same for the `[truth]` plant, when a `[truth]` table sets its own modes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth_free_frequencies_hz: Option<Vec<f64>>,
+}
+
+/// The modal data of a scenario's arm at t = 0.
+pub fn modes(spec: &ScenarioSpec, with_truth: bool) -> Result<ModesReport, CompositeError> {
+    spec.check()?;
+    let model = ArmModel::new(&ArmParams::new(spec.arm.clone())?)?;
+    let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
+    let ints = model.integrals();
+    let link = LinkModes {
+        frequencies_hz: model.omegas_rad_s().into_iter().map(hz).collect(),
+        lambda: model.modes().iter().map(|m| m.lambda()).collect(),
+        phi_tip: ints.phi_tip.clone(),
+        dphi_tip: ints.dphi_tip.clone(),
+        int_rho_phi: ints.int_rho_phi.clone(),
+        int_rho_x_phi: ints.int_rho_x_phi.clone(),
+        tip_body_kg: Some(spec.arm.payload_kg),
+        tip_body_inertia_kg_m2: Some(spec.arm.payload_inertia_kg_m2),
+    };
+    let truth = if spec.truth.model == TruthModel::FiniteElement {
+        // The finite-element arm's free-hub frequencies, as many as the design has modes (at least 4).
+        let fe = flex_model::FeArm::new(&ArmParams::new(spec.arm.clone())?, spec.truth.elements.unwrap_or(DEFAULT_ELEMENTS))?;
+        Some(fe.free_frequencies_hz(spec.arm.n_modes.max(4))?)
+    } else if with_truth {
+        Some(free_frequencies_hz(&ArmModel::new(&ArmParams::new(spec.truth_arm())?)?)?)
+    } else {
+        None
+    };
+    Ok(ModesReport { links: vec![link], free_frequencies_hz: free_frequencies_hz(&model)?, truth_free_frequencies_hz: truth })
+}
+
+/// The free-joint frequencies \[Hz\] of an arm linearised at rest: with θ free,
+/// J_tθ̈ + mᵀq̈ = 0, so (I − mmᵀ/J_t)q̈ + Dq = 0; the generalised symmetric eigenproblem
+/// D v = ω²(I − mmᵀ/J_t)v is solved by a Cholesky factor of the (positive definite) mass.
+pub fn free_frequencies_hz(model: &ArmModel) -> Result<Vec<f64>, CompositeError> {
+    use nalgebra::DMatrix;
+    let n = model.n_modes();
+    let m = model.coupling();
+    let jt = model.total_inertia_kg_m2();
+    let mass = DMatrix::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } - m[i] * m[j] / jt);
+    let stiffness = model.modal_stiffness();
+    let chol = mass.cholesky().ok_or(CompositeError::InvalidParameter {
+        name: "free-joint mass I − mmᵀ/J_t",
+        value: jt,
+        expected: "a positive definite reduced mass (J_t larger than the modes' coupling)",
+    })?;
+    let l_inv = chol.l().try_inverse().ok_or(CompositeError::InvalidParameter {
+        name: "free-joint mass I − mmᵀ/J_t",
+        value: jt,
+        expected: "an invertible Cholesky factor",
+    })?;
+    let a = &l_inv * stiffness * l_inv.transpose();
+    let a = (&a + a.transpose()) * 0.5;
+    let mut w2: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+    w2.sort_by(f64::total_cmp);
+    Ok(w2.into_iter().map(|v| v.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect())
+}

@@ -1,0 +1,329 @@
+//! What a value of a scenario may be: [`SpecError`] and the validators, one per table, in the
+//! file's order.
+
+use super::{
+    ControllerKindSpec, ControllerSpec, LearningSpec, MeasuredKind, PayloadEntry, RelearningSpec, ScenarioSpec, SensorsSpec, SetpointEntry,
+    SimulationSpec, TruthModel, TruthSpec,
+};
+use crate::CompositeError;
+use flex_model::{ArmParams, ModelError};
+use serde::Deserialize;
+
+/// A value of a scenario that is out of range: where, what was found, what was expected.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{path}: found {found}, expected {expected}")]
+pub struct SpecError {
+    /// The dotted key path (`arm.length_m`, `setpoint[1].time_s`).
+    pub path: String,
+    /// The value found.
+    pub found: String,
+    /// What is accepted.
+    pub expected: String,
+}
+
+impl SpecError {
+    pub(crate) fn new(path: impl Into<String>, found: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self { path: path.into(), found: found.into(), expected: expected.into() }
+    }
+}
+
+/// A pair of numbers: exactly two, never silently cut (serde's fixed-size arrays ignore extra
+/// elements of a longer sequence).
+pub(crate) fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    match v.as_slice() {
+        [a, b] => Ok([*a, *b]),
+        _ => Err(serde::de::Error::invalid_length(v.len(), &"an array of 2 numbers")),
+    }
+}
+
+pub(crate) fn check(path: &str, value: f64, ok: bool, expected: &str) -> Result<(), SpecError> {
+    if ok { Ok(()) } else { Err(SpecError::new(path, fmt_value(value), expected)) }
+}
+
+pub(crate) fn fmt_value(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf".into() } else { "-inf".into() }
+    } else {
+        format!("{v}")
+    }
+}
+
+pub(crate) fn positive(path: &str, v: f64) -> Result<(), SpecError> {
+    check(path, v, v.is_finite() && v > 0.0, "a finite value > 0")
+}
+
+pub(crate) fn non_negative(path: &str, v: f64) -> Result<(), SpecError> {
+    check(path, v, v.is_finite() && v >= 0.0, "a finite value >= 0")
+}
+
+impl SimulationSpec {
+    /// Checks the sampling and integration keys (`simulation.*`).
+    pub(crate) fn validate(&self) -> Result<(), SpecError> {
+        let sim = self;
+        positive("simulation.horizon_s", sim.horizon_s)?;
+        positive("simulation.sample_time_s", sim.sample_time_s)?;
+        check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
+        let samples = sim.horizon_s / sim.sample_time_s;
+        check("simulation.horizon_s", sim.horizon_s, samples <= 1e9, "at most 1e9 sample times (horizon_s / sample_time_s)")?;
+        // The simulator runs whole samples: a horizon or a payload change between two samples
+        // would be moved to the nearest one without a word.
+        check(
+            "simulation.horizon_s",
+            sim.horizon_s,
+            sim.on_grid(sim.horizon_s),
+            "a whole number of sample times (simulation.sample_time_s)",
+        )?;
+        if sim.record_every == 0 {
+            return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
+        }
+        if sim.substeps == 0 {
+            return Err(SpecError::new("simulation.substeps", "0", "an integer >= 1"));
+        }
+        positive("simulation.rtol", sim.rtol)?;
+        positive("simulation.atol", sim.atol)?;
+        Ok(())
+    }
+
+    /// Whether `t` is a whole number of sample times (to 1e-6 of a sample).
+    pub(crate) fn on_grid(&self, t: f64) -> bool {
+        ((t / self.sample_time_s) - (t / self.sample_time_s).round()).abs() <= 1e-6
+    }
+}
+
+/// Checks a `[[payload]]` schedule: increasing times after 0, inside the horizon, on the sample grid, masses and inertias >= 0.
+pub(crate) fn validate_payloads(payload: &[PayloadEntry], sim: &SimulationSpec) -> Result<(), SpecError> {
+    let mut last = 0.0;
+    for (i, p) in payload.iter().enumerate() {
+        let path = format!("payload[{i}].time_s");
+        check(&path, p.time_s, p.time_s.is_finite() && p.time_s > last, &format!("a time after the previous change ({last}) and after 0"))?;
+        check(
+            &path,
+            p.time_s,
+            p.time_s < sim.horizon_s,
+            &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s),
+        )?;
+        check(&path, p.time_s, sim.on_grid(p.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
+        non_negative(&format!("payload[{i}].payload_kg"), p.payload_kg)?;
+        non_negative(&format!("payload[{i}].payload_inertia_kg_m2"), p.payload_inertia_kg_m2)?;
+        last = p.time_s;
+    }
+    Ok(())
+}
+
+/// `[[setpoint]]`: a non-empty schedule of increasing times inside the horizon.
+fn validate_setpoints(setpoint: &[SetpointEntry], sim: &SimulationSpec) -> Result<(), SpecError> {
+    if setpoint.is_empty() {
+        return Err(SpecError::new("setpoint", "an empty schedule", "at least one [[setpoint]] entry"));
+    }
+    let mut last = f64::NEG_INFINITY;
+    for (i, s) in setpoint.iter().enumerate() {
+        let p = format!("setpoint[{i}].time_s");
+        check(&p, s.time_s, s.time_s.is_finite() && s.time_s >= 0.0, "a finite time >= 0")?;
+        check(&p, s.time_s, s.time_s > last, &format!("a time after the previous entry's ({})", fmt_value(last)))?;
+        check(&p, s.time_s, s.time_s < sim.horizon_s, &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s))?;
+        check(&format!("setpoint[{i}].theta_rad"), s.theta_rad, s.theta_rad.is_finite(), "a finite angle")?;
+        last = s.time_s;
+    }
+    Ok(())
+}
+
+impl ControllerSpec {
+    /// `[controller]` and `[controller.fast]`.
+    fn validate(&self) -> Result<(), SpecError> {
+        let c = self;
+        positive("controller.q[0]", c.q[0])?;
+        non_negative("controller.q[1]", c.q[1])?;
+        positive("controller.r", c.r)?;
+        for (i, g) in c.pd_gains.iter().enumerate() {
+            check(
+                &format!("controller.pd_gains[{i}]"),
+                *g,
+                g.is_finite() && *g > 0.0,
+                "a finite gain > 0 (a PD law with a zero gain does not stabilise the slow subsystem)",
+            )?;
+        }
+        let f = &c.fast;
+        positive("controller.fast.bandwidth_hz", f.bandwidth_hz)?;
+        positive("controller.fast.boundary_width", f.boundary_width)?;
+        positive("controller.fast.lq_r", f.lq_r)?;
+        positive("controller.fast.k1", f.k1)?;
+        positive("controller.fast.k2", f.k2)?;
+        Ok(())
+    }
+}
+
+impl LearningSpec {
+    /// `[learning]` for the controller `kind` (the sample-time bounds only when it learns).
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+        let l = self;
+        for (i, k) in l.k0.iter().enumerate() {
+            check(
+                &format!("learning.k0[{i}]"),
+                *k,
+                k.is_finite() && *k > 0.0,
+                "a finite gain > 0 (K_0 must stabilise the slow double integrator)",
+            )?;
+        }
+        positive("learning.interval_s", l.interval_s)?;
+        if kind.learns() {
+            check(
+                "learning.interval_s",
+                l.interval_s,
+                l.interval_s >= sim.sample_time_s,
+                "at least one sample time (simulation.sample_time_s)",
+            )?;
+            check(
+                "learning.duration_s",
+                l.duration_s,
+                !(l.duration_s / sim.sample_time_s > 1e9),
+                "at most 1e9 sample times (duration_s / simulation.sample_time_s)",
+            )?;
+        }
+        positive("learning.duration_s", l.duration_s)?;
+        check(
+            "learning.duration_s",
+            l.duration_s,
+            l.duration_s >= 5.0 * l.interval_s,
+            "at least 5 intervals (the rank condition needs n(n+1)/2 + mn = 5 rows)",
+        )?;
+        check("learning.initial_error_rad", l.initial_error_rad, l.initial_error_rad.is_finite(), "a finite angle")?;
+        check(
+            "learning.rank_tolerance",
+            l.rank_tolerance,
+            l.rank_tolerance > 0.0 && l.rank_tolerance < 1.0,
+            "a relative tolerance in (0, 1)",
+        )?;
+        check("learning.max_relative_residual", l.max_relative_residual, l.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
+        positive("learning.tolerance", l.tolerance)?;
+        if l.max_iterations == 0 {
+            return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
+        }
+        l.exploration.validate("learning.exploration")?;
+        l.filter.validate("learning")?;
+        Ok(())
+    }
+}
+
+impl RelearningSpec {
+    /// `[relearning]` for the controller `kind`.
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+        let r = self;
+        positive("relearning.interval_s", r.interval_s)?;
+        if r.enabled {
+            check(
+                "relearning.interval_s",
+                r.interval_s,
+                r.interval_s >= sim.sample_time_s,
+                "at least one sample time (simulation.sample_time_s)",
+            )?;
+        }
+        positive("relearning.window_s", r.window_s)?;
+        check("relearning.window_s", r.window_s, r.window_s >= 5.0 * r.interval_s, "at least 5 intervals (relearning.interval_s)")?;
+        positive("relearning.resolve_every_s", r.resolve_every_s)?;
+        check(
+            "relearning.resolve_every_s",
+            r.resolve_every_s,
+            r.resolve_every_s >= r.interval_s,
+            "at least one interval (relearning.interval_s)",
+        )?;
+        non_negative("relearning.guard_after_setpoint_s", r.guard_after_setpoint_s)?;
+        positive("relearning.max_relative_change", r.max_relative_change)?;
+        check(
+            "relearning.rank_tolerance",
+            r.rank_tolerance,
+            r.rank_tolerance > 0.0 && r.rank_tolerance < 1.0,
+            "a relative tolerance in (0, 1)",
+        )?;
+        r.exploration.validate("relearning.exploration")?;
+        r.filter.validate("relearning")?;
+        if let Err(CompositeError::InvalidParameter { name, value, expected }) = r.detection.validate() {
+            return Err(SpecError::new(format!("relearning.{name}"), fmt_value(value), expected));
+        }
+        if r.enabled && kind == ControllerKindSpec::Fuzzy {
+            return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
+        }
+        Ok(())
+    }
+}
+
+impl SensorsSpec {
+    /// `[sensors]`; an observer (`measured` other than modal) runs single steps only.
+    fn validate(&self, has_schedule: bool) -> Result<(), SpecError> {
+        let s = self;
+        non_negative("sensors.theta_noise_rad", s.theta_noise_rad)?;
+        non_negative("sensors.tip_noise_m", s.tip_noise_m)?;
+        non_negative("sensors.root_strain_noise_per_m", s.root_strain_noise_per_m)?;
+        if s.measured != MeasuredKind::Modal && has_schedule {
+            let found = if s.measured == MeasuredKind::Tip { "\"tip\"" } else { "\"root-strain\"" };
+            return Err(SpecError::new(
+                "sensors.measured",
+                found,
+                "\"modal\" with payload or setpoint schedules or re-learning (the observer runs single steps)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl TruthSpec {
+    /// `[truth]`; the finite-element truth runs single steps only.
+    fn validate(&self, has_schedule: bool) -> Result<(), SpecError> {
+        let t = self;
+        if t.model == TruthModel::FiniteElement {
+            if let Some(n) = t.n_modes {
+                return Err(SpecError::new(
+                    "truth.n_modes",
+                    n.to_string(),
+                    "no `n_modes` key with the finite-element truth (it has `elements`)",
+                ));
+            }
+            if let Some(e) = t.elements
+                && !(2..=flex_model::fe::MAX_ELEMENTS).contains(&e)
+            {
+                return Err(SpecError::new("truth.elements", e.to_string(), format!("an integer in 2..={}", flex_model::fe::MAX_ELEMENTS)));
+            }
+            if has_schedule {
+                return Err(SpecError::new(
+                    "truth.model",
+                    "\"finite-element\"",
+                    "\"assumed-modes\" with payload or setpoint schedules or re-learning (the finite-element truth runs single steps)",
+                ));
+            }
+        } else if let Some(e) = t.elements {
+            return Err(SpecError::new("truth.elements", e.to_string(), "no `elements` key with the assumed-modes truth"));
+        }
+        if let Some(n) = t.n_modes
+            && !(1..=flex_model::MAX_MODES).contains(&n)
+        {
+            return Err(SpecError::new("truth.n_modes", n.to_string(), format!("an integer in 1..={}", flex_model::MAX_MODES)));
+        }
+        Ok(())
+    }
+}
+
+impl ScenarioSpec {
+    /// Checks every value (ranges, schedules) and returns the first that is out of range, table
+    /// by table in the file's order.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
+            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
+        }
+        let sim = &self.simulation;
+        sim.validate()?;
+        validate_setpoints(&self.setpoint, sim)?;
+        validate_payloads(&self.payload, sim)?;
+        self.controller.validate()?;
+        self.learning.validate(self.controller.kind, sim)?;
+        self.relearning.validate(self.controller.kind, sim)?;
+        self.sensors.validate(self.has_schedule())?;
+        for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
+            if let Err(CompositeError::InvalidParameter { name, value, expected }) = r {
+                return Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected));
+            }
+        }
+        self.truth.validate(self.has_schedule())
+    }
+}
