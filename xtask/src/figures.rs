@@ -42,17 +42,6 @@ const TABLE1_CSV_HEADER: [&str; 9] =
     ["payload_kg", "k1_radp", "k2_radp", "k1_lqr", "k2_lqr", "rel_error", "iterations", "rank", "condition"];
 
 impl Table1Row {
-    fn of(r: &PayloadRuns) -> Self {
-        Self {
-            payload_kg: r.payload,
-            k_radp: r.k_radp,
-            k_lqr: r.k_lqr,
-            rel_error: r.rel_error,
-            iterations: r.iterations,
-            rank: r.rank,
-            condition: r.condition,
-        }
-    }
     fn markdown(&self) -> String {
         format!(
             "| {} | [{:.4}, {:.4}] | [{:.4}, {:.4}] | {:.3e} | {} | {} | {:.1} |\n",
@@ -275,12 +264,12 @@ fn payload_figures(out: &Path, results: Vec<Result<PayloadRuns, String>>) -> Res
     let mut runs_json = vec![];
     for r in results {
         let r = r?;
-        let p = r.payload;
+        let p = r.row.payload_kg;
         let its: Vec<f64> = (0..r.gains.len()).map(|i| i as f64).collect();
         let k1: Vec<f64> = r.gains.iter().map(|g| g[0]).collect();
         let k2: Vec<f64> = r.gains.iter().map(|g| g[1]).collect();
-        let l1 = vec![r.k_lqr[0]; its.len()];
-        let l2 = vec![r.k_lqr[1]; its.len()];
+        let l1 = vec![r.row.k_lqr[0]; its.len()];
+        let l2 = vec![r.row.k_lqr[1]; its.len()];
         plot::Figure::new(&format!("Fig. 4: RADP iterates K_k vs the LQR gain, m_p = {p} kg"), "iteration k", "gain")
             .integer_x()
             .markers(Series { label: "K1 (RADP)".into(), x: &its, y: &k1 }, 0)
@@ -289,7 +278,7 @@ fn payload_figures(out: &Path, results: Vec<Result<PayloadRuns, String>>) -> Res
             .reference(Series { label: "K2 (LQR)".into(), x: &its, y: &l2 }, 1)
             .draw(&out.join(format!("fig4_gains_m{p}.svg")))?;
 
-        let row = Table1Row::of(&r);
+        let row = &r.row;
         table_md += &row.markdown();
         table_rows.push(row.csv());
         table1.push(row.json());
@@ -358,15 +347,10 @@ fn coarse_sweep(out: &Path, quick: bool) -> Result<Value, String> {
     Ok(sweep_json(&coarse_rows))
 }
 
+/// One payload's learning (its Table 1 row and the RADP iterates) and control runs.
 struct PayloadRuns {
-    payload: f64,
+    row: Table1Row,
     gains: Vec<[f64; 2]>,
-    k_radp: [f64; 2],
-    k_lqr: [f64; 2],
-    rel_error: f64,
-    iterations: usize,
-    rank: usize,
-    condition: f64,
     runs: Vec<(&'static str, RunResult)>,
 }
 
@@ -379,17 +363,16 @@ fn payload_runs(p: f64, horizon: f64) -> Result<PayloadRuns, String> {
     for (name, kind) in controllers(l.k_learned, l.k_lqr) {
         runs.push((name, run(&sc, &kind).map_err(|err| format!("{name}, m_p = {p}: {err}"))?));
     }
-    Ok(PayloadRuns {
-        payload: p,
-        gains,
+    let row = Table1Row {
+        payload_kg: p,
         k_radp: l.k_learned,
         k_lqr: l.k_lqr,
         rel_error: l.relative_error,
         iterations: l.radp.iterates.iterations(),
         rank: l.radp.rank,
         condition: l.radp.condition,
-        runs,
-    })
+    };
+    Ok(PayloadRuns { row, gains, runs })
 }
 
 /// Payloads of the fast-law comparison (beyond the paper's 0.2 kg, to pick a robust default).
