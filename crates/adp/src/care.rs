@@ -168,7 +168,7 @@ fn solve(
     // The named steps: Hamiltonian, sign iteration, stable subspace, Newton refinement, then
     // (near the imaginary axis or after a stagnated sign iteration) twofold refinement.
     let n2 = 2 * n;
-    let (w, SignRun { iterations: sign_iterations, converged: sign_converged }) = sign(hamiltonian(a, gc, qc, n), n2)?;
+    let (w, SignRun { iterations: sign_iterations, converged: sign_converged, .. }) = sign(hamiltonian(a, gc, qc, n), n2)?;
     let (x, subspace_condition) = stable_subspace(&w, n)?;
     let mut work = ResidualWork::new(n);
     let res = work.residual(a, gc, qc, &x, n);

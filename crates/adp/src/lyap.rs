@@ -98,12 +98,7 @@ pub(crate) fn sign_lyap(A: MatRef<'_, f64>, Q: MatRef<'_, f64>) -> Result<(Mat<f
     // Converged or stagnated: to −I only if A is Hurwitz (otherwise to a sign matrix with +1
     // eigenvalues, and P would be wrong). 1e-6 RMS per entry: a converged run is at ~nε; a
     // stagnated one at ~ε/δ for eigenvalues within δ of the axis, refused beyond δ ≈ 1e-10.
-    let dist2: f64 = a
-        .chunks_exact(n)
-        .enumerate()
-        .map(|(j, col)| col.iter().enumerate().map(|(i, v)| if i == j { (v + 1.0).powi(2) } else { v * v }).sum::<f64>())
-        .sum();
-    let dist = (dist2 / n as f64).sqrt();
+    let dist = run.distance_f / (n as f64).sqrt();
     if !(dist <= 1e-6) {
         return Err(AdpError::NotStabilising { name: "A (the Lyapunov sign iteration did not converge to −I)", max_real: f64::NAN });
     }

@@ -51,6 +51,8 @@ pub(crate) struct SignRun {
     pub(crate) iterations: usize,
     /// The convergence rule was met (false: stagnated).
     pub(crate) converged: bool,
+    /// ‖Z − S‖_F of the returned iterate where S is known ([`Limit::MinusIdentity`]), else NaN.
+    pub(crate) distance_f: f64,
 }
 
 /// Why a sign iteration returned no matrix.
@@ -110,16 +112,17 @@ pub(crate) fn newton_sign(
         if !change.is_finite() {
             return Err(SignFailure::Singular { iterations, change });
         }
-        let distance = if limit == Limit::MinusIdentity { (dist2 / next2).sqrt() } else { change };
+        let distance_f = if limit == Limit::MinusIdentity { dist2.sqrt() } else { f64::NAN };
+        let distance = if limit == Limit::MinusIdentity { distance_f / next2.sqrt() } else { change };
         if distance < tolerance {
-            return Ok(SignRun { iterations, converged: true });
+            return Ok(SignRun { iterations, converged: true, distance_f });
         }
         if change < best {
             (best, stalled) = (change, 0);
         } else {
             stalled += 1;
             if best < STAGNATION && stalled >= 3 {
-                return Ok(SignRun { iterations, converged: false });
+                return Ok(SignRun { iterations, converged: false, distance_f });
             }
         }
     }
