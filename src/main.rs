@@ -22,7 +22,7 @@ run from scenario files (TOML; every omitted key takes the default arm's value).
 usage: flexarm COMMAND [ARGS]
 
 commands:
-  run FILE.toml [--out DIR] [--force]
+  run FILE.toml [--out DIR] [--force] [--max-memory SIZE]
         learning phase (if the controller learns), then the control run; writes
         DIR/summary.json, DIR/trajectory.csv and DIR/{theta,tip,torque,gain}.svg
         (default DIR: out/<file stem>)
@@ -31,15 +31,19 @@ commands:
         iterations, rank, required_rank, condition, every iterate)
   modes FILE.toml
         the arm's clamped-mass modal data and free frequencies; JSON on stdout
-  sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force]
+  sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force] [--resume] [--max-memory SIZE]
         a [grid] or [monte_carlo] over scenario keys, in parallel; writes
-        DIR/sweep.csv and DIR/sweep_summary.json (default DIR: out/<file stem>)
+        DIR/sweep.csv and DIR/sweep_summary.json (default DIR: out/<file stem>);
+        finished rows go to DIR/sweep.progress.csv as they come, and --resume
+        completes an interrupted sweep from it
   merge DIR... --out DIR [--force]
         joins the sweep.csv/sweep_summary.json of shards into one unsharded sweep
   check FILE.toml
         validates a scenario and prints it resolved (all defaults filled) as TOML
 
 options:
+  --max-memory SIZE  refuse a run or sweep whose memory estimate is above SIZE
+                     (default 2G; K, M, G, T)
   -h, --help      this text (or `flexarm COMMAND --help`)
   -V, --version   the version
 
@@ -62,8 +66,39 @@ impl From<FileError> for Failure {
 
 type Outcome = Result<(), Failure>;
 
+/// The message and place of a panic, kept by the hook for `main` to report.
+static PANIC: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+/// Runs the command with every panic caught: a panic is a bug of flexarm, reported as an
+/// internal error with its place and the command (exit 1), never a crash or an abort.
+fn dispatch_caught() -> Outcome {
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".into());
+        let at = info.location().map_or(String::new(), |l| format!(" at {}:{}", l.file(), l.line()));
+        if let Ok(mut slot) = PANIC.lock() {
+            slot.get_or_insert(format!("{what}{at}"));
+        }
+    }));
+    match std::panic::catch_unwind(dispatch) {
+        Ok(outcome) => outcome,
+        Err(_) => {
+            let what = PANIC.lock().ok().and_then(|mut s| s.take()).unwrap_or_else(|| "a panic".into());
+            let command: Vec<String> = std::env::args().skip(1).collect();
+            Err(Failure::Run(format!(
+                "internal error (a bug of flexarm, please report it): {what}; command: flexarm {}",
+                command.join(" ")
+            )))
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let code = match dispatch() {
+    let code = match dispatch_caught() {
         Ok(()) => 0,
         Err(Failure::Usage(m)) => {
             eprintln!("{m}");
@@ -90,6 +125,8 @@ struct Args {
     shard: Option<(usize, usize)>,
     jobs: Option<usize>,
     help: bool,
+    resume: bool,
+    max_memory: Option<u64>,
 }
 
 fn parse_args(parser: &mut lexopt::Parser, allowed: &[&str]) -> Result<Args, Failure> {
@@ -108,6 +145,14 @@ fn parse_args(parser: &mut lexopt::Parser, allowed: &[&str]) -> Result<Args, Fai
             Long("help") | Short('h') => a.help = true,
             Long("out") => a.out = Some(parser.value().map_err(usage)?.into()),
             Long("force") => a.force = true,
+            Long("resume") => a.resume = true,
+            Long("max-memory") => {
+                let v: String = parser.value().map_err(usage)?.string().map_err(usage)?;
+                a.max_memory = Some(
+                    parse_bytes(&v)
+                        .ok_or_else(|| usage(format!("--max-memory: found `{v}`, expected a size such as 2G, 512M or 1500000000")))?,
+                );
+            }
             Long("jobs") => {
                 let v: String = parser.value().map_err(usage)?.string().map_err(usage)?;
                 match v.parse::<usize>() {
@@ -130,10 +175,50 @@ fn parse_args(parser: &mut lexopt::Parser, allowed: &[&str]) -> Result<Args, Fai
     Ok(a)
 }
 
+/// The default memory limit of a run or sweep (`--max-memory`).
+const DEFAULT_MAX_MEMORY: u64 = 2 << 30;
+
+/// A size in bytes: an integer, or a number with K, M, G or T (powers of 1024; an optional B,
+/// iB, any case).
+fn parse_bytes(v: &str) -> Option<u64> {
+    let t = v.trim().to_ascii_uppercase();
+    let t = t.strip_suffix("IB").or_else(|| t.strip_suffix('B')).unwrap_or(&t);
+    let (num, scale) = match t.chars().last()? {
+        'K' => (&t[..t.len() - 1], 1u64 << 10),
+        'M' => (&t[..t.len() - 1], 1 << 20),
+        'G' => (&t[..t.len() - 1], 1 << 30),
+        'T' => (&t[..t.len() - 1], 1 << 40),
+        _ => (t, 1),
+    };
+    let x: f64 = num.trim().parse().ok()?;
+    (x.is_finite() && x > 0.0 && x * (scale as f64) < 1.8e19).then(|| (x * scale as f64) as u64)
+}
+
+fn gib(b: u64) -> String {
+    format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64)
+}
+
+/// Refuses a run or sweep whose memory estimate is above the limit, saying what to change.
+fn budget(r: &composite::budget::Resources, args: &Args) -> Outcome {
+    let limit = args.max_memory.unwrap_or(DEFAULT_MAX_MEMORY);
+    if r.bytes <= limit {
+        return Ok(());
+    }
+    Err(Failure::Usage(format!(
+        "error: this would need about {} of memory ({} samples simulated, {} recorded), above the limit of {}: \
+         shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, lower [monte_carlo] samples or --jobs, \
+         or raise the limit with --max-memory",
+        gib(r.bytes),
+        r.samples,
+        r.records,
+        gib(limit)
+    )))
+}
+
 const SUB_HELP: &[(&str, &str)] = &[
     (
         "run",
-        "flexarm run FILE.toml [--out DIR] [--force]\n  reads FILE.toml; runs the learning phase if the controller learns (kind = composite, slow-only,\n  literal), then the control run; writes DIR/summary.json, DIR/trajectory.csv (header\n  t_s,theta_rad,theta_d_rad,q1..qN,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2) and\n  DIR/theta.svg, tip.svg, torque.svg, gain.svg (no gain.svg for the fuzzy law). DIR defaults to\n  out/<file stem>; existing files are kept unless --force.",
+        "flexarm run FILE.toml [--out DIR] [--force] [--max-memory SIZE]\n  reads FILE.toml; runs the learning phase if the controller learns (kind = composite, slow-only,\n  literal), then the control run; writes DIR/summary.json, DIR/trajectory.csv (header\n  t_s,theta_rad,theta_d_rad,q1..qN,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2) and\n  DIR/theta.svg, tip.svg, torque.svg, gain.svg (no gain.svg for the fuzzy law). DIR defaults to\n  out/<file stem>; existing files are kept unless --force. A run whose memory estimate is above\n  --max-memory (default 2G) is refused before it starts; what it did not reach (settling, the\n  vibration's decay) is printed as a warning and listed under `warnings` in summary.json.",
     ),
     (
         "learn",
@@ -145,7 +230,7 @@ const SUB_HELP: &[(&str, &str)] = &[
     ),
     (
         "sweep",
-        "flexarm sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force]\n  reads a sweep file (base = \"scenario.toml\" or an inline [scenario]; [grid] with\n  \"dotted.key\" = [values] or [monte_carlo] with samples, seed and per-key { uniform = [lo, hi] },\n  { normal = [mean, sd] } or { choice = [...] }); runs the points in parallel (J threads,\n  default all cores; a progress bar on a terminal); writes DIR/sweep.csv and\n  DIR/sweep_summary.json. --shard I/N runs the points whose index = I-1 (mod N).",
+        "flexarm sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force] [--resume] [--max-memory SIZE]\n  reads a sweep file (base = \"scenario.toml\" or an inline [scenario]; [grid] with\n  \"dotted.key\" = [values] or [monte_carlo] with samples, seed and per-key { uniform = [lo, hi] },\n  { normal = [mean, sd] } or { choice = [...] }); runs the points in parallel (J threads,\n  default all cores; a progress bar on a terminal); writes DIR/sweep.csv and\n  DIR/sweep_summary.json. --shard I/N runs the points whose index = I-1 (mod N). Each finished\n  row is appended to DIR/sweep.progress.csv at once; after an interruption (Ctrl-C, a kill, a\n  crash) --resume runs only the missing points and writes the same files as an uninterrupted\n  run. At most 1000000 points; refused before it starts if J concurrent points would need more\n  memory than --max-memory (default 2G).",
     ),
     (
         "merge",
@@ -174,8 +259,8 @@ fn dispatch() -> Outcome {
         Some(other) => return Err(usage(other.unexpected())),
     };
     let allowed: &[&str] = match cmd.as_str() {
-        "run" => &["--out", "--force"],
-        "sweep" => &["--out", "--shard", "--jobs", "--force"],
+        "run" => &["--out", "--force", "--max-memory"],
+        "sweep" => &["--out", "--shard", "--jobs", "--force", "--resume", "--max-memory"],
         "merge" => &["--out", "--force"],
         "learn" | "modes" | "check" => &[],
         "help" => {
@@ -285,11 +370,15 @@ fn run(file: &Path, args: &Args) -> Outcome {
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"];
     prepare_out(&out, &files, args.force)?;
+    budget(&spec.resources(), args)?;
     let r = run_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
     let summary = report::run_summary(&spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
     write_file(&out.join("trajectory.csv"), &report::trajectory_csv(&r).map_err(Failure::Run)?)?;
     plots(&out, &spec, &r).map_err(Failure::Run)?;
+    for w in &r.warnings {
+        eprintln!("warning: {}: {w}", spec.name);
+    }
     let m = &r.metrics;
     eprintln!(
         "{}: settling {:.2} s, overshoot {:.2} %, vibration < 1 % after {:.2} s, peak torque {:.3} N m{}; written under {}",
@@ -308,6 +397,7 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg"];
     prepare_out(&out, &files, args.force)?;
+    budget(&spec.resources(), args)?;
     let r = spec.run().map_err(|e| Failure::Run(e.to_string()))?;
     let summary = report::chain_summary(spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
@@ -315,6 +405,9 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
     let cols = report::chain_trajectory_columns(&r, spec, &gain);
     write_file(&out.join("trajectory.csv"), &report::columns_csv(&cols).map_err(Failure::Run)?)?;
     chain_plots(&out, spec, &r).map_err(Failure::Run)?;
+    for w in &r.warnings {
+        eprintln!("warning: {}: {w}", spec.name);
+    }
     let m = &r.metrics;
     eprintln!(
         "{}: settling {:?} s, overshoot {:?} %, vibration < 1 % after {:?} s, peak torque {:?} N m{}; written under {}",
@@ -392,17 +485,19 @@ fn plots(out: &Path, spec: &ScenarioSpec, r: &ScenarioRun) -> Result<(), String>
         let k1: Vec<f64> = t.gain.iter().map(|g| g.map_or(f64::NAN, |g| g[0])).collect();
         let k2: Vec<f64> = t.gain.iter().map(|g| g.map_or(f64::NAN, |g| g[1])).collect();
         // The LQR gain of the payload in force, for comparison (one CARE per distinct payload).
+        // A reference that cannot be computed is an error, never a NaN curve.
         let mut cache: Vec<(f64, [f64; 2])> = vec![];
-        let mut lqr = |p: f64| -> [f64; 2] {
+        let mut lqr = |p: f64| -> Result<[f64; 2], String> {
             if let Some((_, k)) = cache.iter().find(|(q, _)| *q == p) {
-                return *k;
+                return Ok(*k);
             }
             let arm = flex_model::ArmConfig { payload_kg: p, ..spec.arm.clone() };
-            let k = composite::lqr_gain(&arm, spec.controller.weights()).unwrap_or([f64::NAN; 2]);
+            let k = composite::lqr_gain(&arm, spec.controller.weights())
+                .map_err(|e| format!("gain.svg: the LQR reference at the payload {p} kg: {e}"))?;
             cache.push((p, k));
-            k
+            Ok(k)
         };
-        let lqr_k: Vec<[f64; 2]> = t.payload_kg.iter().map(|&p| lqr(p)).collect();
+        let lqr_k: Vec<[f64; 2]> = t.payload_kg.iter().map(|&p| lqr(p)).collect::<Result<_, _>>()?;
         let l1: Vec<f64> = lqr_k.iter().map(|k| k[0]).collect();
         let l2: Vec<f64> = lqr_k.iter().map(|k| k[1]).collect();
         Figure::new(&format!("{name}: slow gain in force vs the LQR gain of the payload in force"), "t [s]", "gain")
@@ -427,39 +522,145 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
     let load_base = |rel: &str| scenario_file::load_scenario(&dir.join(rel));
     let sw = sweep::parse_sweep(&file.display().to_string(), &text, &load_base)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
-    prepare_out(&out, &["sweep.csv", "sweep_summary.json"], args.force)?;
     let (shard, of) = args.shard.unwrap_or((1, 1));
-    let indices: Vec<usize> = (0..sw.len()).filter(|i| i % of == shard - 1).collect();
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    budget(&sw.budget(of, jobs), args)?;
+    let header = sweep_header(&sw);
+    let progress = out.join(PROGRESS_FILE);
+    // Rows finished by an interrupted run of the same sweep (with --resume), kept as they are.
+    let done: Vec<Vec<String>> = if args.resume {
+        if !out.is_dir() {
+            return Err(usage(format!("--resume: {} is not a folder of an interrupted sweep", out.display())));
+        }
+        read_progress(&progress, &sw.id(), args.shard, &header)?
+    } else {
+        prepare_out(&out, &["sweep.csv", "sweep_summary.json", PROGRESS_FILE], args.force)?;
+        vec![]
+    };
+    let finished: std::collections::HashSet<usize> = done.iter().filter_map(|r| r[0].parse().ok()).collect();
+    let indices: Vec<usize> = (0..sw.len()).filter(|i| i % of == shard - 1 && !finished.contains(i)).collect();
+    let writer = std::sync::Mutex::new(open_progress(&progress, &sw.id(), args.shard, &header, args.resume)?);
     let bar = flexarm::progress_bar(indices.len() as u64);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.unwrap_or(0)).build().map_err(|e| Failure::Run(e.to_string()))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| Failure::Run(e.to_string()))?;
     let start = std::time::Instant::now();
-    let rows: Vec<Vec<String>> = pool.install(|| {
+    // Each finished row is appended to the progress file at once (flushed), so that an
+    // interrupted sweep keeps every row it finished; a point that panics is its row's error.
+    let new_rows: Vec<Result<Vec<String>, String>> = pool.install(|| {
         indices
             .par_iter()
             .map(|&i| {
                 let row = sweep::run_point(&sw.point(i));
+                let written = writer.lock().map_err(|_| "progress file lock".to_string()).and_then(|mut w| {
+                    w.write_record(&row)
+                        .and_then(|()| w.flush().map_err(csv::Error::from))
+                        .map_err(|e| format!("{}: {e}", progress.display()))
+                });
                 bar.inc(1);
-                row
+                written.map(|()| row)
             })
             .collect()
     });
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let header = sweep_header(&sw);
+    let mut rows = done;
+    for r in new_rows {
+        rows.push(r.map_err(Failure::Run)?);
+    }
+    rows.sort_by_key(|r| r[0].parse::<usize>().unwrap_or(usize::MAX));
     write_sweep(&out, &sw.name, &sw.id(), sw.len(), &header, &rows, args.shard)?;
+    std::fs::remove_file(&progress).map_err(|e| Failure::Run(format!("{}: {e}", progress.display())))?;
     let errors = rows.iter().filter(|r| r.last().is_some_and(|e| !e.is_empty())).count();
     eprintln!(
-        "sweep {}: {} of {} points{} in {:.1} s ({:.1} points/s), {} with errors; written under {}",
+        "sweep {}: {} of {} points{}{} in {:.1} s ({:.1} points/s), {} with errors; written under {}",
         sw.name,
         rows.len(),
         sw.len(),
         args.shard.map_or(String::new(), |(i, n)| format!(" (shard {i}/{n})")),
+        if finished.is_empty() { String::new() } else { format!(", {} resumed", finished.len()) },
         wall,
-        rows.len() as f64 / wall.max(1e-9),
+        indices.len() as f64 / wall.max(1e-9),
         errors,
         out.display()
     );
     Ok(())
+}
+
+/// The rows of a sweep as they finish, in the order they finish; removed once `sweep.csv` and
+/// `sweep_summary.json` are written. `--resume` reads it back.
+const PROGRESS_FILE: &str = "sweep.progress.csv";
+
+/// The progress file's first line: which sweep (and shard) its rows belong to.
+fn progress_tag(id: &str, shard: Option<(usize, usize)>) -> String {
+    let (i, n) = shard.unwrap_or((1, 1));
+    format!("# flexarm sweep progress: sweep_id {id}, shard {i}/{n}")
+}
+
+/// Opens the progress file: a new one with its tag and header, or (resuming) the old one for
+/// appending, cut after its last whole row (a run killed while writing leaves half a row).
+fn open_progress(
+    path: &Path,
+    id: &str,
+    shard: Option<(usize, usize)>,
+    header: &[String],
+    resume: bool,
+) -> Result<csv::Writer<std::fs::File>, Failure> {
+    let fail = |e: std::io::Error| Failure::Run(format!("{}: {e}", path.display()));
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(fail)?;
+    }
+    if resume && path.exists() {
+        let bytes = std::fs::read(path).map_err(fail)?;
+        let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |k| k + 1);
+        let f = std::fs::OpenOptions::new().write(true).open(path).map_err(fail)?;
+        f.set_len(keep as u64).map_err(fail)?;
+        let f = std::fs::OpenOptions::new().append(true).open(path).map_err(fail)?;
+        return Ok(csv::WriterBuilder::new().has_headers(false).from_writer(f));
+    }
+    let mut f = std::fs::File::create(path).map_err(fail)?;
+    writeln!(f, "{}", progress_tag(id, shard)).map_err(fail)?;
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+    w.write_record(header)
+        .and_then(|()| w.flush().map_err(csv::Error::from))
+        .map_err(|e| Failure::Run(format!("{}: {e}", path.display())))?;
+    Ok(w)
+}
+
+/// The whole rows of an interrupted run of this sweep (same id, shard and header); none if it
+/// never started one.
+fn read_progress(path: &Path, id: &str, shard: Option<(usize, usize)>, header: &[String]) -> Result<Vec<Vec<String>>, Failure> {
+    if !path.exists() {
+        return Ok(vec![]);
+    }
+    let text = read(path)?;
+    let tag = progress_tag(id, shard);
+    let (first, rest) = text.split_once('\n').unwrap_or((text.as_str(), ""));
+    if first != tag {
+        return Err(Failure::Usage(format!(
+            "{}: found `{first}`, expected `{tag}`: --resume completes the same sweep file and shard that wrote it",
+            path.display()
+        )));
+    }
+    // Only whole rows: up to the last newline.
+    let whole = &rest[..rest.rfind('\n').map_or(0, |k| k + 1)];
+    let mut rdr = csv::ReaderBuilder::new().has_headers(true).from_reader(whole.as_bytes());
+    let h: Vec<String> = rdr.headers().map_err(|e| Failure::Usage(format!("{}: {e}", path.display())))?.iter().map(String::from).collect();
+    if h != header {
+        return Err(Failure::Usage(format!("{}: header differs from this sweep's", path.display())));
+    }
+    let mut rows = vec![];
+    let mut seen = std::collections::HashSet::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| Failure::Usage(format!("{}: {e}", path.display())))?;
+        let row: Vec<String> = rec.iter().map(String::from).collect();
+        if row.len() != header.len() {
+            return Err(Failure::Usage(format!("{}: a row of {} cells, expected {}", path.display(), row.len(), header.len())));
+        }
+        if let Some(i) = row[0].parse::<usize>().ok().filter(|i| seen.insert(*i)) {
+            let _ = i;
+            rows.push(row);
+        }
+    }
+    Ok(rows)
 }
 
 fn sweep_header(sw: &Sweep) -> Vec<String> {
@@ -498,7 +699,12 @@ fn merge(args: &Args) -> Outcome {
         let summary_path = dir.join("sweep_summary.json");
         let s: Value = serde_json::from_str(&read(&summary_path)?)
             .map_err(|e| Failure::Usage(format!("{}: not a sweep summary: {e}", summary_path.display())))?;
-        let name = format!("{}\u{0}{}", s["name"].as_str().unwrap_or_default(), s["sweep_id"].as_str().unwrap_or_default());
+        let field = |key: &str| -> Result<&str, Failure> {
+            s[key]
+                .as_str()
+                .ok_or_else(|| Failure::Usage(format!("{}: no `{key}` (a string), not a flexarm sweep summary", summary_path.display())))
+        };
+        let name = format!("{}\u{0}{}", field("name")?, field("sweep_id")?);
         let points = s["points"].as_u64().ok_or_else(|| Failure::Usage(format!("{}: no `points`", summary_path.display())))? as usize;
         match &meta {
             None => meta = Some((name, points)),

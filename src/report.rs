@@ -22,6 +22,7 @@ pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
         "relearn_events": r.relearn_events,
         "detections": r.detections,
         "detection_statistic": r.detection_statistic,
+        "warnings": r.warnings,
     })
 }
 
@@ -64,6 +65,7 @@ pub fn chain_summary(spec: &ChainSpec, r: &ChainRun) -> Value {
         "learning": r.learning,
         "iterates": r.iterates,
         "relearn_events": [],
+        "warnings": r.warnings,
     })
 }
 

@@ -170,10 +170,19 @@ fn check_grid(doc: &Located<'_>, sweep: &Sweep) -> Result<(), FileError> {
             }
         }
     }
-    if sweep.len() > 1_000_000 {
-        return Ok(());
-    }
-    for index in 0..sweep.len() {
+    let points = keys.iter().try_fold(1usize, |n, (_, v)| n.checked_mul(v.len()).filter(|&n| n <= MAX_POINTS));
+    let Some(points) = points else {
+        let sizes: Vec<String> = keys.iter().map(|(_, v)| v.len().to_string()).collect();
+        return Err(doc.error(
+            "grid",
+            &format!(
+                "found {} combinations ({}), expected at most {MAX_POINTS} points: split the sweep into several files or use [monte_carlo]",
+                pretty_product(keys),
+                sizes.join(" × ")
+            ),
+        ));
+    };
+    for index in 0..points {
         let p = sweep.point(index);
         if let Err(m) = &p.scenario {
             // A value invalid on its own is located at the value; a combination of valid
@@ -192,6 +201,18 @@ fn check_grid(doc: &Located<'_>, sweep: &Sweep) -> Result<(), FileError> {
     Ok(())
 }
 
+/// The most points one sweep file may have (a grid's combinations or Monte Carlo samples); every
+/// grid combination is validated before the first point runs.
+pub const MAX_POINTS: usize = 1_000_000;
+
+/// The number of a grid's combinations as text, exact or, past `u128`, as a power of ten.
+fn pretty_product(keys: &[(String, Vec<Value>)]) -> String {
+    match keys.iter().try_fold(1u128, |n, (_, v)| n.checked_mul(v.len() as u128)) {
+        Some(n) => n.to_string(),
+        None => format!("about 1e{:.0}", keys.iter().map(|(_, v)| (v.len() as f64).log10()).sum::<f64>()),
+    }
+}
+
 /// A Monte Carlo design's keys.
 type MonteCarloKeys = (usize, Vec<(String, Distribution)>, Option<u64>);
 
@@ -203,9 +224,13 @@ fn monte_carlo_keys(doc: &Located<'_>, mc: toml::Table) -> Result<MonteCarloKeys
     for (k, v) in mc {
         match k.as_str() {
             "samples" => match v.as_integer() {
-                Some(n) if n >= 1 => samples = Some(n as usize),
+                Some(n) if n >= 1 && n as u64 <= MAX_POINTS as u64 => samples = Some(n as usize),
                 _ => {
-                    return Err(located(doc, &["monte_carlo", "samples"], &format!("found {}, expected an integer >= 1", describe(&v))));
+                    return Err(located(
+                        doc,
+                        &["monte_carlo", "samples"],
+                        &format!("found {}, expected an integer from 1 to {MAX_POINTS}", describe(&v)),
+                    ));
                 }
             },
             "seed" => match v.as_integer() {
@@ -327,7 +352,8 @@ impl Sweep {
     /// Number of points.
     pub fn len(&self) -> usize {
         match &self.design {
-            Design::Grid(k) => k.iter().map(|(_, v)| v.len()).product(),
+            // Saturating: a parsed sweep has at most MAX_POINTS; a hand-built one may not.
+            Design::Grid(k) => k.iter().try_fold(1usize, |n, (_, v)| n.checked_mul(v.len())).unwrap_or(usize::MAX),
             Design::MonteCarlo { samples, .. } => *samples,
         }
     }
@@ -446,8 +472,57 @@ pub fn metric_columns() -> Vec<&'static str> {
     c
 }
 
-/// Runs one point and returns its CSV row.
+impl Sweep {
+    /// What the sweep will cost with `jobs` points at once, for one shard of `shards`: the
+    /// costliest of the base scenario and of every single varied value applied to it
+    /// (a horizon or a sample time may be a varied key), times `jobs`, plus its rows in memory.
+    pub fn budget(&self, shards: usize, jobs: usize) -> composite::budget::Resources {
+        let mut worst = self.base.resources();
+        let mut consider = |k: &str, v: &Value| {
+            if let Ok(spec) = self.apply_unchecked(&[(k.to_string(), v.clone())]) {
+                let r = spec.resources();
+                if r.bytes > worst.bytes {
+                    worst = r;
+                }
+            }
+        };
+        match &self.design {
+            Design::Grid(keys) => keys.iter().for_each(|(k, vals)| vals.iter().for_each(|v| consider(k, v))),
+            Design::MonteCarlo { keys, .. } => {
+                for (k, d) in keys {
+                    match d {
+                        Distribution::Uniform(lo, hi) => [*lo, *hi].iter().for_each(|v| consider(k, &Value::Float(*v))),
+                        Distribution::Normal(m, sd) => [m - 3.0 * sd, m + 3.0 * sd].iter().for_each(|v| consider(k, &Value::Float(*v))),
+                        Distribution::Choice(c) => c.iter().for_each(|v| consider(k, v)),
+                    }
+                }
+            }
+        }
+        let rows = (self.len() / shards.max(1) + 1) as u64;
+        let row_bytes = 32 * (2 + self.keys().len() + metric_columns().len()) as u64;
+        worst.concurrent(jobs.min(self.len().max(1)), rows.saturating_mul(row_bytes))
+    }
+}
+
+/// The row of a point that produced no result, with `error` as its reason.
+pub fn failed_row(point: &Point, error: &str) -> Vec<String> {
+    let mut row = vec![point.index.to_string(), point.seed.to_string()];
+    row.extend(point.values.iter().map(cell));
+    row.extend(std::iter::repeat_n(String::new(), metric_columns().len() - 1));
+    row.push(error.to_string());
+    row
+}
+
+/// Runs one point and returns its CSV row; a point whose run panics (a bug of flexarm) gets
+/// its row with the panic as its error, so that one point never takes the sweep down.
 pub fn run_point(point: &Point) -> Vec<String> {
+    std::panic::catch_unwind(|| run_point_unguarded(point)).unwrap_or_else(|p| {
+        let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default();
+        failed_row(point, &format!("internal error (a bug of flexarm, please report it): {what}"))
+    })
+}
+
+fn run_point_unguarded(point: &Point) -> Vec<String> {
     let mut row = vec![point.index.to_string(), point.seed.to_string()];
     row.extend(point.values.iter().map(cell));
     let n_metrics = metric_columns().len() - 1;

@@ -54,7 +54,7 @@ fn dls_link1_modes_equal_a_one_link_arm_with_dls_tip_body() {
     let model = dls();
     let (mh2, jh2, rho, l2, mp, jp): (f64, f64, f64, f64, f64, f64) = (1.0, 0.1, 0.2, 0.5, 0.1, 5e-4);
     let (m, j) = (mh2 + rho * l2 + mp, jh2 + rho * l2.powi(3) / 3.0 + jp + mp * l2 * l2);
-    let (tm, tj) = model.tip_body(0);
+    let (tm, tj) = model.tip_body(0).expect("link 0");
     assert!((tm - m).abs() < 1e-15 && (tj - j).abs() < 1e-15, "tip body {tm}, {tj} vs {m}, {j}");
     let one = ArmModel::new(
         &ArmParams::new(ArmConfig {

@@ -20,6 +20,18 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     FlexarmError::new_err(e.to_string())
 }
 
+/// Runs `f` with its panics caught: a panic (a bug of flexarm) becomes a `FlexarmError` that
+/// says so and names the call, never a `PanicException` across the boundary.
+fn caught<T, E: std::fmt::Display>(call: &str, f: impl FnOnce() -> Result<T, E>) -> Result<T, String> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r.map_err(|e| e.to_string()),
+        Err(p) => {
+            let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default();
+            Err(format!("internal error (a bug of flexarm, please report it) in flexarm.{call}: {what}"))
+        }
+    }
+}
+
 /// A numpy matrix as a faer matrix (any strides).
 fn mat(a: &PyReadonlyArray2<'_, f64>) -> Mat<f64> {
     let v = a.as_array();
@@ -47,7 +59,7 @@ fn care<'py>(
     r: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let (a, b, q, r) = (mat(&a), mat(&b), mat(&q), mat(&r));
-    let s = py.detach(|| adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref())).map_err(err)?;
+    let s = py.detach(|| caught("care", || adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()))).map_err(err)?;
     let eig: Vec<Complex64> = s.closed_loop_eigenvalues.iter().map(|&(re, im)| Complex64::new(re, im)).collect();
     (
         to_np(py, &s.X)?,
@@ -89,7 +101,7 @@ fn _care_seconds_per_call(
 #[pyfunction]
 fn lyap<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
     let (a, q) = (mat(&a), mat(&q));
-    let s = py.detach(|| adp::lyap(a.as_ref(), q.as_ref())).map_err(err)?;
+    let s = py.detach(|| caught("lyap", || adp::lyap(a.as_ref(), q.as_ref()))).map_err(err)?;
     let d = PyDict::new(py);
     d.set_item("P", to_np(py, &s.P)?)?;
     d.set_item("normalised_residual", s.normalised_residual)?;
@@ -130,7 +142,9 @@ fn kleinman<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let (a, b, q, r, k0) = (mat(&a), mat(&b), mat(&q), mat(&r), mat(&k0));
     let options = adp::KleinmanOptions { tolerance, max_iterations };
-    let res = py.detach(|| adp::kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &options)).map_err(err)?;
+    let res = py
+        .detach(|| caught("kleinman", || adp::kleinman(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), k0.as_ref(), &options)))
+        .map_err(err)?;
     let d = PyDict::new(py);
     iterates(py, &d, &res)?;
     Ok(d)
@@ -166,8 +180,10 @@ fn radp<'py>(
     let options = adp::radp::RadpOptions { stop: adp::KleinmanOptions { tolerance, max_iterations }, rank_tolerance, ..Default::default() };
     let res = py
         .detach(|| {
-            let data = adp::radp::RadpData::from_samples(n, m, &t, &xs, &us, &boundaries)?;
-            adp::radp::radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options)
+            caught("radp", || {
+                let data = adp::radp::RadpData::from_samples(n, m, &t, &xs, &us, &boundaries)?;
+                adp::radp::radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &options)
+            })
         })
         .map_err(err)?;
     let d = PyDict::new(py);
@@ -255,8 +271,8 @@ fn check_toml(text: &str, file: &str, is_json: bool) -> PyResult<String> {
 #[pyo3(signature = (text, file="<scenario>", is_json=false))]
 fn modes<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
     let m = match any_from(text, file, is_json)? {
-        AnyScenario::One(spec) => py.detach(|| spec_modes(&spec, spec.truth.n_modes.is_some())),
-        AnyScenario::Chain(spec) => py.detach(|| spec.modes()),
+        AnyScenario::One(spec) => py.detach(|| caught("modes", || spec_modes(&spec, spec.truth.n_modes.is_some()))),
+        AnyScenario::Chain(spec) => py.detach(|| caught("modes", || spec.modes())),
     }
     .map_err(err)?;
     json_to_py(py, &serde_json::to_value(&m).map_err(err)?)
@@ -268,11 +284,11 @@ fn modes<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResul
 fn learn<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<Bound<'py, PyAny>> {
     match any_from(text, file, is_json)? {
         AnyScenario::One(spec) => {
-            let l = py.detach(|| learn_scenario(&spec)).map_err(err)?;
+            let l = py.detach(|| caught("learn", || learn_scenario(&spec))).map_err(err)?;
             json_to_py(py, &flexarm::report::learn_json(&spec, &l))
         }
         AnyScenario::Chain(spec) => {
-            let l = py.detach(|| spec.learn()).map_err(err)?;
+            let l = py.detach(|| caught("learn", || spec.learn())).map_err(err)?;
             json_to_py(py, &serde_json::to_value(&l).map_err(err)?)
         }
     }
@@ -285,7 +301,7 @@ fn run<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<
     let spec = match any_from(text, file, is_json)? {
         AnyScenario::One(spec) => spec,
         AnyScenario::Chain(spec) => {
-            let r = py.detach(|| spec.run()).map_err(err)?;
+            let r = py.detach(|| caught("run", || spec.run())).map_err(err)?;
             let out = json_to_py(py, &flexarm::report::chain_summary(&spec, &r))?;
             let traj = PyDict::new(py);
             let gain = flexarm::report::chain_gain_in_force(&spec, &r);
@@ -296,7 +312,7 @@ fn run<'py>(py: Python<'py>, text: &str, file: &str, is_json: bool) -> PyResult<
             return Ok(out);
         }
     };
-    let r = py.detach(|| run_scenario(&spec)).map_err(err)?;
+    let r = py.detach(|| caught("run", || run_scenario(&spec))).map_err(err)?;
     let out = json_to_py(py, &flexarm::report::run_summary(&spec, &r))?;
     let traj = PyDict::new(py);
     for (name, col) in flexarm::report::trajectory_columns(&r) {
@@ -337,11 +353,13 @@ fn sweep<'py>(
     if jobs == Some(0) {
         return Err(err("jobs: found 0, expected an integer >= 1"));
     }
-    let rows = py.detach(|| -> Result<Vec<Vec<String>>, String> {
-        use rayon::prelude::*;
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.unwrap_or(0)).build().map_err(|e| e.to_string())?;
-        let idx: Vec<usize> = (0..sw.len()).filter(|k| k % n == i - 1).collect();
-        Ok(pool.install(|| idx.par_iter().map(|&k| flexarm::sweep::run_point(&sw.point(k))).collect()))
+    let rows = py.detach(|| {
+        caught("sweep", || -> Result<Vec<Vec<String>>, String> {
+            use rayon::prelude::*;
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.unwrap_or(0)).build().map_err(|e| e.to_string())?;
+            let idx: Vec<usize> = (0..sw.len()).filter(|k| k % n == i - 1).collect();
+            Ok(pool.install(|| idx.par_iter().map(|&k| flexarm::sweep::run_point(&sw.point(k))).collect()))
+        })
     });
     let rows = rows.map_err(err)?;
     let mut header = vec!["index".to_string(), "seed".into()];

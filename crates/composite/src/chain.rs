@@ -219,8 +219,8 @@ impl ChainController {
             e: vec![0.0; n],
             last: ChainSplit { slow: vec![0.0; n], fast: vec![0.0; n], s: vec![0.0; n], tip_fast: vec![0.0; n] },
             tips: (0..n)
-                .map(|i| (model.link_offset(i) - n, model.link_model(i).map_or(vec![], |m| m.integrals().phi_tip.clone())))
-                .collect(),
+                .map(|i| Ok((model.link_offset(i)? - n, model.link_model(i).map_or(vec![], |m| m.integrals().phi_tip.clone()))))
+                .collect::<Result<_, flex_model::ModelError>>()?,
             log: None,
             failure: None,
         })
@@ -573,9 +573,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     let mut model = ChainModel::new(config)?;
     let n = model.n_links();
     let nc = model.n_coords();
-    if control.setpoints.is_empty() {
-        return Err(CompositeError::InvalidParameter { name: "setpoint", value: 0.0, expected: "at least one setpoint" });
-    }
+    check_schedules(control, n)?;
     let first = &control.setpoints[0].1;
     let mut ctrl = ChainController::new(&model, &control.gain, control.fast, first, None)?;
     ctrl.start_log();
@@ -687,6 +685,44 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     Ok((metrics, traj))
 }
 
+/// The schedules of a [`chain_run`]: at least one setpoint, each with one angle per joint, finite,
+/// at increasing times in [0, horizon); payload changes at increasing times inside (0, horizon)
+/// (the arm at t = 0 is the configuration itself: a change at t ≤ 0 would be dropped, one at or
+/// after the horizon would simulate past it).
+fn check_schedules(control: &ChainControl, n: usize) -> Result<(), CompositeError> {
+    let bad = |name: &'static str, value: f64, expected: &'static str| Err(CompositeError::InvalidParameter { name, value, expected });
+    if !(control.horizon_s.is_finite() && control.horizon_s > 0.0) {
+        return bad("horizon_s", control.horizon_s, "a finite horizon > 0");
+    }
+    if control.setpoints.is_empty() {
+        return bad("setpoint", 0.0, "at least one setpoint");
+    }
+    let mut last = f64::NEG_INFINITY;
+    for (t, sp) in &control.setpoints {
+        if sp.len() != n {
+            return bad("setpoint (length)", sp.len() as f64, "one angle per joint");
+        }
+        if let Some(v) = sp.iter().find(|v| !v.is_finite()) {
+            return bad("setpoint", *v, "finite angles");
+        }
+        if !(*t >= 0.0 && *t > last && *t < control.horizon_s) {
+            return bad("setpoint time_s", *t, "increasing times in [0, horizon_s)");
+        }
+        last = *t;
+    }
+    let mut last = 0.0;
+    for p in &control.payloads {
+        if !(p.0 > last && p.0 < control.horizon_s) {
+            return bad("payload time_s", p.0, "increasing times in (0, horizon_s): the arm at t = 0 is the configuration's");
+        }
+        if !(p.1.is_finite() && p.1 >= 0.0 && p.2.is_finite() && p.2 >= 0.0) {
+            return bad("payload", if p.1.is_finite() && p.1 >= 0.0 { p.2 } else { p.1 }, "a finite payload and inertia >= 0");
+        }
+        last = p.0;
+    }
+    Ok(())
+}
+
 /// Projects every link's deflection and deflection rate onto the modes of `to`.
 fn project_chain_state(from: &ChainModel, to: &ChainModel, x: &[f64]) -> Result<Vec<f64>, CompositeError> {
     let (n, nc) = (from.n_links(), from.n_coords());
@@ -696,7 +732,7 @@ fn project_chain_state(from: &ChainModel, to: &ChainModel, x: &[f64]) -> Result<
     for i in 0..n {
         if let (Some(a), Some(b)) = (from.link_model(i), to.link_model(i)) {
             // The link's modes within q: link_offset counts from the state's start (θ first).
-            let (o, nm) = (from.link_offset(i) - n, from.link_modes(i));
+            let (o, nm) = (from.link_offset(i)? - n, from.link_modes(i)?);
             ys.q[o..o + nm].copy_from_slice(&b.project_deflection(a, &xs.q[o..o + nm])?);
             ys.q_dot[o..o + nm].copy_from_slice(&b.project_deflection(a, &xs.q_dot[o..o + nm])?);
         }

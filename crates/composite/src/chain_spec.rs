@@ -254,6 +254,9 @@ pub struct ChainRun {
     pub iterates: Vec<Vec<Vec<f64>>>,
     /// Per-joint and per-link measures.
     pub metrics: ChainMetrics,
+    /// What the run did not reach within its horizon, per joint and link
+    /// ([`crate::goal_warnings`]; times from the last setpoint change).
+    pub warnings: Vec<String>,
     /// The recorded run.
     #[serde(skip)]
     pub trajectory: ChainTrajectory,
@@ -537,6 +540,7 @@ impl ChainSpec {
                 condition: l.condition,
             }),
             iterates: learned.map(|l| l.iterates).unwrap_or_default(),
+            warnings: chain_warnings(&metrics, &trajectory, self.setpoints().last().map_or(0.0, |s| s.0)),
             metrics,
             trajectory,
         })
@@ -550,8 +554,8 @@ impl ChainSpec {
         let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
         let links = (0..self.n())
             .map(|i| {
-                let (m, j) = model.tip_body(i);
-                match model.link_model(i) {
+                let (m, j) = model.tip_body(i)?;
+                Ok::<_, CompositeError>(match model.link_model(i) {
                     Some(lm) => {
                         let ints = lm.integrals();
                         crate::spec::LinkModes {
@@ -575,13 +579,24 @@ impl ChainSpec {
                         tip_body_kg: Some(m),
                         tip_body_inertia_kg_m2: Some(j),
                     },
-                }
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(crate::spec::ModesReport {
             links,
             free_frequencies_hz: model.free_frequencies_hz(&vec![0.0; self.n()])?,
             truth_free_frequencies_hz: None,
         })
     }
+}
+
+/// The goal warnings of every joint and link of an n-link run (its decay times count from the
+/// last setpoint change `t_last_change`).
+fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> Vec<String> {
+    let end = t.times.last().copied().unwrap_or(0.0);
+    // The n-link decay time counts from the last setpoint change.
+    let decayed = |i: usize| m.vibration_decay_time_s.get(i).is_some_and(|d| t_last_change + d < end);
+    (0..m.settling_time_s.len())
+        .flat_map(|i| crate::goal_warnings(&format!("joint {}", i + 1), m.settling_time_s[i], m.overshoot_percent[i], decayed(i), end))
+        .collect()
 }

@@ -102,6 +102,7 @@ impl<C: Controller> Controller for Actuated<'_, C> {
         }
         self.last = v;
         u[0] = v;
+        self.inner.applied(u);
     }
 }
 

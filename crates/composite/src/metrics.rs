@@ -84,7 +84,11 @@ pub(crate) struct Recorded<'a> {
 }
 
 /// Computes the metrics from recorded series.
-pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
+///
+/// # Errors
+/// The chattering measures' error (fewer than two torque samples, or a non-finite one: a run that
+/// produced such a torque has failed, and its metrics would be NaN without a word).
+pub(crate) fn compute(r: &Recorded<'_>) -> Result<Metrics, crate::CompositeError> {
     let Recorded { times, theta, tip, vibration, torque_full_rate, dt, first_mode_hz, setpoint } = *r;
     // From rest at θ = 0: the step is θ_d.
     let err: Vec<f64> = theta.iter().map(|t| t - setpoint).collect();
@@ -92,8 +96,8 @@ pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
     let peak_vib = vibration.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // No vibration at all has decayed from the start.
     let decay = if peak_vib > 0.0 { vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]) } else { 0.0 };
-    let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz).ok();
-    Metrics {
+    let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz)?;
+    Ok(Metrics {
         settling_time_s,
         overshoot_percent,
         steady_state_error_rad: err.last().copied().unwrap_or(f64::NAN).abs(),
@@ -101,10 +105,10 @@ pub(crate) fn compute(r: &Recorded<'_>) -> Metrics {
         peak_tip_deflection_m: tip.iter().fold(0.0f64, |m, v| m.max(v.abs())),
         peak_vibration_m: peak_vib,
         vibration_decay_time_s: decay,
-        peak_torque_n_m: ch.map_or(f64::NAN, |c| c.peak),
-        torque_total_variation: ch.map_or(f64::NAN, |c| c.total_variation),
-        torque_high_frequency_share: ch.map_or(f64::NAN, |c| c.high_frequency_share),
-    }
+        peak_torque_n_m: ch.peak,
+        torque_total_variation: ch.total_variation,
+        torque_high_frequency_share: ch.high_frequency_share,
+    })
 }
 
 /// The settling band: this share of the step's size …
@@ -129,4 +133,24 @@ pub(crate) fn step_response(times: &[f64], theta: &[f64], t0: f64, target: f64, 
     };
     let over = theta.iter().map(|t| (t - target) * step.signum()).fold(0.0f64, f64::max);
     (settling, if size > 0.0 { 100.0 * over / size } else { 0.0 })
+}
+
+/// What a run did not reach within its horizon, as warnings a user reads: θ not settled into
+/// its band ([`step_response`]'s NaN), or the vibration not decayed (still at or above 1 % of its
+/// peak at the last recorded sample). `label` names the joint or link ("" for one link);
+/// `end_s` is the time of the last recorded sample.
+pub fn goal_warnings(label: &str, settling_time_s: f64, overshoot_percent: f64, vibration_decayed: bool, end_s: f64) -> Vec<String> {
+    let mut w = vec![];
+    let of = if label.is_empty() { String::new() } else { format!(" of {label}") };
+    if settling_time_s.is_nan() {
+        w.push(format!(
+            "the angle{of} does not settle within the horizon (still outside its {:.0} % band, at least {} rad, at t = {end_s} s; overshoot {overshoot_percent:.1} %)",
+            100.0 * SETTLING_BAND,
+            SETTLING_BAND_FLOOR_RAD
+        ));
+    }
+    if !vibration_decayed {
+        w.push(format!("the vibration{of} does not decay within the horizon (still at or above 1 % of its peak at t = {end_s} s)"));
+    }
+    w
 }

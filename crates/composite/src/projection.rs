@@ -116,6 +116,13 @@ impl<C: Controller> Controller for Projected<'_, C> {
             }
         }
     }
+    fn applied(&mut self, u: &[f64]) {
+        // The observer predicts with the torque the plant received.
+        if let Some(o) = &mut self.observer {
+            o.set_input(u[0]);
+        }
+        self.inner.applied(u);
+    }
 }
 
 #[cfg(test)]

@@ -489,6 +489,9 @@ impl<'a, C: Controller> Noisy<'a, C> {
 }
 
 impl<C: Controller> Controller for Noisy<'_, C> {
+    fn applied(&mut self, u: &[f64]) {
+        self.inner.applied(u);
+    }
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
         if !self.sensor.is_active() && !self.record {
             return self.inner.control(t, x, u);
@@ -619,7 +622,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         dt: scenario.sample_time_s,
         first_mode_hz: first_hz,
         setpoint: scenario.setpoint_rad,
-    });
+    })?;
     Ok(RunResult {
         q: (0..n).map(|i| traj.state_series(1 + i)).collect(),
         torque: traj.input_series(0),

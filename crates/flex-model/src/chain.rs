@@ -330,13 +330,27 @@ impl ChainModel {
     pub fn n_modes_total(&self) -> usize {
         self.n_coords - self.links.len()
     }
+    /// Link `i`, or the error that names the index out of range.
+    fn link(&self, i: usize) -> Result<&Link, ModelError> {
+        self.links.get(i).ok_or(ModelError::InvalidParameter {
+            name: "link index",
+            value: i as f64,
+            expected: "a 0-based link index below the number of links",
+        })
+    }
     /// N_i of link `i` (0-based).
-    pub fn link_modes(&self, i: usize) -> usize {
-        self.links[i].n_modes
+    ///
+    /// # Errors
+    /// `InvalidParameter { name: "link index" }` for an index past the last link.
+    pub fn link_modes(&self, i: usize) -> Result<usize, ModelError> {
+        Ok(self.link(i)?.n_modes)
     }
     /// Index of link `i`'s first modal coordinate in the generalised coordinates [θ_1..θ_n, δ] (so ≥ n).
-    pub fn link_offset(&self, i: usize) -> usize {
-        self.links[i].offset
+    ///
+    /// # Errors
+    /// `InvalidParameter { name: "link index" }` for an index past the last link.
+    pub fn link_offset(&self, i: usize) -> Result<usize, ModelError> {
+        Ok(self.link(i)?.offset)
     }
     /// The clamped-mass one-link model of link `i` (its modes and modal integrals with its tip
     /// body as the payload), `None` for a rigid link.
@@ -344,8 +358,11 @@ impl ChainModel {
         self.links.get(i).and_then(|l| l.model.as_ref())
     }
     /// The tip body (mass \[kg\], inertia about the link tip \[kg m²\]) of link `i`'s modes.
-    pub fn tip_body(&self, i: usize) -> (f64, f64) {
-        self.links[i].tip_body
+    ///
+    /// # Errors
+    /// `InvalidParameter { name: "link index" }` for an index past the last link.
+    pub fn tip_body(&self, i: usize) -> Result<(f64, f64), ModelError> {
+        Ok(self.link(i)?.tip_body)
     }
     /// All clamped-mass frequencies ω_ij \[rad/s\] in the order of q's modal coordinates.
     pub fn clamped_omegas_rad_s(&self) -> Vec<f64> {
@@ -473,7 +490,7 @@ impl ChainModel {
         let a = (&a + a.transpose()) * 0.5;
         let mut w2: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
         w2.sort_by(f64::total_cmp);
-        Ok(w2.into_iter().map(|v| v.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect())
+        crate::modes::frequencies_hz_of_squared(&w2)
     }
 
     /// First-order dynamics ẋ = f(x, τ) without allocation: M(q) and h(q, q̇) in closed form,
@@ -481,9 +498,12 @@ impl ChainModel {
     ///
     /// # Panics
     /// If `x`, `dx` are not of length 2(n + ΣN) or `torque` not of length n (an internal invariant of
-    /// the simulator, which checks the sizes at its entry), or if M(q) is not positive definite
-    /// (it is for every q of a model [`ChainModel::new`] accepted, up to deflections far beyond
-    /// the model's validity).
+    /// the simulator, which checks the sizes at its entry).
+    ///
+    /// Where M(q) is not positive definite (it is for every q of a model [`ChainModel::new`]
+    /// accepted, up to deflections far beyond the model's validity, or a non-finite state or
+    /// torque), `dx` is filled with NaN, which the simulator reports as
+    /// [`ModelError::Diverged`](crate::ModelError::Diverged) at that sample.
     #[track_caller]
     pub fn dynamics(&self, x: &[f64], torque: &[f64], dx: &mut [f64]) {
         let nc = self.n_coords;
@@ -507,7 +527,10 @@ impl ChainModel {
                 f[k] -= l.omega2[j] * q[k] + l.damping[j] * qd[k];
             }
         }
-        cholesky_solve(m, f, nc);
+        if !cholesky_solve(m, f, nc) {
+            dx.fill(f64::NAN);
+            return;
+        }
         dx[..nc].copy_from_slice(qd);
         dx[nc..].copy_from_slice(f);
     }
@@ -682,15 +705,17 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Solves M y = f in place (M symmetric positive definite, row-major n², overwritten by its factor).
-#[track_caller]
-fn cholesky_solve(m: &mut [f64], f: &mut [f64], n: usize) {
+/// Solves M y = f in place (M symmetric positive definite, row-major n², overwritten by its factor);
+/// false, with `f` unusable, where a pivot is not positive (or not a number).
+fn cholesky_solve(m: &mut [f64], f: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut d = m[j * n + j];
         for k in 0..j {
             d -= m[j * n + k] * m[j * n + k];
         }
-        assert!(d > 0.0, "M(q) not positive definite at pivot {j}: {d}");
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
         let d = d.sqrt();
         m[j * n + j] = d;
         for i in j + 1..n {
@@ -715,6 +740,7 @@ fn cholesky_solve(m: &mut [f64], f: &mut [f64], n: usize) {
         }
         f[i] = v / m[i * n + i];
     }
+    true
 }
 
 impl Plant for ChainModel {

@@ -212,7 +212,10 @@ impl FeArm {
         let sym = (&sym + sym.transpose()) * 0.5;
         let mut w2: Vec<f64> = sym.symmetric_eigenvalues().iter().copied().collect();
         w2.sort_by(f64::total_cmp);
-        Ok(w2.into_iter().take(count).map(|v| v.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect())
+        // The round-off of a free mode scales with the largest ω², so all of them are read.
+        let mut f = crate::modes::frequencies_hz_of_squared(&w2)?;
+        f.truncate(count);
+        Ok(f)
     }
 
     /// Tip deflection w(L) (the last node's deflection) \[m\].

@@ -163,3 +163,45 @@ impl Mode {
         }
     }
 }
+
+/// Natural frequencies \[Hz\] from the eigenvalues ω² of a symmetric (mass-normalised) stiffness,
+/// in the order given.
+///
+/// A free (rigid-body) mode has ω² = 0, which round-off turns into a tiny value of either sign:
+/// |ω²| at or below 1e-9 of the largest |ω²| reads as 0. A squared frequency more negative than
+/// that is not round-off (an indefinite stiffness or mass) and is an error, never clamped.
+///
+/// # Errors
+/// `InvalidParameter { name: "omega_squared" }` with the offending value.
+pub fn frequencies_hz_of_squared(omega_squared: &[f64]) -> Result<Vec<f64>, ModelError> {
+    let scale = omega_squared.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    omega_squared
+        .iter()
+        .map(|&v| {
+            if !v.is_finite() || v < -1e-9 * scale {
+                Err(ModelError::InvalidParameter {
+                    name: "omega_squared",
+                    value: v,
+                    expected: "a finite squared frequency >= 0 (a positive semidefinite stiffness over a positive definite mass)",
+                })
+            } else {
+                Ok(v.max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod squared_frequency_tests {
+    use super::*;
+
+    #[test]
+    fn round_off_of_a_rigid_mode_is_zero_and_a_negative_stiffness_is_an_error() {
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let f = frequencies_hz_of_squared(&[-1e-12, two_pi * two_pi]).expect("round-off");
+        assert_eq!(f[0], 0.0);
+        assert!((f[1] - 1.0).abs() < 1e-15);
+        assert!(frequencies_hz_of_squared(&[-1e-3, 1.0]).is_err());
+        assert!(frequencies_hz_of_squared(&[f64::NAN, 1.0]).is_err());
+    }
+}

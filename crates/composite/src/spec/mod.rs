@@ -435,6 +435,10 @@ pub struct RelearningSpec {
     pub max_relative_change: f64,
     /// Relative rank tolerance of the window's rank test.
     pub rank_tolerance: f64,
+    /// Largest accepted relative least-squares residual of a window's converged RADP iteration
+    /// (its data's misfit to ẋ = Ax + Bu); a window above it is not trusted (`data_mismatch`).
+    /// `inf` switches the check off.
+    pub max_relative_residual: f64,
     /// The persistent exploration (used only while re-learning is enabled).
     pub exploration: ExplorationSpec,
     /// Change detection and the exploration boost after a detected change.
@@ -456,6 +460,7 @@ impl Default for RelearningSpec {
             guard_after_setpoint_s: d.guard_after_setpoint_s,
             max_relative_change: d.max_relative_change,
             rank_tolerance: d.radp.rank_tolerance,
+            max_relative_residual: d.radp.max_relative_residual,
             exploration: ExplorationSpec::RELEARNING,
             detection: d.detection,
             filter: d.filter.map_or(FilterSpec { enabled: false, ..FilterSpec::default() }, |f| FilterSpec {

@@ -91,7 +91,7 @@ impl ScenarioSpec {
             window_rows: rows(r.window_s),
             resolve_every_rows: rows(r.resolve_every_s),
             weights: self.controller.weights(),
-            radp: RadpOptions { rank_tolerance: r.rank_tolerance, ..d.radp },
+            radp: RadpOptions { rank_tolerance: r.rank_tolerance, max_relative_residual: r.max_relative_residual, ..d.radp },
             guard_after_setpoint_s: r.guard_after_setpoint_s,
             max_relative_change: r.max_relative_change,
             detection: r.detection,
@@ -129,8 +129,21 @@ impl ScenarioSpec {
 
     /// The controller of the control run, given the learned gain (for the kinds that learn) and
     /// the LQR gain.
-    pub fn controller_kind(&self, k_learned: Option<[f64; 2]>, k_lqr: [f64; 2]) -> ControllerKind {
-        let learned = k_learned.unwrap_or(k_lqr);
+    ///
+    /// # Errors
+    /// `InvalidParameter { name: "k_learned" }` when the kind learns and no learned gain is given
+    /// (it never stands in for the LQR gain).
+    pub fn controller_kind(&self, k_learned: Option<[f64; 2]>, k_lqr: [f64; 2]) -> Result<ControllerKind, CompositeError> {
+        let learned = match (self.controller.kind.learns(), k_learned) {
+            (true, None) => {
+                return Err(CompositeError::InvalidParameter {
+                    name: "k_learned",
+                    value: f64::NAN,
+                    expected: "the learned slow gain for a controller kind that learns (composite, slow-only, literal)",
+                });
+            }
+            (_, k) => k.unwrap_or([f64::NAN; 2]),
+        };
         let fast = self.fast_law();
         let (slow, fast) = match self.controller.kind {
             ControllerKindSpec::Composite => (SlowLaw::Gain(learned), fast),
@@ -140,7 +153,7 @@ impl ScenarioSpec {
             ControllerKindSpec::SlowOnly => (SlowLaw::Gain(learned), FastLaw::None),
             ControllerKindSpec::Literal => (SlowLaw::Gain(learned), FastLaw::PaperLiteral(self.paper_switching())),
         };
-        ControllerKind::Composite { slow, fast }
+        Ok(ControllerKind::Composite { slow, fast })
     }
 
     /// Whether the control run needs the schedule engine (payload changes, several setpoints,

@@ -79,6 +79,9 @@ pub struct ScenarioRun {
     pub detection_statistic: Vec<crate::varying::DetectionSample>,
     /// The recorded series.
     pub trajectory: ScenarioTrajectory,
+    /// What the run did not reach within its horizon ([`crate::goal_warnings`]); empty when it
+    /// settled and its vibration decayed.
+    pub warnings: Vec<String>,
 }
 
 /// Runs a scenario: the learning phase if the controller learns, then the control run (the
@@ -89,7 +92,7 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
     let k_lqr = lqr_gain(&scenario.arm, spec.controller.weights())?;
     let learned = if spec.controller.kind.learns() { Some(learn(&scenario, &spec.learning_options())?) } else { None };
     let k_learned = learned.as_ref().map(|l| l.k_learned);
-    let kind = spec.controller_kind(k_learned, k_lqr);
+    let kind = spec.controller_kind(k_learned, k_lqr)?;
     let ControllerKind::Composite { slow, fast } = kind;
     let gain_of = |s: SlowLaw| match s {
         SlowLaw::Gain(k) => Some(k),
@@ -150,6 +153,11 @@ pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> 
         relearn_events,
         detections,
         detection_statistic,
+        warnings: {
+            // One-link decay time: the last sample at or above 1 % of the peak (absolute time).
+            let end = trajectory.times.last().copied().unwrap_or(0.0);
+            crate::goal_warnings("", metrics.settling_time_s, metrics.overshoot_percent, metrics.vibration_decay_time_s < end, end)
+        },
         trajectory,
     })
 }
@@ -243,5 +251,5 @@ pub fn free_frequencies_hz(model: &ArmModel) -> Result<Vec<f64>, CompositeError>
     let a = (&a + a.transpose()) * 0.5;
     let mut w2: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
     w2.sort_by(f64::total_cmp);
-    Ok(w2.into_iter().map(|v| v.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect())
+    Ok(flex_model::modes::frequencies_hz_of_squared(&w2)?)
 }

@@ -51,6 +51,19 @@ pub(crate) fn fmt_value(v: f64) -> String {
     }
 }
 
+/// A library check's error as a scenario error under `table`: a parameter error names its key,
+/// any other error (every variant, none let through) is reported at the table with its message.
+pub(crate) fn located_error(table: &str, e: CompositeError) -> SpecError {
+    match e {
+        CompositeError::InvalidParameter { name, value, expected }
+        | CompositeError::Model(ModelError::InvalidParameter { name, value, expected }) => {
+            SpecError::new(format!("{table}.{name}"), fmt_value(value), expected)
+        }
+        CompositeError::Spec(e) => e,
+        other => SpecError::new(table, other.to_string(), "values the library accepts"),
+    }
+}
+
 pub(crate) fn positive(path: &str, v: f64) -> Result<(), SpecError> {
     check(path, v, v.is_finite() && v > 0.0, "a finite value > 0")
 }
@@ -59,12 +72,26 @@ pub(crate) fn non_negative(path: &str, v: f64) -> Result<(), SpecError> {
     check(path, v, v.is_finite() && v >= 0.0, "a finite value >= 0")
 }
 
+/// The shortest controller period a scenario may have \[s\] (DESIGN.md §16).
+pub const MIN_SAMPLE_TIME_S: f64 = 1e-4;
+/// The longest controller period a scenario may have \[s\] (DESIGN.md §16).
+pub const MAX_SAMPLE_TIME_S: f64 = 2e-2;
+
 impl SimulationSpec {
     /// Checks the sampling and integration keys (`simulation.*`).
     pub(crate) fn validate(&self) -> Result<(), SpecError> {
         let sim = self;
         positive("simulation.horizon_s", sim.horizon_s)?;
         positive("simulation.sample_time_s", sim.sample_time_s)?;
+        // The controller's period (DESIGN.md §16): a drive's loop runs at 50 Hz to 10 kHz; below
+        // 1e-4 s a run of a few seconds is tens of millions of samples, above 2e-2 s the ZOH
+        // design is no longer near the continuous one.
+        check(
+            "simulation.sample_time_s",
+            sim.sample_time_s,
+            (MIN_SAMPLE_TIME_S..=MAX_SAMPLE_TIME_S).contains(&sim.sample_time_s),
+            &format!("a controller period from {MIN_SAMPLE_TIME_S:e} to {MAX_SAMPLE_TIME_S:e} s"),
+        )?;
         check("simulation.sample_time_s", sim.sample_time_s, sim.sample_time_s <= sim.horizon_s, "a sample time <= horizon_s")?;
         let samples = sim.horizon_s / sim.sample_time_s;
         check("simulation.horizon_s", sim.horizon_s, samples <= 1e9, "at most 1e9 sample times (horizon_s / sample_time_s)")?;
@@ -124,6 +151,7 @@ fn validate_setpoints(setpoint: &[SetpointEntry], sim: &SimulationSpec) -> Resul
         check(&p, s.time_s, s.time_s.is_finite() && s.time_s >= 0.0, "a finite time >= 0")?;
         check(&p, s.time_s, s.time_s > last, &format!("a time after the previous entry's ({})", fmt_value(last)))?;
         check(&p, s.time_s, s.time_s < sim.horizon_s, &format!("a time inside the horizon (< simulation.horizon_s = {})", sim.horizon_s))?;
+        check(&p, s.time_s, sim.on_grid(s.time_s), "a whole number of sample times (simulation.sample_time_s)")?;
         check(&format!("setpoint[{i}].theta_rad"), s.theta_rad, s.theta_rad.is_finite(), "a finite angle")?;
         last = s.time_s;
     }
@@ -176,6 +204,12 @@ impl LearningSpec {
                 "at least one sample time (simulation.sample_time_s)",
             )?;
             check(
+                "learning.interval_s",
+                l.interval_s,
+                sim.on_grid(l.interval_s),
+                "a whole number of sample times (simulation.sample_time_s)",
+            )?;
+            check(
                 "learning.duration_s",
                 l.duration_s,
                 !(l.duration_s / sim.sample_time_s > 1e9),
@@ -219,6 +253,12 @@ impl RelearningSpec {
                 r.interval_s >= sim.sample_time_s,
                 "at least one sample time (simulation.sample_time_s)",
             )?;
+            check(
+                "relearning.interval_s",
+                r.interval_s,
+                sim.on_grid(r.interval_s),
+                "a whole number of sample times (simulation.sample_time_s)",
+            )?;
         }
         positive("relearning.window_s", r.window_s)?;
         check("relearning.window_s", r.window_s, r.window_s >= 5.0 * r.interval_s, "at least 5 intervals (relearning.interval_s)")?;
@@ -237,11 +277,10 @@ impl RelearningSpec {
             r.rank_tolerance > 0.0 && r.rank_tolerance < 1.0,
             "a relative tolerance in (0, 1)",
         )?;
+        check("relearning.max_relative_residual", r.max_relative_residual, r.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
         r.exploration.validate("relearning.exploration")?;
         r.filter.validate("relearning")?;
-        if let Err(CompositeError::InvalidParameter { name, value, expected }) = r.detection.validate() {
-            return Err(SpecError::new(format!("relearning.{name}"), fmt_value(value), expected));
-        }
+        r.detection.validate().map_err(|e| located_error("relearning", e))?;
         if r.enabled && kind == ControllerKindSpec::Fuzzy {
             return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
         }
@@ -308,9 +347,7 @@ impl ScenarioSpec {
     /// Checks every value (ranges, schedules) and returns the first that is out of range, table
     /// by table in the file's order.
     pub fn validate(&self) -> Result<(), SpecError> {
-        if let Err(ModelError::InvalidParameter { name, value, expected }) = ArmParams::new(self.arm.clone()) {
-            return Err(SpecError::new(format!("arm.{name}"), fmt_value(value), expected));
-        }
+        ArmParams::new(self.arm.clone()).map_err(|e| located_error("arm", CompositeError::Model(e)))?;
         let sim = &self.simulation;
         sim.validate()?;
         validate_setpoints(&self.setpoint, sim)?;
@@ -320,9 +357,7 @@ impl ScenarioSpec {
         self.relearning.validate(self.controller.kind, sim)?;
         self.sensors.validate(self.has_schedule())?;
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
-            if let Err(CompositeError::InvalidParameter { name, value, expected }) = r {
-                return Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected));
-            }
+            r.map_err(|e| located_error(table, e))?;
         }
         self.truth.validate(self.has_schedule())
     }

@@ -398,7 +398,7 @@ impl RelearningController {
             time_s: t,
             k_before: self.k,
             k_learned: None,
-            decision: Decision::SolverError(String::new()),
+            decision: Decision::SolverError { message: String::new() },
             rank: 0,
             k_lqr_current: [f64::NAN; 2],
             error_before: f64::NAN,
@@ -415,10 +415,14 @@ impl RelearningController {
                         event.rank = rank;
                         Decision::InsufficientExcitation { rank, required }
                     }
-                    other => Decision::SolverError(other.to_string()),
+                    adp::AdpError::DataMismatch { relative_residual, bound } => Decision::DataMismatch { relative_residual, bound },
+                    other => Decision::SolverError { message: other.to_string() },
                 };
             }
             Ok(res) => {
+                if std::env::var_os("FLEXARM_DEBUG_RESID").is_some() {
+                    eprintln!("RESID {t} {:?}", res.relative_residuals.last());
+                }
                 let kn = [res.K()[(0, 0)], res.K()[(0, 1)]];
                 event.k_learned = Some(kn);
                 event.rank = res.rank;
@@ -441,7 +445,7 @@ impl RelearningController {
                         _ => Phase::Searching { candidate: Some(kn) },
                     };
                 } else if let Err(e) = self.inner.set_slow(SlowLaw::Gain(kn)) {
-                    event.decision = Decision::RefusedByController(e.to_string());
+                    event.decision = Decision::RefusedByController { message: e.to_string() };
                 } else {
                     event.decision = Decision::Accepted { relative_change: change };
                     self.k = kn;
@@ -461,6 +465,13 @@ impl RelearningController {
 }
 
 impl Controller for RelearningController {
+    /// The data of the sample just begun hold the applied torque, not the commanded one.
+    fn applied(&mut self, u: &[f64]) {
+        if let Some(&v) = u.first() {
+            self.prev_input = v;
+        }
+    }
+
     /// A state of the wrong length, a non-finite state or time, or a `u` that is not of length
     /// 1 writes NaN into `u` and keeps the error for [`RelearningController::take_failure`]
     /// (the [`Controller`] interface cannot return it); nothing is learned from that sample.

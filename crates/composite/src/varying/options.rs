@@ -4,6 +4,12 @@ use crate::CompositeError;
 use crate::scenario::SlowWeights;
 use adp::KleinmanOptions;
 use adp::radp::{DataFilter, RadpOptions, SumOfSines};
+
+/// The default bound on a re-learning window's relative least-squares residual (see
+/// [`RelearnOptions::radp`]): about 5 times the largest a window of the shipped schedules
+/// reaches (measured over every re-solve: grasp/release 1.2e-4, with θ noise 2.7e-3, multi-step
+/// 6.6e-5, the payload ramp 1.06e-2).
+pub const RELEARNING_MAX_RESIDUAL: f64 = 5e-2;
 use serde::{Deserialize, Serialize};
 
 /// Online re-learning options.
@@ -219,12 +225,13 @@ impl Default for RelearnOptions {
             window_rows: 200,
             resolve_every_rows: 20,
             weights: SlowWeights::PAPER,
-            // No residual bound: a window's fit is judged by the re-learning's own acceptance rules
-            // (confirmation, outliers), and transients after a change raise its residual.
+            // A residual bound well above the windows' own misfit (transients after a change
+            // raise it; the re-learning's acceptance rules, confirmation and outliers, judge the
+            // rest): a window that does not fit a linear model at all is never solved on.
             radp: RadpOptions {
                 stop: KleinmanOptions { tolerance: 1e-8, max_iterations: 30 },
                 rank_tolerance: 1e-3,
-                max_relative_residual: f64::INFINITY,
+                max_relative_residual: RELEARNING_MAX_RESIDUAL,
             },
             max_relative_change: 0.5,
             guard_after_setpoint_s: 3.0,

@@ -222,7 +222,7 @@ pub fn run_schedule(
         dt: scenario.sample_time_s,
         first_mode_hz: first_hz,
         setpoint: scenario.setpoints.last().map_or(0.0, |s| s.1),
-    });
+    })?;
     let final_gain = gain_at(scenario.horizon_s);
     let final_gain_error = crate::scenario::gain_error(final_gain, lqr_of(scenario.horizon_s));
     Ok(VaryingResult {

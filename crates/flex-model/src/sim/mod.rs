@@ -31,6 +31,11 @@ pub trait Plant {
 pub trait Controller {
     /// Writes the control u(t_k) for the measured state `x` into `u`.
     fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]);
+    /// Told, after [`Controller::control`], the input actually applied over the sample it began
+    /// when something between the controller and the plant changed it (an actuator's delay,
+    /// rate limit or saturation): a controller that learns from its inputs must learn from
+    /// these. The default ignores it; wrappers pass it on to the controller they wrap.
+    fn applied(&mut self, _u: &[f64]) {}
 }
 
 impl<F: FnMut(f64, &[f64], &mut [f64])> Controller for F {
@@ -132,6 +137,9 @@ impl SimOptions {
         Ok(n as usize)
     }
 }
+
+/// The most records a run reserves before its first sample (see [`simulate_with_integrals`]).
+const MAX_RESERVED_RECORDS: usize = 1 << 16;
 
 /// A simulated trajectory, recorded at sample times.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -242,7 +250,10 @@ pub fn simulate_with_integrals<P: Plant + ?Sized, C: Controller + ?Sized>(
     let mut z = x0.to_vec();
     z.resize(nx + ni, 0.0);
     let mut u = vec![0.0; nu];
-    let capacity = n_samples / options.record_every + 2;
+    // Reserved up to 2^16 records: a long run grows its buffers as it records (amortised
+    // doubling) instead of allocating for its whole horizon before the first sample, which
+    // for a run that diverges early (or an absurd horizon) would be memory never used.
+    let capacity = (n_samples / options.record_every + 2).min(MAX_RESERVED_RECORDS);
     let mut traj = Trajectory {
         times: Vec::with_capacity(capacity),
         states: Vec::with_capacity(capacity * nx),

@@ -1,0 +1,118 @@
+//! What a run will cost before it starts: its sample count, its recorded samples and an upper
+//! estimate of its memory, so that the front ends refuse a run or sweep that would exhaust the
+//! machine (issue 27) with a message that says what to change.
+//!
+//! The estimate counts the buffers whose size grows with the run, per sample of the simulation
+//! and per recorded sample, with the copies the pipeline makes of them:
+//! - every sample of the control run: the full-rate torque kept for the chattering metrics
+//!   (8 bytes) and its FFT (the zero-padded input and the half spectrum, up to 2 × 8 + 2 × 16
+//!   bytes per sample after padding to a power of two): 56 bytes;
+//! - every recorded sample: the state, the inputs and ~14 derived series (θ_d, tip, vibration,
+//!   τ^s, τ^f, s, payload, gains, …), each held up to 3 times (the simulator's trajectory, the
+//!   run's result and the output's columns): 3 × 8 × (n_states + 14) bytes;
+//! - the learning phase likewise (its samples recorded at the controller's rate);
+//! - 64 MiB for the program, its tables and the allocator's slack.
+//!
+//! Measured against the maximum resident set (`/usr/bin/time -v`) of `flexarm run` on the
+//! shipped scenarios, the estimate is above the measurement by 1.2-3× (see the tests of the
+//! root package); it is meant as a bound, not a forecast.
+
+use serde::Serialize;
+
+/// Bytes of the fixed part of a run (the program, its tables, allocator slack).
+const BASE_BYTES: u64 = 64 << 20;
+/// Bytes per simulated sample of the control run (full-rate torque and its FFT).
+const BYTES_PER_SAMPLE: u64 = 56;
+/// Series derived per recorded sample, besides the state.
+const DERIVED_SERIES: u64 = 14;
+/// Copies of each recorded series.
+const COPIES: u64 = 3;
+
+/// What a run will cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Resources {
+    /// Samples simulated (learning phase and control run).
+    pub samples: u64,
+    /// Samples recorded.
+    pub records: u64,
+    /// Upper estimate of the memory \[bytes\].
+    pub bytes: u64,
+}
+
+impl Resources {
+    /// The cost of a run of `horizon_s` (after a learning phase of `learning_s`, 0 for none)
+    /// at `sample_time_s`, recording every `record_every`-th sample of a state of `n_states`.
+    pub fn of_run(horizon_s: f64, learning_s: f64, sample_time_s: f64, record_every: usize, n_states: usize) -> Self {
+        let count = |t: f64| if t > 0.0 && sample_time_s > 0.0 { (t / sample_time_s).round().min(1e18) as u64 } else { 0 };
+        let control = count(horizon_s);
+        let learning = count(learning_s);
+        let records = control / record_every.max(1) as u64 + 2;
+        let padded = control.checked_next_power_of_two().unwrap_or(u64::MAX);
+        let per_record = COPIES * 8 * (n_states as u64 + DERIVED_SERIES);
+        let bytes = BASE_BYTES
+            .saturating_add(padded.saturating_mul(BYTES_PER_SAMPLE))
+            .saturating_add(records.saturating_mul(per_record))
+            .saturating_add(learning.saturating_mul(per_record));
+        Self { samples: control.saturating_add(learning), records, bytes }
+    }
+
+    /// `jobs` runs at once, each costing at most `self`, plus `extra` bytes.
+    pub fn concurrent(self, jobs: usize, extra: u64) -> Self {
+        let j = jobs.max(1) as u64;
+        Self {
+            samples: self.samples,
+            records: self.records,
+            bytes: self.bytes.saturating_sub(BASE_BYTES).saturating_mul(j).saturating_add(BASE_BYTES).saturating_add(extra),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_estimate_grows_with_the_samples_and_shrinks_with_decimation() {
+        // The default arm's 10 s at 1e-4 s: 1e5 samples, padded to 131 072 for the FFT.
+        let r = Resources::of_run(10.0, 10.0, 1e-4, 1, 6);
+        assert_eq!(r.samples, 200_000);
+        assert_eq!(r.records, 100_002);
+        assert_eq!(r.bytes, BASE_BYTES + 131_072 * 56 + 100_002 * 3 * 8 * 20 + 100_000 * 3 * 8 * 20);
+        let decimated = Resources::of_run(10.0, 10.0, 1e-4, 100, 6);
+        assert_eq!(decimated.records, 1_002);
+        assert!(decimated.bytes < r.bytes);
+        // A 1e5 s horizon at 1e-4 s (issue 27: aborted at 6.4 GB) is estimated above 2 GB.
+        assert!(Resources::of_run(1e5, 10.0, 1e-4, 1000, 6).bytes > 2 << 30);
+        // Absurd inputs saturate instead of overflowing.
+        assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6).bytes, u64::MAX);
+        assert_eq!(r.concurrent(2, 0).bytes, 2 * (r.bytes - BASE_BYTES) + BASE_BYTES);
+    }
+}
+
+impl crate::spec::ScenarioSpec {
+    /// What this run will cost ([`Resources::of_run`]; the state of the larger of the design
+    /// and truth models).
+    pub fn resources(&self) -> Resources {
+        let modes = self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2);
+        let learning = if self.controller.kind.learns() { self.learning.duration_s } else { 0.0 };
+        let sim = &self.simulation;
+        Resources::of_run(sim.horizon_s, learning, sim.sample_time_s, sim.record_every, 2 + 2 * modes)
+    }
+}
+
+impl crate::chain_spec::ChainSpec {
+    /// What this run will cost ([`Resources::of_run`]).
+    pub fn resources(&self) -> Resources {
+        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let learns =
+            matches!(self.controller.kind, crate::chain_spec::ChainKindSpec::Composite | crate::chain_spec::ChainKindSpec::SlowOnly);
+        let sim = &self.simulation;
+        Resources::of_run(
+            sim.horizon_s,
+            if learns { self.learning.duration_s } else { 0.0 },
+            sim.sample_time_s,
+            sim.record_every,
+            2 * coords,
+        )
+    }
+}
