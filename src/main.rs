@@ -191,7 +191,7 @@ fn parse_bytes(v: &str) -> Option<u64> {
         _ => (t, 1),
     };
     let x: f64 = num.trim().parse().ok()?;
-    (x.is_finite() && x > 0.0 && x * (scale as f64) < 1.8e19).then(|| (x * scale as f64) as u64)
+    (x.is_finite() && x > 0.0 && x * (scale as f64) < 1.8e19).then_some((x * scale as f64) as u64)
 }
 
 fn gib(b: u64) -> String {

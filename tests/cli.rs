@@ -384,9 +384,10 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
     }
     // Grid values valid only together are accepted; combinations that are invalid are refused.
     let together =
-        "[scenario]\n[grid]\n\"learning.interval_s\" = [0.2]\n\"simulation.sample_time_s\" = [0.1]\n\"simulation.horizon_s\" = [2.0]\n";
+        "[scenario]\n[grid]\n\"learning.interval_s\" = [0.2]\n\"simulation.sample_time_s\" = [0.02]\n\"simulation.horizon_s\" = [2.0]\n";
     assert!(parse_sweep("g.toml", together, &load).is_ok(), "{:?}", parse_sweep("g.toml", together, &load).err());
-    let clash = "[scenario]\n[grid]\n\"simulation.sample_time_s\" = [0.1]\n";
+    // 0.02 s alone: the default learning interval, 0.05 s, is not a whole number of samples.
+    let clash = "[scenario]\n[grid]\n\"simulation.sample_time_s\" = [0.02]\n";
     assert!(parse_sweep("g.toml", clash, &load).unwrap_err().to_string().contains("learning.interval_s"));
 }
 

@@ -23,9 +23,11 @@ use std::cell::Cell;
 
 /// Inputs per target in the normal test run.
 const CASES: u32 = 250;
+/// Inputs per target of the targets that run what they parse (`fuzz_runs`: a short simulation each).
+const RUN_CASES: u32 = 40;
 
 /// The values a user (or a bug upstream) can hand over: the special ones often, ordinary ones too.
-fn val() -> impl Strategy<Value = f64> {
+pub(super) fn val() -> impl Strategy<Value = f64> {
     prop_oneof![
         3 => -3.0f64..3.0,
         1 => Just(0.0),
@@ -99,6 +101,19 @@ fn finite(m: &Mat<f64>) -> bool {
 /// for n ≤ 4, m ≤ 2 half of the time, arbitrary ones otherwise.
 fn shapes() -> BoxedStrategy<(usize, usize, usize, usize, usize, usize)> {
     prop_oneof![(1usize..=4, 1usize..=2).prop_map(|(n, m)| (n, n, n, m, n, m)), (len(), len(), len(), len(), len(), len()),].boxed()
+}
+
+/// [`drive`], for the other fuzz modules.
+pub(super) fn drive_pub<S: Strategy>(
+    name: &str,
+    cases: u32,
+    strategy: S,
+    check: impl Fn(S::Value) -> Result<bool, TestCaseError>,
+) -> (u64, u64)
+where
+    S::Value: std::fmt::Debug,
+{
+    drive(name, cases, strategy, check)
 }
 
 /// Runs `cases` inputs of `strategy` through `check`; returns (inputs, Ok results).
@@ -719,6 +734,7 @@ fn report(rows: &[(&str, u64, u64)]) -> u64 {
 fn fuzz_public_entry_points() {
     let mut rows = all_targets(CASES);
     rows.extend(json_examples(40));
+    rows.extend(super::fuzz_runs::run_targets(RUN_CASES));
     let total = report(&rows);
     // Every target drew its inputs (proptest rejects none here) and some reached an Ok result,
     // so that the property is also tested on results, not only on refusals.
@@ -734,6 +750,7 @@ fn fuzz_long_run() {
     let cases = std::env::var("FLEXARM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(8000);
     let mut rows = all_targets(cases);
     rows.extend(json_examples(cases / 20));
+    rows.extend(super::fuzz_runs::run_targets(cases / 20));
     let total = report(&rows);
     assert!(total >= 100_000 || cases < 8000, "{total} inputs");
 }

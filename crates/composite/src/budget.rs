@@ -67,28 +67,6 @@ impl Resources {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_estimate_grows_with_the_samples_and_shrinks_with_decimation() {
-        // The default arm's 10 s at 1e-4 s: 1e5 samples, padded to 131 072 for the FFT.
-        let r = Resources::of_run(10.0, 10.0, 1e-4, 1, 6);
-        assert_eq!(r.samples, 200_000);
-        assert_eq!(r.records, 100_002);
-        assert_eq!(r.bytes, BASE_BYTES + 131_072 * 56 + 100_002 * 3 * 8 * 20 + 100_000 * 3 * 8 * 20);
-        let decimated = Resources::of_run(10.0, 10.0, 1e-4, 100, 6);
-        assert_eq!(decimated.records, 1_002);
-        assert!(decimated.bytes < r.bytes);
-        // A 1e5 s horizon at 1e-4 s (issue 27: aborted at 6.4 GB) is estimated above 2 GB.
-        assert!(Resources::of_run(1e5, 10.0, 1e-4, 1000, 6).bytes > 2 << 30);
-        // Absurd inputs saturate instead of overflowing.
-        assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6).bytes, u64::MAX);
-        assert_eq!(r.concurrent(2, 0).bytes, 2 * (r.bytes - BASE_BYTES) + BASE_BYTES);
-    }
-}
-
 impl crate::spec::ScenarioSpec {
     /// What this run will cost ([`Resources::of_run`]; the state of the larger of the design
     /// and truth models).
@@ -114,5 +92,27 @@ impl crate::chain_spec::ChainSpec {
             sim.record_every,
             2 * coords,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_estimate_grows_with_the_samples_and_shrinks_with_decimation() {
+        // The default arm's 10 s at 1e-4 s: 1e5 samples, padded to 131 072 for the FFT.
+        let r = Resources::of_run(10.0, 10.0, 1e-4, 1, 6);
+        assert_eq!(r.samples, 200_000);
+        assert_eq!(r.records, 100_002);
+        assert_eq!(r.bytes, BASE_BYTES + 131_072 * 56 + 100_002 * 3 * 8 * 20 + 100_000 * 3 * 8 * 20);
+        let decimated = Resources::of_run(10.0, 10.0, 1e-4, 100, 6);
+        assert_eq!(decimated.records, 1_002);
+        assert!(decimated.bytes < r.bytes);
+        // A 1e5 s horizon at 1e-4 s (issue 27: aborted at 6.4 GB) is estimated above 2 GB.
+        assert!(Resources::of_run(1e5, 10.0, 1e-4, 1000, 6).bytes > 2 << 30);
+        // Absurd inputs saturate instead of overflowing.
+        assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6).bytes, u64::MAX);
+        assert_eq!(r.concurrent(2, 0).bytes, 2 * (r.bytes - BASE_BYTES) + BASE_BYTES);
     }
 }

@@ -1,0 +1,234 @@
+//! Issue 27: nothing a user types crashes, hangs or exhausts memory; nothing computed is lost.
+//! Each test below failed (a panic, exit 101, an abort, a hang or a silent value) before its fix.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn flexarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexarm")).args(args).output().expect("the flexarm binary runs")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("flexarm-robust-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let f = dir.join(name);
+    std::fs::write(&f, text).unwrap();
+    f.to_str().unwrap().to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A quick one-link run whose re-learning meets a solver error: it must write `summary.json`
+/// (the decision's tagged enum once had newtype variants serde cannot write: exit 101).
+#[test]
+fn a_relearning_run_with_a_long_actuator_delay_writes_its_summary() {
+    let dir = temp_dir("delay");
+    let f = write(
+        &dir,
+        "delay.toml",
+        "name = \"delay\"\n[[payload]]\ntime_s = 4.0\npayload_kg = 0.2\n[simulation]\nhorizon_s = 8.0\nrecord_every = 100\n\
+         [learning]\nduration_s = 4.0\n[relearning]\nenabled = true\nwindow_s = 2.0\nresolve_every_s = 0.5\n[actuator]\ndelay_samples = 200\n",
+    );
+    let out_dir = dir.join("out");
+    let o = flexarm(&["run", &f, "--out", out_dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    let events = s["relearn_events"].as_array().expect("events");
+    assert!(!events.is_empty());
+    assert!(events.iter().all(|e| e["decision"]["decision"].is_string()), "{events:?}");
+    assert!(s["warnings"].is_array());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Grids whose combinations overflow (16 keys × 16 values wrapped to 0 points in release), or
+/// are above the cap, are refused before anything runs; so are Monte Carlo sample counts.
+#[test]
+fn sweeps_above_the_point_cap_are_refused() {
+    let dir = temp_dir("cap");
+    // 16 distinct keys of 16 values each: 16^16 = 2^64 combinations.
+    let distinct = [
+        "arm.payload_kg",
+        "arm.flexural_rigidity_n_m2",
+        "arm.hub_inertia_kg_m2",
+        "arm.damping_ratio",
+        "controller.r",
+        "learning.duration_s",
+        "sensors.theta_noise_rad",
+        "arm.length_m",
+        "arm.density_kg_per_m",
+        "arm.payload_inertia_kg_m2",
+        "learning.initial_error_rad",
+        "controller.fast.bandwidth_hz",
+        "relearning.window_s",
+        "relearning.max_relative_change",
+        "learning.exploration.seed",
+        "sensors.seed",
+    ];
+    let mut text = String::from("[scenario]\nname = \"big\"\n[grid]\n");
+    for k in distinct {
+        let vals: Vec<String> =
+            (0..16).map(|v| if k.ends_with("seed") { v.to_string() } else { format!("{:?}", 1.0 + 0.01 * v as f64) }).collect();
+        text.push_str(&format!("\"{k}\" = [{}]\n", vals.join(", ")));
+    }
+    let f = write(&dir, "grid.toml", &text);
+    let o = flexarm(&["sweep", &f, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("18446744073709551616 combinations"), "{}", stderr(&o));
+    let f = write(&dir, "mc.toml", "[scenario]\n[monte_carlo]\nsamples = 1000000000000\n\"arm.payload_kg\" = { uniform = [0.0, 0.5] }\n");
+    let o = flexarm(&["sweep", &f, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("monte_carlo.samples"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A sample time far below a controller's period (2.5e-8 s passed `check`, then ran without end),
+/// and schedule times and intervals between two samples, are located errors.
+#[test]
+fn sample_times_and_schedule_times_off_the_grid_are_located_errors() {
+    let dir = temp_dir("grid");
+    let cases = [
+        ("[simulation]\nsample_time_s = 2.5e-8\n", "simulation.sample_time_s"),
+        ("[simulation]\nsample_time_s = 0.05\n", "simulation.sample_time_s"),
+        ("[[setpoint]]\ntime_s = 0.0\ntheta_rad = 1.0\n[[setpoint]]\ntime_s = 5.00005\ntheta_rad = 0.5\n", "setpoint[1].time_s"),
+        ("[learning]\ninterval_s = 0.05005\n", "learning.interval_s"),
+        ("[relearning]\nenabled = true\ninterval_s = 0.05005\n", "relearning.interval_s"),
+    ];
+    for (i, (text, key)) in cases.iter().enumerate() {
+        let f = write(&dir, &format!("c{i}.toml"), text);
+        for cmd in ["check", "run"] {
+            let o = flexarm(&[cmd, &f, "--out", dir.join("o").to_str().unwrap()][..if cmd == "check" { 2 } else { 4 }]);
+            assert_eq!(o.status.code(), Some(2), "{text}: {}", stderr(&o));
+            assert!(stderr(&o).contains(key), "{text}: {}", stderr(&o));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A run whose memory estimate is above the limit is refused before it starts, with what to
+/// change (a 1e5 s horizon at 1e-4 s aborted at 6.4 GB).
+#[test]
+fn runs_above_the_memory_budget_are_refused_before_they_start() {
+    let dir = temp_dir("budget");
+    let f = write(&dir, "long.toml", "[simulation]\nhorizon_s = 100000.0\nrecord_every = 1000\n");
+    let o = flexarm(&["run", &f, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("GiB of memory") && e.contains("simulation.horizon_s") && e.contains("--max-memory"), "{e}");
+    // The limit is the user's: the default arm's 10 s run needs about 0.1 GiB, so 1M refuses it.
+    let f = write(&dir, "short.toml", "[simulation]\nhorizon_s = 2.0\n[learning]\nduration_s = 2.0\n");
+    let o = flexarm(&["run", &f, "--out", dir.join("o").to_str().unwrap(), "--max-memory", "1M"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = flexarm(&["run", &f, "--out", dir.join("o").to_str().unwrap(), "--max-memory", "lots"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-memory: found `lots`"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A two-link PD law with an absurd gain drives M(q) indefinite: a run-time error, never a panic.
+#[test]
+fn an_absurd_two_link_gain_is_an_error_not_a_panic() {
+    let dir = temp_dir("pd");
+    let f = write(
+        &dir,
+        "pd.toml",
+        "[[links]]\n[[links]]\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = [0.6, 0.4]\n[simulation]\nhorizon_s = 0.5\nrecord_every = 100\n\
+         [controller]\nkind = \"pd\"\npd_gains = [1e300, 1.0]\n[controller.fast]\nlaw = \"none\"\n",
+    );
+    let o = flexarm(&["run", &f, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A run that never settles says so: a warning on stderr and in `summary.json`.
+#[test]
+fn a_run_that_does_not_settle_warns() {
+    let dir = temp_dir("settle");
+    // 0.5 s is far too short for the default arm to settle after a 1 rad step.
+    let f = write(&dir, "short.toml", "[simulation]\nhorizon_s = 0.5\nrecord_every = 10\n[controller]\nkind = \"lqr-composite\"\n");
+    let out_dir = dir.join("o");
+    let o = flexarm(&["run", &f, "--out", out_dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning:") && stderr(&o).contains("does not settle"), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    let w = s["warnings"].as_array().expect("warnings");
+    assert!(w.iter().any(|w| w.as_str().is_some_and(|w| w.contains("does not settle"))), "{w:?}");
+    // A run that settles has none.
+    let f = write(&dir, "long.toml", "[simulation]\nhorizon_s = 12.0\nrecord_every = 100\n[controller]\nkind = \"lqr-composite\"\n");
+    let o = flexarm(&["run", &f, "--out", out_dir.to_str().unwrap(), "--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["warnings"].as_array().map(Vec::len), Some(0), "{}", s["warnings"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A cheap sweep of `points` points (no learning phase, 0.05 s runs).
+fn cheap_sweep(dir: &Path, points: usize) -> String {
+    write(
+        dir,
+        "sweep.toml",
+        &format!(
+            "[scenario]\nname = \"cheap\"\n[scenario.simulation]\nhorizon_s = 0.05\nrecord_every = 50\n[scenario.controller]\nkind = \"lqr-composite\"\n\
+             [monte_carlo]\nsamples = {points}\nseed = 5\n\"arm.payload_kg\" = {{ uniform = [0.0, 0.5] }}\n\"sensors.theta_noise_rad\" = {{ choice = [0.0, 1e-5] }}\n"
+        ),
+    )
+}
+
+/// An interrupted sweep keeps every finished row, and `--resume` completes it to files byte for
+/// byte those of an uninterrupted run (killed with SIGKILL once a third of the rows are in).
+#[test]
+fn an_interrupted_sweep_resumes_to_the_uninterrupted_files() {
+    let dir = temp_dir("resume");
+    let points = 300;
+    let f = cheap_sweep(&dir, points);
+    let full = dir.join("full");
+    let o = flexarm(&["sweep", &f, "--out", full.to_str().unwrap(), "--jobs", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!full.join("sweep.progress.csv").exists(), "the progress file is removed at the end");
+    let cut = dir.join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flexarm"))
+        .args(["sweep", &f, "--out", cut.to_str().unwrap(), "--jobs", "2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let progress = cut.join("sweep.progress.csv");
+    let lines = |p: &Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
+    let start = std::time::Instant::now();
+    while lines(&progress) < 2 + points / 3 && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    let _ = child.wait();
+    let mut e = String::new();
+    if let Some(mut s) = child.stderr.take() {
+        let _ = s.read_to_string(&mut e);
+    }
+    let kept = lines(&progress).saturating_sub(2);
+    assert!(kept >= points / 3 && kept < points, "rows kept {kept} of {points}: {e}");
+    assert!(!cut.join("sweep.csv").exists());
+    // Without --resume the folder's progress file is not overwritten silently.
+    let o = flexarm(&["sweep", &f, "--out", cut.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = flexarm(&["sweep", &f, "--out", cut.to_str().unwrap(), "--jobs", "2", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("resumed"), "{}", stderr(&o));
+    for name in ["sweep.csv", "sweep_summary.json"] {
+        assert_eq!(std::fs::read(cut.join(name)).unwrap(), std::fs::read(full.join(name)).unwrap(), "{name}");
+    }
+    // A progress file of another sweep is refused.
+    let other = dir.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("sweep.progress.csv"), "# flexarm sweep progress: sweep_id 0, shard 1/1\nindex\n").unwrap();
+    let o = flexarm(&["sweep", &f, "--out", other.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
