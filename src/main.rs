@@ -26,7 +26,7 @@ commands:
         learning phase (if the controller learns), then the control run; writes
         DIR/summary.json, DIR/trajectory.csv and DIR/{theta,tip,torque,gain}.svg
         (default DIR: out/<file stem>)
-  learn FILE.toml
+  learn FILE.toml [--max-memory SIZE]
         the learning phase only; JSON on stdout (k_learned, k_lqr, gain_error,
         iterations, rank, required_rank, condition, every iterate)
   modes FILE.toml
@@ -262,7 +262,8 @@ fn dispatch() -> Outcome {
         "run" => &["--out", "--force", "--max-memory"],
         "sweep" => &["--out", "--shard", "--jobs", "--force", "--resume", "--max-memory"],
         "merge" => &["--out", "--force"],
-        "learn" | "modes" | "check" => &[],
+        "learn" => &["--max-memory"],
+        "modes" | "check" => &[],
         "help" => {
             println!("{HELP}");
             return Ok(());
@@ -285,7 +286,7 @@ fn dispatch() -> Outcome {
     };
     match cmd.as_str() {
         "run" => run(&file, &args),
-        "learn" => learn(&file),
+        "learn" => learn(&file, &args),
         "modes" => modes_cmd(&file),
         "check" => check(&file),
         "sweep" => sweep_cmd(&file, &args),
@@ -317,13 +318,15 @@ fn check(file: &Path) -> Outcome {
     write!(out, "{text}").map_err(|e| Failure::Run(format!("stdout: {e}")))
 }
 
-fn learn(file: &Path) -> Outcome {
+fn learn(file: &Path, args: &Args) -> Outcome {
     match load(file)? {
         AnyScenario::One(spec) => {
+            budget(&spec.learning_resources(), args)?;
             let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
             stdout_json(&report::learn_json(&spec, &l))
         }
         AnyScenario::Chain(spec) => {
+            budget(&spec.learning_resources(), args)?;
             let l = spec.learn().map_err(|e| Failure::Run(e.to_string()))?;
             stdout_json(&serde_json::to_value(&l).map_err(|e| Failure::Run(e.to_string()))?)
         }

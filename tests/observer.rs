@@ -66,3 +66,43 @@ fn observer_keys_are_checked() {
             .to_string();
     assert!(err.contains("sensors.measured") && err.contains("single steps"), "{err}");
 }
+
+/// The observer is really in the loop (issue 27: the tests above also pass with the observer
+/// bypassed, since they only bound metrics by the ideal case): its estimate q̂ is recorded, it
+/// differs from the true q early (the observer starts from rest while the arm deflects under the
+/// first torque) and converges to it (a bypass gives q̂ = q from the first sample), and the run
+/// with the observer differs from the modal-state run.
+#[test]
+fn the_observer_estimate_is_what_the_controller_uses() {
+    use composite::{ControllerKind, FastLaw, SlowLaw, run};
+    let base = spec(0.1, "").scenario();
+    let k = composite::lqr_gain(&base.arm, composite::SlowWeights::PAPER).unwrap();
+    let kind = ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT };
+    let ideal = run(&base, &kind).unwrap();
+    let sc = composite::Scenario { measured: composite::observer::Measured::Tip, ..base.clone() };
+    let r = run(&sc, &kind).unwrap();
+    let est = r.estimate.as_ref().expect("an observer run records its estimate");
+    assert_eq!(est.len(), 2, "one series per design mode");
+    let len = est[0].len().min(r.times.len());
+    let err = |from: usize, to: usize| -> f64 {
+        let mut worst = 0.0f64;
+        for (q, qh) in r.q.iter().zip(est) {
+            let peak = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for k in from..to {
+                worst = worst.max((q[k] - qh[k]).abs() / peak);
+            }
+        }
+        worst
+    };
+    // Measured (0.1 kg, no noise, records every 100 samples): the largest error relative to each
+    // mode's peak is 0.29 over the first 40th of the run (the observer's transient) and 8.4e-4
+    // over its last half. Bounds: above 1e-3 early (a bypass is exactly 0; checked by feeding
+    // the controller the true state: this test then fails), below 1e-2 late (12× the measured).
+    let early = err(1, len / 40);
+    let late = err(len / 2, len);
+    assert!(early > 1e-3, "early estimate error {early:e}: the estimate equals the truth, is the observer bypassed?");
+    assert!(late < 1e-2, "late estimate error {late:e}: the observer does not converge");
+    // The observer's estimate drives the control: the torques of the two runs differ.
+    let dt: f64 = ideal.torque.iter().zip(&r.torque).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(dt > 1e-6, "torques equal to {dt:e}: the controller ignores the estimate");
+}

@@ -232,3 +232,154 @@ fn an_interrupted_sweep_resumes_to_the_uninterrupted_files() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The command line as a process, fuzzed: seeded random commands, options and files (a cheap
+/// valid scenario with bytes flipped, cut or duplicated; sweep files; missing files; folders).
+/// Every invocation must end within 60 s with exit 0, 1 or 2, never 101 (a panic) or a signal
+/// (an abort, a core dump), and say what went wrong on a non-zero exit.
+#[test]
+fn the_command_line_never_crashes_on_arbitrary_input() {
+    let dir = temp_dir("clifuzz");
+    let base = "name = \"f\"\n[simulation]\nhorizon_s = 0.2\nrecord_every = 100\n[controller]\nkind = \"lqr-composite\"\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = 1.0\n";
+    let sweep = "[scenario]\n[scenario.simulation]\nhorizon_s = 0.05\n[scenario.controller]\nkind = \"lqr-composite\"\n[monte_carlo]\nsamples = 3\n\"arm.payload_kg\" = { uniform = [0.0, 0.5] }\n";
+    let mut rng = adp::radp::SplitMix64::new(27);
+    let cases = std::env::var("FLEXARM_CLI_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(60usize);
+    let mut codes = [0usize; 3];
+    for case in 0..cases {
+        let pick = |rng: &mut adp::radp::SplitMix64, n: usize| (rng.next_f64() * n as f64) as usize % n;
+        // A learning phase that cannot learn (no exploration): a run-time error, exit 1.
+        let unlearnable = "[learning]\nduration_s = 1.0\n[learning.exploration]\namplitude_n_m = 0.0\n";
+        let source = [sweep, base, base, unlearnable][pick(&mut rng, 4)];
+        let mut bytes = source.as_bytes().to_vec();
+        for _ in 0..pick(&mut rng, 6).saturating_sub(3) {
+            let at = pick(&mut rng, bytes.len().max(1));
+            match pick(&mut rng, 4) {
+                0 => bytes[at] = b"=[]{}\".,0-9e\n#x"[pick(&mut rng, 15)],
+                1 => bytes.truncate(at),
+                2 => {
+                    let piece = bytes[at..].to_vec();
+                    bytes.extend_from_slice(&piece);
+                }
+                _ => bytes.insert(at, [0xff, b'\n', b'1', b'-'][pick(&mut rng, 4)]),
+            }
+        }
+        let file = dir.join(format!("c{case}.toml"));
+        std::fs::write(&file, &bytes).unwrap();
+        let file = file.to_str().unwrap().to_string();
+        let out = dir.join(format!("o{case}")).to_str().unwrap().to_string();
+        let cmd = if source == sweep && pick(&mut rng, 2) == 0 {
+            "sweep"
+        } else {
+            ["run", "learn", "modes", "check", "sweep", "merge", "bogus", "run", "learn"][pick(&mut rng, 9)]
+        };
+        let mut args: Vec<String> = vec![cmd.into()];
+        if pick(&mut rng, 8) != 0 {
+            args.push(if pick(&mut rng, 10) == 0 { "/no/such/file.toml".into() } else { file.clone() });
+        }
+        for _ in 0..pick(&mut rng, 4).saturating_sub(2) {
+            let opts: [&[&str]; 9] = [
+                &["--out", &out],
+                &["--force"],
+                &["--jobs", "0"],
+                &["--jobs", "1"],
+                &["--shard", "2/1"],
+                &["--shard", "1/2"],
+                &["--max-memory", "1K"],
+                &["--resume"],
+                &["--what"],
+            ];
+            args.extend(opts[pick(&mut rng, opts.len())].iter().map(|s| s.to_string()));
+        }
+        if cmd != "check" && cmd != "learn" && cmd != "modes" && !args.iter().any(|a| a == "--out") {
+            args.extend(["--out".to_string(), out.clone()]);
+        }
+        let mut child =
+            Command::new(env!("CARGO_BIN_EXE_flexarm")).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let start = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(start.elapsed().as_secs() < 60, "flexarm {args:?} did not end within 60 s");
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        };
+        let mut e = String::new();
+        child.stderr.take().unwrap().read_to_string(&mut e).unwrap();
+        let code = status.code();
+        assert!(matches!(code, Some(0..=2)), "flexarm {args:?}: exit {code:?} (a panic is 101, a signal none): {e}");
+        assert!(!e.contains("panicked"), "flexarm {args:?}: {e}");
+        if code != Some(0) {
+            assert!(!e.trim().is_empty(), "flexarm {args:?}: exit {code:?} without a message");
+        }
+        codes[code.unwrap_or(0) as usize] += 1;
+    }
+    // The seeded cases reach every exit code (measured with 60 cases: see the closing counts).
+    eprintln!("CLI FUZZ {cases} invocations: exit 0 {}, exit 1 {}, exit 2 {}", codes[0], codes[1], codes[2]);
+    assert!(codes.iter().all(|&c| c > 0), "{codes:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `merge` on shards whose files were damaged (bytes flipped, rows cut or repeated, a summary
+/// edited): a merged output only from a complete, consistent set, otherwise exit 1 or 2 with a
+/// message; never a panic.
+#[test]
+fn merge_refuses_damaged_shards_without_crashing() {
+    let dir = temp_dir("mergefuzz");
+    let f = cheap_sweep(&dir, 6);
+    let mut shards = vec![];
+    for i in 1..=2 {
+        let d = dir.join(format!("s{i}"));
+        let o = flexarm(&["sweep", &f, "--out", d.to_str().unwrap(), "--shard", &format!("{i}/2"), "--jobs", "1"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        shards.push(d);
+    }
+    let full = dir.join("full");
+    let o = flexarm(&["sweep", &f, "--out", full.to_str().unwrap(), "--jobs", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let originals: Vec<(Vec<u8>, Vec<u8>)> = shards
+        .iter()
+        .map(|d| (std::fs::read(d.join("sweep.csv")).unwrap(), std::fs::read(d.join("sweep_summary.json")).unwrap()))
+        .collect();
+    let mut rng = adp::radp::SplitMix64::new(99);
+    let mut codes = [0usize; 3];
+    for case in 0..40 {
+        let pick = |rng: &mut adp::radp::SplitMix64, n: usize| (rng.next_f64() * n as f64) as usize % n;
+        for (d, (csv, json)) in shards.iter().zip(&originals) {
+            std::fs::write(d.join("sweep.csv"), csv).unwrap();
+            std::fs::write(d.join("sweep_summary.json"), json).unwrap();
+        }
+        let victim = &shards[pick(&mut rng, 2)];
+        let name = ["sweep.csv", "sweep_summary.json"][pick(&mut rng, 2)];
+        let mut bytes = std::fs::read(victim.join(name)).unwrap();
+        if case > 0 {
+            let at = pick(&mut rng, bytes.len());
+            match pick(&mut rng, 4) {
+                0 => bytes[at] = b",\"\n9x{}:-"[pick(&mut rng, 9)],
+                1 => bytes.truncate(at),
+                2 => {
+                    let piece = bytes[at..].to_vec();
+                    bytes.extend_from_slice(&piece);
+                }
+                _ => bytes.insert(at, b'\n'),
+            }
+        }
+        std::fs::write(victim.join(name), &bytes).unwrap();
+        let out = dir.join(format!("m{case}"));
+        let o = flexarm(&["merge", shards[0].to_str().unwrap(), shards[1].to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let code = o.status.code();
+        assert!(matches!(code, Some(0..=2)), "case {case}: exit {code:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "case {case}: {}", stderr(&o));
+        if code == Some(0) {
+            // Whatever merge accepts is the complete sweep (a damage that leaves every cell's
+            // meaning, such as a blank line, may pass).
+            let merged = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+            let rows = merged.lines().count();
+            assert_eq!(rows, 7, "case {case}: {merged}");
+        } else {
+            assert!(!stderr(&o).trim().is_empty());
+        }
+        codes[code.unwrap_or(0) as usize] += 1;
+    }
+    assert!(codes[0] > 0 && codes[1] + codes[2] > 0, "{codes:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -78,7 +78,23 @@ impl crate::spec::ScenarioSpec {
     }
 }
 
+impl crate::spec::ScenarioSpec {
+    /// What the learning phase alone (`flexarm learn`) will cost.
+    pub fn learning_resources(&self) -> Resources {
+        let modes = self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2);
+        let sim = &self.simulation;
+        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 + 2 * modes)
+    }
+}
+
 impl crate::chain_spec::ChainSpec {
+    /// What the learning phase alone (`flexarm learn`) will cost.
+    pub fn learning_resources(&self) -> Resources {
+        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let sim = &self.simulation;
+        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords)
+    }
+
     /// What this run will cost ([`Resources::of_run`]).
     pub fn resources(&self) -> Resources {
         let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();

@@ -154,3 +154,78 @@ fn quasi_steady_closed_form_matches_a_general_solve() {
         }
     }
 }
+
+#[test]
+fn the_rigid_body_coupling_is_the_coupling_over_the_total_inertia() {
+    // c = M_θθ⁻¹M_θq = m/J_t for one link (the model's coupling vector and its inertia formula):
+    // 1e-14 relative.
+    for payload in [0.0, 0.3] {
+        let m = arm(payload);
+        let d = Decomposition::new(&m).unwrap();
+        let jt = m.total_inertia_kg_m2();
+        for (c, mi) in d.rigid_body_coupling().iter().zip(m.coupling()) {
+            assert!((c * jt - mi).abs() < 1e-14 * mi.abs().max(1.0), "{c} vs {}", mi / jt);
+        }
+    }
+}
+
+#[test]
+fn quasi_steady_with_a_payload_inertia_matches_a_general_solve() {
+    // With a payload inertia J_p the centrifugal matrix N = ∫ρφφᵀ + m_pφ_Lφ_Lᵀ is not the identity
+    // (the modes are orthonormal with J_pφ'_Lφ'_Lᵀ included), so its off-diagonal terms reach
+    // the closed form (N = 2) and the elimination (N = 5). Against nalgebra's LU, 1e-12 relative;
+    // at a hub rate where εθ̇²N_00 = 0.9 the first pivot is small and the elimination pivots.
+    for n in [2usize, 5] {
+        let cfg = ArmConfig { n_modes: n, payload_inertia_kg_m2: 0.05, ..ArmConfig::default_arm(0.2) };
+        let m = ArmModel::new(&ArmParams::new(cfg).unwrap()).unwrap();
+        let nmat = m.centrifugal_matrix();
+        assert!(nmat[(0, 1)].abs() > 1e-3, "N is diagonal: {nmat}");
+        let d = Decomposition::new(&m).unwrap();
+        let eps = d.epsilon();
+        for thd in [3.0, (0.9 / (eps * nmat[(0, 0)])).sqrt()] {
+            let ts = 0.8;
+            let z = d.quasi_steady_z(ts, thd).unwrap();
+            let op = DMatrix::from_diagonal(&d.d_tilde()) - &nmat * (eps * thd * thd);
+            let h = d.H();
+            let rhs = h.view((1, 1), (n, n)).into_owned().lu().solve(&h.view((1, 0), (n, 1)).into_owned()).unwrap() * ts;
+            let reference = op.lu().solve(&rhs).unwrap();
+            for i in 0..n {
+                assert!((z[i] - reference[(i, 0)]).abs() < 1e-12 * reference.norm(), "N {n}, θ̇ {thd}: {z:?} vs {reference:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_state_and_reconstruction_invert_each_other() {
+    // x^f = [q/ε − z^s; q̇/√ε] and q = ε(z^s + z^f) are inverse maps (eq. (9) at the state's own
+    // z^s): q back to 1e-14 relative; and x^f's rate part is q̇/√ε (ż in fast time).
+    let m = arm(0.1);
+    let d = Decomposition::new(&m).unwrap();
+    let eps = d.epsilon();
+    let x = [0.2, 0.011, -0.004, 0.3, 0.05, -0.07];
+    let (ts, thd) = (0.6, x[3]);
+    let xf = d.fast_state(&x, ts).unwrap();
+    let zs = d.quasi_steady_z(ts, thd).unwrap();
+    for i in 0..2 {
+        assert!((xf[2 + i] - x[4 + i] / eps.sqrt()).abs() < 1e-14 * (x[4 + i] / eps.sqrt()).abs(), "ż_{i}");
+    }
+    let q = d.reconstruct_q(&zs, &xf).unwrap();
+    for i in 0..2 {
+        assert!((q[i] - x[1 + i]).abs() < 1e-14 * x[1 + i].abs().max(1e-3), "q_{i}: {} vs {}", q[i], x[1 + i]);
+    }
+}
+
+#[test]
+fn tikhonov_reads_its_sample_time_and_needs_two_scales() {
+    // The sample time is the option's: a 1e-3 s run records 10× fewer samples than a 1e-4 s one
+    // over the same horizon (record_every fixed), and its errors differ.
+    let base = TikhonovOptions { horizon_s: 1.0, record_every: 10, ..Default::default() };
+    let fine = tikhonov(&arm(0.1), &base).unwrap();
+    let coarse = tikhonov(&arm(0.1), &TikhonovOptions { sample_time_s: 1e-3, ..base }).unwrap();
+    assert!(fine.max_theta_error != coarse.max_theta_error, "{} {}", fine.max_theta_error, coarse.max_theta_error);
+    assert_eq!(fine.times.len(), 10 * (coarse.times.len() - 1) + 1);
+    // Two scales make a slope; one does not.
+    assert!(tikhonov_sweep(&ArmConfig::default_arm(0.1), &[1.0, 2.0], &base).is_ok());
+    assert!(tikhonov_sweep(&ArmConfig::default_arm(0.1), &[1.0], &base).is_err());
+}

@@ -130,3 +130,17 @@ fn bad_options_are_typed_errors() {
         Err(ModelError::ShapeMismatch { name: "x0", expected: 2, found: 1 })
     ));
 }
+
+/// Issue 27: a run of 1e10 samples that diverges at once must not reserve memory for its whole
+/// horizon before the first sample (it aborted on a failed allocation of ~1e11 bytes).
+#[test]
+fn a_long_run_reserves_only_what_it_records() {
+    let plant = LinearPlant::new(&[1e4], &[0.0], 1, 1).expect("a 1 × 1 plant");
+    let mut ctrl = |_: f64, _: &[f64], u: &mut [f64]| u[0] = 0.0;
+    let opts = SimOptions { sample_time_s: 1e-4, horizon_s: 1e6, record_every: 1, ..Default::default() };
+    // ẋ = 1e4 x from x = 1 passes 1e6 within a few samples: diverged, with its time.
+    match simulate(&plant, &mut ctrl, &[1.0], &opts) {
+        Err(crate::ModelError::Diverged { time_s, .. }) => assert!(time_s < 0.01, "{time_s}"),
+        other => panic!("expected a divergence, found {other:?}"),
+    }
+}
