@@ -145,10 +145,15 @@ fn chain_tikhonov_errors_fall_with_epsilon_and_match_a_direct_simulation() {
     let direct =
         (0..ft.len()).flat_map(|k| (0..n).map(move |i| (k, i))).map(|(k, i)| (ft.state(k)[i] - st.state(k)[i]).abs()).fold(0.0, f64::max);
     assert!((points[0].max_theta_error - direct).abs() <= 1e-12 * direct, "{} vs {direct}", points[0].max_theta_error);
-    // Bad scales are typed errors.
+    // Bad scales are refused as such (not by the model they would make).
     for bad in [-1.0, 0.0, f64::INFINITY, f64::NAN] {
-        assert!(chain_tikhonov(&config, &gain, &theta_d, &[bad], horizon).is_err(), "{bad}");
+        let r = chain_tikhonov(&config, &gain, &theta_d, &[bad], horizon);
+        assert!(matches!(r, Err(sp_decompose::DecomposeError::InvalidParameter { name: "scales", .. })), "{bad}: {r:?}");
     }
+    // The horizon is the caller's: over 0.02 s the error is still growing (the largest error of
+    // the 2 s run is later), so a shorter run reports less.
+    let short = chain_tikhonov(&config, &gain, &theta_d, &scales[..1], 0.02).unwrap();
+    assert!(short[0].max_theta_error < 0.5 * points[0].max_theta_error, "{} vs {}", short[0].max_theta_error, points[0].max_theta_error);
 }
 
 #[test]
