@@ -5,7 +5,7 @@
 #![allow(clippy::print_stdout)] // a command-line tool: its results go to stdout
 
 use composite::chain_spec::{ChainRun, ChainSpec};
-use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario, modes, run_scenario};
+use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario_with_limit, modes, run_scenario_with_limit};
 use flexarm::plot::{self, Figure, Series};
 use flexarm::report;
 use flexarm::scenario_file::{self, AnyScenario, FileError};
@@ -176,7 +176,7 @@ fn parse_args(parser: &mut lexopt::Parser, allowed: &[&str]) -> Result<Args, Fai
 }
 
 /// The default memory limit of a run or sweep (`--max-memory`).
-const DEFAULT_MAX_MEMORY: u64 = 2 << 30;
+const DEFAULT_MAX_MEMORY: u64 = composite::budget::DEFAULT_MAX_MEMORY_BYTES;
 
 /// A size in bytes: an integer, or a number with K, M, G or T (powers of 1024; an optional B,
 /// iB, any case).
@@ -198,9 +198,14 @@ fn gib(b: u64) -> String {
     format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64)
 }
 
+/// The memory limit of this command (`--max-memory`, default 2 GiB).
+fn limit(args: &Args) -> u64 {
+    args.max_memory.unwrap_or(DEFAULT_MAX_MEMORY)
+}
+
 /// Refuses a run or sweep whose memory estimate is above the limit, saying what to change.
 fn budget(r: &composite::budget::Resources, args: &Args) -> Outcome {
-    let limit = args.max_memory.unwrap_or(DEFAULT_MAX_MEMORY);
+    let limit = limit(args);
     if r.bytes <= limit {
         return Ok(());
     }
@@ -322,12 +327,12 @@ fn learn(file: &Path, args: &Args) -> Outcome {
     match load(file)? {
         AnyScenario::One(spec) => {
             budget(&spec.learning_resources(), args)?;
-            let l = learn_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
+            let l = learn_scenario_with_limit(&spec, limit(args)).map_err(|e| Failure::Run(e.to_string()))?;
             stdout_json(&report::learn_json(&spec, &l))
         }
         AnyScenario::Chain(spec) => {
             budget(&spec.learning_resources(), args)?;
-            let l = spec.learn().map_err(|e| Failure::Run(e.to_string()))?;
+            let l = spec.learn_with_limit(limit(args)).map_err(|e| Failure::Run(e.to_string()))?;
             stdout_json(&serde_json::to_value(&l).map_err(|e| Failure::Run(e.to_string()))?)
         }
     }
@@ -374,7 +379,7 @@ fn run(file: &Path, args: &Args) -> Outcome {
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg", "gain.svg"];
     prepare_out(&out, &files, args.force)?;
     budget(&spec.resources(), args)?;
-    let r = run_scenario(&spec).map_err(|e| Failure::Run(e.to_string()))?;
+    let r = run_scenario_with_limit(&spec, limit(args)).map_err(|e| Failure::Run(e.to_string()))?;
     let summary = report::run_summary(&spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
     write_file(&out.join("trajectory.csv"), &report::trajectory_csv(&r).map_err(Failure::Run)?)?;
@@ -401,7 +406,7 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
     let files = ["summary.json", "trajectory.csv", "theta.svg", "tip.svg", "torque.svg"];
     prepare_out(&out, &files, args.force)?;
     budget(&spec.resources(), args)?;
-    let r = spec.run().map_err(|e| Failure::Run(e.to_string()))?;
+    let r = spec.run_with_limit(limit(args)).map_err(|e| Failure::Run(e.to_string()))?;
     let summary = report::chain_summary(spec, &r);
     write_file(&out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| Failure::Run(e.to_string()))?.as_bytes())?;
     let gain = report::chain_gain_in_force(spec, &r);

@@ -37,10 +37,12 @@ FlexarmError.__module__ = "flexarm"
 __all__ = [
     "FlexarmError",
     "CareResult",
+    "DareResult",
     "LyapResult",
     "KleinmanResult",
     "RadpResult",
     "care",
+    "dare",
     "lyap",
     "kleinman",
     "radp",
@@ -92,6 +94,25 @@ class CareResult:
     sign_iterations: int
     newton_steps: int
     twofold_steps: int
+    forward_error: float
+    rcond: float
+
+
+@dataclass(slots=True)
+class DareResult:
+    """The stabilising DARE solution: X = Xᵀ, K = (R + BᵀXB)⁻¹(BᵀXA + Sᵀ) (u = −Kx), the
+    generalised spectrum of (A − BK, E) inside the unit circle, residuals and estimates."""
+
+    X: np.ndarray
+    K: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    closed_loop_spectral_radius: float
+    relative_residual: float
+    normalised_residual: float
+    forward_error: float
+    rcond: float
+    doublings: int
+    newton_steps: int
 
 
 @dataclass
@@ -133,13 +154,29 @@ def _count(name: str, v: Any) -> None:
         raise FlexarmError(f"{name}: found {v!r}, expected an integer >= 1")
 
 
-def care(A: Any, B: Any, Q: Any, R: Any) -> CareResult:
-    """Solve AᵀX + XA − XBR⁻¹BᵀX + Q = 0 for its stabilising X (eq. (14)).
+def _opt(name: str, x: Any) -> Optional[np.ndarray]:
+    return None if x is None else _mat(name, x)
 
-    Raises FlexarmError on wrong shapes, non-finite entries, an unstabilisable pair or a
-    solution that fails its residual and stability checks.
+
+def care(A: Any, B: Any, Q: Any, R: Any, e: Any = None, s: Any = None) -> CareResult:
+    """Solve AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0 for its stabilising X (eq. (14)
+    with E = I, S = 0 when omitted: scipy's ``solve_continuous_are(a, b, q, r, e, s)``).
+
+    The result carries the residuals, the forward-error estimate and the reciprocal condition
+    estimate ``rcond``. Raises FlexarmError on wrong shapes, non-finite entries, a singular E,
+    an unstabilisable pair or a solution that fails its residual and stability checks.
     """
-    return CareResult(*_native.care(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R)))
+    return CareResult(*_native.care(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _opt("e", e), _opt("s", s)))
+
+
+def dare(A: Any, B: Any, Q: Any, R: Any, e: Any = None, s: Any = None) -> DareResult:
+    """Solve AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0 for its stabilising X
+    (E = I, S = 0 when omitted: scipy's ``solve_discrete_are(a, b, q, r, e, s)``).
+
+    Structured doubling with Newton (Hewer) refinement; the result carries the residuals, the
+    forward-error estimate and ``rcond``. Raises FlexarmError as ``care`` does.
+    """
+    return DareResult(*_native.dare(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _opt("e", e), _opt("s", s)))
 
 
 def lyap(A: Any, Q: Any) -> LyapResult:

@@ -9,9 +9,25 @@ class FlexarmError(ValueError):
     """Bad input, or a result that failed its checks (the typed error's message)."""
 
 def care(
-    A: npt.NDArray[np.float64], B: npt.NDArray[np.float64], Q: npt.NDArray[np.float64], R: npt.NDArray[np.float64]
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float, float, int, int, int]:
-    """CARE AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (eq. (14)): the fields of CareResult, in order."""
+    A: npt.NDArray[np.float64],
+    B: npt.NDArray[np.float64],
+    Q: npt.NDArray[np.float64],
+    R: npt.NDArray[np.float64],
+    e: Optional[npt.NDArray[np.float64]] = None,
+    s: Optional[npt.NDArray[np.float64]] = None,
+    condition: bool = True,
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float, float, int, int, int, float, float]:
+    """Generalised CARE AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0: the fields of CareResult, in order."""
+
+def dare(
+    A: npt.NDArray[np.float64],
+    B: npt.NDArray[np.float64],
+    Q: npt.NDArray[np.float64],
+    R: npt.NDArray[np.float64],
+    e: Optional[npt.NDArray[np.float64]] = None,
+    s: Optional[npt.NDArray[np.float64]] = None,
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float, float, float, int, int]:
+    """Generalised DARE AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0: the fields of DareResult, in order."""
 
 def _care_seconds_per_call(
     A: npt.NDArray[np.float64], B: npt.NDArray[np.float64], Q: npt.NDArray[np.float64], R: npt.NDArray[np.float64], repeats: int

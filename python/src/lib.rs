@@ -47,36 +47,104 @@ fn vec_np<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
 
-/// The stabilising solution of the CARE AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (the paper's eq. (14)), as
-/// the tuple of the fields of `flexarm.CareResult` (a tuple, not a dict: this is the per-call
-/// cost that small problems feel).
+/// An optional float64 matrix argument as a faer matrix.
+fn opt_mat(a: &Option<PyReadonlyArray2<'_, f64>>) -> Option<Mat<f64>> {
+    a.as_ref().map(mat)
+}
+
+/// The stabilising solution of the generalised CARE AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0
+/// (E = I, S = 0 when omitted; scipy's conventions), as the tuple of the fields of
+/// `flexarm.CareResult` (a tuple, not a dict: this is the per-call cost that small problems
+/// feel). `condition` estimates the reciprocal condition number (NaN without).
 #[pyfunction]
+#[pyo3(signature = (a, b, q, r, e=None, s=None, condition=true))]
+#[allow(clippy::too_many_arguments)]
 fn care<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
     q: PyReadonlyArray2<'py, f64>,
     r: PyReadonlyArray2<'py, f64>,
+    e: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    condition: bool,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let (a, b, q, r) = (mat(&a), mat(&b), mat(&q), mat(&r));
-    let s = py.detach(|| caught("care", || adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()))).map_err(err)?;
-    let eig: Vec<Complex64> = s.closed_loop_eigenvalues.iter().map(|&(re, im)| Complex64::new(re, im)).collect();
+    let (a, b, q, r, e, s) = (mat(&a), mat(&b), mat(&q), mat(&r), opt_mat(&e), opt_mat(&s));
+    let opts = adp::CareOptions { estimate_condition: condition, ..Default::default() };
+    let sol = py
+        .detach(|| {
+            caught("care", || {
+                adp::care_general(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), e.as_ref().map(|m| m.as_ref()), s.as_ref().map(|m| m.as_ref()), &opts)
+            })
+        })
+        .map_err(err)?;
+    let eig: Vec<Complex64> = sol.closed_loop_eigenvalues.iter().map(|&(re, im)| Complex64::new(re, im)).collect();
     (
-        to_np(py, &s.X)?,
-        to_np(py, &s.K)?,
+        to_np(py, &sol.X)?,
+        to_np(py, &sol.K)?,
         PyArray1::from_vec(py, eig),
-        s.closed_loop_max_real,
-        s.relative_residual,
-        s.normalised_residual,
-        s.subspace_condition,
-        s.sign_iterations,
-        s.newton_steps,
-        s.twofold_steps,
+        sol.closed_loop_max_real,
+        sol.relative_residual,
+        sol.normalised_residual,
+        sol.subspace_condition,
+        sol.sign_iterations,
+        sol.newton_steps,
+        sol.twofold_steps,
+        sol.forward_error,
+        sol.rcond,
     )
         .into_pyobject(py)
 }
 
-/// Seconds per call of the Rust `care` alone over `repeats` calls (for the overhead measurement).
+/// The stabilising solution of the generalised DARE AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ)
+/// + Q = 0 (E = I, S = 0 when omitted; scipy's conventions), as the tuple of the fields of
+/// `flexarm.DareResult`.
+#[pyfunction]
+#[pyo3(signature = (a, b, q, r, e=None, s=None))]
+#[allow(clippy::too_many_arguments)]
+fn dare<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    e: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let (a, b, q, r, e, s) = (mat(&a), mat(&b), mat(&q), mat(&r), opt_mat(&e), opt_mat(&s));
+    let sol = py
+        .detach(|| {
+            caught("dare", || {
+                adp::dare_with(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    r.as_ref(),
+                    e.as_ref().map(|m| m.as_ref()),
+                    s.as_ref().map(|m| m.as_ref()),
+                    &adp::DareOptions::default(),
+                )
+            })
+        })
+        .map_err(err)?;
+    let eig: Vec<Complex64> = sol.closed_loop_eigenvalues.iter().map(|&(re, im)| Complex64::new(re, im)).collect();
+    (
+        to_np(py, &sol.X)?,
+        to_np(py, &sol.K)?,
+        PyArray1::from_vec(py, eig),
+        sol.closed_loop_spectral_radius,
+        sol.relative_residual,
+        sol.normalised_residual,
+        sol.forward_error,
+        sol.rcond,
+        sol.doublings,
+        sol.newton_steps,
+    )
+        .into_pyobject(py)
+}
+
+/// Seconds per call of the Rust `care` alone (as Python's `care` calls it, with the condition
+/// estimate) over `repeats` calls (for the overhead measurement).
 #[pyfunction]
 fn _care_seconds_per_call(
     py: Python<'_>,
@@ -87,10 +155,11 @@ fn _care_seconds_per_call(
     repeats: usize,
 ) -> PyResult<f64> {
     let (a, b, q, r) = (mat(&a), mat(&b), mat(&q), mat(&r));
+    let opts = adp::CareOptions { estimate_condition: true, ..Default::default() };
     py.detach(|| {
         let start = std::time::Instant::now();
         for _ in 0..repeats.max(1) {
-            std::hint::black_box(adp::care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()))?;
+            std::hint::black_box(adp::care_general(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), None, None, &opts))?;
         }
         Ok(start.elapsed().as_secs_f64() / repeats.max(1) as f64)
     })
@@ -393,6 +462,7 @@ fn sweep<'py>(
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FlexarmError", m.py().get_type::<FlexarmError>())?;
     m.add_function(wrap_pyfunction!(care, m)?)?;
+    m.add_function(wrap_pyfunction!(dare, m)?)?;
     m.add_function(wrap_pyfunction!(_care_seconds_per_call, m)?)?;
     m.add_function(wrap_pyfunction!(lyap, m)?)?;
     m.add_function(wrap_pyfunction!(kleinman, m)?)?;

@@ -37,11 +37,15 @@ pub struct CareOptions {
     /// takes 6.4 µs / 3.7 ms / 90 ms with it, 2.9-4.0 µs / 2.2-2.5 ms / 56-69 ms without); false
     /// skips it and reports +∞ (no bound claimed).
     pub estimate_forward_error: bool,
+    /// Estimate the reciprocal condition number ([`CareSolution::rcond`]). Default false: it
+    /// costs about 15 Lyapunov solves with A_cl (three Hager estimates), several times the solve;
+    /// [`crate::care_general`] and Python's `care` switch it on.
+    pub estimate_condition: bool,
 }
 
 impl Default for CareOptions {
     fn default() -> Self {
-        Self { twofold_below: 1e-4, estimate_forward_error: true }
+        Self { twofold_below: 1e-4, estimate_forward_error: true, estimate_condition: false }
     }
 }
 
@@ -74,6 +78,10 @@ pub struct CareSolution {
     /// correction, the error to first order) + ε for the rounding of X itself. +∞ when
     /// [`CareOptions::estimate_forward_error`] is false.
     pub forward_error: f64,
+    /// Reciprocal condition estimate of X: 1/κ with κ = (‖Q‖‖Ω⁻¹‖ + ‖A‖‖Θ‖ + ‖G‖‖Π‖)/‖X‖, Ω the
+    /// closed-loop Lyapunov operator (in the manner of SLICOT SB02QD; the `condition` module's
+    /// docs in the crate's source). NaN unless [`CareOptions::estimate_condition`].
+    pub rcond: f64,
     /// Iterations of the Hamiltonian sign function.
     pub sign_iterations: usize,
     /// Whether the sign iteration met its stopping rule (false: it stagnated near the
@@ -231,7 +239,15 @@ fn solve(
         let resm = work.residual_matrix(a, gc, qc, &col_major(x.as_ref()), n);
         forward_error(acl.as_ref(), &resm, residual_rounding(p.a(), p.g(), Q, x.as_ref()), x.as_ref())?
     };
+    let rcond = if opts.estimate_condition {
+        let inner = crate::condition::LyapInverse::new(&acl);
+        let norms = (Q.norm_l2(), p.a().norm_l2(), p.g().norm_l2());
+        crate::condition::condition(&inner, crate::condition::Kind::Continuous, &x, &acl, norms)?.rcond
+    } else {
+        f64::NAN
+    };
     Ok(CareSolution {
+        rcond,
         relative_residual: if xn == 0.0 { res } else { res / xn },
         normalised_residual,
         X: x,

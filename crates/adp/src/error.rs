@@ -68,6 +68,14 @@ pub enum AdpError {
         /// Max real part of the closed-loop eigenvalues.
         max_real: f64,
     },
+    /// A discrete-time closed loop that must be Schur stable is not.
+    #[error("`{name}` does not make A − BK Schur stable: closed-loop spectral radius = {spectral_radius}")]
+    NotSchurStable {
+        /// Which gain.
+        name: &'static str,
+        /// Largest modulus of the closed-loop eigenvalues.
+        spectral_radius: f64,
+    },
     /// The Lyapunov equation with this A has no unique solution by the methods offered.
     #[error("lyap: A is not Hurwitz (max Re λ = {max_real}) and n = {n} is too large for the Kronecker solve (≤ {max_kron})")]
     LyapUnsupported {

@@ -3,7 +3,7 @@
 use crate::AdpError;
 use crate::check::{finite, max_real_eig, shape, square, symmetrize};
 use crate::lyap::lyap;
-use faer::linalg::solvers::DenseSolveCore;
+use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
@@ -117,6 +117,70 @@ pub fn kleinman(
     }
     Err(AdpError::NotConverged {
         method: "Kleinman iteration",
+        iterations: options.max_iterations,
+        residual: result.changes.last().copied().unwrap_or(f64::NAN),
+        tolerance: options.tolerance,
+    })
+}
+
+/// The largest modulus of the eigenvalues of a square matrix.
+pub(crate) fn spectral_radius(m: MatRef<'_, f64>) -> Result<f64, AdpError> {
+    let ev = crate::kernels::eigenvalues_of(m, "eigenvalues")?;
+    Ok(ev.iter().map(|z| z.0.hypot(z.1)).fold(0.0, f64::max))
+}
+
+/// Hewer's iteration (Hewer 1971), the discrete-time Kleinman: from a Schur-stabilising K_0,
+/// solve the Stein equation P_k − (A − BK_k)ᵀP_k(A − BK_k) = Q + K_kᵀRK_k and set
+/// K_{k+1} = (R + BᵀP_kB)⁻¹BᵀP_kA.
+///
+/// P_k decreases monotonically to the stabilising DARE solution and every K_k is Schur
+/// stabilising. Checks as [`kleinman`]: shapes, finite entries, Q ⪰ 0, R ≻ 0, ρ(A − BK_0) < 1
+/// (`NotSchurStable`), every iterate Schur stable (`IterateNotStabilising`, its spectral radius
+/// minus 1 as `max_real`), the cap (`NotConverged`).
+pub fn hewer(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    K0: MatRef<'_, f64>,
+    options: &KleinmanOptions,
+) -> Result<KleinmanResult, AdpError> {
+    options.validate()?;
+    let n = square("A", A)?;
+    finite("A", A)?;
+    let m = B.ncols().max(1);
+    shape("B", B, n, m)?;
+    finite("B", B)?;
+    crate::check::weights_and_gain(Q, R, K0, n, m)?;
+    let rho = spectral_radius((A - B * K0).as_ref())?;
+    if !(rho < 1.0) {
+        return Err(AdpError::NotSchurStable { name: "K0", spectral_radius: rho });
+    }
+    let mut result = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
+    for it in 0..options.max_iterations {
+        let k = result.K().clone();
+        let acl = A - B * &k;
+        if it > 0 {
+            let rho = spectral_radius(acl.as_ref())?;
+            if !(rho < 1.0) {
+                return Err(AdpError::IterateNotStabilising { method: "Hewer iteration", iteration: it, max_real: rho - 1.0 });
+            }
+        }
+        let qk = symmetrize((Q + k.transpose() * R * &k).as_ref());
+        let p = symmetrize(crate::condition::stein(&acl, &qk)?.as_ref());
+        let change = result.values.last().map(|prev| (&p - prev).norm_l2());
+        let gain = (R + B.transpose() * &p * B).partial_piv_lu().solve(&(B.transpose() * &p * A));
+        result.gains.push(gain);
+        result.values.push(p);
+        if let Some(c) = change {
+            result.changes.push(c);
+            if c <= options.tolerance {
+                return Ok(result);
+            }
+        }
+    }
+    Err(AdpError::NotConverged {
+        method: "Hewer iteration",
         iterations: options.max_iterations,
         residual: result.changes.last().copied().unwrap_or(f64::NAN),
         tolerance: options.tolerance,

@@ -9,6 +9,10 @@
 //! - [`care()`]: the stabilising solution of AᵀX + XA − XBR⁻¹BᵀX + Q = 0 (eq. (14)), refined
 //!   near the imaginary axis with a residual in twice the working precision ([`care_with`] and
 //!   [`CareOptions`] set when);
+//! - [`care_general`]: the CARE with a descriptor E and a cross term S (scipy's conventions);
+//! - [`dare()`], [`dare_with`]: the discrete-time equation, with E and S, by structured doubling
+//!   and Newton (Hewer) refinement, with forward-error and reciprocal-condition estimates;
+//! - [`hewer()`]: Hewer's iteration, the discrete-time Kleinman, from a Schur-stabilising K_0;
 //! - [`kleinman()`]: Kleinman's iteration (19)-(20) from a stabilising K_0;
 //! - [`radp`]: the data-driven off-policy RADP of Jiang & Jiang (Automatica 48 (2012)
 //!   2699-2704), which learns the same iterates from trajectory data with no knowledge of A, B,
@@ -25,10 +29,13 @@
 
 mod care;
 mod check;
+mod condition;
 #[cfg(feature = "bench-internals")]
 #[doc(hidden)]
 pub mod cutoffs;
+mod dare;
 mod error;
+mod general;
 mod kernels;
 mod kleinman;
 mod lyap;
@@ -36,8 +43,10 @@ pub mod radp;
 mod sign;
 
 pub use care::{CareOptions, CareSolution, RESIDUAL_BOUND_PER_N_EPS, care, care_with};
+pub use dare::{DARE_RESIDUAL_BOUND_PER_N_EPS, DareOptions, DareSolution, dare, dare_with};
 pub use error::AdpError;
-pub use kleinman::{KleinmanOptions, KleinmanResult, kleinman};
+pub use general::care_general;
+pub use kleinman::{KleinmanOptions, KleinmanResult, hewer, kleinman};
 pub use lyap::{LyapSolution, MAX_KRONECKER_N, lyap, lyap_residual};
 
 /// Converts a row-major slice to a faer matrix.

@@ -13,9 +13,11 @@
 //! - the learning phase likewise (its samples recorded at the controller's rate);
 //! - 64 MiB for the program, its tables and the allocator's slack.
 //!
-//! Measured against the maximum resident set (`/usr/bin/time -v`) of `flexarm run` on the
-//! shipped scenarios, the estimate is above the measurement by 1.2-3× (see the tests of the
-//! root package); it is meant as a bound, not a forecast.
+//! Measured against the maximum resident set (`/usr/bin/time`) of `flexarm run` (release) on
+//! the default arm: a 200 s run recording every sample, estimated 1.16 GB, used 0.90 GB (1.3×);
+//! recording every 100th, estimated 236 MB, used 82 MB (2.9×); the shipped 20-60 s scenarios
+//! use 16-42 MB, where the fixed 64 MiB dominates the estimate. It is meant as a bound, not a
+//! forecast.
 
 use serde::Serialize;
 
@@ -27,6 +29,11 @@ const BYTES_PER_SAMPLE: u64 = 56;
 const DERIVED_SERIES: u64 = 14;
 /// Copies of each recorded series.
 const COPIES: u64 = 3;
+
+/// The memory a library run may take by default \[bytes\] (2 GiB): [`crate::spec::run_scenario`],
+/// [`crate::spec::learn_scenario`] and the n-link `run`/`learn` refuse a scenario estimated
+/// above it; their `_with_limit` forms take another (the command line's `--max-memory`).
+pub const DEFAULT_MAX_MEMORY_BYTES: u64 = 2 << 30;
 
 /// What a run will cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -54,6 +61,18 @@ impl Resources {
             .saturating_add(records.saturating_mul(per_record))
             .saturating_add(learning.saturating_mul(per_record));
         Self { samples: control.saturating_add(learning), records, bytes }
+    }
+
+    /// `Ok` if the estimate is within `limit` bytes.
+    ///
+    /// # Errors
+    /// [`crate::CompositeError::ResourceLimit`] with the estimate, the limit and what to change.
+    pub fn check(&self, limit: u64) -> Result<(), crate::CompositeError> {
+        if self.bytes <= limit {
+            Ok(())
+        } else {
+            Err(crate::CompositeError::ResourceLimit { bytes: self.bytes, limit, samples: self.samples, records: self.records })
+        }
     }
 
     /// `jobs` runs at once, each costing at most `self`, plus `extra` bytes.

@@ -465,9 +465,16 @@ impl ChainSpec {
         o
     }
 
-    /// The learning phase (from rest at the first setpoint, on the arm at t = 0).
+    /// The learning phase (from rest at the first setpoint, on the arm at t = 0), within
+    /// [`crate::budget::DEFAULT_MAX_MEMORY_BYTES`].
     pub fn learn(&self) -> Result<ChainLearnReport, CompositeError> {
+        self.learn_with_limit(crate::budget::DEFAULT_MAX_MEMORY_BYTES)
+    }
+
+    /// [`Self::learn`] with a memory limit of `max_memory_bytes`.
+    pub fn learn_with_limit(&self, max_memory_bytes: u64) -> Result<ChainLearnReport, CompositeError> {
         self.validate()?;
+        self.learning_resources().check(max_memory_bytes)?;
         let model = ChainModel::new(&self.arm())?;
         let sp = self.setpoints()[0].1.clone();
         let l = chain_learn(&model, &sp, &self.learning_options())?;
@@ -505,9 +512,16 @@ impl ChainSpec {
         }
     }
 
-    /// Learning (when the controller learns), then the control run.
+    /// Learning (when the controller learns), then the control run, within
+    /// [`crate::budget::DEFAULT_MAX_MEMORY_BYTES`].
     pub fn run(&self) -> Result<ChainRun, CompositeError> {
+        self.run_with_limit(crate::budget::DEFAULT_MAX_MEMORY_BYTES)
+    }
+
+    /// [`Self::run`] with a memory limit of `max_memory_bytes`.
+    pub fn run_with_limit(&self, max_memory_bytes: u64) -> Result<ChainRun, CompositeError> {
         self.validate()?;
+        self.resources().check(max_memory_bytes)?;
         let n = self.n();
         let model = ChainModel::new(&self.arm())?;
         let setpoints = self.setpoints();

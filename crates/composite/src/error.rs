@@ -19,6 +19,22 @@ pub enum CompositeError {
     /// A scenario file's value is out of range (the key path, the value, what is accepted).
     #[error(transparent)]
     Spec(#[from] crate::spec::SpecError),
+    /// A run whose memory estimate ([`crate::budget::Resources`]) is above the limit.
+    #[error(
+        "this run would need about {:.2} GiB of memory ({samples} samples simulated, {records} recorded), above the limit of {:.2} GiB: shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, or raise the limit (--max-memory)",
+        *bytes as f64 / (1u64 << 30) as f64,
+        *limit as f64 / (1u64 << 30) as f64
+    )]
+    ResourceLimit {
+        /// The estimate \[bytes\].
+        bytes: u64,
+        /// The limit \[bytes\].
+        limit: u64,
+        /// Samples to simulate.
+        samples: u64,
+        /// Samples to record.
+        records: u64,
+    },
     /// A scenario or option is out of range.
     #[error("invalid parameter `{name}` = {value}: expected {expected}")]
     InvalidParameter {

@@ -20,11 +20,13 @@
 //! equations (28), whose squaring of cond(Θ) (≈ 5e13 on Jiang's engine example) destroys them.
 
 mod data;
+pub mod discrete;
 mod explore;
 pub mod filter;
 mod solve;
 
 pub use data::{RadpData, integrand_len, sym_index, write_integrand};
+pub use discrete::{DiscreteData, DiscreteResult, discrete_policy_iteration};
 pub use explore::{SinesTracker, SplitMix64, SumOfSines};
 pub use filter::{DataFilter, FilterState};
 pub use solve::{MONOTONE_SLACK, RadpOptions, RadpResult, radp};

@@ -190,7 +190,7 @@ pub fn radp(
 
 impl RadpOptions {
     /// Checks the stopping rule, the data-fit bound and the rank tolerance.
-    fn validate(&self) -> Result<(), AdpError> {
+    pub(crate) fn validate(&self) -> Result<(), AdpError> {
         self.stop.validate()?;
         if !(self.max_relative_residual > 0.0) {
             return Err(AdpError::InvalidParameter {

@@ -8,9 +8,16 @@ use crate::{CompositeError, LearnResult, Metrics, learn, lqr_gain, run};
 use flex_model::{ArmModel, ArmParams};
 use serde::Serialize;
 
-/// The learning phase of a scenario (checked first).
+/// The learning phase of a scenario (checked first, its memory estimate within
+/// [`crate::budget::DEFAULT_MAX_MEMORY_BYTES`]).
 pub fn learn_scenario(spec: &ScenarioSpec) -> Result<LearnResult, CompositeError> {
+    learn_scenario_with_limit(spec, crate::budget::DEFAULT_MAX_MEMORY_BYTES)
+}
+
+/// [`learn_scenario`] with a memory limit of `max_memory_bytes`.
+pub fn learn_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Result<LearnResult, CompositeError> {
     spec.check()?;
+    spec.learning_resources().check(max_memory_bytes)?;
     learn(&spec.scenario(), &spec.learning_options())
 }
 
@@ -86,8 +93,18 @@ pub struct ScenarioRun {
 
 /// Runs a scenario: the learning phase if the controller learns, then the control run (the
 /// schedule engine [`run_schedule`] when there are schedules or re-learning, [`run`] otherwise).
+///
+/// A scenario whose memory estimate ([`ScenarioSpec::resources`]) is above
+/// [`crate::budget::DEFAULT_MAX_MEMORY_BYTES`] is refused before it starts
+/// ([`CompositeError::ResourceLimit`]); [`run_scenario_with_limit`] takes another limit.
 pub fn run_scenario(spec: &ScenarioSpec) -> Result<ScenarioRun, CompositeError> {
+    run_scenario_with_limit(spec, crate::budget::DEFAULT_MAX_MEMORY_BYTES)
+}
+
+/// [`run_scenario`] with a memory limit of `max_memory_bytes`.
+pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Result<ScenarioRun, CompositeError> {
     spec.check()?;
+    spec.resources().check(max_memory_bytes)?;
     let scenario = spec.scenario();
     let k_lqr = lqr_gain(&scenario.arm, spec.controller.weights())?;
     let learned = if spec.controller.kind.learns() { Some(learn(&scenario, &spec.learning_options())?) } else { None };
