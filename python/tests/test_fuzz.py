@@ -29,11 +29,15 @@ def test_matrix_solvers_raise_only_flexarm_errors():
         if rng.random() < 0.3:
             shapes = [(rng.randint(0, 4), rng.randint(0, 4)) for _ in shapes]
         a, b, q, r = (_matrix(rng, *s) for s in shapes)
-        for call in (lambda: flexarm.care(a, b, q, r), lambda: flexarm.lyap(a, q)):
+        for call in (
+            lambda: flexarm.care(a, b, q, r).X,
+            lambda: flexarm.dare(a, b, q, r).X,
+            lambda: flexarm.lyap(a, q).P,
+        ):
             try:
-                res = call()
+                x = call()
                 counts["ok"] += 1
-                assert np.all(np.isfinite(res.X))
+                assert np.all(np.isfinite(x))
             except flexarm.FlexarmError as e:
                 assert str(e), "an error without a message"
                 counts["error"] += 1
