@@ -127,6 +127,44 @@ fn adp_benches(c: &mut Criterion) {
         }
     }
     g.finish();
+    // The DARE beside the CARE, on the same seeded (A, B) (spectral radius ~1: unstable modes
+    // as a discrete plant), and the generalised forms (E = I + 0.1·noise, S small) of both.
+    let mut g = c.benchmark_group("adp/dare");
+    g.sample_size(10);
+    for n in [2usize, 10, 50, 100, 200] {
+        let m = (n / 10).max(1);
+        let mut rng = SplitMix64::new(11 + n as u64);
+        let mut rnd = || rng.next_f64() - 0.5;
+        let scale = (12.0 / n as f64).sqrt();
+        let a = Mat::from_fn(n, n, |_, _| scale * rnd());
+        let b = Mat::from_fn(n, m, |_, _| rnd());
+        let e = Mat::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } + 0.1 * rnd() / (n as f64).sqrt());
+        let s = Mat::from_fn(n, m, |_, _| 0.01 * rnd());
+        let q = Mat::<f64>::identity(n, n);
+        let r = Mat::<f64>::identity(m, m);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |bch, _| {
+            bch.iter(|| adp::dare(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref()).unwrap())
+        });
+        let bare = adp::DareOptions { estimate_forward_error: false, estimate_condition: false, ..Default::default() };
+        g.bench_with_input(BenchmarkId::new("no_estimates", n), &n, |bch, _| {
+            bch.iter(|| adp::dare_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), None, None, &bare).unwrap())
+        });
+        if n <= 100 {
+            let opts = adp::DareOptions::default();
+            g.bench_with_input(BenchmarkId::new("general_e_s", n), &n, |bch, _| {
+                bch.iter(|| {
+                    adp::dare_with(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), Some(e.as_ref()), Some(s.as_ref()), &opts).unwrap()
+                })
+            });
+            let copts = CareOptions::default();
+            g.bench_with_input(BenchmarkId::new("care_general_e_s", n), &n, |bch, _| {
+                bch.iter(|| {
+                    adp::care_general(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), Some(e.as_ref()), Some(s.as_ref()), &copts).unwrap()
+                })
+            });
+        }
+    }
+    g.finish();
     // The CAREX cases of tests/data/care (the problems `crates/adp/tests/adp.rs` holds against
     // their multiprecision references): tests and benches share them.
     let mut g = c.benchmark_group("adp/care_carex");
