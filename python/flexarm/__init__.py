@@ -158,15 +158,17 @@ def _opt(name: str, x: Any) -> Optional[np.ndarray]:
     return None if x is None else _mat(name, x)
 
 
-def care(A: Any, B: Any, Q: Any, R: Any, e: Any = None, s: Any = None) -> CareResult:
+def care(A: Any, B: Any, Q: Any, R: Any, e: Any = None, s: Any = None, *, rcond: bool = True) -> CareResult:
     """Solve AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0 for its stabilising X (eq. (14)
     with E = I, S = 0 when omitted: scipy's ``solve_continuous_are(a, b, q, r, e, s)``).
 
     The result carries the residuals, the forward-error estimate and the reciprocal condition
-    estimate ``rcond``. Raises FlexarmError on wrong shapes, non-finite entries, a singular E,
-    an unstabilisable pair or a solution that fails its residual and stability checks.
+    estimate ``rcond`` (about 15 Lyapunov solves, several times the solve itself: ``rcond=False``
+    skips it and reports NaN). Raises FlexarmError on wrong shapes, non-finite entries, a
+    singular E, an unstabilisable pair or a solution that fails its residual and stability checks.
     """
-    return CareResult(*_native.care(_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _opt("e", e), _opt("s", s)))
+    args = (_mat("A", A), _mat("B", B), _mat("Q", Q), _mat("R", R), _opt("e", e), _opt("s", s), bool(rcond))
+    return CareResult(*_native.care(*args))
 
 
 def dare(A: Any, B: Any, Q: Any, R: Any, e: Any = None, s: Any = None) -> DareResult:

@@ -74,7 +74,15 @@ fn care<'py>(
     let sol = py
         .detach(|| {
             caught("care", || {
-                adp::care_general(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), e.as_ref().map(|m| m.as_ref()), s.as_ref().map(|m| m.as_ref()), &opts)
+                adp::care_general(
+                    a.as_ref(),
+                    b.as_ref(),
+                    q.as_ref(),
+                    r.as_ref(),
+                    e.as_ref().map(|m| m.as_ref()),
+                    s.as_ref().map(|m| m.as_ref()),
+                    &opts,
+                )
             })
         })
         .map_err(err)?;
@@ -143,8 +151,8 @@ fn dare<'py>(
         .into_pyobject(py)
 }
 
-/// Seconds per call of the Rust `care` alone (as Python's `care` calls it, with the condition
-/// estimate) over `repeats` calls (for the overhead measurement).
+/// Seconds per call of the Rust `care` alone (as Python's `care(…, rcond=False)` calls it)
+/// over `repeats` calls (for the overhead measurement).
 #[pyfunction]
 fn _care_seconds_per_call(
     py: Python<'_>,
@@ -155,7 +163,7 @@ fn _care_seconds_per_call(
     repeats: usize,
 ) -> PyResult<f64> {
     let (a, b, q, r) = (mat(&a), mat(&b), mat(&q), mat(&r));
-    let opts = adp::CareOptions { estimate_condition: true, ..Default::default() };
+    let opts = adp::CareOptions::default();
     py.detach(|| {
         let start = std::time::Instant::now();
         for _ in 0..repeats.max(1) {

@@ -54,7 +54,8 @@ def test_care_matches_carex_references_and_scipy():
         assert r.closed_loop_max_real < 0
         n = A.shape[0]
         number = 200 if n <= 10 else 5
-        t_ours = best_time(lambda: flexarm.care(A, B, Q, R), number)
+        # Timed as scipy solves: without the condition estimate (scipy computes none).
+        t_ours = best_time(lambda: flexarm.care(A, B, Q, R, rcond=False), number)
         try:
             xs = scipy_linalg.solve_continuous_are(A, B, Q, R)
             serr = np.linalg.norm(xs - xref) / np.linalg.norm(xref)
@@ -79,7 +80,7 @@ def test_call_overhead_at_n_2_is_measured():
     A = np.array([[0.0, 1.0], [0.0, 0.0]])
     B = np.array([[0.0], [1 / 2.2411]])
     Q, R = np.diag([1.0, 0.1]), np.eye(1)
-    per_call = best_time(lambda: flexarm.care(A, B, Q, R), 20000)
+    per_call = best_time(lambda: flexarm.care(A, B, Q, R, rcond=False), 20000)
     rust = min(flexarm._native._care_seconds_per_call(A, B, Q, R, 20000) for _ in range(5))
     print(f"\ncare n = 2: {per_call * 1e6:.2f} µs from Python, {rust * 1e6:.2f} µs in Rust, overhead {(per_call - rust) * 1e6:.2f} µs")
     assert per_call > 0 and rust > 0
