@@ -91,22 +91,49 @@ pub fn kleinman(
         return Err(AdpError::NotStabilising { name: "K0", max_real });
     }
     let rinv = R.partial_piv_lu().inverse();
+    iterate(
+        "Kleinman iteration",
+        K0,
+        options,
+        // Every iterate must stabilise (Kleinman 1968): a breakdown is an error naming k, never
+        // a silent switch to the Kronecker solve of a non-Hurwitz Lyapunov equation.
+        |acl| max_real_eig(acl.as_ref()),
+        |acl, qk| Ok(lyap(acl.as_ref(), qk.as_ref())?.P),
+        |p| &rinv * B.transpose() * p,
+        (A, B, Q, R),
+    )
+}
+
+/// The closed-loop matrices and weights of one policy iteration.
+type Data<'a> = (MatRef<'a, f64>, MatRef<'a, f64>, MatRef<'a, f64>, MatRef<'a, f64>);
+
+/// The policy iteration shared by Kleinman's and Hewer's: from K_0, evaluate K_k (P_k from the
+/// closed loop A − BK_k and Q + K_kᵀRK_k by `evaluate`), improve (K_{k+1} = `improve`(P_k)),
+/// until ‖P_k − P_{k−1}‖_F ≤ tolerance. `margin` measures each iterate's closed loop (max Re λ
+/// for Kleinman, ρ − 1 for Hewer): it must be negative.
+fn iterate(
+    method: &'static str,
+    K0: MatRef<'_, f64>,
+    options: &KleinmanOptions,
+    margin: impl Fn(&Mat<f64>) -> Result<f64, AdpError>,
+    evaluate: impl Fn(&Mat<f64>, &Mat<f64>) -> Result<Mat<f64>, AdpError>,
+    improve: impl Fn(&Mat<f64>) -> Mat<f64>,
+    (A, B, Q, R): Data<'_>,
+) -> Result<KleinmanResult, AdpError> {
     let mut result = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
     for it in 0..options.max_iterations {
         let k = result.K().clone();
         let acl = A - B * &k;
-        // Every iterate must stabilise (Kleinman 1968): a breakdown is an error naming k, never
-        // a silent switch to the Kronecker solve of a non-Hurwitz Lyapunov equation.
         if it > 0 {
-            let max_real = max_real_eig(acl.as_ref())?;
+            let max_real = margin(&acl)?;
             if !(max_real < 0.0) {
-                return Err(AdpError::IterateNotStabilising { method: "Kleinman iteration", iteration: it, max_real });
+                return Err(AdpError::IterateNotStabilising { method, iteration: it, max_real });
             }
         }
         let qk = Q + k.transpose() * R * &k;
-        let p = symmetrize(lyap(acl.as_ref(), qk.as_ref())?.P.as_ref());
+        let p = symmetrize(evaluate(&acl, &qk)?.as_ref());
         let change = result.values.last().map(|prev| (&p - prev).norm_l2());
-        result.gains.push(&rinv * B.transpose() * &p);
+        result.gains.push(improve(&p));
         result.values.push(p);
         if let Some(c) = change {
             result.changes.push(c);
@@ -116,7 +143,7 @@ pub fn kleinman(
         }
     }
     Err(AdpError::NotConverged {
-        method: "Kleinman iteration",
+        method,
         iterations: options.max_iterations,
         residual: result.changes.last().copied().unwrap_or(f64::NAN),
         tolerance: options.tolerance,
@@ -156,33 +183,13 @@ pub fn hewer(
     if !(rho < 1.0) {
         return Err(AdpError::NotSchurStable { name: "K0", spectral_radius: rho });
     }
-    let mut result = KleinmanResult { gains: vec![K0.to_owned()], values: vec![], changes: vec![] };
-    for it in 0..options.max_iterations {
-        let k = result.K().clone();
-        let acl = A - B * &k;
-        if it > 0 {
-            let rho = spectral_radius(acl.as_ref())?;
-            if !(rho < 1.0) {
-                return Err(AdpError::IterateNotStabilising { method: "Hewer iteration", iteration: it, max_real: rho - 1.0 });
-            }
-        }
-        let qk = symmetrize((Q + k.transpose() * R * &k).as_ref());
-        let p = symmetrize(crate::condition::stein(&acl, &qk)?.as_ref());
-        let change = result.values.last().map(|prev| (&p - prev).norm_l2());
-        let gain = (R + B.transpose() * &p * B).partial_piv_lu().solve(&(B.transpose() * &p * A));
-        result.gains.push(gain);
-        result.values.push(p);
-        if let Some(c) = change {
-            result.changes.push(c);
-            if c <= options.tolerance {
-                return Ok(result);
-            }
-        }
-    }
-    Err(AdpError::NotConverged {
-        method: "Hewer iteration",
-        iterations: options.max_iterations,
-        residual: result.changes.last().copied().unwrap_or(f64::NAN),
-        tolerance: options.tolerance,
-    })
+    iterate(
+        "Hewer iteration",
+        K0,
+        options,
+        |acl| Ok(spectral_radius(acl.as_ref())? - 1.0),
+        |acl, qk| crate::condition::stein(acl, &symmetrize(qk.as_ref())),
+        |p| (R + B.transpose() * p * B).partial_piv_lu().solve(&(B.transpose() * p * A)),
+        (A, B, Q, R),
+    )
 }
