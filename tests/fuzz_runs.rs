@@ -45,6 +45,40 @@ delay_samples = 0
 coulomb_n_m = 0.0
 "#;
 
+/// A short single-step one-link scenario, where the observer and the truth plants run (they
+/// are refused with schedules): the tip sensor through the observer, a finite-element truth.
+const SINGLE: &str = r#"
+name = "fuzz single"
+[simulation]
+horizon_s = 0.4
+record_every = 50
+[controller]
+kind = "lqr-composite"
+[sensors]
+measured = "tip"
+tip_noise_m = 1e-5
+[truth]
+model = "finite-element"
+elements = 6
+"#;
+
+const SINGLE_KEYS: &[&str] = &[
+    "sensors.measured",
+    "sensors.tip_noise_m",
+    "sensors.root_strain_noise_per_m",
+    "sensors.theta_noise_rad",
+    "sensors.encoder_counts_per_rev",
+    "truth.model",
+    "truth.elements",
+    "truth.n_modes",
+    "arm.n_modes",
+    "arm.payload_kg",
+    "arm.damping_ratio",
+    "controller.fast.law",
+    "actuator.torque_limit_n_m",
+    "disturbance.coulomb_n_m",
+];
+
 /// A short two-link scenario (De Luca & Siciliano's arm; the LQR composite, which
 /// `controller.kind` fuzzes into the others).
 const TWO: &str = r#"
@@ -177,35 +211,16 @@ pub(super) fn run_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
     out.push({
         let r = drive("scenario::run (one link, every table)", cases, (0..ONE_KEYS.len(), toml_value()), |(k, v)| {
             let Some(text) = with_key(ONE, ONE_KEYS[k], v) else { return Ok(false) };
-            match flexarm::scenario_file::parse_any("fuzz.toml", &text) {
-                Err(e) => {
-                    prop_assert!(e.to_string().starts_with("fuzz.toml"), "{e}");
-                    Ok(false)
-                }
-                Ok(flexarm::scenario_file::AnyScenario::Chain(_)) => Ok(false),
-                Ok(flexarm::scenario_file::AnyScenario::One(spec)) => match composite::spec::run_scenario(&spec) {
-                    Err(e) => {
-                        prop_assert!(!e.to_string().is_empty());
-                        Ok(false)
-                    }
-                    Ok(r) => {
-                        if let Some(k) = r.k_learned {
-                            prop_assert!(k.iter().all(|v| v.is_finite() && *v > 0.0), "learned {k:?}");
-                            prop_assert!(r.gain_error.is_some_and(f64::is_finite));
-                        }
-                        for (name, v) in r.metrics.named() {
-                            finite_or_nan_ok(name, v)?;
-                        }
-                        let n = r.trajectory.times.len();
-                        prop_assert!(n >= 2 && r.trajectory.theta.len() == n && r.trajectory.torque.len() == n);
-                        prop_assert!(r.trajectory.theta.iter().chain(&r.trajectory.torque).all(|v| v.is_finite()));
-                        prop_assert!(r.relearn_events.iter().all(|e| serde_json::to_value(e).is_ok()));
-                        Ok(true)
-                    }
-                },
-            }
+            one_link_case(&text)
         });
         ("scenario::run (one link, every table)", r.0, r.1)
+    });
+    out.push({
+        let r = drive("scenario::run (observer, truth plants)", cases, (0..SINGLE_KEYS.len(), toml_value()), |(k, v)| {
+            let Some(text) = with_key(SINGLE, SINGLE_KEYS[k], v) else { return Ok(false) };
+            one_link_case(&text)
+        });
+        ("scenario::run (observer, truth plants)", r.0, r.1)
     });
     out.push({
         let r = drive("chain_spec::run (two links)", cases, (0..TWO_KEYS.len(), toml_value()), |(k, v)| {
@@ -262,4 +277,35 @@ pub(super) fn run_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
         ("sweep::parse_sweep + run_point", r.0, r.1)
     });
     out
+}
+
+/// One one-link case: parse, run, check (module docs).
+fn one_link_case(text: &str) -> Result<bool, TestCaseError> {
+    match flexarm::scenario_file::parse_any("fuzz.toml", text) {
+        Err(e) => {
+            prop_assert!(e.to_string().starts_with("fuzz.toml"), "{e}");
+            Ok(false)
+        }
+        Ok(flexarm::scenario_file::AnyScenario::Chain(_)) => Ok(false),
+        Ok(flexarm::scenario_file::AnyScenario::One(spec)) => match composite::spec::run_scenario(&spec) {
+            Err(e) => {
+                prop_assert!(!e.to_string().is_empty());
+                Ok(false)
+            }
+            Ok(r) => {
+                if let Some(k) = r.k_learned {
+                    prop_assert!(k.iter().all(|v| v.is_finite() && *v > 0.0), "learned {k:?}");
+                    prop_assert!(r.gain_error.is_some_and(f64::is_finite));
+                }
+                for (name, v) in r.metrics.named() {
+                    finite_or_nan_ok(name, v)?;
+                }
+                let n = r.trajectory.times.len();
+                prop_assert!(n >= 2 && r.trajectory.theta.len() == n && r.trajectory.torque.len() == n);
+                prop_assert!(r.trajectory.theta.iter().chain(&r.trajectory.torque).all(|v| v.is_finite()));
+                prop_assert!(r.relearn_events.iter().all(|e| serde_json::to_value(e).is_ok()));
+                Ok(true)
+            }
+        },
+    }
 }
