@@ -136,7 +136,7 @@ pub(crate) fn step_response(times: &[f64], theta: &[f64], t0: f64, target: f64, 
 }
 
 /// What a run did not reach within its horizon, as warnings a user reads: θ not settled into
-/// its band ([`step_response`]'s NaN), or the vibration not decayed (still at or above 1 % of its
+/// its band (a NaN settling time, [`Metrics::settling_time_s`]), or the vibration not decayed (still at or above 1 % of its
 /// peak at the last recorded sample). `label` names the joint or link ("" for one link);
 /// `end_s` is the time of the last recorded sample.
 pub fn goal_warnings(label: &str, settling_time_s: f64, overshoot_percent: f64, vibration_decayed: bool, end_s: f64) -> Vec<String> {

@@ -503,7 +503,7 @@ impl ChainModel {
     /// Where M(q) is not positive definite (it is for every q of a model [`ChainModel::new`]
     /// accepted, up to deflections far beyond the model's validity, or a non-finite state or
     /// torque), `dx` is filled with NaN, which the simulator reports as
-    /// [`ModelError::Diverged`](crate::ModelError::Diverged) at that sample.
+    /// [`ModelError::Diverged`] at that sample.
     #[track_caller]
     pub fn dynamics(&self, x: &[f64], torque: &[f64], dx: &mut [f64]) {
         let nc = self.n_coords;
