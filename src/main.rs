@@ -540,6 +540,12 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
         if !out.is_dir() {
             return Err(usage(format!("--resume: {} is not a folder of an interrupted sweep", out.display())));
         }
+        if !progress.exists() && out.join("sweep.csv").exists() {
+            return Err(usage(format!(
+                "--resume: {} holds a finished sweep (sweep.csv, no {PROGRESS_FILE}): nothing to resume; pass --force to run it again",
+                out.display()
+            )));
+        }
         read_progress(&progress, &sw.id(), args.shard, &header)?
     } else {
         prepare_out(&out, &["sweep.csv", "sweep_summary.json", PROGRESS_FILE], args.force)?;

@@ -224,6 +224,12 @@ fn an_interrupted_sweep_resumes_to_the_uninterrupted_files() {
     for name in ["sweep.csv", "sweep_summary.json"] {
         assert_eq!(std::fs::read(cut.join(name)).unwrap(), std::fs::read(full.join(name)).unwrap(), "{name}");
     }
+    // A finished sweep has nothing to resume: refused, its files untouched.
+    let before = std::fs::read(cut.join("sweep.csv")).unwrap();
+    let o = flexarm(&["sweep", &f, "--out", cut.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(cut.join("sweep.csv")).unwrap(), before);
     // A progress file of another sweep is refused.
     let other = dir.join("other");
     std::fs::create_dir_all(&other).unwrap();
