@@ -7,8 +7,13 @@
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.
 //! - `smc`: the literal law cancelling τ^s, spectra, reaching, chattering, errors.
 //! - `varying`: grasp/release with online re-learning, typed errors.
-//! - `fuzz`: every public entry point and the JSON examples on arbitrary shapes and values.
+//! - `fuzz`: every public entry point and the JSON examples on arbitrary shapes and values;
+//!   `fuzz_runs`: scenarios (one link with every table, the observer and truth plants, two
+//!   links) and sweeps with one key set arbitrarily, run and their results checked.
 //! - `cli`: scenario files and the `flexarm` binary (located errors, shards, outputs).
+//! - `robustness`: issue 27's cases through the binary (no panic, no hang, no exhausted memory,
+//!   nothing computed lost), the command line and `merge` fuzzed as processes, resumed sweeps.
+//! - `observer`, `fe_beam`, `two_link`: the observer, the finite-element truth, two links.
 #![allow(non_snake_case, missing_docs)]
 
 mod cli;
