@@ -194,30 +194,15 @@ fn parse_bytes(v: &str) -> Option<u64> {
     (x.is_finite() && x > 0.0 && x * (scale as f64) < 1.8e19).then_some((x * scale as f64) as u64)
 }
 
-fn gib(b: u64) -> String {
-    format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64)
-}
-
 /// The memory limit of this command (`--max-memory`, default 2 GiB).
 fn limit(args: &Args) -> u64 {
     args.max_memory.unwrap_or(DEFAULT_MAX_MEMORY)
 }
 
-/// Refuses a run or sweep whose memory estimate is above the limit, saying what to change.
+/// Refuses a run or sweep whose memory estimate is above the limit, saying what to change (the
+/// library's own message, [`composite::CompositeError::ResourceLimit`]), as a usage error.
 fn budget(r: &composite::budget::Resources, args: &Args) -> Outcome {
-    let limit = limit(args);
-    if r.bytes <= limit {
-        return Ok(());
-    }
-    Err(Failure::Usage(format!(
-        "error: this would need about {} of memory ({} samples simulated, {} recorded), above the limit of {}: \
-         shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, lower [monte_carlo] samples or --jobs, \
-         or raise the limit with --max-memory",
-        gib(r.bytes),
-        r.samples,
-        r.records,
-        gib(limit)
-    )))
+    r.check(limit(args)).map_err(|e| Failure::Usage(format!("error: {e}")))
 }
 
 const SUB_HELP: &[(&str, &str)] = &[

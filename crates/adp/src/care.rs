@@ -431,7 +431,8 @@ fn newton_refine(d: &NewtonData<'_>, work: &mut ResidualWork, mut x: Vec<f64>, m
 }
 
 /// ‖vec M‖₁ = Σ|M_ij| of a square M (column by column).
-fn one_norm(m: MatRef<'_, f64>) -> f64 {
+/// ‖vec(m)‖₁, the entrywise 1-norm (what Hager's estimator measures on vectorised matrices).
+pub(crate) fn one_norm(m: MatRef<'_, f64>) -> f64 {
     (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).sum::<f64>()
 }
 

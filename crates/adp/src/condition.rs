@@ -18,6 +18,7 @@
 //! Kronecker products.
 
 use crate::AdpError;
+use crate::care::one_norm;
 use faer::Mat;
 
 /// An operator on n × n matrices and its adjoint (in the Frobenius inner product).
@@ -28,16 +29,6 @@ pub(crate) trait MatOperator {
     fn apply(&self, z: &Mat<f64>) -> Result<Mat<f64>, AdpError>;
     /// Tᵀ(z).
     fn apply_adjoint(&self, z: &Mat<f64>) -> Result<Mat<f64>, AdpError>;
-}
-
-fn norm1_vec(z: &Mat<f64>) -> f64 {
-    let mut s = 0.0;
-    for j in 0..z.ncols() {
-        for i in 0..z.nrows() {
-            s += z[(i, j)].abs();
-        }
-    }
-    s
 }
 
 /// Hager's estimate of ‖T‖₁ (T as the n² × n² matrix on vec): a lower bound, usually exact or
@@ -51,7 +42,7 @@ pub(crate) fn hager_norm1<T: MatOperator + ?Sized>(op: &T) -> Result<f64, AdpErr
     let sign = |y: &Mat<f64>| Mat::from_fn(n, n, |i, j| if y[(i, j)] >= 0.0 { 1.0 } else { -1.0 });
     let mut x = Mat::from_fn(n, n, |_, _| 1.0 / big_n);
     let mut y = op.apply(&x)?;
-    let mut est = norm1_vec(&y);
+    let mut est = one_norm(y.as_ref());
     let mut xi = sign(&y);
     let mut z = op.apply_adjoint(&xi)?;
     for iter in 0..5 {
@@ -71,7 +62,7 @@ pub(crate) fn hager_norm1<T: MatOperator + ?Sized>(op: &T) -> Result<f64, AdpErr
         x = Mat::zeros(n, n);
         x[(bi, bj)] = 1.0;
         y = op.apply(&x)?;
-        let new = norm1_vec(&y);
+        let new = one_norm(y.as_ref());
         let new_sign = sign(&y);
         if new <= est || (0..n).all(|j| (0..n).all(|i| new_sign[(i, j)] == xi[(i, j)])) {
             est = est.max(new);
@@ -88,7 +79,7 @@ pub(crate) fn hager_norm1<T: MatOperator + ?Sized>(op: &T) -> Result<f64, AdpErr
         s * (1.0 + if big_n > 1.0 { k / (big_n - 1.0) } else { 0.0 })
     });
     let ya = op.apply(&alt)?;
-    Ok(est.max(2.0 * norm1_vec(&ya) / (3.0 * big_n)))
+    Ok(est.max(2.0 * one_norm(ya.as_ref()) / (3.0 * big_n)))
 }
 
 /// Solves the Stein equation Z − AᵀZA = W for a Schur-stable A (ρ(A) < 1) by Smith's squared

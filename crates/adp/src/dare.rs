@@ -7,8 +7,9 @@
 //! (A − BK, E) lie strictly inside the unit circle.
 
 use crate::AdpError;
-use crate::check::{finite, shape, square, symmetric, symmetric_definite};
+use crate::check::{finite, symmetric_definite};
 use crate::condition::{self, Kind, SteinInverse};
+use crate::general::norm1;
 use faer::Mat;
 use faer::MatRef;
 use faer::linalg::solvers::DenseSolveCore;
@@ -129,7 +130,7 @@ pub fn dare_with(
     if !(radius < 1.0) {
         return Err(AdpError::NotSchurStable { name: "the DARE solution's gain", spectral_radius: radius });
     }
-    let (res_norm, scale) = original_residual(A, B, Q, R, E, S, &x, &k);
+    let (res_norm, scale) = original_residual(A, B, Q, E, S, &x, &k);
     let normalised_residual = if scale > 0.0 { res_norm / scale } else { res_norm };
     let bound = DARE_RESIDUAL_BOUND_PER_N_EPS * (n.max(1) as f64) * f64::EPSILON;
     if !(normalised_residual <= bound) {
@@ -150,10 +151,10 @@ pub fn dare_with(
         if omega_inv.is_nan() {
             omega_inv = condition::hager_norm1(&inner)?;
         }
-        let yn1 = norm1(&y);
+        let yn1 = norm1(y.as_ref());
         // The rounding of the residual's terms (as SB02SD bounds it): n ε times their sizes.
-        let round = (n.max(1) as f64) * f64::EPSILON * (norm1(q) + 2.0 * norm1(&(a.transpose() * &y * a)) + norm1(&y));
-        let fe = if yn1 > 0.0 { omega_inv * (res * norm1(&y).max(f64::MIN_POSITIVE) + round) / yn1 } else { 0.0 };
+        let round = (n.max(1) as f64) * f64::EPSILON * (norm1(q.as_ref()) + 2.0 * norm1((a.transpose() * &y * a).as_ref()) + yn1);
+        let fe = if yn1 > 0.0 { omega_inv * (res * yn1 + round) / yn1 } else { 0.0 };
         fe * reduced.e_condition_squared
     } else {
         f64::INFINITY
@@ -170,10 +171,6 @@ pub fn dare_with(
         doublings,
         newton_steps,
     })
-}
-
-fn norm1(m: &Mat<f64>) -> f64 {
-    (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
 /// The structured doubling algorithm for X = AᵀX(I + GX)⁻¹A + Q: H_k → X.
@@ -255,7 +252,6 @@ fn original_residual(
     A: MatRef<'_, f64>,
     B: MatRef<'_, f64>,
     Q: MatRef<'_, f64>,
-    R: MatRef<'_, f64>,
     E: Option<MatRef<'_, f64>>,
     S: Option<MatRef<'_, f64>>,
     x: &Mat<f64>,
@@ -272,38 +268,6 @@ fn original_residual(
     }
     // (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) = (AᵀXB + S)K.
     let cross = &axb_s * k;
-    let _ = R;
     let res = &axa - &exe - &cross + Q;
     (res.norm_l2(), Q.norm_l2() + axa.norm_l2() + exe.norm_l2() + cross.norm_l2())
-}
-
-/// The shapes and values a DARE or a generalised CARE accepts (n from A, m from B).
-pub(crate) fn check_data(
-    A: MatRef<'_, f64>,
-    B: MatRef<'_, f64>,
-    Q: MatRef<'_, f64>,
-    R: MatRef<'_, f64>,
-    E: Option<MatRef<'_, f64>>,
-    S: Option<MatRef<'_, f64>>,
-) -> Result<(usize, usize), AdpError> {
-    let n = square("A", A)?;
-    finite("A", A)?;
-    let m = B.ncols().max(1);
-    shape("B", B, n, m)?;
-    finite("B", B)?;
-    shape("Q", Q, n, n)?;
-    finite("Q", Q)?;
-    shape("R", R, m, m)?;
-    finite("R", R)?;
-    symmetric("Q", Q)?;
-    symmetric_definite("R", R, true)?;
-    if let Some(e) = E {
-        shape("E", e, n, n)?;
-        finite("E", e)?;
-    }
-    if let Some(s) = S {
-        shape("S", s, n, m)?;
-        finite("S", s)?;
-    }
-    Ok((n, m))
 }

@@ -12,7 +12,7 @@
 //!
 //! A singular E (a descriptor system with infinite eigenvalues) is refused: `Singular`.
 
-use crate::check::symmetrize;
+use crate::check::{finite, shape, square, symmetric, symmetric_definite, symmetrize};
 use crate::{AdpError, CareOptions, CareSolution};
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
@@ -39,7 +39,8 @@ impl Reduced {
     }
 }
 
-fn norm1(m: MatRef<'_, f64>) -> f64 {
+/// The induced 1-norm (largest column sum).
+pub(crate) fn norm1(m: MatRef<'_, f64>) -> f64 {
     (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
@@ -52,7 +53,7 @@ pub(crate) fn reduce(
     E: Option<MatRef<'_, f64>>,
     S: Option<MatRef<'_, f64>>,
 ) -> Result<Reduced, AdpError> {
-    let (n, _) = crate::dare::check_data(A, B, Q, R, E, S)?;
+    let (n, _) = check_data(A, B, Q, R, E, S)?;
     let (mut a, mut b, mut e_inv, mut kappa2) = (A.to_owned(), B.to_owned(), None, 1.0);
     if let Some(e) = E {
         let inv = e.partial_piv_lu().inverse();
@@ -154,4 +155,35 @@ pub fn care_general(
     sol.X = x;
     sol.K = k;
     Ok(sol)
+}
+
+/// The shapes and values a DARE or a generalised CARE accepts (n from A, m from B).
+pub(crate) fn check_data(
+    A: MatRef<'_, f64>,
+    B: MatRef<'_, f64>,
+    Q: MatRef<'_, f64>,
+    R: MatRef<'_, f64>,
+    E: Option<MatRef<'_, f64>>,
+    S: Option<MatRef<'_, f64>>,
+) -> Result<(usize, usize), AdpError> {
+    let n = square("A", A)?;
+    finite("A", A)?;
+    let m = B.ncols().max(1);
+    shape("B", B, n, m)?;
+    finite("B", B)?;
+    shape("Q", Q, n, n)?;
+    finite("Q", Q)?;
+    shape("R", R, m, m)?;
+    finite("R", R)?;
+    symmetric("Q", Q)?;
+    symmetric_definite("R", R, true)?;
+    if let Some(e) = E {
+        shape("E", e, n, n)?;
+        finite("E", e)?;
+    }
+    if let Some(s) = S {
+        shape("S", s, n, m)?;
+        finite("S", s)?;
+    }
+    Ok((n, m))
 }

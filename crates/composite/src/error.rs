@@ -21,7 +21,7 @@ pub enum CompositeError {
     Spec(#[from] crate::spec::SpecError),
     /// A run whose memory estimate ([`crate::budget::Resources`]) is above the limit.
     #[error(
-        "this run would need about {:.2} GiB of memory ({samples} samples simulated, {records} recorded), above the limit of {:.2} GiB: shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, or raise the limit (--max-memory)",
+        "this would need about {:.2} GiB of memory ({samples} samples simulated, {records} recorded), above the limit of {:.2} GiB: shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, lower [monte_carlo] samples or --jobs (a sweep), or raise the limit with --max-memory",
         *bytes as f64 / (1u64 << 30) as f64,
         *limit as f64 / (1u64 << 30) as f64
     )]
