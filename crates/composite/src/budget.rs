@@ -4,9 +4,11 @@
 //!
 //! The estimate counts the buffers whose size grows with the run, per sample of the simulation
 //! and per recorded sample, with the copies the pipeline makes of them:
-//! - every sample of the control run: the full-rate torque kept for the chattering metrics
-//!   (8 bytes) and its FFT (the zero-padded input and the half spectrum, up to 2 × 8 + 2 × 16
-//!   bytes per sample after padding to a power of two): 56 bytes;
+//! - the chattering metrics of the full-rate torque: streamed into their low-frequency bins
+//!   ([`smc::chattering::Streaming`], 16 bytes a bin below the first mode, independent of the
+//!   horizon) or, when there are more than [`smc::chattering::MAX_STREAMED_BINS`] such bins
+//!   (a cutoff far above the run's frequency resolution), kept with their FFT:
+//!   [`smc::chattering::Streaming::bytes`];
 //! - every recorded sample: the state, the inputs and ~14 derived series (θ_d, tip, vibration,
 //!   τ^s, τ^f, s, payload, gains, …), each held up to 3 times (the simulator's trajectory, the
 //!   run's result and the output's columns): 3 × 8 × (n_states + 14) bytes;
@@ -23,8 +25,10 @@ use serde::Serialize;
 
 /// Bytes of the fixed part of a run (the program, its tables, allocator slack).
 const BASE_BYTES: u64 = 64 << 20;
-/// Bytes per simulated sample of the control run (full-rate torque and its FFT).
-const BYTES_PER_SAMPLE: u64 = 56;
+/// Margin on the first free frequency that sets the chattering measure's bin count: the
+/// estimate takes the design arm's assumed-modes value, which a payload, a finite-element or a
+/// more-mode truth lowers or moves by a few per cent.
+const FIRST_MODE_MARGIN: f64 = 1.1;
 /// Series derived per recorded sample, besides the state.
 const DERIVED_SERIES: u64 = 14;
 /// Copies of each recorded series.
@@ -48,16 +52,31 @@ pub struct Resources {
 
 impl Resources {
     /// The cost of a run of `horizon_s` (after a learning phase of `learning_s`, 0 for none)
-    /// at `sample_time_s`, recording every `record_every`-th sample of a state of `n_states`.
-    pub fn of_run(horizon_s: f64, learning_s: f64, sample_time_s: f64, record_every: usize, n_states: usize) -> Self {
+    /// at `sample_time_s`, recording every `record_every`-th sample of a state of `n_states`,
+    /// whose chattering metrics count the torque's spectrum below `first_mode_hz` (`None`: a
+    /// run without them, the n-link one; not finite: the worst case, every sample kept).
+    pub fn of_run(
+        horizon_s: f64,
+        learning_s: f64,
+        sample_time_s: f64,
+        record_every: usize,
+        n_states: usize,
+        first_mode_hz: Option<f64>,
+    ) -> Self {
         let count = |t: f64| if t > 0.0 && sample_time_s > 0.0 { (t / sample_time_s).round().min(1e18) as u64 } else { 0 };
         let control = count(horizon_s);
         let learning = count(learning_s);
         let records = control / record_every.max(1) as u64 + 2;
-        let padded = control.checked_next_power_of_two().unwrap_or(u64::MAX);
+        let chattering = match first_mode_hz {
+            None => 0,
+            Some(f) => {
+                let n = usize::try_from(control).unwrap_or(usize::MAX);
+                smc::chattering::Streaming::bytes(n, sample_time_s, f * FIRST_MODE_MARGIN)
+            }
+        };
         let per_record = COPIES * 8 * (n_states as u64 + DERIVED_SERIES);
         let bytes = BASE_BYTES
-            .saturating_add(padded.saturating_mul(BYTES_PER_SAMPLE))
+            .saturating_add(chattering)
             .saturating_add(records.saturating_mul(per_record))
             .saturating_add(learning.saturating_mul(per_record));
         Self { samples: control.saturating_add(learning), records, bytes }
@@ -90,19 +109,28 @@ impl crate::spec::ScenarioSpec {
     /// What this run will cost ([`Resources::of_run`]; the state of the larger of the design
     /// and truth models).
     pub fn resources(&self) -> Resources {
-        let modes = self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2);
         let learning = if self.controller.kind.learns() { self.learning.duration_s } else { 0.0 };
         let sim = &self.simulation;
-        Resources::of_run(sim.horizon_s, learning, sim.sample_time_s, sim.record_every, 2 + 2 * modes)
+        Resources::of_run(sim.horizon_s, learning, sim.sample_time_s, sim.record_every, self.budget_states(), Some(self.budget_first_hz()))
     }
-}
 
-impl crate::spec::ScenarioSpec {
     /// What the learning phase alone (`flexarm learn`) will cost.
     pub fn learning_resources(&self) -> Resources {
-        let modes = self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2);
         let sim = &self.simulation;
-        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 + 2 * modes)
+        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, self.budget_states(), None)
+    }
+
+    fn budget_states(&self) -> usize {
+        2 + 2 * self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2)
+    }
+
+    /// The truth arm's first free frequency by assumed modes, NaN (the worst case) if the arm
+    /// does not build (the run then fails before it allocates).
+    fn budget_first_hz(&self) -> f64 {
+        flex_model::ArmParams::new(self.truth_arm())
+            .ok()
+            .and_then(|p| flex_model::ArmModel::new(&p).ok())
+            .map_or(f64::NAN, |m| m.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI))
     }
 }
 
@@ -111,7 +139,7 @@ impl crate::chain_spec::ChainSpec {
     pub fn learning_resources(&self) -> Resources {
         let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
         let sim = &self.simulation;
-        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords)
+        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords, None)
     }
 
     /// What this run will cost ([`Resources::of_run`]).
@@ -126,6 +154,7 @@ impl crate::chain_spec::ChainSpec {
             sim.sample_time_s,
             sim.record_every,
             2 * coords,
+            None,
         )
     }
 }
@@ -136,18 +165,32 @@ mod tests {
 
     #[test]
     fn the_estimate_grows_with_the_samples_and_shrinks_with_decimation() {
-        // The default arm's 10 s at 1e-4 s: 1e5 samples, padded to 131 072 for the FFT.
-        let r = Resources::of_run(10.0, 10.0, 1e-4, 1, 6);
+        // The default arm's 10 s at 1e-4 s: 1e5 samples; its first mode (~4 Hz) streams the
+        // chattering measure into a hundred-odd bins, independent of the horizon.
+        let r = Resources::of_run(10.0, 10.0, 1e-4, 1, 6, Some(4.0));
         assert_eq!(r.samples, 200_000);
         assert_eq!(r.records, 100_002);
-        assert_eq!(r.bytes, BASE_BYTES + 131_072 * 56 + 100_002 * 3 * 8 * 20 + 100_000 * 3 * 8 * 20);
-        let decimated = Resources::of_run(10.0, 10.0, 1e-4, 100, 6);
+        let chattering = smc::chattering::Streaming::bytes(100_000, 1e-4, 4.0 * FIRST_MODE_MARGIN);
+        assert!(chattering < 4096, "{chattering} bytes for the streamed bins");
+        assert_eq!(r.bytes, BASE_BYTES + chattering + 100_002 * 3 * 8 * 20 + 100_000 * 3 * 8 * 20);
+        let decimated = Resources::of_run(10.0, 10.0, 1e-4, 100, 6, Some(4.0));
         assert_eq!(decimated.records, 1_002);
         assert!(decimated.bytes < r.bytes);
-        // A 1e5 s horizon at 1e-4 s (issue 27: aborted at 6.4 GB) is estimated above 2 GB.
-        assert!(Resources::of_run(1e5, 10.0, 1e-4, 1000, 6).bytes > 2 << 30);
+        // A cutoff far above the resolution keeps the samples and their FFT (131 072 padded).
+        let kept = Resources::of_run(10.0, 10.0, 1e-4, 100, 6, Some(1e3));
+        assert_eq!(kept.bytes - decimated.bytes, 131_072 * 24 - chattering);
+        // An unknown first mode is the worst case, a run without the measure costs nothing.
+        assert_eq!(Resources::of_run(10.0, 10.0, 1e-4, 100, 6, Some(f64::NAN)).bytes, kept.bytes);
+        assert_eq!(Resources::of_run(10.0, 10.0, 1e-4, 100, 6, None).bytes, decimated.bytes - chattering);
+        // A 1e5 s horizon at 1e-4 s (issue 27: aborted at 6.4 GB) is estimated above 2 GB
+        // even recording every 1000th sample: its ~470 000 bins below 4.4 Hz are too many to
+        // stream, so the measure keeps 2^30 × 24 bytes.
+        assert!(Resources::of_run(1e5, 10.0, 1e-4, 1000, 6, Some(4.0)).bytes > 24 << 30);
+        // 400 s (n_fft 2^22, 1 845 bins below 4.4 Hz) still streams: the memory is the records'.
+        let long = Resources::of_run(400.0, 10.0, 1e-4, 1000, 6, Some(4.0));
+        assert!(long.bytes < BASE_BYTES + (100_000 + 4_002) * 480 + 16 * 2048, "{}", long.bytes);
         // Absurd inputs saturate instead of overflowing.
-        assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6).bytes, u64::MAX);
+        assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6, Some(4.0)).bytes, u64::MAX);
         assert_eq!(r.concurrent(2, 0).bytes, 2 * (r.bytes - BASE_BYTES) + BASE_BYTES);
     }
 }

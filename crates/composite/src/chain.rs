@@ -176,9 +176,11 @@ pub struct ChainController {
     last: ChainSplit,
     /// (offset in x^f, φ(L)) per link, for w^f.
     tips: Vec<(usize, Vec<f64>)>,
-    /// [τ^s, τ^f, S, w^f] (4n numbers) of every sample, when recording: one flat buffer, so
-    /// that recording allocates nothing per sample.
+    /// [τ^s, τ^f, S, w^f] (4n numbers) of every `log_every`-th sample, when recording: one
+    /// flat buffer, so that recording allocates nothing per sample.
     log: Option<Vec<f64>>,
+    /// (record every, evaluations since the log started).
+    log_every: (usize, usize),
     failure: Option<CompositeError>,
 }
 
@@ -222,6 +224,7 @@ impl ChainController {
                 .map(|i| Ok((model.link_offset(i)? - n, model.link_model(i).map_or(vec![], |m| m.integrals().phi_tip.clone()))))
                 .collect::<Result<_, flex_model::ModelError>>()?,
             log: None,
+            log_every: (1, 0),
             failure: None,
         })
     }
@@ -237,11 +240,13 @@ impl ChainController {
         Ok(())
     }
 
-    /// Records every sample's split from now on.
-    pub fn start_log(&mut self) {
+    /// Records the split of every `every`-th sample from now on (the samples 0, r, 2r, … that
+    /// the simulator records with `record_every = r`; 0 is taken as 1).
+    pub fn start_log(&mut self, every: usize) {
         self.log = Some(Vec::new());
+        self.log_every = (every.max(1), 0);
     }
-    /// The recorded samples: sample k's [τ^s, τ^f, S, w^f] (n each) at `k·4n..(k + 1)·4n`.
+    /// The recorded samples: logged sample k's [τ^s, τ^f, S, w^f] (n each) at `k·4n..(k + 1)·4n`.
     pub fn take_log(&mut self) -> Vec<f64> {
         self.log.take().unwrap_or_default()
     }
@@ -292,8 +297,12 @@ impl ChainController {
             self.last.tip_fast[i] = self.dec.epsilon() * phi.iter().enumerate().map(|(j, p)| p * self.xf[o + j]).sum::<f64>();
         }
         if let Some(log) = &mut self.log {
-            let l = &self.last;
-            log.extend(l.slow.iter().chain(&l.fast).chain(&l.s).chain(&l.tip_fast));
+            let (every, seen) = &mut self.log_every;
+            if (*seen).is_multiple_of(*every) {
+                let l = &self.last;
+                log.extend(l.slow.iter().chain(&l.fast).chain(&l.s).chain(&l.tip_fast));
+            }
+            *seen += 1;
         }
         Ok(())
     }
@@ -576,7 +585,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     check_schedules(control, n)?;
     let first = &control.setpoints[0].1;
     let mut ctrl = ChainController::new(&model, &control.gain, control.fast, first, None)?;
-    ctrl.start_log();
+    ctrl.start_log(control.record_every);
     // Segment boundaries: every setpoint or payload time.
     let mut events: Vec<f64> =
         control.setpoints.iter().map(|s| s.0).chain(control.payloads.iter().map(|p| p.0)).filter(|t| *t > 0.0).collect();
@@ -619,7 +628,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
         }
         let seg = seg?;
         let log = ctrl.take_log();
-        ctrl.start_log();
+        ctrl.start_log(control.record_every);
         let last = seg.len() - 1;
         for k in 0..seg.len() {
             // The segment's last sample is the next segment's first: record it once.
@@ -640,14 +649,14 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
                 series.push(*q);
             }
             traj.payload_kg.push(cfg.tip.payload_kg);
-            // The split logged at this sample (one log entry per sample from t0; the final
-            // state of the run has none and shows the last one).
-            let idx = ((t - t0) / control.sample_time_s).round() as usize;
+            // The split logged at this record (one log entry per recorded sample from t0, the
+            // controller logging the same samples 0, r, 2r, … as the simulator; the final state
+            // of the run has none and shows the last evaluation, its held input).
             let rows = log.len() / (4 * n);
-            let split = if rows == 0 {
+            let split = if k >= rows {
                 ctrl.last_split().clone()
             } else {
-                let row = &log[idx.min(rows - 1) * 4 * n..(idx.min(rows - 1) + 1) * 4 * n];
+                let row = &log[k * 4 * n..(k + 1) * 4 * n];
                 ChainSplit {
                     slow: row[..n].to_vec(),
                     fast: row[n..2 * n].to_vec(),
@@ -677,7 +686,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             // The controller is rebuilt on the new arm with the same gain (no re-learning).
             let sp = ctrl.setpoint.clone();
             let mut fresh = ChainController::new(&model, &control.gain, control.fast, &sp, None)?;
-            fresh.start_log();
+            fresh.start_log(control.record_every);
             ctrl = fresh;
         }
     }

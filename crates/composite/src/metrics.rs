@@ -73,12 +73,10 @@ pub(crate) struct Recorded<'a> {
     pub tip: &'a [f64],
     /// Tip deflection of the fast part, w^f(L), at the recorded times.
     pub vibration: &'a [f64],
-    /// τ at every sample (not only the recorded ones), for the chattering metrics.
-    pub torque_full_rate: &'a [f64],
-    /// The sample time of `torque_full_rate` [s].
-    pub dt: f64,
-    /// The first clamped-mass frequency [Hz]: the cut-off of the high-frequency share.
-    pub first_mode_hz: f64,
+    /// The chattering measures of τ at every sample (not only the recorded ones), streamed
+    /// during the run ([`smc::chattering::Streaming`], its cut-off the first clamped-mass
+    /// frequency).
+    pub chattering: smc::chattering::Streaming,
     /// θ_d [rad].
     pub setpoint: f64,
 }
@@ -88,15 +86,15 @@ pub(crate) struct Recorded<'a> {
 /// # Errors
 /// The chattering measures' error (fewer than two torque samples, or a non-finite one: a run that
 /// produced such a torque has failed, and its metrics would be NaN without a word).
-pub(crate) fn compute(r: &Recorded<'_>) -> Result<Metrics, crate::CompositeError> {
-    let Recorded { times, theta, tip, vibration, torque_full_rate, dt, first_mode_hz, setpoint } = *r;
+pub(crate) fn compute(r: Recorded<'_>) -> Result<Metrics, crate::CompositeError> {
+    let Recorded { times, theta, tip, vibration, chattering, setpoint } = r;
     // From rest at θ = 0: the step is θ_d.
     let err: Vec<f64> = theta.iter().map(|t| t - setpoint).collect();
     let (settling_time_s, overshoot_percent) = step_response(times, theta, 0.0, setpoint, setpoint);
     let peak_vib = vibration.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // No vibration at all has decayed from the start.
     let decay = if peak_vib > 0.0 { vibration.iter().rposition(|v| v.abs() >= 0.01 * peak_vib).map_or(0.0, |k| times[k]) } else { 0.0 };
-    let ch = smc::chattering::measure(torque_full_rate, dt, first_mode_hz)?;
+    let ch = chattering.finish()?;
     Ok(Metrics {
         settling_time_s,
         overshoot_percent,

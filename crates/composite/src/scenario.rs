@@ -559,29 +559,33 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
     let boundary_width = composite.boundary_layer_width();
     let mut projected = Projected::new(&mut composite, map.clone()).with_observer(observer);
     let mut ctrl = Actuated::new(&mut projected, scenario.actuator, scenario.sample_time_s);
-    // Full-rate torque for the chattering metrics, recorded through a wrapper.
-    let expected_samples = (scenario.horizon_s / scenario.sample_time_s).clamp(0.0, 1e8) as usize;
-    let mut torque_full = Vec::with_capacity(expected_samples.saturating_add(1));
-    let mut parts = Vec::with_capacity(expected_samples / scenario.record_every + 2);
-    let mut estimates: Vec<Vec<f64>> = vec![];
-    let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), false);
-    let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
-        flex_model::sim::Controller::control(&mut noisy, t, x, u);
-        // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
-        if torque_full.len().is_multiple_of(scenario.record_every) {
-            parts.push(noisy.inner.inner.inner.last_split());
-            if let Some(e) = noisy.inner.inner.estimate() {
-                estimates.push(e.to_vec());
-            }
-        }
-        torque_full.push(u[0]);
-    };
     let sim = SimOptions {
         sample_time_s: scenario.sample_time_s,
         horizon_s: scenario.horizon_s,
         record_every: scenario.record_every,
         integrator: scenario.integrator_for(&model),
         ..Default::default()
+    };
+    // The chattering measures of the full-rate torque, streamed through a wrapper (the torque
+    // itself is kept at the recorded samples only).
+    let n_samples = sim.n_samples()?;
+    let first_hz = model.first_hz()?;
+    let mut chattering = smc::chattering::Streaming::new(n_samples, scenario.sample_time_s, first_hz)?;
+    let mut calls = 0usize;
+    let mut parts = Vec::with_capacity((n_samples / scenario.record_every + 2).min(1 << 16));
+    let mut estimates: Vec<Vec<f64>> = vec![];
+    let mut noisy = Noisy::new(&mut ctrl, scenario.sensor(), scenario.noise_seed.wrapping_add(1), false);
+    let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
+        flex_model::sim::Controller::control(&mut noisy, t, x, u);
+        // The simulator records the samples 0, r, 2r, … (and the last one): keep their parts.
+        if calls.is_multiple_of(scenario.record_every) {
+            parts.push(noisy.inner.inner.inner.last_split());
+            if let Some(e) = noisy.inner.inner.estimate() {
+                estimates.push(e.to_vec());
+            }
+        }
+        calls += 1;
+        chattering.push(u[0]);
     };
     let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &vec![0.0; model.n_states()], &sim);
     // A controller failure stops the run with a NaN torque: report it, not the divergence.
@@ -612,15 +616,12 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         vib.push(truth.vibration(x, ts)?);
     }
     let theta = traj.state_series(0);
-    let first_hz = model.first_hz()?;
-    let metrics = metrics::compute(&metrics::Recorded {
+    let metrics = metrics::compute(metrics::Recorded {
         times: &traj.times,
         theta: &theta,
         tip: &tip,
         vibration: &vib,
-        torque_full_rate: &torque_full,
-        dt: scenario.sample_time_s,
-        first_mode_hz: first_hz,
+        chattering,
         setpoint: scenario.setpoint_rad,
     })?;
     Ok(RunResult {

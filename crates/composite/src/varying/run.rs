@@ -146,6 +146,13 @@ pub fn run_schedule(
     let first_hz = nominal.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
     let mut model = nominal;
     let mut rec = Recorder::new(model.n_modes());
+    // The chattering measures of the full-rate torque, streamed over every segment.
+    let mut n_samples = 0usize;
+    for w in bounds.windows(2) {
+        let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: w[1] - w[0], start_time_s: w[0], ..Default::default() };
+        n_samples = n_samples.saturating_add(sim.n_samples()?);
+    }
+    let mut chattering = smc::chattering::Streaming::new(n_samples, scenario.sample_time_s, first_hz)?;
     let mut lqr_at = vec![];
     let mut noise_seed = scenario.noise_seed.wrapping_add(1);
     for (seg, w) in bounds.windows(2).enumerate() {
@@ -174,14 +181,14 @@ pub fn run_schedule(
         let mut act = Actuated::new(&mut ctrl, scenario.actuator, scenario.sample_time_s);
         act.set_last(actuated_last);
         let mut noisy = Noisy::new(&mut act, scenario.sensor(), noise_seed, false);
-        let torque_full = &mut rec.torque_full;
+        let chattering = &mut chattering;
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
             noisy.control(t, x, u);
             if calls.is_multiple_of(scenario.record_every) {
                 parts.push(noisy.inner.inner.inner.last_split());
             }
             calls += 1;
-            torque_full.push(u[0]);
+            chattering.push(u[0]);
         };
         let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim);
         actuated_last = act.last();
@@ -213,14 +220,12 @@ pub fn run_schedule(
     };
     let gain_checks = scenario.switches.iter().map(|s| s.time_s).chain(std::iter::once(scenario.horizon_s)).map(check).collect();
     let steps = step_metrics(scenario, &rec);
-    let metrics = metrics::compute(&metrics::Recorded {
+    let metrics = metrics::compute(metrics::Recorded {
         times: &rec.times,
         theta: &rec.theta,
         tip: &rec.tip,
         vibration: &rec.vibration,
-        torque_full_rate: &rec.torque_full,
-        dt: scenario.sample_time_s,
-        first_mode_hz: first_hz,
+        chattering,
         setpoint: scenario.setpoints.last().map_or(0.0, |s| s.1),
     })?;
     let final_gain = gain_at(scenario.horizon_s);
@@ -277,8 +282,6 @@ struct Recorder {
     payload: Vec<f64>,
     /// w^f(L): the tip deflection minus the true quasi-static one under the applied τ^s.
     vibration: Vec<f64>,
-    /// τ at every sample, for the chattering metrics.
-    torque_full: Vec<f64>,
 }
 
 impl Recorder {
@@ -294,7 +297,6 @@ impl Recorder {
             sliding: vec![],
             payload: vec![],
             vibration: vec![],
-            torque_full: vec![],
         }
     }
 

@@ -106,6 +106,17 @@ impl Default for SimOptions {
 }
 
 impl SimOptions {
+    /// The control samples a run with these options takes (round(horizon / sample time)), for
+    /// what must be sized before it starts (a streamed measure, a memory budget).
+    ///
+    /// # Errors
+    /// The options' own: a sample time, horizon or divergence limit not finite and > 0, a
+    /// start time not finite, `record_every` or RK4 substeps of 0, Dormand–Prince tolerances
+    /// not > 0, or a horizon of fewer than one or more than 1e10 sample times.
+    pub fn n_samples(&self) -> Result<usize, ModelError> {
+        self.validate()
+    }
+
     fn validate(&self) -> Result<usize, ModelError> {
         positive("sample_time_s", self.sample_time_s)?;
         positive("horizon_s", self.horizon_s)?;
