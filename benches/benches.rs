@@ -289,5 +289,25 @@ fn composite_benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, flex_model_benches, adp_benches, cutoff_benches, composite_benches);
+/// The chattering metrics of one run's full-rate torque (20 s at 1e-4 s: 200 000 samples, the
+/// default arm's first mode at 4.4 Hz), by the zero-padded FFT of the kept samples and streamed
+/// into the low bins as the run goes (`Streaming`, 16 bytes a bin instead of 24 a sample).
+fn smc_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("smc/chattering_200k");
+    let (n, dt, f1) = (200_000usize, 1e-4, 4.4);
+    let u: Vec<f64> = (0..n).map(|j| (j as f64 * dt * 3.0).sin() + 0.1 * (j as f64 * dt * 700.0).sin().signum()).collect();
+    g.bench_function("fft_of_kept_samples", |b| b.iter(|| smc::chattering::measure(black_box(&u), dt, f1).unwrap()));
+    g.bench_function("streamed", |b| {
+        b.iter(|| {
+            let mut s = smc::chattering::Streaming::new(n, dt, f1).unwrap();
+            for &x in black_box(&u) {
+                s.push(x);
+            }
+            s.finish().unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, flex_model_benches, adp_benches, cutoff_benches, smc_benches, composite_benches);
 criterion_main!(benches);
