@@ -189,6 +189,8 @@ mod tests {
         // 400 s (n_fft 2^22, 1 845 bins below 4.4 Hz) still streams: the memory is the records'.
         let long = Resources::of_run(400.0, 10.0, 1e-4, 1000, 6, Some(4.0));
         assert!(long.bytes < BASE_BYTES + (100_000 + 4_002) * 480 + 16 * 2048, "{}", long.bytes);
+        // An empty run costs the fixed 64 MiB and its two end records (3 × 8 × 20 bytes each).
+        assert_eq!(Resources::of_run(0.0, 0.0, 1e-4, 1, 6, None).bytes, (64 << 20) + 2 * 480);
         // Absurd inputs saturate instead of overflowing.
         assert_eq!(Resources::of_run(1e300, 0.0, 1e-300, 1, 6, Some(4.0)).bytes, u64::MAX);
         assert_eq!(r.concurrent(2, 0).bytes, 2 * (r.bytes - BASE_BYTES) + BASE_BYTES);

@@ -280,3 +280,23 @@ impl RelearnOptions {
         Ok(per as usize)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The boost's envelope: a raised cosine up over `boost_ramp_s`, flat, down over the same
+    /// ramp, 0 outside [0, duration); the ramp is at most half the duration.
+    #[test]
+    fn the_boost_envelope_is_a_raised_cosine_window() {
+        let d = ChangeDetection { boost_duration_s: 3.0, boost_ramp_s: 1.0, ..ChangeDetection::default() };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
+        for (since, expected) in [(-0.1, 0.0), (0.0, 0.0), (0.25, 0.5 - 0.5 * 0.5f64.sqrt()), (0.5, 0.5), (1.0, 1.0), (1.5, 1.0), (2.5, 0.5), (3.0, 0.0), (4.0, 0.0)] {
+            assert!(close(d.envelope(since), expected), "envelope({since}) = {} (expected {expected})", d.envelope(since));
+        }
+        assert_eq!(d.envelope(f64::NAN), 0.0);
+        // A ramp longer than half the duration is cut to it: the peak is reached at the middle.
+        let short = ChangeDetection { boost_duration_s: 1.0, boost_ramp_s: 5.0, ..ChangeDetection::default() };
+        assert!(close(short.envelope(0.5), 1.0) && close(short.envelope(0.25), 0.5), "{}", short.envelope(0.25));
+    }
+}

@@ -172,3 +172,81 @@ pub(crate) fn write_moments(z: &[f64], setpoint: f64, u: f64, shifted: &mut [f64
     write_integrand(shifted, &[u], integrand);
     last[0] = u;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On data of ẋ = Ax + Bu under any input, the Riccati solution P and its gain K = R⁻¹BᵀP
+    /// satisfy the off-policy Bellman equation exactly: δ(xᵀPx) = −∫xᵀQx + ∫xᵀKᵀRKx + 2∫uᵀRKx.
+    /// P comes from adp's CARE (a Schur-based solver, not the learner); the row's ends and
+    /// integrals from RK4 on the state augmented with its moments.
+    #[test]
+    fn the_riccati_value_has_no_bellman_residual() {
+        let w = SlowWeights::PAPER;
+        let (a, b) = ([[0.0, 1.0], [0.0, -0.5]], [0.0, 0.8]);
+        let am = faer::Mat::from_fn(2, 2, |i, j| a[i][j]);
+        let bm = faer::Mat::from_fn(2, 1, |i, _| b[i]);
+        let qm = faer::Mat::from_fn(2, 2, |i, j| if i == j { w.q[i] } else { 0.0 });
+        let rm = faer::Mat::from_fn(1, 1, |_, _| w.r);
+        let sol = adp::care(am.as_ref(), bm.as_ref(), qm.as_ref(), rm.as_ref()).unwrap();
+        let p = [sol.X[(0, 0)], sol.X[(0, 1)], sol.X[(1, 1)]];
+        let k = [sol.K[(0, 0)], sol.K[(0, 1)]];
+        // y = [x1, x2, ∫x1², ∫x1x2, ∫x2², ∫x1u, ∫x2u], u = −K_0x + e(t) with K_0 ≠ K.
+        let u_of = |t: f64, x: &[f64]| -(0.7 * x[0] + 1.1 * x[1]) + 0.3 * (2.0 * t).sin() + 0.2 * (5.3 * t).cos();
+        let f = |t: f64, y: &[f64; 7]| {
+            let u = u_of(t, y);
+            let dx = [a[0][0] * y[0] + a[0][1] * y[1] + b[0] * u, a[1][0] * y[0] + a[1][1] * y[1] + b[1] * u];
+            [dx[0], dx[1], y[0] * y[0], y[0] * y[1], y[1] * y[1], y[0] * u, y[1] * u]
+        };
+        let mut y = [0.4, -0.2, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let (h, steps) = (1e-3, 2000);
+        let add = |y: &[f64; 7], d: &[f64; 7], s: f64| std::array::from_fn::<f64, 7, _>(|i| y[i] + s * d[i]);
+        for n in 0..steps {
+            let t = n as f64 * h;
+            let k1 = f(t, &y);
+            let k2 = f(t + h / 2.0, &add(&y, &k1, h / 2.0));
+            let k3 = f(t + h / 2.0, &add(&y, &k2, h / 2.0));
+            let k4 = f(t + h, &add(&y, &k3, h));
+            y = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        }
+        let row = SlowRow { x0: [0.4, -0.2], x1: [y[0], y[1]], ints: [y[2], y[3], y[4], y[5], y[6]] };
+        let (res, scale) = bellman_terms(w, &p, &k, &row);
+        // RK4 at h = 1e-3 over 2 s: a global error ~1e-12 of the terms (O(0.1)); measured
+        // |res|/scale = 6.2e-14; held to 1e-9 (a wrong term is O(1e-1)).
+        assert!(scale > 0.1 && res.abs() < 1e-9 * scale, "residual {res:e} of {scale:e}");
+        assert!(merged_rho([(res, scale)].into_iter()) < 1e-9);
+        // Another value (P scaled, or the initial gain) leaves a residual of the terms' order.
+        let (off, s2) = bellman_terms(w, &[1.1 * p[0], 1.1 * p[1], 1.1 * p[2]], &k, &row);
+        assert!(off.abs() > 1e-3 * s2, "{off:e} of {s2:e}");
+        let (off, s3) = bellman_terms(w, &p, &[0.7, 1.1], &row);
+        assert!(off.abs() > 1e-3 * s3, "{off:e} of {s3:e}");
+    }
+
+    /// The hub row of a real arm's data: J_tθ̈ + mᵀq̈ = τ linearised, so Δθ̇ + cᵀΔq̇ = G∫u with
+    /// c = m/J_t, G = 1/J_t (flex-model's coupling and total inertia), on a small motion of the
+    /// full nonlinear default arm.
+    #[test]
+    fn the_hub_relation_holds_on_data_of_the_arm() {
+        use flex_model::sim::{SimOptions, simulate};
+        let model = flex_model::ArmModel::new(&flex_model::ArmParams::default_arm(0.1).unwrap()).unwrap();
+        let opts = SimOptions { horizon_s: 0.5, sample_time_s: 1e-4, record_every: 1, ..Default::default() };
+        let x0 = vec![0.0; model.n_states()];
+        let traj = simulate(&model, &mut |t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.05 * (3.0 * t).sin(), &x0, &opts).unwrap();
+        let n = traj.times.len();
+        let int_u: f64 = (0..n - 1).map(|k| traj.input(k)[0] * 1e-4).sum();
+        let nz = model.n_states();
+        let mut ints = vec![0.0; nz * (nz + 1) / 2 + nz + 1];
+        *ints.last_mut().unwrap() = int_u;
+        let row = Row { t0: 0.0, z0: x0.clone(), z1: traj.state(n - 1).to_vec(), ints };
+        let (a, rhs) = row.hub_relation();
+        let jt = model.total_inertia_kg_m2();
+        let mut coef: Vec<f64> = model.coupling().iter().map(|m| m / jt).collect();
+        assert_eq!(a.len(), coef.len() + 1);
+        coef.push(1.0 / jt);
+        let lhs: f64 = a.iter().zip(&coef).map(|(x, y)| x * y).sum();
+        // The neglected terms are quadratic in the motion (Δθ̇ = 6.6e-3 rad/s here): measured a
+        // relative misfit of 6.8e-10; held to 1e-6.
+        assert!(rhs.abs() > 1e-4 && (lhs - rhs).abs() < 1e-6 * rhs.abs(), "{lhs:e} against {rhs:e}");
+    }
+}

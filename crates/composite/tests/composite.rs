@@ -1,0 +1,277 @@
+//! composite's own tests of its public API, held against references outside the code under
+//! test: Euler–Bernoulli frequencies, the linearity of a static equilibrium in its load, the
+//! documented defaults, the identity τ = τ^s + τ^f, LQR gains solved by adp's CARE, the
+//! spectrum of the linearised closed loop. A mutant of composite is judged by rebuilding
+//! composite alone (the root package's tests run the same pipeline through the front end).
+#![allow(non_snake_case, missing_docs)]
+
+use composite::chain::{ChainController, ChainFastLaw, ChainLearning, chain_linear_closed_loop, chain_lqr_gain};
+use composite::chain_spec::ChainSpec;
+use composite::spec::{ScenarioSpec, free_frequencies_hz, run_scenario};
+use composite::{FuzzyPd, LearningOptions, Scenario, goal_warnings, learn, relative_gain_error};
+use flex_model::{ArmConfig, ArmModel, ArmParams, ChainConfig, ChainModel, LinkConfig, TipConfig};
+use serde_json::json;
+
+fn spec(v: serde_json::Value) -> ScenarioSpec {
+    serde_json::from_value(v).unwrap()
+}
+
+fn chain_spec(v: serde_json::Value) -> ChainSpec {
+    serde_json::from_value(v).unwrap()
+}
+
+/// De Luca & Siciliano's two-link arm with 0.1 kg at the tip, under the LQR-designed composite
+/// controller (no learning phase), for `horizon_s`.
+fn dls_lqr(horizon_s: f64) -> ChainSpec {
+    chain_spec(json!({
+        "links": [{}, {}],
+        "tip": { "payload_kg": 0.1, "payload_inertia_kg_m2": 5e-4 },
+        "setpoint": [{ "time_s": 0.0, "theta_rad": [0.6, 0.4] }],
+        "simulation": { "horizon_s": horizon_s, "sample_time_s": 1e-4, "record_every": 10 },
+        "controller": { "kind": "lqr-composite", "q": [4.0, 4.0, 0.4, 0.4], "r": [1.0, 1.0] }
+    }))
+}
+
+#[test]
+fn free_frequencies_of_a_near_clamped_arm_are_the_euler_bernoulli_cantilevers() {
+    // A hub inertia 1e6 times the default clamps the joint: the free frequencies tend to the
+    // cantilever's, ω_i = (β_iL)²√(EI/(ρL⁴)) with β_1L = 1.875104069, β_2L = 4.694091133
+    // (the first roots of 1 + cos βL cosh βL = 0). The clamped-mass modes of
+    // a payload-free arm are those exact cantilever modes, so the only error is the hub's
+    // finite inertia, ~(m/J) ≈ 1e-6 relative: held to 1e-5.
+    let base = ArmConfig::default_arm(0.0);
+    let arm = ArmConfig { hub_inertia_kg_m2: base.hub_inertia_kg_m2 * 1e6, n_modes: 3, ..base };
+    let model = ArmModel::new(&ArmParams::new(arm.clone()).unwrap()).unwrap();
+    let f = free_frequencies_hz(&model).unwrap();
+    assert_eq!(f.len(), 3);
+    let scale = (arm.flexural_rigidity_n_m2 / (arm.density_kg_per_m * arm.length_m.powi(4))).sqrt() / (2.0 * std::f64::consts::PI);
+    for (i, bl) in [1.875_104_069, 4.694_091_133].iter().enumerate() {
+        let exact = bl * bl * scale;
+        assert!((f[i] - exact).abs() < 1e-5 * exact, "mode {}: {} Hz against {exact} Hz", i + 1, f[i]);
+    }
+    // With the default (light) hub the joint is free to counter-rotate: every free frequency
+    // lies above its clamped one (the pinned-free beam is stiffer in its first mode).
+    let free = free_frequencies_hz(&ArmModel::new(&ArmParams::default_arm(0.0).unwrap()).unwrap()).unwrap();
+    assert!(free[0] > 1.01 * 1.875_104_069f64.powi(2) * scale, "{free:?}");
+}
+
+#[test]
+fn relative_gain_error_is_the_euclidean_ratio_and_refuses_what_has_none() {
+    // ‖[0.3, −0.4]‖ / ‖[3, 4]‖ = 0.5 / 5.
+    let e = relative_gain_error([3.3, 3.6], [3.0, 4.0]).unwrap();
+    assert!((e - 0.1).abs() < 1e-15, "{e}");
+    assert_eq!(relative_gain_error([1.0, 2.0], [1.0, 2.0]).unwrap(), 0.0);
+    assert!(relative_gain_error([1.0, 2.0], [0.0, 0.0]).is_err());
+    assert!(relative_gain_error([f64::NAN, 2.0], [1.0, 2.0]).is_err());
+}
+
+#[test]
+fn goal_warnings_name_what_was_not_reached() {
+    assert!(goal_warnings("", 1.2, 3.0, true, 20.0).is_empty());
+    let w = goal_warnings("joint 2", f64::NAN, 137.0, false, 10.0);
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(w[0].contains("angle of joint 2 does not settle") && w[0].contains("overshoot 137.0 %"), "{}", w[0]);
+    assert!(w[1].contains("vibration of joint 2 does not decay") && w[1].contains("t = 10 s"), "{}", w[1]);
+}
+
+#[test]
+fn fuzzy_ranges_must_be_positive_and_the_scale_not_negative() {
+    let ok = FuzzyPd::default();
+    assert!(ok.validate().is_ok());
+    for (e, r, o) in [(0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (f64::NAN, 1.0, 1.0), (1.0, 1.0, f64::INFINITY)] {
+        let f = FuzzyPd { error_range_rad: e, rate_range_rad_s: r, output_n_m: o };
+        assert!(f.validate().is_err(), "({e}, {r}, {o}) accepted");
+    }
+    assert!(FuzzyPd { output_n_m: 0.0, ..ok }.validate().is_ok());
+}
+
+#[test]
+fn a_step_torque_disturbance_offsets_the_equilibrium_in_proportion() {
+    // PD slow law with the fast law: at rest the equilibrium is linear in the constant hub
+    // torque d (every law is in its linear regime), so the steady offset θ(T) − θ_d is
+    // proportional to d and has its sign; it is d/k_p for a rigid arm (k_p = 2 N m/rad), and
+    // the fast law's share of the static torque moves it by a few per cent at most.
+    let offset = |d: f64| {
+        let mut v = json!({
+            "controller": { "kind": "pd", "pd_gains": [2.0, 3.0] },
+            "simulation": { "horizon_s": 20.0, "record_every": 100 }
+        });
+        if d != 0.0 {
+            v["disturbance"] = json!({ "torque": { "kind": "step", "amplitude_n_m": d, "time_s": 0.0 } });
+        }
+        let r = run_scenario(&spec(v)).unwrap();
+        let t = &r.trajectory;
+        t.theta.last().unwrap() - t.theta_d.last().unwrap()
+    };
+    let (none, small, large) = (offset(0.0), offset(0.05), offset(0.1));
+    // Measured: −2.0e-6 rad without d (the PD loop still settling at 20 s); with d = 0.05 N m
+    // 0.024998 rad, 2e-6 relative from d/k_p once the undisturbed offset is removed, and twice
+    // that at 0.1 N m to 1e-7: held to 1e-3 relative (room for the fast law's static share).
+    assert!(none.abs() < 1e-4, "{none}");
+    assert!((small - none - 0.025).abs() < 1e-3 * 0.025, "{small}");
+    assert!(((large - none) - 2.0 * (small - none)).abs() < 1e-3 * large.abs(), "{small} {large}");
+}
+
+#[test]
+fn learning_under_measurement_noise_finds_the_lqr_gain() {
+    // θ measured with 1e-4 rad of white noise: the learning phase records what the controller
+    // measured and integrates it (trapezoids, through the default data filter). Measured
+    // 9.8e-4 (seed 3); held to twice that.
+    let sc = Scenario { measurement_noise_rad: 1e-4, noise_seed: 3, ..Scenario::paper(0.1) };
+    let l = learn(&sc, &LearningOptions::default()).unwrap();
+    assert!(l.relative_error < 2e-3, "gain error {:.3e}: {:?} against {:?}", l.relative_error, l.k_learned, l.k_lqr);
+}
+
+#[test]
+fn relearning_intervals_must_be_whole_sample_times() {
+    let base = || json!({ "relearning": { "enabled": true, "interval_s": 0.05 } });
+    assert!(spec(base()).validate().is_ok());
+    for (interval, expected) in [(0.05005, "a whole number of sample times"), (5e-5, "at least one sample time"), (-1.0, "> 0")] {
+        let mut v = base();
+        v["relearning"]["interval_s"] = json!(interval);
+        let e = spec(v).validate().unwrap_err().to_string();
+        assert!(e.contains("relearning.interval_s") && e.contains(expected), "{interval}: {e}");
+    }
+}
+
+#[test]
+fn the_chain_defaults_are_the_documented_ones() {
+    // K_0 = [I, I] (n rows of 2n), Q = diag(10 I, I), R = I for the library's learning options.
+    let d = ChainLearning::default_for(2);
+    assert_eq!(d.k0, vec![1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0]);
+    assert_eq!(d.q, vec![10.0, 10.0, 1.0, 1.0]);
+    assert_eq!(ChainLearning::default_for(1).k0, vec![1.0, 1.0]);
+    // The scenario's K_0 in force: the same [I, I] unless given.
+    let s = dls_lqr(1.0);
+    assert_eq!(s.k0(), vec![1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0]);
+    let three = chain_spec(json!({ "links": [{}, {}, {}] }));
+    let k = three.k0();
+    assert_eq!(k.len(), 18);
+    for i in 0..3 {
+        for j in 0..6 {
+            assert_eq!(k[i * 6 + j], if j == i || j == 3 + i { 1.0 } else { 0.0 }, "K_0[{i}][{j}]");
+        }
+    }
+    let given = chain_spec(json!({ "links": [{}], "learning": { "k0": [2.0, 3.0] } }));
+    assert_eq!(given.k0(), vec![2.0, 3.0]);
+}
+
+#[test]
+fn the_two_link_torque_is_slow_plus_fast_and_the_run_settles_without_warnings() {
+    let r = dls_lqr(4.0).run().unwrap();
+    let t = &r.trajectory;
+    for i in 0..2 {
+        assert_eq!(t.torque[i].len(), t.times.len());
+        for k in 0..t.times.len() {
+            assert!((t.torque[i][k] - (t.torque_slow[i][k] + t.torque_fast[i][k])).abs() <= 1e-12 * t.torque[i][k].abs().max(1.0));
+        }
+        // Both parts act: the slow torque moves with the state, the fast one damps the links.
+        let spread = |s: &[f64]| s.iter().copied().fold(f64::NEG_INFINITY, f64::max) - s.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(spread(&t.torque_slow[i]) > 0.1, "joint {i}: τ^s spread {}", spread(&t.torque_slow[i]));
+        assert!(spread(&t.torque_fast[i]) > 1e-3, "joint {i}: τ^f spread {}", spread(&t.torque_fast[i]));
+    }
+    // The learned run of the same arm settles in 2.76 / 2.38 s (root tests, docs/two_link.md);
+    // the LQR design likewise within 4 s, with no warning.
+    for i in 0..2 {
+        assert!(r.metrics.settling_time_s[i] < 3.5, "{:?}", r.metrics.settling_time_s);
+    }
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    // Cut at 1 s the same run has not settled: it completes and says so, per joint.
+    let short = dls_lqr(1.0).run().unwrap();
+    assert!(short.warnings.iter().any(|w| w.contains("angle of joint 1 does not settle")), "{:?}", short.warnings);
+}
+
+#[test]
+fn a_rigid_chain_takes_no_fast_law() {
+    let rigid = |law: &str| {
+        chain_spec(json!({
+            "links": [{ "rigid": true }, { "rigid": true }],
+            "simulation": { "horizon_s": 1.0, "sample_time_s": 1e-3, "record_every": 10 },
+            "controller": { "kind": "lqr-composite", "fast": { "law": law } }
+        }))
+        .run()
+    };
+    let e = rigid("reaching").unwrap_err().to_string();
+    assert!(e.contains("controller.fast.law"), "{e}");
+    let r = rigid("none").unwrap();
+    assert!(r.trajectory.torque_fast.iter().flatten().all(|f| *f == 0.0));
+}
+
+#[test]
+fn the_linearised_two_link_loop_is_stable_with_the_fast_law() {
+    let model = ChainModel::new(&ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() }).unwrap();
+    let sp = [0.6, 0.4];
+    let k = chain_lqr_gain(&model, &sp, &[4.0, 4.0, 0.4, 0.4], &[1.0, 1.0]).unwrap();
+    let c = ChainController::new(&model, &k, ChainFastLaw::DEFAULT, &sp, None).unwrap();
+    let a = chain_linear_closed_loop(&model, &c).unwrap();
+    // x = [q, q̇] of 2 joints and 4 modes: 12 states.
+    assert_eq!((a.nrows(), a.ncols()), (12, 12));
+    let re: Vec<f64> = a.complex_eigenvalues().iter().map(|z| z.re).collect();
+    // Measured max Re λ = −0.03 (the weakly controllable 101 rad/s mode).
+    assert!(re.iter().all(|r| *r < -0.01), "{re:?}");
+}
+
+#[test]
+fn grasp_and_release_relearns_the_lqr_gain_and_reports_both_runs() {
+    use composite::{Decision, FastLaw, RelearnOptions, VaryingScenario, compare_relearning, lqr_gain};
+    let sc = VaryingScenario::grasp_release();
+    let c = compare_relearning(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions::default()).unwrap();
+    let on = &c.relearning;
+    // Every accepted gain is the LQR gain (solved by adp's CARE on the true slow model, which
+    // the learner never sees) of one of the two payloads the arm carries, 0 or 0.2 kg, to 1 %
+    // (measured ≤ 0.04 % without an actuator delay, README); a solve at a switch still sees
+    // the old payload's window. While the payload is held the 0.2 kg gain is learned.
+    let weights = composite::SlowWeights::PAPER;
+    let k_of = |p: f64| lqr_gain(&ArmConfig { payload_kg: p, ..sc.arm.clone() }, weights).unwrap();
+    let (k_empty, k_held) = (k_of(0.0), k_of(0.2));
+    let accepted: Vec<_> = on.events.iter().filter(|e| matches!(e.decision, Decision::Accepted { .. })).collect();
+    for e in &accepted {
+        let k = e.k_learned.unwrap();
+        let err = relative_gain_error(k, k_empty).unwrap().min(relative_gain_error(k, k_held).unwrap());
+        assert!(err < 1e-2, "t = {}: {k:?} against {k_empty:?} / {k_held:?}", e.time_s);
+    }
+    assert!(
+        accepted.iter().any(|e| e.time_s > 20.0 && e.time_s < 40.0 && relative_gain_error(e.k_learned.unwrap(), k_held).unwrap() < 1e-2),
+        "{:?}",
+        on.events.iter().map(|e| (e.time_s, &e.decision)).collect::<Vec<_>>()
+    );
+    // The run ends on the empty arm: its final gain is the 0 kg LQR gain.
+    assert!(relative_gain_error(on.final_gain, k_empty).unwrap() < 1e-2, "{:?} against {k_empty:?}", on.final_gain);
+    assert!(on.final_gain_error < 1e-2, "{}", on.final_gain_error);
+    // The gain held fixed never changes.
+    assert!(c.fixed.gain.iter().all(|k| *k == [1.0, 2.14]));
+    // Each of the three setpoint steps settles and its vibration decays within 3 s (the
+    // paper's bound; measured 1.3-2.5 s), in both runs.
+    for r in [on, &c.fixed] {
+        assert_eq!(r.steps.len(), 3);
+        for s in &r.steps {
+            assert!(s.settling_time_s.is_finite() && s.vibration_decay_time_s.is_finite() && s.vibration_decay_time_s < 3.0, "{s:?}");
+        }
+        assert!(r.metrics.vibration_decay_time_s.is_finite(), "{:?}", r.metrics);
+    }
+    // The report names the schedule, the detections and both runs' steps.
+    let text = c.section("Grasp and release", "grasp_release.toml");
+    assert!(text.starts_with("## Grasp and release (`scenarios/grasp_release.toml`)"), "{text}");
+    assert!(text.contains("Changes detected at [s]:"), "{text}");
+    for t in &on.detections {
+        assert!(text.contains(&format!("{t:.2}")), "{t} missing from {text}");
+    }
+    assert!(text.contains("| step at [s] |") && text.matches("\n| ").count() >= 3 + 2, "{text}");
+}
+
+#[test]
+fn a_sweep_point_is_the_arm_it_names() {
+    use composite::{SweepPoint, lqr_gain, nominal_arm, sweep_point};
+    let point = SweepPoint { payload_kg: 0.1, ei_scale: 0.5, hub_inertia_scale: 2.0, noise_rad: 0.0, seed: 1 };
+    let m = sweep_point(&point, 10.0).unwrap();
+    let n = nominal_arm();
+    let arm = ArmConfig {
+        payload_kg: 0.1,
+        flexural_rigidity_n_m2: 0.5 * n.flexural_rigidity_n_m2,
+        hub_inertia_kg_m2: 2.0 * n.hub_inertia_kg_m2,
+        ..n
+    };
+    let k = lqr_gain(&arm, composite::SlowWeights::PAPER).unwrap();
+    assert!(relative_gain_error(m.k_lqr_true, k).unwrap() < 1e-12, "{:?} against {k:?}", m.k_lqr_true);
+    assert!((m.gain_error - relative_gain_error(m.k_learned, k).unwrap()).abs() < 1e-12);
+}
