@@ -1,7 +1,8 @@
 //! The one integration-test binary of flexarm. Modules mirror the crates (adp's own tests, CAREX,
 //! Kleinman, RADP vs Kleinman and Jiang & Jiang, live in `crates/adp/tests/` so that a mutant of
 //! adp is judged by rebuilding adp alone; likewise sp-decompose's Schur identity, spectra, state maps and
-//! Tikhonov slopes in `crates/sp-decompose/tests/`):
+//! Tikhonov slopes in `crates/sp-decompose/tests/`, and composite's own in
+//! `crates/composite/tests/`):
 //!
 //! - `flex_model`: modal data against published values, Rayleigh-Ritz bounds, energy, errors.
 //! - `composite`: learned gains vs LQR, closed-loop limits, the paper's variant failing.

@@ -164,3 +164,59 @@ impl VibrationReference {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flex_model::{ArmConfig, ArmParams};
+
+    /// The vibration metric's reference, the quasi-static tip deflection under a slow torque at
+    /// a hub rate, is the same beam's by two discretisations: 8 clamped-mass modes
+    /// (sp-decompose's z^s) and 24 cubic finite elements. At θ̇ = 10 rad/s the term θ̇²N
+    /// changes the deflection under 1 N m from −1.92e-3 to −3.29e-3 m (measured), so both
+    /// methods must carry it the same way.
+    #[test]
+    fn the_quasi_static_deflection_agrees_between_modes_and_finite_elements() {
+        let params = ArmParams::new(ArmConfig { n_modes: 8, ..ArmConfig::default_arm(0.1) }).unwrap();
+        let modes = TruthPlant::Modes(ArmModel::new(&params).unwrap());
+        let fe = TruthPlant::Fe(Box::new(FeArm::new(&params, 24).unwrap()));
+        // At rest in the coordinates (q = 0): the vibration is minus the quasi-static deflection.
+        let at = |plant: &TruthPlant, rate: f64, torque: f64| {
+            let n = plant.n_coords();
+            let mut x = vec![0.0; 2 * (n + 1)];
+            x[n + 1] = rate;
+            -plant.vibration_reference().unwrap().vibration(&x, torque).unwrap()
+        };
+        let (slow, fast) = (at(&modes, 0.0, 1.0), at(&modes, 10.0, 1.0));
+        let (slow_fe, fast_fe) = (at(&fe, 0.0, 1.0), at(&fe, 10.0, 1.0));
+        assert!((fast - slow).abs() > 0.5 * slow.abs(), "{slow:e} {fast:e}");
+        // Measured agreement 7.7e-9 and 7.8e-9 relative (both discretisations converged); held
+        // to 1e-6.
+        for (m, f) in [(slow, slow_fe), (fast, fast_fe)] {
+            assert!(m.abs() > 1e-4 && (m - f).abs() < 1e-6 * m.abs(), "modes {m:e} against finite elements {f:e}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod sensor_tests {
+    use super::*;
+    use flex_model::{ArmConfig, ArmParams};
+
+    /// The finite-element sensor rows on a deflection the cubic elements represent exactly,
+    /// w = a x² (nodal w_i = a x_i², w_i' = 2a x_i): the tip row reads aL², the root-strain row
+    /// w''(0) = 2a.
+    #[test]
+    fn finite_element_sensor_rows_read_a_quadratic_deflection_exactly() {
+        let params = ArmParams::new(ArmConfig::default_arm(0.0)).unwrap();
+        let (e, len) = (10, params.length_m());
+        let fe = TruthPlant::Fe(Box::new(FeArm::new(&params, e).unwrap()));
+        let a = 0.003;
+        let h = len / e as f64;
+        let q: Vec<f64> = (1..=e).flat_map(|i| [a * (i as f64 * h).powi(2), 2.0 * a * i as f64 * h]).collect();
+        let read = |m| fe.sensor_row(m).iter().zip(&q).map(|(r, v)| r * v).sum::<f64>();
+        let (tip, strain) = (read(crate::observer::Measured::Tip), read(crate::observer::Measured::RootStrain));
+        assert!((tip - a * len * len).abs() < 1e-14, "{tip}");
+        assert!((strain - 2.0 * a).abs() < 1e-12, "{strain}");
+    }
+}

@@ -275,3 +275,107 @@ fn a_sweep_point_is_the_arm_it_names() {
     assert!(relative_gain_error(m.k_lqr_true, k).unwrap() < 1e-12, "{:?} against {k:?}", m.k_lqr_true);
     assert!((m.gain_error - relative_gain_error(m.k_learned, k).unwrap()).abs() < 1e-12);
 }
+
+#[test]
+fn relearning_behind_a_delayed_actuator_uses_the_applied_torque() {
+    // Issue 27: with a 10 ms actuator delay re-learning integrated the commanded torque and
+    // accepted gains 0.6-7.5 % off the LQR gain. From the applied torque, measured: 18 accepted
+    // gains, 17 within 0.0016 % of the LQR gain of a payload the arm carried (0 or 0.2 kg) and
+    // one 0.20 % off (t = 41.7 s, just after the release); held to 1 %.
+    use composite::{Decision, FastLaw, RelearnOptions, VaryingScenario, lqr_gain, run_varying};
+    let mut sc = VaryingScenario::grasp_release();
+    sc.actuator.delay_samples = 100;
+    let r = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions::default()).unwrap();
+    let w = composite::SlowWeights::PAPER;
+    let k_of = |p: f64| lqr_gain(&ArmConfig { payload_kg: p, ..sc.arm.clone() }, w).unwrap();
+    let (k_empty, k_held) = (k_of(0.0), k_of(0.2));
+    let mut n = 0;
+    for e in r.events.iter().filter(|e| matches!(e.decision, Decision::Accepted { .. })) {
+        let k = e.k_learned.unwrap();
+        let err = relative_gain_error(k, k_empty).unwrap().min(relative_gain_error(k, k_held).unwrap());
+        assert!(err < 1e-2, "t = {}: {k:?} against {k_empty:?} / {k_held:?}", e.time_s);
+        n += 1;
+    }
+    assert!(n >= 10, "{n} gains accepted");
+}
+
+#[test]
+fn the_relearning_adaptation_integrates_the_gain_error() {
+    // The whole-run adaptation of the grasp/release runs: ∫ relative gain error dt by
+    // trapezoids over the recorded samples, recomputed here from its own error series; the
+    // re-learning run's is below the fixed gain's (measured 0.091 against 0.763 s).
+    use composite::{FastLaw, RelearnOptions, VaryingScenario, compare_relearning};
+    let sc = VaryingScenario::grasp_release();
+    let c = compare_relearning(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions::default()).unwrap();
+    for (a, r) in [(&c.relearning_adaptation, &c.relearning), (&c.fixed_adaptation, &c.fixed)] {
+        assert_eq!(a.error.len(), r.times.len());
+        let trapezoids: f64 = (1..r.times.len()).map(|k| 0.5 * (r.times[k] - r.times[k - 1]) * (a.error[k] + a.error[k - 1])).sum();
+        assert!(a.integral_s > 0.0 && (a.integral_s - trapezoids).abs() < 1e-12 * trapezoids, "{} against {trapezoids}", a.integral_s);
+        assert!(a.error.iter().all(|e| *e >= 0.0) && a.max_error >= a.error.iter().copied().fold(0.0, f64::max));
+        assert!((0.0..=1.0).contains(&a.share_within_1_percent));
+    }
+    assert!(c.relearning_adaptation.integral_s < 0.5 * c.fixed_adaptation.integral_s);
+}
+
+#[test]
+fn a_truth_with_more_modes_leaves_the_design_arm_to_the_controller() {
+    // [truth] n_modes = 4 on a 2-mode design: the plant is the 4-mode arm, the controller's
+    // decomposition the 2-mode one.
+    let s = spec(json!({ "arm": { "n_modes": 2 }, "truth": { "n_modes": 4 } }));
+    let sc = s.scenario();
+    assert_eq!(sc.arm.n_modes, 4);
+    assert_eq!(sc.design_arm.as_ref().map(|a| a.n_modes), Some(2));
+    let same = spec(json!({ "arm": { "n_modes": 2 } }));
+    assert!(same.scenario().design_arm.is_none() && same.scenario().arm.n_modes == 2);
+}
+
+#[test]
+fn learning_options_out_of_range_are_refused() {
+    let sc = Scenario::paper(0.0);
+    for (interval, duration) in [(0.0, 10.0), (-0.05, 10.0), (0.5, 0.1), (f64::NAN, 10.0)] {
+        let o = LearningOptions { interval_s: interval, duration_s: duration, ..LearningOptions::default() };
+        let e = learn(&sc, &o).unwrap_err().to_string();
+        assert!(e.contains("interval_s"), "({interval}, {duration}): {e}");
+    }
+}
+
+#[test]
+fn two_link_learning_starts_from_its_k0_and_ends_at_the_lqr_gain() {
+    use composite::chain::chain_learn;
+    let model = ChainModel::new(&ChainConfig {
+        links: vec![LinkConfig::default(), LinkConfig::default()],
+        tip: TipConfig { payload_kg: 0.1, payload_inertia_kg_m2: 5e-4, ..TipConfig::default() },
+    })
+    .unwrap();
+    let mut options = ChainLearning::default_for(2);
+    options.q = vec![4.0, 4.0, 0.4, 0.4];
+    options.k0 = vec![1.0, 0.0, 1.0, 0.0, 0.0, 1.5, 0.0, 1.5];
+    let sp = [0.6, 0.4];
+    let l = chain_learn(&model, &sp, &options).unwrap();
+    let k0 = &l.radp.iterates.gains[0];
+    for (i, v) in options.k0.iter().enumerate() {
+        assert_eq!(k0[(i / 4, i % 4)], *v, "K_0[{i}]");
+    }
+    // Against adp's CARE on the linearised slow subsystem: measured 0.17 % with the library's
+    // default exploration; held to 2 % (issue 15's bound).
+    let k_lqr = chain_lqr_gain(&model, &sp, &options.q, &options.r).unwrap();
+    assert_eq!(l.k_lqr, k_lqr);
+    assert!(l.relative_error < 2e-2, "{}", l.relative_error);
+}
+
+#[test]
+fn a_chain_payload_schedule_takes_valid_changes_and_refuses_the_others() {
+    let with = |time: f64, kg: f64, inertia: f64| {
+        let mut s = dls_lqr(1.0);
+        s.payload = serde_json::from_value(json!([{ "time_s": time, "payload_kg": kg, "payload_inertia_kg_m2": inertia }])).unwrap();
+        s.run()
+    };
+    let r = with(0.5, 0.3, 1e-3).unwrap();
+    let t = &r.trajectory;
+    let at = |time: f64| t.payload_kg[t.times.iter().position(|x| *x >= time).unwrap()];
+    assert_eq!((at(0.2), at(0.7)), (0.1, 0.3));
+    assert!(with(0.5, 0.3, 0.0).is_ok());
+    for (time, kg, inertia) in [(0.5, -0.1, 0.0), (0.5, 0.3, -1e-3), (0.0, 0.3, 0.0), (2.0, 0.3, 0.0)] {
+        assert!(with(time, kg, inertia).is_err(), "({time}, {kg}, {inertia}) accepted");
+    }
+}

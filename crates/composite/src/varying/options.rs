@@ -299,4 +299,23 @@ mod tests {
         let short = ChangeDetection { boost_duration_s: 1.0, boost_ramp_s: 5.0, ..ChangeDetection::default() };
         assert!(close(short.envelope(0.5), 1.0) && close(short.envelope(0.25), 0.5), "{}", short.envelope(0.25));
     }
+
+    /// Every detection option out of range is refused by name; the defaults pass.
+    #[test]
+    fn detection_options_out_of_range_are_refused_by_name() {
+        let d = ChangeDetection::default();
+        assert!(d.validate().is_ok());
+        let cases: [(&str, ChangeDetection); 6] = [
+            ("detection.min_baseline", ChangeDetection { min_baseline: -1.0, ..d }),
+            ("detection.min_baseline", ChangeDetection { min_baseline: f64::INFINITY, ..d }),
+            ("detection.boost_terms", ChangeDetection { boost_terms: 0, ..d }),
+            ("detection.confirm_tolerance", ChangeDetection { confirm_tolerance: 0.0, ..d }),
+            ("detection.boost_max_error_rad", ChangeDetection { boost_max_error_rad: f64::NAN, ..d }),
+            ("detection.boost_freq_max_rad_s", ChangeDetection { boost_freq_max_rad_s: 0.1, boost_freq_min_rad_s: 0.5, ..d }),
+        ];
+        for (name, c) in cases {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(name), "{name}: {e}");
+        }
+    }
 }

@@ -223,30 +223,78 @@ mod tests {
         assert!(off.abs() > 1e-3 * s3, "{off:e} of {s3:e}");
     }
 
+    /// Rows of 0.05 s of the full nonlinear default arm (0.1 kg) under a small torque from
+    /// rest: z = x (θ_d = 0), only ∫u filled (the hub relation needs no other moment).
+    fn arm_rows() -> (flex_model::ArmModel, VecDeque<Row>) {
+        use flex_model::sim::{SimOptions, simulate};
+        let model = flex_model::ArmModel::new(&flex_model::ArmParams::default_arm(0.1).unwrap()).unwrap();
+        let (dt, per_row) = (1e-4, 500);
+        let opts = SimOptions { horizon_s: 1.5, sample_time_s: dt, record_every: 1, ..Default::default() };
+        let x0 = vec![0.0; model.n_states()];
+        let u_of = |t: f64| 0.05 * (3.0 * t).sin() + 0.03 * (7.0 * t).cos();
+        let traj = simulate(&model, &mut |t: f64, _x: &[f64], u: &mut [f64]| u[0] = u_of(t), &x0, &opts).unwrap();
+        let nz = model.n_states();
+        let rows = (0..(traj.times.len() - 1) / per_row)
+            .map(|r| {
+                let (a, b) = (r * per_row, (r + 1) * per_row);
+                let mut ints = vec![0.0; nz * (nz + 1) / 2 + nz + 1];
+                *ints.last_mut().unwrap() = (a..b).map(|k| traj.input(k)[0] * dt).sum();
+                Row { t0: traj.times[a], z0: traj.state(a).to_vec(), z1: traj.state(b).to_vec(), ints }
+            })
+            .collect();
+        (model, rows)
+    }
+
     /// The hub row of a real arm's data: J_tθ̈ + mᵀq̈ = τ linearised, so Δθ̇ + cᵀΔq̇ = G∫u with
     /// c = m/J_t, G = 1/J_t (flex-model's coupling and total inertia), on a small motion of the
     /// full nonlinear default arm.
     #[test]
     fn the_hub_relation_holds_on_data_of_the_arm() {
-        use flex_model::sim::{SimOptions, simulate};
-        let model = flex_model::ArmModel::new(&flex_model::ArmParams::default_arm(0.1).unwrap()).unwrap();
-        let opts = SimOptions { horizon_s: 0.5, sample_time_s: 1e-4, record_every: 1, ..Default::default() };
-        let x0 = vec![0.0; model.n_states()];
-        let traj = simulate(&model, &mut |t: f64, _x: &[f64], u: &mut [f64]| u[0] = 0.05 * (3.0 * t).sin(), &x0, &opts).unwrap();
-        let n = traj.times.len();
-        let int_u: f64 = (0..n - 1).map(|k| traj.input(k)[0] * 1e-4).sum();
-        let nz = model.n_states();
-        let mut ints = vec![0.0; nz * (nz + 1) / 2 + nz + 1];
-        *ints.last_mut().unwrap() = int_u;
-        let row = Row { t0: 0.0, z0: x0.clone(), z1: traj.state(n - 1).to_vec(), ints };
-        let (a, rhs) = row.hub_relation();
+        let (model, rows) = arm_rows();
         let jt = model.total_inertia_kg_m2();
         let mut coef: Vec<f64> = model.coupling().iter().map(|m| m / jt).collect();
-        assert_eq!(a.len(), coef.len() + 1);
         coef.push(1.0 / jt);
-        let lhs: f64 = a.iter().zip(&coef).map(|(x, y)| x * y).sum();
-        // The neglected terms are quadratic in the motion (Δθ̇ = 6.6e-3 rad/s here): measured a
-        // relative misfit of 6.8e-10; held to 1e-6.
-        assert!(rhs.abs() > 1e-4 && (lhs - rhs).abs() < 1e-6 * rhs.abs(), "{lhs:e} against {rhs:e}");
+        let mut worst = 0.0f64;
+        for row in &rows {
+            let (a, rhs) = row.hub_relation();
+            assert_eq!(a.len(), coef.len());
+            let lhs: f64 = a.iter().zip(&coef).map(|(x, y)| x * y).sum();
+            assert!(rhs.abs() > 1e-5, "{rhs:e}");
+            worst = worst.max((lhs - rhs).abs() / rhs.abs());
+        }
+        // The neglected terms are quadratic in the motion (|Δθ̇| ≤ 0.03 rad/s here): measured a
+        // relative misfit of at most 1.0e-7 over the 30 rows; held to 1e-6.
+        assert!(worst < 1e-6, "relative misfit {worst:e}");
+    }
+
+    /// c_1 and G identified from those rows (higher modes at their design values) are the
+    /// arm's m_1/J_t and 1/J_t; too few rows identify nothing.
+    #[test]
+    fn the_coupling_is_identified_from_the_rows() {
+        let (model, rows) = arm_rows();
+        let jt = model.total_inertia_kg_m2();
+        let design: Vec<f64> = model.coupling().iter().map(|m| m / jt).collect();
+        let mut start = design.clone();
+        start[0] *= 3.0;
+        let c = identify_coupling(&rows, &start).unwrap();
+        // Measured 2.3e-8 relative (the hub relation's misfit); held to 1e-5.
+        assert!((c[0] - design[0]).abs() < 1e-5 * design[0].abs(), "{} against {}", c[0], design[0]);
+        assert_eq!(&c[1..], &start[1..]);
+        let few: VecDeque<Row> = rows.iter().take(9).cloned().collect();
+        assert!(identify_coupling(&few, &start).is_none());
+    }
+
+    /// The scale of a row's residual is the sum of its terms' magnitudes, so it bounds the
+    /// residual whatever the value: ρ ≤ 1 for every (P, K) tried.
+    #[test]
+    fn the_residual_scale_bounds_the_residual() {
+        let w = SlowWeights::PAPER;
+        let row = SlowRow { x0: [0.3, -0.1], x1: [0.1, 0.2], ints: [0.05, -0.01, 0.08, 0.02, -0.03] };
+        for p in [[1.0, 0.2, 0.5], [0.0, 0.0, 0.0], [-2.0, 1.0, 3.0]] {
+            for k in [[0.0, 0.0], [1.0, 2.0], [30.0, -40.0]] {
+                let (res, scale) = bellman_terms(w, &p, &k, &row);
+                assert!(scale >= res.abs() && merged_rho([(res, scale)].into_iter()) <= 1.0, "P {p:?} K {k:?}: {res} of {scale}");
+            }
+        }
     }
 }
