@@ -75,13 +75,16 @@ impl<'a, C: Controller> Actuated<'a, C> {
     pub(crate) fn new(inner: &'a mut C, spec: Actuator, dt: f64) -> Self {
         Self { inner, spec, dt, queue: VecDeque::with_capacity(spec.delay_samples + 1), last: 0.0 }
     }
-    /// The last applied torque.
-    pub(crate) fn last(&self) -> f64 {
-        self.last
+    /// The actuator's state: its delay line and the last applied torque, for a run in segments
+    /// (the plant's segments are the simulation's, not the actuator's: a payload switch must
+    /// not empty the delay line nor restart the rate limit from 0).
+    pub(crate) fn take_state(&mut self) -> (VecDeque<f64>, f64) {
+        (std::mem::take(&mut self.queue), self.last)
     }
-    /// Continues from an applied torque (a run in segments).
-    pub(crate) fn set_last(&mut self, v: f64) {
-        self.last = v;
+    /// Continues from [`Self::take_state`] of the previous segment.
+    pub(crate) fn set_state(&mut self, (queue, last): (VecDeque<f64>, f64)) {
+        self.queue = queue;
+        self.last = last;
     }
 }
 

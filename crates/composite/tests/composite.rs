@@ -78,7 +78,8 @@ fn goal_warnings_name_what_was_not_reached() {
 fn fuzzy_ranges_must_be_positive_and_the_scale_not_negative() {
     let ok = FuzzyPd::default();
     assert!(ok.validate().is_ok());
-    for (e, r, o) in [(0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (f64::NAN, 1.0, 1.0), (1.0, 1.0, f64::INFINITY)] {
+    for (e, r, o) in [(0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (f64::NAN, 1.0, 1.0), (1.0, 1.0, f64::INFINITY)]
+    {
         let f = FuzzyPd { error_range_rad: e, rate_range_rad_s: r, output_n_m: o };
         assert!(f.validate().is_err(), "({e}, {r}, {o}) accepted");
     }
@@ -199,7 +200,8 @@ fn a_rigid_chain_takes_no_fast_law() {
 
 #[test]
 fn the_linearised_two_link_loop_is_stable_with_the_fast_law() {
-    let model = ChainModel::new(&ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() }).unwrap();
+    let model =
+        ChainModel::new(&ChainConfig { links: vec![LinkConfig::default(), LinkConfig::default()], tip: TipConfig::default() }).unwrap();
     let sp = [0.6, 0.4];
     let k = chain_lqr_gain(&model, &sp, &[4.0, 4.0, 0.4, 0.4], &[1.0, 1.0]).unwrap();
     let c = ChainController::new(&model, &k, ChainFastLaw::DEFAULT, &sp, None).unwrap();
@@ -344,7 +346,7 @@ fn two_link_learning_starts_from_its_k0_and_ends_at_the_lqr_gain() {
     use composite::chain::chain_learn;
     let model = ChainModel::new(&ChainConfig {
         links: vec![LinkConfig::default(), LinkConfig::default()],
-        tip: TipConfig { payload_kg: 0.1, payload_inertia_kg_m2: 5e-4, ..TipConfig::default() },
+        tip: TipConfig { payload_kg: 0.1, payload_inertia_kg_m2: 5e-4 },
     })
     .unwrap();
     let mut options = ChainLearning::default_for(2);
@@ -378,4 +380,129 @@ fn a_chain_payload_schedule_takes_valid_changes_and_refuses_the_others() {
     for (time, kg, inertia) in [(0.5, -0.1, 0.0), (0.5, 0.3, -1e-3), (0.0, 0.3, 0.0), (2.0, 0.3, 0.0)] {
         assert!(with(time, kg, inertia).is_err(), "({time}, {kg}, {inertia}) accepted");
     }
+    // The error names the offending value: the mass if it is bad, else the inertia.
+    assert!(with(0.5, -0.1, -5.0).unwrap_err().to_string().contains("-0.1"));
+    assert!(with(0.5, 0.3, -5.0).unwrap_err().to_string().contains("-5"));
+}
+
+#[test]
+fn the_split_is_the_slow_gain_on_the_rigid_coordinate_and_no_fast_torque_at_rest() {
+    use composite::{CompositeController, FastLaw, SlowLaw};
+    // Undeflected (q = 0, so ψ = θ) and 0.5 rad short of θ_d = 1: x^s = [ψ − θ_d, ψ̇] =
+    // [−0.5, 0], so τ^s = −K x^s = 0.5 k_1.
+    let model = ArmModel::new(&ArmParams::default_arm(0.1).unwrap()).unwrap();
+    let dec = sp_decompose::Decomposition::new(&model).unwrap();
+    let k = [2.0, 3.0];
+    let mut c = CompositeController::new(dec, SlowLaw::Gain(k), FastLaw::DEFAULT, 1.0, None).unwrap();
+    let mut x = vec![0.0; model.n_states()];
+    x[0] = 0.5;
+    let (slow, _fast) = c.split(0.0, &x).unwrap();
+    assert!((slow - 0.5 * k[0]).abs() < 1e-12, "{slow}");
+    // Moving at 0.2 rad/s adds −k_2·0.2.
+    let nm = model.n_modes();
+    x[1 + nm] = 0.2;
+    let (slow2, _) = c.split(0.0, &x).unwrap();
+    assert!((slow2 - (0.5 * k[0] - 0.2 * k[1])).abs() < 1e-12, "{slow2}");
+    assert!(c.split(0.0, &x[..3]).is_err());
+}
+
+#[test]
+fn the_fuzzy_rule_base_interpolates_between_its_levels() {
+    // Triangular memberships on e/E and ė/Ė, levels (i + j − 2)/2 clipped to ±1, output −U·level:
+    // at the corners ±U, on one axis ±U/2, half-way U/4, odd in (e, ė).
+    let f = FuzzyPd { error_range_rad: 0.4, rate_range_rad_s: 2.0, output_n_m: 3.0 };
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-14;
+    for (e, ed, u) in
+        [(0.0, 0.0, 0.0), (0.4, 0.0, -1.5), (0.4, 2.0, -3.0), (9.0, 9.0, -3.0), (0.2, 0.0, -0.75), (0.0, 1.0, -0.75), (0.4, -2.0, 0.0)]
+    {
+        assert!(close(f.control(e, ed), u), "u({e}, {ed}) = {} (expected {u})", f.control(e, ed));
+        assert!(close(f.control(-e, -ed), -u), "odd at ({e}, {ed})");
+    }
+}
+
+#[test]
+fn a_payload_switch_at_the_start_or_past_the_horizon_is_refused() {
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, run_varying};
+    for t in [0.0, -1.0, 60.0, 61.0] {
+        let mut sc = VaryingScenario::grasp_release();
+        sc.switches = vec![PayloadSwitch { time_s: t, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 }];
+        let e = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("switch time_s"), "{t}: {e}");
+    }
+}
+
+#[test]
+fn infinite_values_are_named_with_their_sign() {
+    for (v, shown) in [(f64::INFINITY, "found inf"), (f64::NEG_INFINITY, "found -inf"), (f64::NAN, "found nan")] {
+        let mut s = ScenarioSpec::default();
+        s.controller.r = v;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("controller.r") && e.contains(shown), "{v}: {e}");
+    }
+}
+
+#[test]
+fn the_finite_element_truth_takes_its_element_count() {
+    let fe = |elements: u64| spec(json!({ "truth": { "model": "finite-element", "elements": elements } })).validate();
+    assert!(fe(8).is_ok() && fe(2).is_ok());
+    for bad in [0, 1, 100_000] {
+        let e = fe(bad).unwrap_err().to_string();
+        assert!(e.contains("truth.elements"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn the_observer_estimate_converges_to_the_modal_state() {
+    use composite::{ControllerKind, FastLaw, SlowLaw, lqr_gain, run};
+    // θ and the tip deflection measured (no noise), the modes estimated by the Kalman observer
+    // from a zero start: the estimate fed to the controller converges to the true q.
+    let base = Scenario::paper(0.1);
+    let k = lqr_gain(&base.arm, composite::SlowWeights::PAPER).unwrap();
+    let sc = Scenario { measured: composite::observer::Measured::Tip, horizon_s: 10.0, ..base };
+    let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT }).unwrap();
+    let est = r.estimate.as_ref().unwrap();
+    assert_eq!(est.len(), r.q.len());
+    // One estimate per recorded sample but the final state (no control is computed there).
+    let n = r.times.len() - 1;
+    for (i, (qh, q)) in est.iter().zip(&r.q).enumerate() {
+        assert_eq!(qh.len(), n);
+        let peak = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let late = (n / 2..n).map(|k| (qh[k] - q[k]).abs()).fold(0.0, f64::max);
+        // Measured: the late error is below 1e-3 of the mode's peak; held to 1e-2.
+        assert!(peak > 0.0 && late < 1e-2 * peak, "mode {}: late error {late:e} of peak {peak:e}", i + 1);
+    }
+}
+
+#[test]
+fn a_payload_switch_that_changes_nothing_leaves_the_run_unchanged() {
+    // The run is simulated in segments between payload switches; the actuator (a 10 ms delay
+    // line and a 20 N m/s rate limit) must carry across them: a switch to the payload already
+    // carried, at 22.5 s while the arm moves, leaves every recorded sample as it was.
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, run_varying};
+    let mut sc = VaryingScenario::grasp_release();
+    sc.switches.clear();
+    sc.horizon_s = 30.0;
+    sc.setpoints.truncate(2);
+    sc.actuator.delay_samples = 100;
+    sc.actuator.rate_limit_n_m_s = Some(20.0);
+    let options = RelearnOptions { enabled: false, ..RelearnOptions::default() };
+    let plain = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &options).unwrap();
+    sc.switches = vec![PayloadSwitch { time_s: 22.5, payload_kg: 0.0, payload_inertia_kg_m2: 0.0 }];
+    let split = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &options).unwrap();
+    let at_switch = plain.times.iter().position(|t| *t >= 22.5).unwrap();
+    assert!(plain.torque[at_switch].abs() > 0.05, "the arm is not driven at the switch: {}", plain.torque[at_switch]);
+    let mut worst = 0.0f64;
+    for (k, t) in plain.times.iter().enumerate() {
+        // The segment's clock restarts at the switch: its times match to round-off. The record
+        // at the switch itself is the first segment's end, whose torque is the input held over
+        // the sample before (the recorder's convention at a switch), so it is left out.
+        if (t - 22.5).abs() < 1e-9 {
+            continue;
+        }
+        let j = split.times.iter().position(|s| (s - t).abs() < 1e-9).unwrap_or_else(|| panic!("t = {t} not recorded with the switch"));
+        worst = worst.max((plain.torque[k] - split.torque[j]).abs()).max((plain.theta[k] - split.theta[j]).abs());
+    }
+    // Equal to round-off (measured 2.2e-15: the segment clock t_0 + k h; 0.66 before the
+    // delay line and the rate limit were carried across the switch).
+    assert!(worst < 1e-12, "largest difference {worst:e}");
 }

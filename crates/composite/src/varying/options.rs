@@ -291,7 +291,17 @@ mod tests {
     fn the_boost_envelope_is_a_raised_cosine_window() {
         let d = ChangeDetection { boost_duration_s: 3.0, boost_ramp_s: 1.0, ..ChangeDetection::default() };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
-        for (since, expected) in [(-0.1, 0.0), (0.0, 0.0), (0.25, 0.5 - 0.5 * 0.5f64.sqrt()), (0.5, 0.5), (1.0, 1.0), (1.5, 1.0), (2.5, 0.5), (3.0, 0.0), (4.0, 0.0)] {
+        for (since, expected) in [
+            (-0.1, 0.0),
+            (0.0, 0.0),
+            (0.25, 0.5 - 0.5 * 0.5f64.sqrt()),
+            (0.5, 0.5),
+            (1.0, 1.0),
+            (1.5, 1.0),
+            (2.5, 0.5),
+            (3.0, 0.0),
+            (4.0, 0.0),
+        ] {
             assert!(close(d.envelope(since), expected), "envelope({since}) = {} (expected {expected})", d.envelope(since));
         }
         assert_eq!(d.envelope(f64::NAN), 0.0);

@@ -134,7 +134,7 @@ pub fn run_schedule(
     let mut relearning =
         RelearningController::with_slow_law(dec, slow, fast, scenario.setpoints.clone(), options.clone(), scenario.sample_time_s)?;
     let mut ctrl = Projected::new(&mut relearning, map);
-    let mut actuated_last = 0.0;
+    let mut actuator_state = (std::collections::VecDeque::new(), 0.0);
     let k0 = match slow {
         SlowLaw::Gain(k) => k,
         SlowLaw::Fuzzy(_) => [f64::NAN; 2],
@@ -179,7 +179,7 @@ pub fn run_schedule(
         let mut parts = vec![];
         let mut calls = 0usize;
         let mut act = Actuated::new(&mut ctrl, scenario.actuator, scenario.sample_time_s);
-        act.set_last(actuated_last);
+        act.set_state(std::mem::take(&mut actuator_state));
         let mut noisy = Noisy::new(&mut act, scenario.sensor(), noise_seed, false);
         let chattering = &mut chattering;
         let mut wrapped = |t: f64, x: &[f64], u: &mut [f64]| {
@@ -191,7 +191,7 @@ pub fn run_schedule(
             chattering.push(u[0]);
         };
         let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim);
-        actuated_last = act.last();
+        actuator_state = act.take_state();
         // A controller failure stops the run with a NaN torque: report it, not the divergence.
         if let Some(e) = ctrl.inner.take_failure() {
             return Err(e);
