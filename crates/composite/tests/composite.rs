@@ -506,3 +506,81 @@ fn a_payload_switch_that_changes_nothing_leaves_the_run_unchanged() {
     // delay line and the rate limit were carried across the switch).
     assert!(worst < 1e-12, "largest difference {worst:e}");
 }
+
+#[test]
+fn the_streamed_chattering_metrics_equal_the_fft_of_the_full_rate_torque() {
+    use composite::{ControllerKind, FastLaw, SlowLaw, lqr_gain, run};
+    // Recording every sample, the run's torque series is the full-rate torque (plus the final
+    // state's repeat of the held input): smc's FFT periodogram of it, cut at the arm's first
+    // clamped-mass frequency, is a second method for the metrics streamed during the run.
+    let base = Scenario::paper(0.1);
+    let k = lqr_gain(&base.arm, composite::SlowWeights::PAPER).unwrap();
+    let sc = Scenario { horizon_s: 5.0, record_every: 1, ..base };
+    let r = run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(k), fast: FastLaw::DEFAULT }).unwrap();
+    let f1 = ArmModel::new(&ArmParams::new(sc.arm.clone()).unwrap()).unwrap().omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
+    let n = r.torque.len() - 1;
+    let fft = smc::chattering::measure(&r.torque[..n], sc.sample_time_s, f1).unwrap();
+    let m = &r.metrics;
+    // The streamed measure equals the FFT to 1e-14 (smc's tests); held to 1e-10.
+    assert!(
+        (m.torque_high_frequency_share - fft.high_frequency_share).abs() < 1e-10,
+        "{} against {}",
+        m.torque_high_frequency_share,
+        fft.high_frequency_share
+    );
+    assert!((m.torque_total_variation - fft.total_variation).abs() < 1e-10 * fft.total_variation);
+    assert!(fft.high_frequency_share > 1e-4, "{}", fft.high_frequency_share);
+}
+
+#[test]
+fn the_varying_run_streams_its_chattering_metrics_over_every_segment() {
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, run_varying};
+    let mut sc = VaryingScenario::grasp_release();
+    sc.horizon_s = 4.0;
+    sc.setpoints.truncate(1);
+    sc.switches = vec![PayloadSwitch { time_s: 2.0, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 }];
+    sc.record_every = 1;
+    let r = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions { enabled: false, ..RelearnOptions::default() }).unwrap();
+    // One record per sample and the final state's; the record at the switch is the first
+    // segment's end (the input held over the sample before), so the torque applied over the
+    // switch's own sample is the one sample of the 40 000 the records do not hold. The cutoff
+    // is the nominal (t = 0) arm's first mode.
+    let at_switch = r.times.iter().position(|t| (*t - 2.0).abs() < 1e-9).unwrap();
+    let mut u: Vec<f64> = r.torque[..at_switch].to_vec();
+    u.extend_from_slice(&r.torque[at_switch + 1..r.torque.len() - 1]);
+    assert_eq!(u.len(), 39_999);
+    let f1 = ArmModel::new(&ArmParams::new(sc.arm.clone()).unwrap()).unwrap().omegas_rad_s()[0] / (2.0 * std::f64::consts::PI);
+    let fft = smc::chattering::measure(&u, sc.sample_time_s, f1).unwrap();
+    let d = (r.metrics.torque_high_frequency_share - fft.high_frequency_share).abs();
+    // Measured 2.0e-7 of a 0.0252 share, the missing sample's weight; held to 1e-5 (a cutoff
+    // off by any factor moves the share by its order).
+    assert!(d < 1e-5, "{} against {}", r.metrics.torque_high_frequency_share, fft.high_frequency_share);
+}
+
+#[test]
+fn relearning_windows_need_enough_rows() {
+    use composite::{FastLaw, RelearnOptions, VaryingScenario, run_varying};
+    // RADP on x^s ∈ R²: 3 + 2 unknowns, so at least 5 rows a window.
+    let sc = VaryingScenario::grasp_release();
+    let e = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &RelearnOptions { window_rows: 4, ..RelearnOptions::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("window_rows"), "{e}");
+}
+
+#[test]
+fn noise_free_learning_integrates_exactly() {
+    // Without sensor noise the RADP integrals are simulation states (exact): the default
+    // arm's gain error is 3.394e-4 (README, Table 1 at 0 kg); with the sampled-data fallback
+    // it would differ.
+    let l = learn(&Scenario::paper(0.0), &LearningOptions::default()).unwrap();
+    assert!((l.relative_error - 3.394e-4).abs() < 1e-7, "{:e}", l.relative_error);
+}
+
+#[test]
+fn the_chain_run_reports_gains_as_rows_of_its_joints() {
+    let r = dls_lqr(0.5).run().unwrap();
+    let model = ChainModel::new(&dls_lqr(0.5).arm()).unwrap();
+    let k = chain_lqr_gain(&model, &[0.6, 0.4], &[4.0, 4.0, 0.4, 0.4], &[1.0, 1.0]).unwrap();
+    assert_eq!(r.k_lqr, vec![k[..4].to_vec(), k[4..].to_vec()]);
+}
