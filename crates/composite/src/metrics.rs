@@ -152,3 +152,57 @@ pub fn goal_warnings(label: &str, settling_time_s: f64, overshoot_percent: f64, 
     }
     w
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic response sampled every 0.1 s: up 0 → 1.1 rad (10 % overshoot), back inside the
+    /// 2 % band from the sample at 1.5 s on; the same mirrored for a downward step.
+    #[test]
+    fn step_response_times_the_band_and_measures_the_overshoot() {
+        let times: Vec<f64> = (0..30).map(|k| 1.0 + 0.1 * k as f64).collect();
+        let up: Vec<f64> = times
+            .iter()
+            .map(|t| {
+                if *t < 1.5 {
+                    0.5
+                } else if *t < 2.0 {
+                    1.1
+                } else if *t < 2.5 {
+                    1.03
+                } else {
+                    1.01
+                }
+            })
+            .collect();
+        let (settling, overshoot) = step_response(&times, &up, 1.0, 1.0, 1.0);
+        // The last sample outside ±0.02 is at 2.4 s; the next at 2.5 s, 1.5 s after t0 = 1.
+        assert!((settling - 1.5).abs() < 1e-12, "{settling}");
+        assert!((overshoot - 10.0).abs() < 1e-9, "{overshoot}");
+        // Downward from 1 to 0: the mirrored samples, the same times, the same overshoot.
+        let down: Vec<f64> = up.iter().map(|v| 1.0 - v).collect();
+        let (s2, o2) = step_response(&times, &down, 1.0, 0.0, -1.0);
+        assert!((s2 - 1.5).abs() < 1e-12 && (o2 - 10.0).abs() < 1e-9, "{s2} {o2}");
+        // Still outside at the last sample: NaN; never outside: 0.
+        let (s3, _) = step_response(&times, &vec![0.5; 30], 1.0, 1.0, 1.0);
+        assert!(s3.is_nan());
+        assert_eq!(step_response(&times, &vec![1.0; 30], 1.0, 1.0, 1.0), (0.0, 0.0));
+    }
+
+    /// The names are the serialised fields: a JSON object keyed by them, one value each,
+    /// is a whole `Metrics`, and each field comes back under its name.
+    #[test]
+    fn metric_names_are_the_serialised_fields() {
+        let names = Metrics::default_names();
+        let obj: serde_json::Map<String, serde_json::Value> =
+            names.iter().enumerate().map(|(i, n)| (n.to_string(), serde_json::json!(i as f64))).collect();
+        assert_eq!(obj.len(), 10);
+        let m: Metrics = serde_json::from_value(serde_json::Value::Object(obj)).unwrap();
+        assert_eq!((m.settling_time_s, m.torque_high_frequency_share), (0.0, 9.0));
+        let back = serde_json::to_value(m).unwrap();
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(back[n], serde_json::json!(i as f64), "{n}");
+        }
+    }
+}

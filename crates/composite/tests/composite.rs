@@ -584,3 +584,44 @@ fn the_chain_run_reports_gains_as_rows_of_its_joints() {
     let k = chain_lqr_gain(&model, &[0.6, 0.4], &[4.0, 4.0, 0.4, 0.4], &[1.0, 1.0]).unwrap();
     assert_eq!(r.k_lqr, vec![k[..4].to_vec(), k[4..].to_vec()]);
 }
+
+#[test]
+fn disturbance_and_detection_options_out_of_range_are_refused() {
+    for (torque, key) in [
+        (json!({ "kind": "sine", "amplitude_n_m": 0.1, "frequency_hz": 0.0 }), "frequency_hz"),
+        (json!({ "kind": "sine", "amplitude_n_m": 0.1, "frequency_hz": -1.0 }), "frequency_hz"),
+        (json!({ "kind": "noise", "rms_n_m": -0.1, "bandwidth_hz": 5.0 }), "rms_n_m"),
+        (json!({ "kind": "noise", "rms_n_m": 0.1, "bandwidth_hz": 0.0 }), "bandwidth_hz"),
+    ] {
+        let e = spec(json!({ "disturbance": { "torque": torque } })).validate().unwrap_err().to_string();
+        assert!(e.contains(key), "{key}: {e}");
+    }
+    assert!(spec(json!({ "disturbance": { "torque": { "kind": "sine", "amplitude_n_m": 0.1, "frequency_hz": 2.0 } } })).validate().is_ok());
+    let mut d = composite::ChangeDetection::default();
+    for bad in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+        d.boost_freq_min_rad_s = bad;
+        assert!(d.validate().unwrap_err().to_string().contains("boost_freq_min_rad_s"), "{bad}");
+    }
+}
+
+#[test]
+fn the_longest_excess_is_the_longest_run_of_samples_worse_by_the_margin() {
+    use composite::{Adaptation, longest_excess_s};
+    let adaptation = |error: Vec<f64>| Adaptation {
+        lqr_gain: vec![[1.0, 1.0]; error.len()],
+        integral_s: 0.0,
+        share_within_1_percent: 0.0,
+        max_error: 0.0,
+        recovery_s: vec![],
+        error,
+    };
+    let times: Vec<f64> = (0..10).map(|k| 10.0 + k as f64).collect();
+    let a = adaptation(vec![0.0, 0.5, 0.5, 0.0, 0.5, 0.5, 0.5, 0.0, 0.0, 0.5]);
+    let b = adaptation(vec![0.0; 10]);
+    // Worse from 14 to 17 s (3 s), from 11 to 13 s (2 s), and from 19 s to the end (0 s).
+    assert_eq!(longest_excess_s(&times, &a, &b, 0.1), 3.0);
+    assert_eq!(longest_excess_s(&times, &a, &b, 0.6), 0.0);
+    // A run that lasts to the end counts to the last sample.
+    let c = adaptation(vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.5, 0.5, 0.5]);
+    assert_eq!(longest_excess_s(&times, &c, &b, 0.1), 4.0);
+}
