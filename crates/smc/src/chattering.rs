@@ -71,8 +71,10 @@ pub fn measure(u: &[f64], dt_s: f64, cutoff_hz: f64) -> Result<Chattering, SmcEr
 /// Bins below the cut-off above which [`Streaming`] keeps the samples and measures them at the
 /// end (as [`measure`]) instead of accumulating the spectrum's low part: that costs about
 /// 4π·K²·(3·20 + 10) ≈ 900·K² flops over a run whatever its length (4 Gflop, a few seconds, at
-/// this bound). K = f₁·n·dt grows with the horizon: the default arm (f₁ ≈ 2.6 Hz) streams up to
-/// about 390 s of run, longer ones keep 8 bytes a sample.
+/// this bound). K = f₁·n·dt, n the power of two at or above the sample count, grows with the
+/// horizon: the default arm (f₁ = 3.27 Hz at 0 kg) streams up to 419 s of run at 1e-4 s
+/// (n = 2²²), longer ones keep 8 bytes a sample (24 with [`measure`]'s padded copy and spectrum
+/// at the end).
 pub const MAX_STREAMED_BINS: usize = 2048;
 
 /// Terms of the Taylor series of each chunk's phasor (|a| ≤ 1: the 20th term is below

@@ -147,15 +147,25 @@ pub fn run_schedule(
     let mut model = nominal;
     let mut rec = Recorder::new(model.n_modes());
     // The chattering measures of the full-rate torque, streamed over every segment.
+    let sims: Vec<SimOptions> = bounds
+        .windows(2)
+        .map(|w| SimOptions {
+            sample_time_s: scenario.sample_time_s,
+            horizon_s: w[1] - w[0],
+            start_time_s: w[0],
+            record_every: scenario.record_every,
+            integrator: scenario.integrator,
+            ..Default::default()
+        })
+        .collect();
     let mut n_samples = 0usize;
-    for w in bounds.windows(2) {
-        let sim = SimOptions { sample_time_s: scenario.sample_time_s, horizon_s: w[1] - w[0], start_time_s: w[0], ..Default::default() };
+    for sim in &sims {
         n_samples = n_samples.saturating_add(sim.n_samples()?);
     }
     let mut chattering = smc::chattering::Streaming::new(n_samples, scenario.sample_time_s, first_hz)?;
     let mut lqr_at = vec![];
     let mut noise_seed = scenario.noise_seed.wrapping_add(1);
-    for (seg, w) in bounds.windows(2).enumerate() {
+    for (seg, (w, sim)) in bounds.windows(2).zip(&sims).enumerate() {
         let arm = scenario.arm_at(w[0]);
         if seg > 0 {
             let new = ArmModel::new(&ArmParams::new(arm.clone())?)?;
@@ -168,14 +178,6 @@ pub fn run_schedule(
             }
         }
         lqr_at.push((w[0], crate::lqr_gain(&arm, options.weights)?));
-        let sim = SimOptions {
-            sample_time_s: scenario.sample_time_s,
-            horizon_s: w[1] - w[0],
-            start_time_s: w[0],
-            record_every: scenario.record_every,
-            integrator: scenario.integrator,
-            ..Default::default()
-        };
         let mut parts = vec![];
         let mut calls = 0usize;
         let mut act = Actuated::new(&mut ctrl, scenario.actuator, scenario.sample_time_s);
@@ -190,7 +192,7 @@ pub fn run_schedule(
             calls += 1;
             chattering.push(u[0]);
         };
-        let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, &sim);
+        let traj = simulate_arm(&model, &scenario.disturbance, &mut wrapped, None, &x, sim);
         actuator_state = act.take_state();
         // A controller failure stops the run with a NaN torque: report it, not the divergence.
         if let Some(e) = ctrl.inner.take_failure() {
