@@ -216,7 +216,7 @@ const SUB_HELP: &[(&str, &str)] = &[
     ),
     (
         "modes",
-        "flexarm modes FILE.toml\n  reads FILE.toml; prints JSON on stdout: links (frequencies_hz, lambda, phi_tip, dphi_tip,\n  int_rho_phi, int_rho_x_phi), free_frequencies_hz, and truth_free_frequencies_hz with a\n  [truth] table that sets n_modes.",
+        "flexarm modes FILE.toml\n  reads FILE.toml; prints JSON on stdout: links (frequencies_hz, lambda, phi_tip, dphi_tip,\n  int_rho_phi, int_rho_x_phi), free_frequencies_hz, truth_free_frequencies_hz with a\n  [truth] table that sets n_modes, free_frequencies_change (each free frequency's relative\n  change with two more modes per link) and warnings (on stderr too) for any that moves by more\n  than 1 %: raise n_modes there.",
     ),
     (
         "sweep",
@@ -329,6 +329,9 @@ fn modes_cmd(file: &Path) -> Outcome {
         AnyScenario::Chain(spec) => spec.modes(),
     }
     .map_err(|e| Failure::Run(e.to_string()))?;
+    for w in &m.warnings {
+        eprintln!("warning: {}: {w}", file.display());
+    }
     stdout_json(&serde_json::to_value(&m).map_err(|e| Failure::Run(e.to_string()))?)
 }
 
@@ -372,17 +375,7 @@ fn run(file: &Path, args: &Args) -> Outcome {
     for w in &r.warnings {
         eprintln!("warning: {}: {w}", spec.name);
     }
-    let m = &r.metrics;
-    eprintln!(
-        "{}: settling {:.2} s, overshoot {:.2} %, vibration < 1 % after {:.2} s, peak torque {:.3} N m{}; written under {}",
-        spec.name,
-        m.settling_time_s,
-        m.overshoot_percent,
-        m.vibration_decay_time_s,
-        m.peak_torque_n_m,
-        r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
-        out.display()
-    );
+    eprintln!("{}", report::run_line(&spec.name, &r, &out.display().to_string()));
     Ok(())
 }
 

@@ -8,6 +8,36 @@ use composite::chain_spec::{ChainRun, ChainSpec};
 use composite::spec::{ScenarioRun, ScenarioSpec};
 use serde_json::{Value, json};
 
+/// The line `flexarm run` prints when a one-link run is done: each setpoint step's settling
+/// time, overshoot and vibration decay, timed from its own step (one step from rest: its
+/// numbers; several: one value per step, in order), the peak torque and the learned gain's
+/// error.
+pub fn run_line(name: &str, r: &ScenarioRun, out: &str) -> String {
+    let m = &r.metrics;
+    let join = |f: &dyn Fn(&composite::StepMetrics) -> f64, digits: usize| {
+        r.steps.iter().map(|s| format!("{:.digits$}", f(s))).collect::<Vec<_>>().join(" / ")
+    };
+    let tracking = if r.steps.is_empty() {
+        format!(
+            "settling {:.2} s, overshoot {:.2} %, vibration < 1 % after {:.2} s",
+            m.settling_time_s, m.overshoot_percent, m.vibration_decay_time_s
+        )
+    } else {
+        let per = if r.steps.len() > 1 { format!(" (steps at {} s)", join(&|s| s.time_s, 2)) } else { String::new() };
+        format!(
+            "settling {} s, overshoot {} %, vibration < 1 % after {} s{per}",
+            join(&|s| s.settling_time_s, 2),
+            join(&|s| s.overshoot_percent, 2),
+            join(&|s| s.vibration_decay_time_s, 2)
+        )
+    };
+    format!(
+        "{name}: {tracking}, peak torque {:.3} N m{}; written under {out}",
+        m.peak_torque_n_m,
+        r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}"))
+    )
+}
+
 /// `summary.json` of `flexarm run`.
 pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
     json!({

@@ -187,7 +187,8 @@ pub fn chain_to_toml(spec: &ChainSpec) -> Result<String, String> {
         }
         l.n_modes = Some(l.modes());
     }
-    toml::to_string(&s).map_err(|e| format!("cannot write the scenario as TOML: {e}"))
+    let text = toml::to_string(&s).map_err(|e| format!("cannot write the scenario as TOML: {e}"))?;
+    Ok(with_substeps_comment(text, spec.simulation.substeps, spec.substeps_in_force()))
 }
 
 /// Reads and parses the scenario file at `path` (a sweep's `base`).
@@ -208,9 +209,37 @@ pub fn locate_spec_error(doc: &Located<'_>, e: &SpecError) -> FileError {
     doc.error(&e.path, &format!("found {}, expected {}", e.found, e.expected))
 }
 
-/// The resolved scenario (every default filled) as TOML, as `flexarm check` prints it.
+/// An omitted `simulation.substeps` shown as a comment with the count chosen from the stiffest
+/// mode (the key stays omitted, so that the output reads back to the same scenario).
+fn with_substeps_comment(text: String, given: Option<usize>, in_force: Option<usize>) -> String {
+    match (given, in_force) {
+        (None, Some(n)) => text.replacen(
+            "[simulation]\n",
+            &format!("[simulation]\n# substeps omitted: {n} RK4 step(s) per sample, chosen from the stiffest mode\n"),
+            1,
+        ),
+        _ => text,
+    }
+}
+
+/// The resolved scenario (every default filled) as TOML, as `flexarm check` prints it. An arm
+/// given by material and section keeps that form (so that the output reads back to the same
+/// scenario) and shows the ρA and EI they set as a comment under `[arm]`.
 pub fn to_toml(spec: &ScenarioSpec) -> Result<String, String> {
-    toml::to_string(spec).map_err(|e| format!("cannot write the scenario as TOML: {e}"))
+    let text = toml::to_string(spec).map_err(|e| format!("cannot write the scenario as TOML: {e}"))?;
+    let text = with_substeps_comment(text, spec.simulation.substeps, spec.substeps_in_force());
+    Ok(match spec.arm.section_in_force() {
+        Some(s) => text.replacen(
+            "[arm]\n",
+            &format!(
+                "[arm]\n# from the material and section: density_kg_per_m = {}, flexural_rigidity_n_m2 = {}\n",
+                s.density_kg_per_m(),
+                s.flexural_rigidity_n_m2()
+            ),
+            1,
+        ),
+        None => text,
+    })
 }
 
 fn error_at(file: &str, text: &str, offset: usize, path: &str, message: &str) -> FileError {

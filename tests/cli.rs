@@ -417,6 +417,27 @@ fn free_frequencies_approach_the_exact_euler_bernoulli_values_from_above() {
         assert_eq!(v["links"][0][key].as_array().map(Vec::len), Some(2), "{key}");
     }
     assert!((v["free_frequencies_hz"][0].as_f64().unwrap() - 3.401792).abs() < 1e-5);
+    // The default arm's heavy hub makes two modes converged: changes under 1 %, no warning.
+    let change = v["free_frequencies_change"].as_array().unwrap();
+    assert_eq!(change.len(), 2);
+    assert!(change.iter().all(|d| d.as_f64().unwrap().abs() < 0.01), "{change:?}");
+    assert!(v["warnings"].as_array().unwrap().is_empty());
+    // A light hub: the second free frequency moves by 6.5 % with two more modes, warned on stderr.
+    let dir = temp_dir("modes_light");
+    let file = dir.join("light.toml");
+    std::fs::write(
+        &file,
+        "[arm]\nlength_m = 0.96\ndensity_kg_per_m = 0.10125\nflexural_rigidity_n_m2 = 0.485156\nhub_inertia_kg_m2 = 3e-4\n",
+    )
+    .unwrap();
+    let out = flexarm(&["modes", file.to_str().unwrap()]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("warning: ") && err.contains("free frequency 2") && err.contains("raise arm.n_modes"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
+    let d = v["free_frequencies_change"][1].as_f64().unwrap();
+    crate::common::assert_readme_says(&format!("the second free frequency changes by {:.1} % with two more modes (warned)", 100.0 * d));
 }
 
 #[test]
@@ -541,4 +562,79 @@ fn bad_two_link_files_are_located_errors() {
         // FILE:LINE:COLUMN
         assert!(err.starts_with(&format!("{}:", f.display())), "{err}");
     }
+}
+
+#[test]
+fn the_run_line_times_each_step_from_its_own_start() {
+    // Two steps (0 → 0.5 rad at 0 s, → 0.2 rad at 12 s): the line shows each step's settling,
+    // not the whole run's from t = 0 (issue 29: "settling 11.91 s" for a step that took 1.3 s).
+    let spec = parse_scenario(
+        "two_steps.toml",
+        "[controller]\nkind = \"lqr-composite\"\n[simulation]\nhorizon_s = 24.0\nsample_time_s = 1e-3\nrecord_every = 10\n\
+         [[setpoint]]\ntime_s = 0.0\ntheta_rad = 0.5\n[[setpoint]]\ntime_s = 12.0\ntheta_rad = 0.2\n",
+    )
+    .unwrap();
+    let r = run_scenario(&spec).unwrap();
+    assert_eq!(r.steps.len(), 2);
+    let line = flexarm::report::run_line("two steps", &r, "out/x");
+    let s = &r.steps;
+    let want = format!(
+        "settling {:.2} / {:.2} s, overshoot {:.2} / {:.2} %, vibration < 1 % after {:.2} / {:.2} s (steps at 0.00 / 12.00 s)",
+        s[0].settling_time_s,
+        s[1].settling_time_s,
+        s[0].overshoot_percent,
+        s[1].overshoot_percent,
+        s[0].vibration_decay_time_s,
+        s[1].vibration_decay_time_s
+    );
+    assert!(line.starts_with("two steps: ") && line.contains(&want), "{line}\n{want}");
+    assert!(s[1].settling_time_s < 12.0, "{:?}", s[1]);
+    assert!(line.ends_with("; written under out/x"), "{line}");
+    // One step: its own numbers, no step list.
+    let one = parse_scenario("one.toml", "[controller]\nkind = \"lqr-composite\"\n[simulation]\nhorizon_s = 12.0\nsample_time_s = 1e-3\n")
+        .unwrap();
+    let r = run_scenario(&one).unwrap();
+    let line = flexarm::report::run_line("one", &r, "o");
+    assert!(line.contains(&format!("settling {:.2} s,", r.steps[0].settling_time_s)) && !line.contains("steps at"), "{line}");
+}
+
+#[test]
+fn an_arm_by_material_and_section_reads_back_and_shows_its_beam() {
+    let dir = temp_dir("section");
+    let file = dir.join("strip.toml");
+    // A 25 × 1.5 mm aluminium strip: ρA = 2700·0.025·0.0015 = 0.10125 kg/m, EI = 69e9·0.025·0.0015³/12.
+    let text = "[arm]\nlength_m = 0.96\nyoungs_modulus_pa = 69e9\nmaterial_density_kg_m3 = 2700.0\nwidth_m = 0.025\nthickness_m = 0.0015\nhub_inertia_kg_m2 = 0.02\n";
+    std::fs::write(&file, text).unwrap();
+    let spec = parse_scenario("strip.toml", text).unwrap();
+    assert!((spec.arm.density_kg_per_m - 0.10125).abs() < 1e-15);
+    assert!((spec.arm.flexural_rigidity_n_m2 - 69e9 * 0.025 * 0.0015f64.powi(3) / 12.0).abs() < 1e-15);
+    let out = flexarm(&["check", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let shown = String::from_utf8(out.stdout.clone()).unwrap();
+    assert!(shown.contains("youngs_modulus_pa = 69000000000.0") && shown.contains("thickness_m = 0.0015"), "{shown}");
+    assert!(shown.contains("# from the material and section: density_kg_per_m = 0.10125"), "{shown}");
+    // Read back: the same scenario, and the same text.
+    assert_eq!(parse_scenario("again.toml", &shown).unwrap(), spec);
+    let again = dir.join("again.toml");
+    std::fs::write(&again, &shown).unwrap();
+    assert_eq!(flexarm(&["check", again.to_str().unwrap()]).stdout, out.stdout);
+    // Both forms, or half a section: exit 2, located at the table, naming the keys.
+    let both = dir.join("both.toml");
+    std::fs::write(&both, format!("{text}density_kg_per_m = 0.1\n")).unwrap();
+    let out = flexarm(&["check", both.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("both.toml:") && err.contains("given twice") && err.contains("density_kg_per_m"), "{err}");
+    let half = dir.join("half.toml");
+    std::fs::write(&half, "[arm]\nwidth_m = 0.02\n").unwrap();
+    let out = flexarm(&["check", half.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("add youngs_modulus_pa, material_density_kg_m3, thickness_m"));
+    // A bad value of the section is named by its key.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, text.replace("width_m = 0.025", "width_m = -0.025")).unwrap();
+    let out = flexarm(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("arm.width_m: found -0.025"), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -62,6 +62,7 @@ fn de_luca_siciliano_link2() {
         n_modes: 2,
         damping_ratio: 0.0,
         nonlinearity: Nonlinearity::Full,
+        section: None,
     };
     crate::common::assert_dls_link2(&model(cfg));
 }

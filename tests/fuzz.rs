@@ -408,6 +408,7 @@ fn all_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
                     damping_ratio: get(6),
                     n_modes: if ed.0.is_empty() { 2 } else { n_modes },
                     nonlinearity: [Nonlinearity::SmallDeflection, Nonlinearity::Full][nl],
+                    section: None,
                 };
                 let Ok(params) = ArmParams::new(cfg) else { return Ok(false) };
                 let Ok(model) = ArmModel::new(&params) else { return Ok(false) };

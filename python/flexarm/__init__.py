@@ -57,10 +57,26 @@ __all__ = [
 Scenario = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 
 
+def _real(name: str, x: Any) -> None:
+    """Refuses complex input: the solvers are real, and numpy's cast would drop the imaginary
+    part with only a warning."""
+    try:
+        complex_input = np.iscomplexobj(x)
+    except (TypeError, ValueError):
+        return  # not an array of numbers at all: the float conversion says so
+    if complex_input:
+        imag = float(np.max(np.abs(np.imag(np.asarray(x))), initial=0.0))
+        raise FlexarmError(
+            f"{name}: expected real numbers, found a complex array (largest |imaginary part| {imag:g}); "
+            "pass its .real if the imaginary part is meant to be zero"
+        )
+
+
 def _mat(name: str, x: Any) -> np.ndarray:
-    """A float64 2-D array (lists, integer arrays and any memory order accepted)."""
+    """A float64 2-D array (lists, integer arrays and any memory order accepted; complex refused)."""
     if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 2:
         return x
+    _real(name, x)
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -71,6 +87,7 @@ def _mat(name: str, x: Any) -> np.ndarray:
 
 
 def _vec(name: str, x: Any) -> np.ndarray:
+    _real(name, x)
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -232,10 +249,31 @@ def _json_default(v: Any) -> Any:
     raise TypeError(f"{type(v).__name__} is not a scenario value")
 
 
+def _non_finite_key(v: Any, path: str = "") -> Optional[Tuple[str, float]]:
+    """The dotted key path (array entries as [i]) and value of the first NaN or infinity in a
+    scenario dict, if any."""
+    if isinstance(v, Mapping):
+        for k, x in v.items():
+            found = _non_finite_key(x, f"{path}.{k}" if path else str(k))
+            if found:
+                return found
+    elif isinstance(v, (list, tuple, np.ndarray)):
+        for i, x in enumerate(v):
+            found = _non_finite_key(x, f"{path}[{i}]")
+            if found:
+                return found
+    elif isinstance(v, (float, np.floating)) and not np.isfinite(v):
+        return path, float(v)
+    return None
+
+
 def _scenario_args(scenario: Scenario) -> Tuple[str, str, bool]:
     """(text, file name for messages, is_json): a dict, a path (os.PathLike, or a one-line string
     ending in .toml), or TOML text."""
     if isinstance(scenario, Mapping):
+        bad = _non_finite_key(scenario)
+        if bad:
+            raise FlexarmError(f"scenario dict: {bad[0]}: found {bad[1]}, expected a finite number")
         try:
             return json.dumps(dict(scenario), default=_json_default, allow_nan=False), "<dict>", True
         except (TypeError, ValueError) as e:

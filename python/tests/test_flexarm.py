@@ -154,6 +154,19 @@ BAD = [
 ]
 
 
+def test_complex_arrays_and_non_finite_dict_values_are_named():
+    # numpy would cast a complex array to real with only a ComplexWarning.
+    with pytest.raises(flexarm.FlexarmError, match=r"^A: expected real numbers, found a complex array \(largest \|imaginary part\| 0.5\)"):
+        flexarm.care(np.array([[0, 1 + 0.5j], [0, 0]]), [[0], [1]], np.eye(2), [[1]])
+    with pytest.raises(flexarm.FlexarmError, match=r"^times: expected real numbers"):
+        flexarm.radp(np.array([0, 1, 2], dtype=complex), np.zeros((3, 2)), np.zeros((3, 1)), [0, 2], np.eye(2), [[1]], [[1, 1]])
+    # The key of a NaN or an infinity, not json's "Out of range float values are not JSON compliant".
+    with pytest.raises(flexarm.FlexarmError, match=r"^scenario dict: arm\.length_m: found nan, expected a finite number"):
+        flexarm.check({"arm": {"length_m": float("nan")}})
+    with pytest.raises(flexarm.FlexarmError, match=r"^scenario dict: controller\.q\[1\]: found inf"):
+        flexarm.check({"controller": {"q": [1.0, np.inf]}})
+
+
 @pytest.mark.parametrize("name,call", BAD, ids=[b[0] for b in BAD])
 def test_bad_inputs_raise_flexarm_error(name, call):
     with pytest.raises(flexarm.FlexarmError) as e:

@@ -854,3 +854,141 @@ pub fn chain_linear_closed_loop(model: &ChainModel, controller: &ChainController
     b.view_mut((nc, 0), (nc, n)).copy_from(&minv.view((0, 0), (nc, n)));
     Ok(a + b * l)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-made two-joint record every 0.01 s over [0, 6] s with a setpoint change at 2 s:
+    /// joint 1 steps to 1 rad as 1 − e^{−3(t−2)} (no overshoot after the change; held at 1.2 rad,
+    /// beyond the coming target, before it), joint 2 steps 0.5 → −0.5 rad with a 0.05 rad dip
+    /// past the target at 3 s.
+    fn record() -> (ChainTrajectory, ChainControl) {
+        let times: Vec<f64> = (0..=600).map(|k| k as f64 * 0.01).collect();
+        let s = |t: f64| (t - 2.0).max(0.0);
+        let theta1: Vec<f64> = times.iter().map(|&t| if t < 2.0 { 1.2 } else { 1.0 - (-3.0 * s(t)).exp() }).collect();
+        let theta2: Vec<f64> = times
+            .iter()
+            .map(|&t| if t < 2.0 { 0.5 } else { -0.5 + (-6.0 * s(t)).exp() - 0.05 * (-((t - 3.0) / 0.05).powi(2)).exp() })
+            .collect();
+        // Tip deflections: a peak of 0.05 m at 1 s (before the change), 0.01 m at 3.5 s, 1e-3 m
+        // (2 % of the peak) up to 4 s and 4e-4 m (0.8 %) after; the fast parts half of it.
+        let tip = |k: usize, scale: f64| {
+            let t = times[k];
+            scale
+                * if (t - 1.0).abs() < 1e-9 {
+                    0.05
+                } else if (t - 3.5).abs() < 1e-9 {
+                    -0.01
+                } else if t > 4.0 {
+                    4e-4
+                } else {
+                    1e-3
+                }
+        };
+        let n = times.len();
+        let torque1: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let torque2: Vec<f64> = (0..n).map(|k| 0.5 * k as f64 / (n - 1) as f64 - 2.0).collect();
+        let traj = ChainTrajectory {
+            theta: vec![theta1, theta2],
+            theta_d: vec![vec![0.0; n], vec![0.0; n]],
+            q: vec![],
+            tip: vec![(0..n).map(|k| tip(k, 1.0)).collect(), (0..n).map(|k| tip(k, 2.0)).collect()],
+            tip_fast: vec![(0..n).map(|k| tip(k, 0.5)).collect(), vec![0.0; n]],
+            torque: vec![torque1, torque2],
+            torque_slow: vec![vec![0.0; n]; 2],
+            torque_fast: vec![vec![0.0; n]; 2],
+            sliding: vec![vec![0.0; n]; 2],
+            payload_kg: vec![0.0; n],
+            times,
+        };
+        let control = ChainControl {
+            gain: vec![0.0; 8],
+            fast: ChainFastLaw::None,
+            setpoints: vec![(0.0, vec![0.0, 0.5]), (2.0, vec![1.0, -0.5])],
+            payloads: vec![],
+            sample_time_s: 0.01,
+            horizon_s: 6.0,
+            integrator: Integrator::Rk4 { substeps: 1 },
+            record_every: 1,
+        };
+        (traj, control)
+    }
+
+    #[test]
+    fn the_chain_metrics_time_each_joint_from_the_last_setpoint_change() {
+        let (traj, control) = record();
+        let m = chain_metrics(&traj, &control).unwrap();
+        // Joint 1: |1 − θ| = e^{−3s} ≤ 0.02 from s = ln(50)/3 = 1.304 s, to the next 0.01 s sample.
+        let s1 = (50f64).ln() / 3.0;
+        assert!(m.settling_time_s[0] >= s1 && m.settling_time_s[0] <= s1 + 0.0101, "{:?}", m.settling_time_s);
+        assert_eq!(m.overshoot_percent[0], 0.0);
+        assert!((m.steady_state_error_rad[0] - (-12.0f64).exp()).abs() < 1e-15, "{:?}", m.steady_state_error_rad);
+        // Joint 2 (a step of −1 rad): the 0.05 rad dip below −0.5 at 3 s is the overshoot (5 %,
+        // less the e^{−6} tail still above), and it is outside the 2 % band until the dip has
+        // passed (3 s + 0.05·√ln(2.5/… ) ≈ 3.07 s).
+        assert!((m.overshoot_percent[1] - 100.0 * (0.05 - (-6.0f64).exp())).abs() < 1e-9, "{:?}", m.overshoot_percent);
+        assert!(m.settling_time_s[1] > 1.0 && m.settling_time_s[1] < 1.1, "{:?}", m.settling_time_s);
+        // Tips: the peak is over the whole run (0.05 m at 1 s for link 1, 0.1 m for link 2); the
+        // decay time counts from the change, to the last sample at or above 1 % of the peak
+        // (4 s − 2 s: everything after 4 s is 0.8 % of it).
+        assert_eq!(m.peak_tip_deflection_m, vec![0.05, 0.1]);
+        for d in &m.deflection_decay_time_s {
+            assert!((d - 2.0).abs() < 1e-9, "{:?}", m.deflection_decay_time_s);
+        }
+        assert_eq!(m.peak_vibration_m, vec![0.025, 0.0]);
+        assert!((m.vibration_decay_time_s[0] - 2.0).abs() < 1e-9, "{:?}", m.vibration_decay_time_s);
+        // A link without vibration has decayed at the change itself.
+        assert_eq!(m.vibration_decay_time_s[1], 0.0);
+        // Torque: peak |τ| and the total variation Σ|Δτ| (600 jumps of 2 N m; a ramp of 0.5 N m).
+        assert_eq!(m.peak_torque_n_m, vec![1.0, 2.0]);
+        assert!((m.torque_total_variation[0] - 1200.0).abs() < 1e-9, "{:?}", m.torque_total_variation);
+        assert!((m.torque_total_variation[1] - 0.5).abs() < 1e-12, "{:?}", m.torque_total_variation);
+    }
+
+    #[test]
+    fn a_single_setpoint_steps_from_zero_and_an_empty_record_is_refused() {
+        let (mut traj, mut control) = record();
+        control.setpoints = vec![(0.0, vec![1.0, -0.5])];
+        let m = chain_metrics(&traj, &control).unwrap();
+        // From θ = 0 at t = 0, every sample counts: joint 1's 1.2 rad before 2 s is a 20 %
+        // overshoot; joint 2's step is −0.5 rad.
+        assert!((m.overshoot_percent[0] - 20.0).abs() < 1e-9, "{:?}", m.overshoot_percent);
+        assert!((m.overshoot_percent[1] - 100.0 * (0.05 - (-6.0f64).exp()) / 0.5).abs() < 1e-9, "{:?}", m.overshoot_percent);
+        // The tip decay now counts from 0: the last sample at or above 1 % is at 4 s.
+        assert!((m.deflection_decay_time_s[0] - 4.0).abs() < 1e-9, "{:?}", m.deflection_decay_time_s);
+        traj.times.clear();
+        assert!(chain_metrics(&traj, &control).is_err());
+    }
+
+    #[test]
+    fn projecting_onto_the_same_arm_is_the_identity_and_a_new_payload_keeps_the_tip() {
+        let cfg = |m: f64| ChainConfig {
+            links: vec![flex_model::LinkConfig { rigid: true, ..Default::default() }, Default::default(), Default::default()],
+            tip: flex_model::TipConfig { payload_kg: m, payload_inertia_kg_m2: 5e-3 * m },
+        };
+        let (a, b) = (ChainModel::new(&cfg(0.1)).unwrap(), ChainModel::new(&cfg(0.4)).unwrap());
+        let x: Vec<f64> = (0..a.n_states()).map(|i| 1e-3 * (1.0 + i as f64) * if i % 3 == 0 { -1.0 } else { 1.0 }).collect();
+        let same = project_chain_state(&a, &a, &x).unwrap();
+        for (p, q) in same.iter().zip(&x) {
+            // Each link's modes are mass-orthonormal: projecting onto themselves is exact to rounding.
+            assert!((p - q).abs() < 1e-12, "{same:?} against {x:?}");
+        }
+        let y = project_chain_state(&a, &b, &x).unwrap();
+        // Joint angles and rates pass through unchanged.
+        let nc = a.n_coords();
+        for i in 0..3 {
+            assert_eq!((y[i], y[nc + i]), (x[i], x[nc + i]));
+        }
+        // Every flexible link's tip body includes the payload, so its modes change; the tip
+        // deflection is kept to the projection's error (two modes fitting the old shape in the
+        // new mass inner product): measured 3.6e-5 relative on the middle link (the payload
+        // a small part of its tip body) and 1.1 % on the last (the payload at its tip).
+        let (wa, wb) = (a.tip_deflections(&x).unwrap(), b.tip_deflections(&y).unwrap());
+        for (i, tol) in [(1, 1e-3), (2, 3e-2)] {
+            assert!((wa[i] - wb[i]).abs() <= tol * wa[i].abs(), "link {i}: {} against {}", wb[i], wa[i]);
+        }
+        // The last link carries the payload: its coordinates change.
+        assert!(y[nc - 2..nc].iter().zip(&x[nc - 2..nc]).any(|(p, q)| (p - q).abs() > 1e-6), "{y:?}");
+    }
+}

@@ -21,9 +21,7 @@
 
 use crate::CompositeError;
 use crate::chain::{ChainControl, ChainFastLaw, ChainLearning, ChainMetrics, ChainTrajectory, chain_learn, chain_lqr_gain, chain_run};
-use crate::spec::{
-    IntegratorKind, LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, pair, positive,
-};
+use crate::spec::{LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, pair, positive};
 use adp::radp::SumOfSines;
 use flex_model::sim::Integrator;
 use flex_model::{ChainConfig, ChainModel, LinkConfig, ModelError, TipConfig};
@@ -330,11 +328,20 @@ impl ChainSpec {
     pub fn arm(&self) -> ChainConfig {
         ChainConfig { links: self.links.clone(), tip: self.tip }
     }
+    /// The stiffest clamped-mass mode of the arm's links \[rad/s\] (`None`: no flexible link, or
+    /// an arm that does not build).
+    fn stiffest_omega_rad_s(&self) -> Option<f64> {
+        ChainModel::new(&self.arm()).ok()?.clamped_omegas_rad_s().into_iter().reduce(f64::max)
+    }
+
+    /// The RK4 steps per sample the runs use (`simulation.substeps`, or chosen from the stiffest
+    /// mode when omitted); `None` with `dopri5`.
+    pub fn substeps_in_force(&self) -> Option<usize> {
+        self.integrator().rk4_substeps()
+    }
+
     fn integrator(&self) -> Integrator {
-        match self.simulation.integrator {
-            IntegratorKind::Rk4 => Integrator::Rk4 { substeps: self.simulation.substeps },
-            IntegratorKind::Dopri5 => Integrator::DormandPrince { rtol: self.simulation.rtol, atol: self.simulation.atol },
-        }
+        self.simulation.integrator(|| self.stiffest_omega_rad_s())
     }
 
     /// Checks every value and returns the first that is out of range, with its key path.
@@ -430,6 +437,7 @@ impl ChainSpec {
         if !(1..=1000).contains(&e.terms) {
             return Err(SpecError::new("learning.exploration.terms", e.terms.to_string(), "an integer in 1..=1000"));
         }
+        sim.check_substeps(|| self.stiffest_omega_rad_s())?;
         if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
             return Err(SpecError::new(
                 "controller.fast.law",
@@ -596,10 +604,24 @@ impl ChainSpec {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let free = model.free_frequencies_hz(&vec![0.0; self.n()])?;
+        // Two more modes on every flexible link (up to the maximum).
+        let mut finer = self.arm();
+        let mut grew = false;
+        for l in finer.links.iter_mut().filter(|l| !l.rigid) {
+            let more = (l.modes() + 2).min(flex_model::MAX_MODES);
+            grew |= more > l.modes();
+            l.n_modes = Some(more);
+        }
+        let fine = if grew { ChainModel::new(&finer)?.free_frequencies_hz(&vec![0.0; self.n()])? } else { vec![] };
+        let (free_frequencies_change, warnings) =
+            crate::spec::frequency_change(&free, &fine, "the flexible links' n_modes (links[i].n_modes)");
         Ok(crate::spec::ModesReport {
             links,
-            free_frequencies_hz: model.free_frequencies_hz(&vec![0.0; self.n()])?,
+            free_frequencies_hz: free,
             truth_free_frequencies_hz: None,
+            free_frequencies_change,
+            warnings,
         })
     }
 }

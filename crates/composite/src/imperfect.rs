@@ -332,4 +332,114 @@ mod tests {
         assert!((f.extra(0.0, -2.0) - 0.3 - 0.2).abs() < 1e-12);
         assert_eq!(f.extra(0.0, 0.0), 0.0);
     }
+
+    /// A controller that commands a given sequence and records what the actuator applied.
+    struct Script {
+        commands: Vec<f64>,
+        k: usize,
+        applied: Vec<f64>,
+    }
+
+    impl Controller for Script {
+        fn control(&mut self, _t: f64, _x: &[f64], u: &mut [f64]) {
+            u[0] = self.commands[self.k];
+            self.k += 1;
+        }
+        fn applied(&mut self, u: &[f64]) {
+            self.applied.push(u[0]);
+        }
+    }
+
+    fn apply(spec: Actuator, commands: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let mut c = Script { commands: commands.to_vec(), k: 0, applied: vec![] };
+        let mut a = Actuated::new(&mut c, spec, 1e-3);
+        let mut u = [0.0];
+        let out = (0..commands.len())
+            .map(|k| {
+                a.control(k as f64 * 1e-3, &[], &mut u);
+                u[0]
+            })
+            .collect();
+        (out, c.applied)
+    }
+
+    #[test]
+    fn each_actuator_limit_acts_alone_and_the_controller_hears_the_applied_torque() {
+        let cmd = [3.0, -4.0, 5.0, 0.5, -0.5, 2.0];
+        // A delay alone shifts the commands by its samples, zero before.
+        let (out, heard) = apply(Actuator { delay_samples: 2, ..Actuator::default() }, &cmd);
+        assert_eq!(out, [0.0, 0.0, 3.0, -4.0, 5.0, 0.5]);
+        assert_eq!(heard, out);
+        // A rate limit of 2000 N m/s at 1 ms moves at most 2 N m a sample, both ways.
+        let (out, _) = apply(Actuator { rate_limit_n_m_s: Some(2000.0), ..Actuator::default() }, &cmd);
+        assert_eq!(out, [2.0, 0.0, 2.0, 0.5, -0.5, 1.5]);
+        // A torque limit alone clips symmetrically.
+        let (out, _) = apply(Actuator { torque_limit_n_m: Some(1.0), ..Actuator::default() }, &cmd);
+        assert_eq!(out, [1.0, -1.0, 1.0, 0.5, -0.5, 1.0]);
+        // The ideal actuator passes every command through, and tells the controller nothing
+        // (it applied what it commanded).
+        let (out, heard) = apply(Actuator::default(), &cmd);
+        assert_eq!(out, cmd);
+        assert!(heard.is_empty());
+        assert!(Actuator::default().is_ideal());
+        for a in [
+            Actuator { delay_samples: 1, ..Actuator::default() },
+            Actuator { rate_limit_n_m_s: Some(1.0), ..Actuator::default() },
+            Actuator { torque_limit_n_m: Some(1.0), ..Actuator::default() },
+        ] {
+            assert!(!a.is_ideal(), "{a:?}");
+        }
+        // The delay line continues across segments.
+        let mut c = Script { commands: cmd.to_vec(), k: 0, applied: vec![] };
+        let spec = Actuator { delay_samples: 2, rate_limit_n_m_s: Some(2000.0), ..Actuator::default() };
+        let mut u = [0.0];
+        let mut a = Actuated::new(&mut c, spec, 1e-3);
+        let mut out = vec![];
+        for k in 0..3 {
+            a.control(k as f64 * 1e-3, &[], &mut u);
+            out.push(u[0]);
+        }
+        let state = a.take_state();
+        let mut b = Actuated::new(a.inner, spec, 1e-3);
+        b.set_state(state);
+        for k in 3..6 {
+            b.control(k as f64 * 1e-3, &[], &mut u);
+            out.push(u[0]);
+        }
+        assert_eq!(out, apply(spec, &cmd).0);
+    }
+
+    #[test]
+    fn the_disturbance_torques_are_their_formulas() {
+        let model = ArmModel::new(&ArmParams::default_arm(0.0).unwrap()).unwrap();
+        let with = |torque| DisturbedArm::new(&model, Disturbance { torque: Some(torque), ..Disturbance::default() });
+        let step = with(TorqueDisturbance::Step { amplitude_n_m: 0.7, time_s: 1.5 });
+        assert_eq!((step.extra(1.4999, 0.0), step.extra(1.5, 0.0), step.extra(9.0, 0.0)), (0.0, 0.7, 0.7));
+        let sine = with(TorqueDisturbance::Sine { amplitude_n_m: 0.4, frequency_hz: 2.0 });
+        for t in [0.0, 0.1, 0.33, 1.7] {
+            assert!((sine.extra(t, 0.0) - 0.4 * (4.0 * std::f64::consts::PI * t).sin()).abs() < 1e-15, "{t}");
+        }
+        // Band-limited: 64 sines of frequency ≤ 0.01 Hz drift by at most a·Σω·Δt over Δt.
+        let slow = with(TorqueDisturbance::Noise { rms_n_m: 1.0, bandwidth_hz: 0.01, seed: 3 });
+        let a = (2.0f64 / 64.0).sqrt();
+        let bound = a * 64.0 * 2.0 * std::f64::consts::PI * 0.01 * 1.0;
+        assert!((slow.extra(1.0, 0.0) - slow.extra(0.0, 0.0)).abs() <= bound);
+        assert!(slow.extra(0.0, 0.0).abs() > 1e-3, "random phases: d(0) = {}", slow.extra(0.0, 0.0));
+        // A different seed draws different frequencies and phases.
+        let other = with(TorqueDisturbance::Noise { rms_n_m: 1.0, bandwidth_hz: 0.01, seed: 4 });
+        assert_ne!(other.extra(0.0, 0.0), slow.extra(0.0, 0.0));
+        // The Coulomb friction is smoothed over ω_c: −F_c·tanh(1) at θ̇ = ω_c.
+        let f = DisturbedArm::new(&model, Disturbance { coulomb_n_m: 0.3, coulomb_smoothing_rad_s: 0.01, ..Disturbance::default() });
+        assert!((f.extra(0.0, 0.01) + 0.3 * 1f64.tanh()).abs() < 1e-15);
+        // The disturbed arm is the arm under τ + d at its hub.
+        let x: Vec<f64> = (0..model.n_states()).map(|i| 0.01 * (i as f64 + 1.0)).collect();
+        let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+        step.derivative(2.0, &x, &[0.2], &mut d1);
+        model.dynamics(&x, 0.9, &mut d2);
+        assert_eq!(d1, d2);
+        assert_eq!((step.n_states(), step.n_inputs()), (model.n_states(), 1));
+        assert!(Disturbance::default().is_none());
+        assert!(!Disturbance { viscous_n_m_s: 0.1, ..Disturbance::default() }.is_none());
+        assert!(!Disturbance { coulomb_n_m: 0.1, ..Disturbance::default() }.is_none());
+    }
 }

@@ -205,4 +205,51 @@ mod tests {
             assert_eq!(back[n], serde_json::json!(i as f64), "{n}");
         }
     }
+
+    /// A joint held still (a zero step) has no overshoot, whatever it does, and settles into the
+    /// 2 mrad floor band.
+    #[test]
+    fn a_zero_step_has_no_overshoot_and_the_floor_band() {
+        let times: Vec<f64> = (0..10).map(|k| 0.1 * k as f64).collect();
+        let theta = [0.5, 0.51, 0.505, 0.503, 0.5015, 0.501, 0.5, 0.5, 0.5, 0.5];
+        let (settling, overshoot) = step_response(&times, &theta, 0.0, 0.5, 0.0);
+        assert_eq!(overshoot, 0.0);
+        // Outside |θ − 0.5| ≤ 2e-3 up to the sample at 0.3 s: settled from 0.4 s.
+        assert!((settling - 0.4).abs() < 1e-12, "{settling}");
+    }
+
+    /// A hand-made record: θ = 1 − e^{−2t} to θ_d = 1 over [0, 5] s every 0.01 s, a tip and a
+    /// vibration that decay, and a torque whose measures smc computes.
+    #[test]
+    fn compute_reads_each_series_into_its_metric() {
+        let times: Vec<f64> = (0..=500).map(|k| 0.01 * k as f64).collect();
+        let theta: Vec<f64> = times.iter().map(|t| 1.0 - (-2.0 * t).exp()).collect();
+        let tip: Vec<f64> = times.iter().map(|t| -0.03 * (-t).exp() * (9.0 * t).cos()).collect();
+        let vibration: Vec<f64> = times.iter().map(|t| if *t <= 3.0 { 0.02 * (1.0 - t / 3.0) + 1e-3 } else { 1e-4 }).collect();
+        let torque: Vec<f64> = times.iter().map(|t| 2.0 * (-3.0 * t).exp() + 0.1 * (60.0 * t).sin()).collect();
+        let mut chattering = smc::chattering::Streaming::new(torque.len(), 0.01, 5.0).unwrap();
+        torque.iter().for_each(|u| chattering.push(*u));
+        let m = compute(Recorded { times: &times, theta: &theta, tip: &tip, vibration: &vibration, chattering, setpoint: 1.0 }).unwrap();
+        let reference = smc::chattering::measure(&torque, 0.01, 5.0).unwrap();
+        // e^{−2t} ≤ 0.02 from t = ln(50)/2 = 1.956 s: the next sample, 1.96 s.
+        assert!((m.settling_time_s - 1.96).abs() < 1e-9, "{}", m.settling_time_s);
+        assert_eq!(m.overshoot_percent, 0.0);
+        assert!((m.steady_state_error_rad - (-10.0f64).exp()).abs() < 1e-15);
+        let rms = (times.iter().map(|t| (-4.0 * t).exp()).sum::<f64>() / times.len() as f64).sqrt();
+        assert!((m.rms_error_rad - rms).abs() < 1e-15, "{} against {rms}", m.rms_error_rad);
+        assert_eq!(m.peak_tip_deflection_m, 0.03);
+        assert!((m.peak_vibration_m - 0.021).abs() < 1e-15);
+        // Last sample at or above 1 % of the 0.021 m peak: 1e-3 m at 3 s (1e-4 m after).
+        assert!((m.vibration_decay_time_s - 3.0).abs() < 1e-12, "{}", m.vibration_decay_time_s);
+        assert_eq!(m.peak_torque_n_m, reference.peak);
+        assert_eq!(m.torque_total_variation, reference.total_variation);
+        assert!((m.torque_high_frequency_share - reference.high_frequency_share).abs() < 1e-12);
+        assert!(m.torque_high_frequency_share > 1e-3);
+        // No vibration at all has decayed at 0.
+        let zero = vec![0.0; times.len()];
+        let mut ch = smc::chattering::Streaming::new(torque.len(), 0.01, 5.0).unwrap();
+        torque.iter().for_each(|u| ch.push(*u));
+        let m = compute(Recorded { times: &times, theta: &theta, tip: &tip, vibration: &zero, chattering: ch, setpoint: 1.0 }).unwrap();
+        assert_eq!((m.vibration_decay_time_s, m.peak_vibration_m), (0.0, 0.0));
+    }
 }

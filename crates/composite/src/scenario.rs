@@ -529,6 +529,9 @@ pub struct RunResult {
     pub q: Vec<Vec<f64>>,
     /// Tip deflection w(L).
     pub tip: Vec<f64>,
+    /// The vibration w^f(L): the tip deflection less the true arm's quasi-static one under τ^s
+    /// (what [`Metrics::vibration_decay_time_s`] reads).
+    pub vibration: Vec<f64>,
     /// Total torque τ.
     pub torque: Vec<f64>,
     /// τ^s at the recorded samples (as computed from the measured state).
@@ -633,6 +636,7 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
         times: traj.times,
         theta,
         tip,
+        vibration: vib,
         metrics,
         boundary_width,
         estimate: (!estimates.is_empty()).then(|| {
@@ -640,4 +644,59 @@ pub fn run(scenario: &Scenario, kind: &ControllerKind) -> Result<RunResult, Comp
             (0..nd).map(|i| estimates.iter().map(|e| one_link(e).q[i]).collect()).collect()
         }),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observer::Measured;
+
+    #[test]
+    fn the_truth_plant_design_and_integrator_are_the_scenarios() {
+        let base = Scenario { sample_time_s: 1e-3, ..Scenario::paper(0.1) };
+        // The design's own assumed modes: no projection, the scenario's integrator.
+        let (plant, dec, map) = base.model().unwrap();
+        assert!(matches!(plant, TruthPlant::Modes(ref m) if m.n_modes() == 2));
+        assert!(map.is_none() && dec.n_modes() == 2);
+        assert_eq!(base.integrator_for(&plant), base.integrator);
+        // A 4-mode truth under a 2-mode design: the design decomposes, the projection maps 4 → 2.
+        let more = Scenario { arm: ArmConfig { n_modes: 4, ..base.arm.clone() }, design_arm: Some(base.arm.clone()), ..base.clone() };
+        let (plant, dec, map) = more.model().unwrap();
+        assert!(matches!(plant, TruthPlant::Modes(ref m) if m.n_modes() == 4));
+        assert_eq!(dec.n_modes(), 2);
+        assert_eq!(map.map(|p| p.design_len()), Some(6));
+        assert_eq!(more.design_model().unwrap().n_modes(), 2);
+        // A design arm of the same modes (another payload): its decomposition, no projection.
+        let other = Scenario { design_arm: Some(ArmConfig { payload_kg: 0.0, ..base.arm.clone() }), ..base.clone() };
+        let (_, dec, map) = other.model().unwrap();
+        assert!(map.is_none());
+        let own = Decomposition::new(&ArmModel::new(&ArmParams::new(ArmConfig { payload_kg: 0.0, ..base.arm.clone() }).unwrap()).unwrap())
+            .unwrap();
+        assert_eq!(dec.epsilon(), own.epsilon());
+        // The finite-element truth: its stiffest element needs RK4 substeps of ωh ≤ 2.5.
+        let fe = Scenario { truth_elements: Some(8), ..base.clone() };
+        let (plant, dec, map) = fe.model().unwrap();
+        let TruthPlant::Fe(ref f) = plant else { panic!("not the finite-element truth") };
+        let needed = f.rk4_substeps(1e-3);
+        assert!(needed > 1, "{needed}");
+        assert_eq!(fe.integrator_for(&plant), Integrator::Rk4 { substeps: needed });
+        let many = Scenario { integrator: Integrator::Rk4 { substeps: needed + 5 }, ..fe.clone() };
+        assert_eq!(many.integrator_for(&plant), Integrator::Rk4 { substeps: needed + 5 });
+        let dp = Integrator::DormandPrince { rtol: 1e-8, atol: 1e-10 };
+        assert_eq!(Scenario { integrator: dp, ..fe.clone() }.integrator_for(&plant), dp);
+        assert_eq!(dec.n_modes(), 2);
+        assert!(map.is_some());
+        // The observer: none for the modal state; a sensor's noise must be a standard deviation.
+        assert!(base.observer(&plant).unwrap().is_none());
+        let tip = Scenario { measured: Measured::Tip, sensor_noise: 1e-5, ..base.clone() };
+        let (plant, _, _) = tip.model().unwrap();
+        assert_eq!(tip.observer(&plant).unwrap().map(|o| o.len()), Some(6));
+        let e = Scenario { sensor_noise: -1.0, ..tip.clone() }.observer(&plant).unwrap_err().to_string();
+        assert!(e.contains("sensor_noise"), "{e}");
+        // The sensor model: noise and an encoder of 2π/counts.
+        let s = Scenario { measurement_noise_rad: 1e-3, encoder_counts_per_rev: 1000, ..base.clone() }.sensor();
+        assert_eq!((s.sigma, s.step), (1e-3, 2.0 * std::f64::consts::PI / 1000.0));
+        assert!(s.is_active() && !base.sensor().is_active());
+        assert!(Sensor::new(0.0, 10).is_active() && Sensor::new(1e-9, 0).is_active());
+    }
 }

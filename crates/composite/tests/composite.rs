@@ -180,6 +180,12 @@ fn the_two_link_torque_is_slow_plus_fast_and_the_run_settles_without_warnings() 
     // Cut at 1 s the same run has not settled: it completes and says so, per joint.
     let short = dls_lqr(1.0).run().unwrap();
     assert!(short.warnings.iter().any(|w| w.contains("angle of joint 1 does not settle")), "{:?}", short.warnings);
+    // Its vibration is still above 1 % of the peak at the last sample (decay time = the end):
+    // not decayed, and said so for both links.
+    assert_eq!(short.metrics.vibration_decay_time_s, vec![1.0, 1.0]);
+    for j in [1, 2] {
+        assert!(short.warnings.iter().any(|w| w.contains(&format!("vibration of joint {j} does not decay"))), "{:?}", short.warnings);
+    }
 }
 
 #[test]
@@ -237,6 +243,63 @@ fn grasp_and_release_relearns_the_lqr_gain_and_reports_both_runs() {
         "{:?}",
         on.events.iter().map(|e| (e.time_s, &e.decision)).collect::<Vec<_>>()
     );
+    // Every event is annotated with the LQR gain of the payload in force at it and both gains'
+    // errors against that.
+    for e in &on.events {
+        let kl = lqr_gain(&sc.arm_at(e.time_s), weights).unwrap();
+        assert_eq!(e.k_lqr_current, kl, "t = {}", e.time_s);
+        assert!((e.error_before - relative_gain_error(e.k_before, kl).unwrap()).abs() < 1e-14);
+        match e.k_learned {
+            Some(k) => assert!((e.error_learned - relative_gain_error(k, kl).unwrap()).abs() < 1e-14),
+            None => assert!(e.error_learned.is_nan()),
+        }
+    }
+    // The detector (ChangeDetection's documented protocol): exactly one detection after each
+    // switch, within 0.5 s (measured 0.20 and 0.05 s), no false alarm; its statistic stays
+    // under the threshold before the grasp and crosses it at the detection.
+    let d = RelearnOptions::default().detection;
+    assert_eq!(on.detections.len(), 2, "{:?}", on.detections);
+    for (t, switch) in on.detections.iter().zip([20.0, 40.0]) {
+        assert!(*t > switch && *t <= switch + 0.5, "detected at {t} for the switch at {switch}");
+    }
+    let stat = &on.detection_statistic;
+    assert!(stat.iter().filter(|s| s.time_s < 20.0).all(|s| s.ratio <= d.threshold && s.ratio >= 0.0));
+    assert!(stat.iter().any(|s| (s.time_s - on.detections[0]).abs() < 1e-9 && s.ratio > d.threshold));
+    // Once `rows` rows are in after a detection, the stored gain fitting them best is recalled:
+    // at the grasp only the gain in force is stored (no switch); at the release the 0 kg gain
+    // learned before the grasp comes back at once.
+    let recalls: Vec<_> = on.events.iter().filter(|e| matches!(e.decision, Decision::Recalled { .. })).collect();
+    assert_eq!(recalls.len(), 2);
+    let before_grasp = on.gain_history.iter().rfind(|g| g.time_s <= 20.0).unwrap().k;
+    for (e, det) in recalls.iter().zip(&on.detections) {
+        assert!((e.time_s - (det + d.rows as f64 * 0.05)).abs() < 1e-9, "recall at {} after the detection at {det}", e.time_s);
+        let Decision::Recalled { relative_residual, in_force_residual, switched } = e.decision else { unreachable!() };
+        assert!(relative_residual <= in_force_residual, "{e:?}");
+        assert_eq!(switched, e.k_learned != Some(e.k_before));
+    }
+    assert!(matches!(recalls[0].decision, Decision::Recalled { switched: false, .. }));
+    assert_eq!(recalls[1].k_learned, Some(before_grasp));
+    assert!(recalls[1].decision.accepted());
+    // After a recall RADP re-solves at every row until two successive solves agree to the
+    // confirmation tolerance; the accepted gain is that second one.
+    for (i, e) in on.events.iter().enumerate() {
+        if let Decision::AwaitingConfirmation { distance, tolerance } = e.decision {
+            assert_eq!(tolerance, d.confirm_tolerance);
+            let next = &on.events[i + 1];
+            assert!((next.time_s - e.time_s - 0.05).abs() < 1e-9, "{} then {}", e.time_s, next.time_s);
+            let prev = &on.events[i - 1];
+            match prev.decision {
+                Decision::AwaitingConfirmation { .. } => {
+                    let want = relative_gain_error(e.k_learned.unwrap(), prev.k_learned.unwrap()).unwrap();
+                    assert!((distance - want).abs() < 1e-14 && distance > tolerance, "{distance} against {want}");
+                }
+                _ => assert!(distance.is_nan()),
+            }
+            if let Decision::Accepted { .. } = next.decision {
+                assert!(relative_gain_error(next.k_learned.unwrap(), e.k_learned.unwrap()).unwrap() <= tolerance);
+            }
+        }
+    }
     // The run ends on the empty arm: its final gain is the 0 kg LQR gain.
     assert!(relative_gain_error(on.final_gain, k_empty).unwrap() < 1e-2, "{:?} against {k_empty:?}", on.final_gain);
     assert!(on.final_gain_error < 1e-2, "{}", on.final_gain_error);
@@ -276,6 +339,28 @@ fn a_sweep_point_is_the_arm_it_names() {
     let k = lqr_gain(&arm, composite::SlowWeights::PAPER).unwrap();
     assert!(relative_gain_error(m.k_lqr_true, k).unwrap() < 1e-12, "{:?} against {k:?}", m.k_lqr_true);
     assert!((m.gain_error - relative_gain_error(m.k_learned, k).unwrap()).abs() < 1e-12);
+    // The limits: settled, overshoot under 10 %, vibration decayed within 3 s. The soft arm with
+    // the heavy hub has not settled in 10 s (measured: 4 cm from θ_d at the end, vibration
+    // 3.15 s); the nominal arm meets them.
+    assert!(m.settling_time_s.is_nan() && !m.meets_limits, "{m:?}");
+    let nominal =
+        sweep_point(&SweepPoint { payload_kg: 0.0, ei_scale: 1.0, hub_inertia_scale: 1.0, noise_rad: 0.0, seed: 1 }, 10.0).unwrap();
+    assert!(nominal.meets_limits, "{nominal:?}");
+    assert!(nominal.settling_time_s > 0.0 && nominal.overshoot_percent < 10.0 && nominal.vibration_decay_time_s < 3.0, "{nominal:?}");
+}
+
+#[test]
+fn the_sweep_grid_is_every_combination_in_order_with_numbered_seeds() {
+    use composite::sweep_grid;
+    let g = sweep_grid(&[0.0, 0.1], &[1.0, 0.5, 2.0], &[1.0], &[0.0, 1e-3]);
+    assert_eq!(g.len(), 12);
+    for (i, p) in g.iter().enumerate() {
+        // The last key varies fastest.
+        let want = ([0.0, 0.1][i / 6], [1.0, 0.5, 2.0][(i / 2) % 3], 1.0, [0.0, 1e-3][i % 2]);
+        assert_eq!((p.payload_kg, p.ei_scale, p.hub_inertia_scale, p.noise_rad), want, "point {i}");
+        assert_eq!(p.seed, i as u64);
+    }
+    assert!(sweep_grid(&[], &[1.0], &[1.0], &[0.0]).is_empty());
 }
 
 #[test]
@@ -468,6 +553,13 @@ fn the_observer_estimate_converges_to_the_modal_state() {
         assert_eq!(qh.len(), n);
         let peak = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let late = (n / 2..n).map(|k| (qh[k] - q[k]).abs()).fold(0.0, f64::max);
+        // From 1 s on (the observer has converged, the arm still moving): measured 2.6e-4 of the
+        // peak for mode 1 and 6.8e-2 for mode 2 (6e-6 m at its peak, weakly observable in the
+        // tip); held to 1e-3 and 0.2.
+        let from = r.times.iter().position(|t| *t >= 1.0).unwrap();
+        let moving = (from..n).map(|k| (qh[k] - q[k]).abs()).fold(0.0, f64::max);
+        let bound = if i == 0 { 1e-3 } else { 0.2 };
+        assert!(moving < bound * peak, "mode {}: error {moving:e} from 1 s, peak {peak:e}", i + 1);
         // Measured: the late error is below 1e-3 of the mode's peak; held to 1e-2.
         assert!(peak > 0.0 && late < 1e-2 * peak, "mode {}: late error {late:e} of peak {peak:e}", i + 1);
     }
@@ -624,4 +716,413 @@ fn the_longest_excess_is_the_longest_run_of_samples_worse_by_the_margin() {
     // A run that lasts to the end counts to the last sample.
     let c = adaptation(vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.5, 0.5, 0.5]);
     assert_eq!(longest_excess_s(&times, &c, &b, 0.1), 4.0);
+}
+
+#[test]
+fn a_scenarios_cost_counts_its_largest_state_and_its_truth_arms_first_mode() {
+    use composite::budget::Resources;
+    // Each estimate is Resources::of_run of the scenario's own numbers: the horizon, the learning
+    // phase (only for a learning controller), the state of the larger of the design and truth
+    // models (2 + 2N assumed modes, 2 + 4·elements for the finite-element arm) and the truth
+    // arm's first assumed-modes frequency.
+    let sim = json!({ "horizon_s": 20.0, "sample_time_s": 1e-4, "record_every": 10 });
+    let first_hz = |n_modes: usize| {
+        let arm = ArmConfig { n_modes, ..ArmConfig::default() };
+        ArmModel::new(&ArmParams::new(arm).unwrap()).unwrap().omegas_rad_s()[0] / (2.0 * std::f64::consts::PI)
+    };
+    let s = spec(json!({ "simulation": sim }));
+    let learning_s = s.learning.duration_s;
+    assert!(learning_s > 0.0 && s.controller.kind.learns());
+    assert_eq!(s.resources(), Resources::of_run(20.0, learning_s, 1e-4, 10, 6, Some(first_hz(2))));
+    assert_eq!(s.learning_resources(), Resources::of_run(0.0, learning_s, 1e-4, 10, 6, None));
+    let more = spec(json!({ "simulation": sim, "truth": { "n_modes": 4 } }));
+    assert_eq!(more.resources(), Resources::of_run(20.0, learning_s, 1e-4, 10, 10, Some(first_hz(4))));
+    let fe = spec(json!({ "simulation": sim, "truth": { "model": "finite-element", "elements": 5 } }));
+    assert_eq!(fe.resources(), Resources::of_run(20.0, learning_s, 1e-4, 10, 22, Some(first_hz(2))));
+    let lqr = spec(json!({ "simulation": sim, "controller": { "kind": "lqr-composite" } }));
+    assert_eq!(lqr.resources(), Resources::of_run(20.0, 0.0, 1e-4, 10, 6, Some(first_hz(2))));
+    // The first mode lowers with the payload, and the chattering measure then has fewer bins.
+    let heavy = spec(json!({ "simulation": sim, "arm": { "payload_kg": 0.5 } }));
+    let hz = heavy.resources();
+    assert!(hz.bytes < s.resources().bytes, "{hz:?}");
+    // An arm that does not build is the worst case: every sample kept with its FFT.
+    let broken = spec(json!({ "simulation": sim, "arm": { "length_m": -1.0 } }));
+    assert_eq!(broken.resources(), Resources::of_run(20.0, learning_s, 1e-4, 10, 6, Some(f64::NAN)));
+    // n links: 2(n + ΣN) states, no chattering measure; the learning phase only for a learning kind.
+    let two = dls_lqr(3.0);
+    assert_eq!(two.resources(), Resources::of_run(3.0, 0.0, 1e-4, 10, 12, None));
+    let learned = chain_spec(json!({
+        "links": [{}, { "rigid": true }],
+        "simulation": { "horizon_s": 3.0, "sample_time_s": 1e-4, "record_every": 10 },
+        "learning": { "duration_s": 7.0 }
+    }));
+    assert_eq!(learned.resources(), Resources::of_run(3.0, 7.0, 1e-4, 10, 8, None));
+    assert_eq!(learned.learning_resources(), Resources::of_run(0.0, 7.0, 1e-4, 10, 8, None));
+    // The limit refuses an estimate above it, naming the estimate, the limit and the counts,
+    // and every front end checks it before it allocates.
+    let r = s.resources();
+    assert!(r.check(r.bytes).is_ok());
+    match r.check(r.bytes - 1) {
+        Err(composite::CompositeError::ResourceLimit { bytes, limit, samples, records }) => {
+            assert_eq!((bytes, limit, samples, records), (r.bytes, r.bytes - 1, r.samples, r.records));
+        }
+        other => panic!("{other:?}"),
+    }
+    let is_limit = |e: composite::CompositeError| matches!(e, composite::CompositeError::ResourceLimit { .. });
+    assert!(is_limit(composite::spec::run_scenario_with_limit(&s, 1 << 20).unwrap_err()));
+    assert!(is_limit(composite::spec::learn_scenario_with_limit(&s, 1 << 20).unwrap_err()));
+    assert!(is_limit(learned.run_with_limit(1 << 20).unwrap_err()));
+    assert!(is_limit(learned.learn_with_limit(1 << 20).unwrap_err()));
+    // Two jobs at once: twice the variable part, one fixed part, plus the extra bytes.
+    let two = r.concurrent(2, 1000);
+    assert_eq!(two.bytes, 2 * r.bytes - (64 << 20) + 1000);
+    assert_eq!((two.samples, two.records), (r.samples, r.records));
+    assert_eq!(r.concurrent(0, 0).bytes, r.bytes);
+    // No samples without a positive sample time or horizon (validation refuses those first).
+    assert_eq!(Resources::of_run(10.0, 5.0, 0.0, 1, 6, None).samples, 0);
+    assert_eq!(Resources::of_run(-10.0, -5.0, 1e-3, 1, 6, None).samples, 0);
+}
+
+#[test]
+fn the_adaptation_measures_integrate_the_gain_error_against_the_payload_in_force() {
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, adaptation, adaptation_table, lqr_gain, run_varying};
+    // A short fixed-gain run supplies the record; its times, payloads and gains are then set by
+    // hand: samples every 0.5 s over [0, 10] s, a switch to 0.2 kg at 4 s, and a gain that is
+    // the 0 kg LQR gain until 6 s, the 0.2 kg one after.
+    let sc = VaryingScenario {
+        switches: vec![PayloadSwitch { time_s: 4.0, payload_kg: 0.2, payload_inertia_kg_m2: 0.0 }],
+        setpoints: vec![(0.0, 0.5)],
+        horizon_s: 10.0,
+        sample_time_s: 1e-3,
+        record_every: 500,
+        ..VaryingScenario::grasp_release()
+    };
+    let off = RelearnOptions { enabled: false, ..RelearnOptions::default() };
+    let mut r = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &off).unwrap();
+    let w = composite::SlowWeights::PAPER;
+    let k_of = |p: f64| lqr_gain(&flex_model::ArmConfig { payload_kg: p, ..sc.arm.clone() }, w).unwrap();
+    let (k0, k2) = (k_of(0.0), k_of(0.2));
+    r.times = (0..=20).map(|k| 0.5 * k as f64).collect();
+    r.payload = r.times.iter().map(|t| if *t < 4.0 { 0.0 } else { 0.2 }).collect();
+    r.gain = r.times.iter().map(|t| if *t < 6.0 { k0 } else { k2 }).collect();
+    let a = adaptation(&r, &sc, w).unwrap();
+    // The error is ‖K_0kg − K_0.2kg‖/‖K_0.2kg‖ on [4, 6) s and 0 elsewhere.
+    let e = relative_gain_error(k0, k2).unwrap();
+    assert!(e > 0.01, "{e}");
+    for (k, t) in r.times.iter().enumerate() {
+        let want = if *t >= 4.0 && *t < 6.0 { e } else { 0.0 };
+        assert!((a.error[k] - want).abs() < 1e-15, "t = {t}: {} against {want}", a.error[k]);
+        assert_eq!(a.lqr_gain[k], if *t < 4.0 { k0 } else { k2 });
+    }
+    // Trapezoids: e over the 1.5 s from 4 to 5.5 s, half of it on the two edges: 2e·1 s.
+    assert!((a.integral_s - 2.0 * e).abs() < 1e-14, "{} against {}", a.integral_s, 2.0 * e);
+    // Within 1 %: every interval whose start is, 8 of the 10 s.
+    assert!((a.share_within_1_percent - 0.8).abs() < 1e-15, "{}", a.share_within_1_percent);
+    assert_eq!(a.max_error, e);
+    // From the switch at 4 s to the first sample after the last one above 1 % (5.5 s): 2 s.
+    assert_eq!(a.recovery_s, vec![2.0]);
+    // Never within 1 % after a switch: NaN; the table says so.
+    r.gain = r.times.iter().map(|_| k0).collect();
+    let never = adaptation(&r, &sc, w).unwrap();
+    assert!(never.recovery_s[0].is_nan());
+    let text = adaptation_table("T", &a, &never, 1.25);
+    assert!(text.starts_with("T\n\n| | re-learning | fixed gain |"), "{text}");
+    for cell in [
+        format!("| {:.1} | {:.1} |", 100.0 * a.integral_s, 100.0 * never.integral_s),
+        "| 80.0 % | 40.0 % |".to_string(),
+        format!("| {:.2} % | {:.2} % |", 100.0 * e, 100.0 * e),
+        "| 2.00 | not within the segment |".to_string(),
+        "| 1.25 | |".to_string(),
+    ] {
+        assert!(text.contains(&cell), "{cell} missing from {text}");
+    }
+    // A ramp's many switches: the largest recovery and how many never came within 1 %.
+    let ramp = composite::Adaptation { recovery_s: vec![0.5, 1.25, f64::NAN, 0.0, 2.5, 0.75, f64::NAN, 1.0], ..a.clone() };
+    let calm = composite::Adaptation { recovery_s: vec![0.5; 8], ..a.clone() };
+    let text = adaptation_table("R", &ramp, &calm, 0.0);
+    assert!(text.contains("| largest of 8: 2.50, 2 not within the segment | largest of 8: 0.50 |"), "{text}");
+}
+
+#[test]
+fn the_fuzzy_law_is_exactly_a_saturated_pd_law() {
+    // The memberships of a = e/E (clamped to ±1) are a partition of unity whose mean set index
+    // is a itself, and the levels (i + j)/2 never reach the clip: the weighted average is
+    // u = −U(clamp(a) + clamp(b))/2 exactly, everywhere.
+    let f = FuzzyPd { error_range_rad: 0.3, rate_range_rad_s: 1.7, output_n_m: 2.5 };
+    for i in -12..=12 {
+        for j in -12..=12 {
+            let (e, ed) = (0.05 * i as f64, 0.3 * j as f64);
+            let want = -2.5 * ((e / 0.3).clamp(-1.0, 1.0) + (ed / 1.7).clamp(-1.0, 1.0)) / 2.0;
+            // A weighted average of nine products: rounding only.
+            assert!((f.control(e, ed) - want).abs() < 1e-14, "u({e}, {ed}) = {} against {want}", f.control(e, ed));
+        }
+    }
+    // Each range is named when refused.
+    for (bad, name) in [
+        (FuzzyPd { error_range_rad: 0.0, ..f }, "fuzzy error_range_rad"),
+        (FuzzyPd { rate_range_rad_s: -1.0, ..f }, "fuzzy rate_range_rad_s"),
+        (FuzzyPd { output_n_m: -1.0, ..f }, "fuzzy output_n_m"),
+    ] {
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{e}");
+    }
+}
+
+#[test]
+fn a_scheduled_runs_records_follow_its_schedules_sample_by_sample() {
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, lqr_gain, run_varying};
+    let sc = VaryingScenario {
+        switches: vec![
+            PayloadSwitch { time_s: 1.5, payload_kg: 0.2, payload_inertia_kg_m2: 1e-3 },
+            PayloadSwitch { time_s: 3.0, payload_kg: 0.05, payload_inertia_kg_m2: 0.0 },
+        ],
+        setpoints: vec![(0.0, 0.6), (2.0, 0.6), (2.5, -0.3)],
+        horizon_s: 4.0,
+        sample_time_s: 1e-3,
+        record_every: 4,
+        ..VaryingScenario::grasp_release()
+    };
+    let k0 = [1.0, 2.14];
+    let off = RelearnOptions { enabled: false, ..RelearnOptions::default() };
+    let r = run_varying(&sc, k0, FastLaw::DEFAULT, &off).unwrap();
+    // Samples 0, 4, 8, … ms once each (a segment's first sample is the previous one's last: the
+    // record at a switch instant is the state reached on the old payload).
+    assert_eq!(r.times.len(), 1001);
+    for (j, t) in r.times.iter().enumerate() {
+        assert!((t - 4e-3 * j as f64).abs() < 1e-9, "record {j} at {t}");
+        assert_eq!(r.setpoint[j], sc.setpoint_at(*t), "θ_d at {t}");
+        assert_eq!(r.payload[j], sc.arm_at(*t - 1e-9).payload_kg, "payload at {t}");
+        assert_eq!(r.gain[j], k0);
+    }
+    // The recorded tip is the deflection of the arm in force at each record.
+    let model_at = |t: f64| ArmModel::new(&ArmParams::new(sc.arm_at(t - 1e-9)).unwrap()).unwrap();
+    for j in [0, 300, 375, 376, 500, 750, 751, 800, 1000] {
+        let m = model_at(r.times[j]);
+        let mut x = vec![r.theta[j]];
+        x.extend(r.q.iter().map(|q| q[j]));
+        x.extend(std::iter::repeat_n(0.0, 1 + r.q.len()));
+        assert!((r.tip[j] - m.tip_deflection(&x).unwrap()).abs() < 1e-15, "record {j}");
+    }
+    for j in 0..r.times.len() - 1 {
+        assert_eq!(r.torque[j], r.torque_slow[j] + r.torque_fast[j], "record {j}");
+    }
+    // One step metric per non-zero setpoint step (the repeated 0.6 rad at 2 s is none), with the
+    // payload carried at the step.
+    let steps: Vec<(f64, f64)> = r.steps.iter().map(|s| (s.time_s, s.payload_kg)).collect();
+    assert_eq!(steps, vec![(0.0, 0.0), (2.5, 0.2)]);
+    // The gain checks: just before each switch and at the end, the fixed gain against the LQR
+    // gain of the payload it controlled there.
+    let w = composite::SlowWeights::PAPER;
+    let k_of = |p: f64, j: f64| lqr_gain(&ArmConfig { payload_kg: p, payload_inertia_kg_m2: j, ..sc.arm.clone() }, w).unwrap();
+    let want = [(1.5, k_of(0.0, 0.0)), (3.0, k_of(0.2, 1e-3)), (4.0, k_of(0.05, 0.0))];
+    assert_eq!(r.gain_checks.len(), 3);
+    for (c, (t, kl)) in r.gain_checks.iter().zip(want) {
+        assert_eq!((c.time_s, c.k), (t, k0));
+        assert!((c.gain_error - relative_gain_error(k0, kl).unwrap()).abs() < 1e-14, "{c:?}");
+    }
+    assert_eq!(r.final_gain, k0);
+    assert!((r.final_gain_error - relative_gain_error(k0, k_of(0.05, 0.0)).unwrap()).abs() < 1e-14);
+    assert!(r.events.is_empty() && r.detections.is_empty() && r.gain_history.len() <= 1);
+}
+
+#[test]
+fn each_relearning_decision_follows_its_rule() {
+    use adp::radp::SumOfSines;
+    use composite::{Decision, FastLaw, RelearnOptions, VaryingScenario, lqr_gain, run_varying};
+    // At rest on θ_d = 0 with 0.1 kg, the persistent exploration the only input: 4 s windows
+    // of 0.05 s rows, re-solved every 10 rows once full, from a K_0 away from the LQR gain.
+    let sc = VaryingScenario {
+        arm: ArmConfig::default_arm(0.1),
+        switches: vec![],
+        setpoints: vec![(0.0, 0.0)],
+        horizon_s: 8.0,
+        sample_time_s: 1e-3,
+        record_every: 50,
+        ..VaryingScenario::grasp_release()
+    };
+    let base = RelearnOptions {
+        exploration: SumOfSines::sines(10, 0.3, 0.3, 2.0),
+        window_rows: 80,
+        resolve_every_rows: 10,
+        guard_after_setpoint_s: 0.0,
+        ..RelearnOptions::default()
+    };
+    let k0 = [1.0, 2.14];
+    let k_lqr = lqr_gain(&sc.arm, composite::SlowWeights::PAPER).unwrap();
+    let r = run_varying(&sc, k0, FastLaw::DEFAULT, &base).unwrap();
+    // The first solve when the window is full (80 rows: 4 s), then every 10 rows (0.5 s), up
+    // to 7.5 s (the state at the horizon has no control evaluation of its own).
+    let times: Vec<f64> = r.events.iter().map(|e| e.time_s).collect();
+    assert_eq!(times.len(), 8, "{times:?}");
+    for (i, t) in times.iter().enumerate() {
+        assert!((t - (4.0 + 0.5 * i as f64)).abs() < 1e-9, "{times:?}");
+    }
+    // Every solve accepted (a full window in the steady phase needs no confirmation), each
+    // within 1 % of the LQR gain the learner never sees, and each solve starts from the gain in
+    // force.
+    let mut in_force = k0;
+    for e in &r.events {
+        assert_eq!(e.k_before, in_force);
+        let k = e.k_learned.unwrap();
+        match e.decision {
+            Decision::Accepted { relative_change } => {
+                assert!((relative_change - relative_gain_error(k, in_force).unwrap()).abs() < 1e-14);
+                in_force = k;
+            }
+            ref d => panic!("t = {}: {d}", e.time_s),
+        }
+        assert!(relative_gain_error(k, k_lqr).unwrap() < 1e-2, "{k:?} against {k_lqr:?}");
+        assert_eq!(e.rank, 5);
+    }
+    assert_eq!(r.gain_history.len(), 9);
+    assert_eq!(r.final_gain, in_force);
+    // A bound on the change below every step: each solve an outlier, the gain kept.
+    let tight = run_varying(&sc, k0, FastLaw::DEFAULT, &RelearnOptions { max_relative_change: 1e-6, ..base.clone() }).unwrap();
+    assert_eq!(tight.events.len(), 8);
+    for e in &tight.events {
+        match e.decision {
+            Decision::Outlier { relative_change, bound } => {
+                assert_eq!(bound, 1e-6);
+                assert!((relative_change - relative_gain_error(e.k_learned.unwrap(), k0).unwrap()).abs() < 1e-14);
+            }
+            ref d => panic!("{d}"),
+        }
+        assert_eq!(e.k_before, k0);
+    }
+    assert_eq!(tight.final_gain, k0);
+    // Without exploration the data at rest excite nothing: insufficient rank.
+    let silent = RelearnOptions { exploration: SumOfSines::sines(10, 0.0, 0.3, 2.0), ..base.clone() };
+    let quiet = run_varying(&sc, k0, FastLaw::DEFAULT, &silent).unwrap();
+    assert!(!quiet.events.is_empty());
+    for e in &quiet.events {
+        assert!(
+            matches!(e.decision, Decision::InsufficientExcitation { rank, required: 5 } if rank < 5 && rank == e.rank),
+            "{}",
+            e.decision
+        );
+        assert!(e.k_learned.is_none());
+    }
+    // A residual bound below the windows' own misfit: no window is trusted.
+    let strict = RelearnOptions { radp: adp::radp::RadpOptions { max_relative_residual: 1e-14, ..base.radp }, ..base.clone() };
+    let r = run_varying(&sc, k0, FastLaw::DEFAULT, &strict).unwrap();
+    for e in &r.events {
+        assert!(
+            matches!(e.decision, Decision::DataMismatch { relative_residual, bound } if bound == 1e-14 && relative_residual > 1e-14),
+            "{}",
+            e.decision
+        );
+    }
+    assert_eq!(r.final_gain, k0);
+}
+
+#[test]
+fn a_library_schedule_or_scenario_out_of_range_is_refused_by_name() {
+    use composite::{FastLaw, PayloadSwitch, RelearnOptions, VaryingScenario, run_varying};
+    let base = VaryingScenario {
+        horizon_s: 2.0,
+        sample_time_s: 1e-3,
+        switches: vec![],
+        setpoints: vec![(0.0, 0.5)],
+        ..VaryingScenario::grasp_release()
+    };
+    let sw = |t: f64| PayloadSwitch { time_s: t, payload_kg: 0.1, payload_inertia_kg_m2: 0.0 };
+    let off = RelearnOptions { enabled: false, ..RelearnOptions::default() };
+    let cases: Vec<(VaryingScenario, &str)> = vec![
+        (VaryingScenario { horizon_s: 0.0, ..base.clone() }, "horizon_s"),
+        (VaryingScenario { horizon_s: f64::INFINITY, ..base.clone() }, "horizon_s"),
+        (VaryingScenario { switches: vec![sw(0.0)], ..base.clone() }, "switch time_s"),
+        (VaryingScenario { switches: vec![sw(2.0)], ..base.clone() }, "switch time_s"),
+        (VaryingScenario { switches: vec![sw(1.0), sw(0.5)], ..base.clone() }, "switch time_s"),
+        (VaryingScenario { setpoints: vec![], ..base.clone() }, "setpoints"),
+        (VaryingScenario { setpoints: vec![(0.1, 0.5)], ..base.clone() }, "setpoints"),
+        (VaryingScenario { setpoints: vec![(0.0, 0.5), (0.0, 0.2)], ..base.clone() }, "setpoints"),
+        (VaryingScenario { setpoints: vec![(0.0, 0.5), (2.0, 0.2)], ..base.clone() }, "setpoints"),
+        (VaryingScenario { setpoints: vec![(0.0, f64::NAN)], ..base.clone() }, "setpoints"),
+        (VaryingScenario { record_every: 0, ..base.clone() }, "record_every"),
+        (VaryingScenario { measurement_noise_rad: -1.0, ..base.clone() }, "measurement_noise_rad"),
+    ];
+    for (sc, name) in cases {
+        let e = run_varying(&sc, [1.0, 2.0], FastLaw::DEFAULT, &off).unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
+    assert!(
+        run_varying(
+            &VaryingScenario { switches: vec![sw(1.0)], setpoints: vec![(0.0, 0.5), (1.999, 0.2)], ..base.clone() },
+            [1.0, 2.0],
+            FastLaw::DEFAULT,
+            &off
+        )
+        .is_ok()
+    );
+    // The re-learning options are checked where they are used.
+    for (o, name) in [
+        (RelearnOptions { window_rows: 4, ..RelearnOptions::default() }, "window_rows"),
+        (RelearnOptions { resolve_every_rows: 0, ..RelearnOptions::default() }, "resolve_every_rows"),
+        (RelearnOptions { interval_s: 4e-4, ..RelearnOptions::default() }, "interval_s"),
+        (RelearnOptions { max_relative_change: 0.0, ..RelearnOptions::default() }, "max_relative_change"),
+        (
+            RelearnOptions { exploration: adp::radp::SumOfSines::seeded(2, 3, 0.1, 0.3, 2.0, 1), ..RelearnOptions::default() },
+            "exploration channels",
+        ),
+    ] {
+        let e = run_varying(&base, [1.0, 2.0], FastLaw::DEFAULT, &o).unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
+    assert!(
+        run_varying(
+            &base,
+            [1.0, 2.0],
+            FastLaw::DEFAULT,
+            &RelearnOptions { window_rows: 5, resolve_every_rows: 1, interval_s: 1e-3, ..RelearnOptions::default() }
+        )
+        .is_ok()
+    );
+    // A single-step scenario and its learning phase.
+    let sc = Scenario { horizon_s: 1.0, sample_time_s: 1e-3, ..Scenario::paper(0.0) };
+    let kind = composite::ControllerKind::Composite { slow: composite::SlowLaw::Gain([1.0, 2.0]), fast: composite::FastLaw::DEFAULT };
+    let e = composite::run(&Scenario { measurement_noise_rad: -1.0, ..sc.clone() }, &kind).unwrap_err().to_string();
+    assert!(e.contains("measurement_noise_rad"), "{e}");
+    let e = composite::run(&Scenario { record_every: 0, ..sc.clone() }, &kind).unwrap_err().to_string();
+    assert!(e.contains("record_every"), "{e}");
+    for (interval, duration) in [(0.0, 1.0), (2.0, 1.0)] {
+        let o = LearningOptions { interval_s: interval, duration_s: duration, ..LearningOptions::default() };
+        assert!(learn(&sc, &o).unwrap_err().to_string().contains("interval_s"), "{interval}, {duration}");
+    }
+}
+
+#[test]
+fn with_detection_off_the_window_slides_without_alarms_or_recalls() {
+    use composite::{ChangeDetection, Decision, FastLaw, RelearnOptions, VaryingScenario, run_varying};
+    let sc = VaryingScenario::grasp_release();
+    let options =
+        RelearnOptions { detection: ChangeDetection { enabled: false, ..ChangeDetection::default() }, ..RelearnOptions::default() };
+    let r = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &options).unwrap();
+    assert!(r.detections.is_empty() && r.detection_statistic.is_empty(), "{:?}", r.detections);
+    assert!(r.events.iter().all(|e| !matches!(e.decision, Decision::Recalled { .. } | Decision::AwaitingConfirmation { .. })));
+    // The first solve once the window is full: 200 rows (10 s) after the 3 s guard of the step
+    // at 0; then every 20 new rows (1 s), the guard after each later step holding rows back: every
+    // gap a whole number of 0.05 s rows, at least 1 s.
+    let times: Vec<f64> = r.events.iter().map(|e| e.time_s).collect();
+    assert!((times[0] - 13.0).abs() < 1e-9, "{times:?}");
+    for w in times.windows(2) {
+        let rows = (w[1] - w[0]) / 0.05;
+        assert!((rows - rows.round()).abs() < 1e-6 && rows.round() >= 20.0, "{times:?}");
+    }
+}
+
+#[test]
+fn without_a_data_filter_the_rows_that_raised_the_alarm_are_kept_and_the_recall_is_immediate() {
+    use composite::{Decision, FastLaw, RelearnOptions, VaryingScenario, run_varying};
+    // A detection merges the last `rows` rows; without the filter's settling time to wait for,
+    // the rows from the oldest of them on hold the new payload's data and stay in the window, so
+    // the `rows` rows the recall needs are there at once: the recall is at the detection.
+    let sc = VaryingScenario::grasp_release();
+    let options = RelearnOptions { filter: None, ..RelearnOptions::default() };
+    let r = run_varying(&sc, [1.0, 2.14], FastLaw::DEFAULT, &options).unwrap();
+    assert!(!r.detections.is_empty(), "no detection without the filter");
+    let recalls: Vec<f64> = r.events.iter().filter(|e| matches!(e.decision, Decision::Recalled { .. })).map(|e| e.time_s).collect();
+    assert_eq!(recalls.len(), r.detections.len(), "{recalls:?} {:?}", r.detections);
+    for (t, d) in recalls.iter().zip(&r.detections) {
+        assert!((t - d).abs() < 1e-9, "recall at {t}, detection at {d}");
+    }
 }

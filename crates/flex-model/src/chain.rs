@@ -279,6 +279,7 @@ impl ChainModel {
                     n_modes: nm,
                     damping_ratio: l.damping_ratio,
                     nonlinearity: Nonlinearity::Full,
+                    section: None,
                 };
                 let model = ArmModel::new(&ArmParams::new(arm)?)?;
                 let ints = model.integrals();

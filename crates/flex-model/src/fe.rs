@@ -187,7 +187,7 @@ impl FeArm {
     /// RK4 steps per sample of `sample_time_s` that keep ωh ≤ 2.5 for the stiffest FE mode
     /// (RK4's stability limit on the imaginary axis is 2√2).
     pub fn rk4_substeps(&self, sample_time_s: f64) -> usize {
-        ((sample_time_s * self.max_omega / 2.5).ceil() as usize).max(1)
+        crate::sim::rk4_substeps_for(self.max_omega, sample_time_s, 2.5)
     }
 
     /// The lowest `count` clamped-mass frequencies \[Hz\] (hub held).

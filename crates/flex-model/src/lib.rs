@@ -40,5 +40,5 @@ pub use chain::{ChainConfig, ChainModel, LinkConfig, TipConfig};
 pub use error::ModelError;
 pub use fe::FeArm;
 pub use model::{ArmModel, ModalIntegrals};
-pub use params::{ArmConfig, ArmParams, MAX_MODES, Nonlinearity};
+pub use params::{ArmConfig, ArmParams, BeamSection, MAX_MODES, Nonlinearity};
 pub use state::{ArmState, ArmStateMut, SlowState};

@@ -105,6 +105,11 @@ pub enum IntegratorKind {
     Dopri5,
 }
 
+/// The ωh per RK4 step of the plant's stiffest clamped-mass mode that an omitted
+/// `simulation.substeps` is chosen for (the free modes lie a few per cent above the clamped ones;
+/// RK4's limit is 2√2 ≈ 2.83).
+pub const AUTO_SUBSTEPS_OMEGA_H: f64 = 2.0;
+
 /// `[simulation]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -115,8 +120,11 @@ pub struct SimulationSpec {
     pub sample_time_s: f64,
     /// Integrator between samples.
     pub integrator: IntegratorKind,
-    /// RK4 steps per sample.
-    pub substeps: usize,
+    /// RK4 steps per sample; omitted: chosen from the stiffest mode of the plant
+    /// ([`AUTO_SUBSTEPS_OMEGA_H`]). A value that leaves that mode beyond RK4's stability limit
+    /// is refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub substeps: Option<usize>,
     /// Dormand-Prince relative tolerance.
     pub rtol: f64,
     /// Dormand-Prince absolute tolerance.
@@ -131,7 +139,7 @@ impl Default for SimulationSpec {
             horizon_s: 20.0,
             sample_time_s: 1e-4,
             integrator: IntegratorKind::Rk4,
-            substeps: 1,
+            substeps: None,
             rtol: 1e-8,
             atol: 1e-10,
             record_every: 50,

@@ -1,7 +1,7 @@
 //! A checked scenario as the library's types: the single-step [`Scenario`], the learning and
 //! re-learning options, the fast law and the schedules.
 
-use super::{ControllerKindSpec, DEFAULT_ELEMENTS, FastLawKind, IntegratorKind, MeasuredKind, ScenarioSpec, SwitchingKind, TruthModel};
+use super::{ControllerKindSpec, DEFAULT_ELEMENTS, FastLawKind, MeasuredKind, ScenarioSpec, SwitchingKind, TruthModel};
 use crate::controller::{ControllerKind, FastLaw, SlowLaw};
 use crate::varying::{PayloadSwitch, RelearnOptions, VaryingScenario};
 use crate::{CompositeError, FuzzyPd, LearningOptions, Scenario, learn};
@@ -21,11 +21,25 @@ impl ScenarioSpec {
         (self.truth_arm() != self.arm).then(|| self.arm.clone())
     }
 
-    fn integrator(&self) -> Integrator {
-        match self.simulation.integrator {
-            IntegratorKind::Rk4 => Integrator::Rk4 { substeps: self.simulation.substeps },
-            IntegratorKind::Dopri5 => Integrator::DormandPrince { rtol: self.simulation.rtol, atol: self.simulation.atol },
+    /// The stiffest clamped-mass mode of the assumed-modes truth plant \[rad/s\]; `None` for the
+    /// finite-element truth (which sets its own substeps, `Scenario::integrator_for`) or an arm
+    /// that does not build.
+    pub(crate) fn stiffest_omega_rad_s(&self) -> Option<f64> {
+        if self.truth.model == TruthModel::FiniteElement {
+            return None;
         }
+        let model = flex_model::ArmModel::new(&flex_model::ArmParams::new(self.truth_arm()).ok()?).ok()?;
+        model.omegas_rad_s().into_iter().reduce(f64::max)
+    }
+
+    /// The RK4 steps per sample the runs use (`simulation.substeps`, or chosen from the stiffest
+    /// mode when omitted); `None` with `dopri5`.
+    pub fn substeps_in_force(&self) -> Option<usize> {
+        self.integrator().rk4_substeps()
+    }
+
+    fn integrator(&self) -> Integrator {
+        self.simulation.integrator(|| self.stiffest_omega_rad_s())
     }
 
     /// The single-step [`Scenario`] of the learning phase and of a run without schedules: the

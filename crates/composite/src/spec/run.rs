@@ -139,6 +139,20 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
     } else {
         let r = run(&scenario, &kind)?;
         let len = r.times.len();
+        // The single step from rest at θ = 0, by the rule of a schedule's steps.
+        let steps = if scenario.setpoint_rad == 0.0 {
+            vec![]
+        } else {
+            vec![crate::varying::step_of(
+                &r.times,
+                &r.theta,
+                &r.vibration,
+                (0.0, scenario.horizon_s),
+                scenario.setpoint_rad,
+                scenario.setpoint_rad,
+                scenario.arm.payload_kg,
+            )]
+        };
         let t = ScenarioTrajectory {
             theta_d: vec![scenario.setpoint_rad; len],
             q: r.q,
@@ -152,7 +166,7 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
             times: r.times,
             theta: r.theta,
         };
-        (r.metrics, vec![], vec![], t)
+        (r.metrics, steps, vec![], t)
     };
     Ok(ScenarioRun {
         k_learned,
@@ -214,6 +228,42 @@ pub struct ModesReport {
     /// The same for the `[truth]` plant, when a `[truth]` table sets its own modes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth_free_frequencies_hz: Option<Vec<f64>>,
+    /// Per free frequency of the design, (f' − f)/f where f' is the same frequency of the model
+    /// with two more modes per flexible link (at most [`flex_model::MAX_MODES`]; empty when every
+    /// link already has that many): how far the assumed modes are from converged. The assumed
+    /// modes bound the exact frequencies from above, so the change is ≤ 0.
+    pub free_frequencies_change: Vec<f64>,
+    /// A warning per free frequency of the design that moves by more than
+    /// [`FREQUENCY_CHANGE_WARNING`] with two more modes (the design's model is not converged
+    /// there: raise `n_modes`).
+    pub warnings: Vec<String>,
+}
+
+/// The relative change of a free frequency with two more modes above which `flexarm modes`
+/// warns (1 %).
+pub const FREQUENCY_CHANGE_WARNING: f64 = 0.01;
+
+/// `free_frequencies_change` and its warnings: `coarse` the design's free frequencies, `fine`
+/// those with two more modes (empty: none to compare with); `key` the setting to raise.
+pub(crate) fn frequency_change(coarse: &[f64], fine: &[f64], key: &str) -> (Vec<f64>, Vec<String>) {
+    if fine.is_empty() {
+        return (vec![], vec![]);
+    }
+    let change: Vec<f64> = coarse.iter().zip(fine).map(|(c, f)| (f - c) / c).collect();
+    let warnings = change
+        .iter()
+        .zip(coarse)
+        .enumerate()
+        .filter(|(_, (d, _))| d.abs() > FREQUENCY_CHANGE_WARNING)
+        .map(|(i, (d, f))| {
+            format!(
+                "free frequency {} ({f:.4} Hz) moves by {:.2} % with two more modes: the model is not converged there; raise {key}",
+                i + 1,
+                100.0 * d
+            )
+        })
+        .collect();
+    (change, warnings)
 }
 
 /// The modal data of a scenario's arm at t = 0.
@@ -241,7 +291,15 @@ pub fn modes(spec: &ScenarioSpec, with_truth: bool) -> Result<ModesReport, Compo
     } else {
         None
     };
-    Ok(ModesReport { links: vec![link], free_frequencies_hz: free_frequencies_hz(&model)?, truth_free_frequencies_hz: truth })
+    let free = free_frequencies_hz(&model)?;
+    let more = (spec.arm.n_modes + 2).min(flex_model::MAX_MODES);
+    let fine = if more > spec.arm.n_modes {
+        free_frequencies_hz(&ArmModel::new(&ArmParams::new(flex_model::ArmConfig { n_modes: more, ..spec.arm.clone() })?)?)?
+    } else {
+        vec![]
+    };
+    let (free_frequencies_change, warnings) = frequency_change(&free, &fine, "arm.n_modes");
+    Ok(ModesReport { links: vec![link], free_frequencies_hz: free, truth_free_frequencies_hz: truth, free_frequencies_change, warnings })
 }
 
 /// The free-joint frequencies \[Hz\] of an arm linearised at rest: with θ free,

@@ -106,12 +106,51 @@ impl SimulationSpec {
         if sim.record_every == 0 {
             return Err(SpecError::new("simulation.record_every", "0", "an integer >= 1"));
         }
-        if sim.substeps == 0 {
+        if sim.substeps == Some(0) {
             return Err(SpecError::new("simulation.substeps", "0", "an integer >= 1"));
         }
         positive("simulation.rtol", sim.rtol)?;
         positive("simulation.atol", sim.atol)?;
         Ok(())
+    }
+
+    /// With RK4 and `substeps` given: refused if the plant's stiffest mode (`stiffest`, rad/s;
+    /// `None`: none to check, asked only then) is beyond RK4's stability limit at that step (the
+    /// run would diverge); the error says how many are needed and that omitting the key chooses
+    /// them.
+    pub(crate) fn check_substeps(&self, stiffest: impl FnOnce() -> Option<f64>) -> Result<(), SpecError> {
+        let (Some(s), super::IntegratorKind::Rk4) = (self.substeps, self.integrator) else { return Ok(()) };
+        let Some(omega_rad_s) = stiffest() else { return Ok(()) };
+        let wh = omega_rad_s * self.sample_time_s / s as f64;
+        if wh > flex_model::sim::RK4_STABILITY_LIMIT {
+            let needed = flex_model::sim::rk4_substeps_for(omega_rad_s, self.sample_time_s, super::AUTO_SUBSTEPS_OMEGA_H);
+            return Err(SpecError::new(
+                "simulation.substeps",
+                s.to_string(),
+                format!(
+                    "at least {needed}: the stiffest mode ({omega_rad_s:.4e} rad/s) takes ωh = {wh:.3} per RK4 step at \
+                     sample_time_s = {}, beyond RK4's stability limit 2√2 (omit substeps to have them chosen, or use \
+                     integrator = \"dopri5\")",
+                    self.sample_time_s
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The integrator of the runs: RK4 with `substeps`, or, when omitted, the count that keeps
+    /// the plant's stiffest mode (`stiffest`, asked only then; `None`: one step) at
+    /// ωh ≤ [`super::AUTO_SUBSTEPS_OMEGA_H`]; or Dormand-Prince with `rtol`, `atol`.
+    pub(crate) fn integrator(&self, stiffest: impl FnOnce() -> Option<f64>) -> flex_model::sim::Integrator {
+        use flex_model::sim::{Integrator, rk4_substeps_for};
+        match self.integrator {
+            super::IntegratorKind::Rk4 => Integrator::Rk4 {
+                substeps: self
+                    .substeps
+                    .unwrap_or_else(|| stiffest().map_or(1, |w| rk4_substeps_for(w, self.sample_time_s, super::AUTO_SUBSTEPS_OMEGA_H))),
+            },
+            super::IntegratorKind::Dopri5 => Integrator::DormandPrince { rtol: self.rtol, atol: self.atol },
+        }
     }
 
     /// Whether `t` is a whole number of sample times (to 1e-6 of a sample).
@@ -359,6 +398,7 @@ impl ScenarioSpec {
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
             r.map_err(|e| located_error(table, e))?;
         }
-        self.truth.validate(self.has_schedule())
+        self.truth.validate(self.has_schedule())?;
+        sim.check_substeps(|| self.stiffest_omega_rad_s())
     }
 }

@@ -420,9 +420,6 @@ impl RelearningController {
                 };
             }
             Ok(res) => {
-                if std::env::var_os("FLEXARM_DEBUG_RESID").is_some() {
-                    eprintln!("RESID {t} {:?}", res.relative_residuals.last());
-                }
                 let kn = [res.K()[(0, 0)], res.K()[(0, 1)]];
                 event.k_learned = Some(kn);
                 event.rank = res.rank;

@@ -297,4 +297,54 @@ mod tests {
             }
         }
     }
+
+    /// A row's moments, accumulated sample by sample with [`write_moments`] and projected onto
+    /// ψ = θ + cᵀq, equal the moments of ψ computed directly from the same samples (the
+    /// projection is linear in the moments, whatever the quadrature).
+    #[test]
+    fn a_projected_row_is_the_row_of_the_projected_angle() {
+        let (n, sp, dt) = (2usize, 0.4, 1e-2);
+        let nz = 2 + 2 * n;
+        let c = [0.7, -0.3];
+        // z = [θ, q1, q2, θ̇, q̇1, q̇2] at t_k, u_k: arbitrary smooth signals.
+        let z_at = |t: f64| vec![0.5 + 0.1 * t.sin(), 0.02 * (3.0 * t).cos(), -0.01 * t, 0.1 * t.cos(), -0.06 * (3.0 * t).sin(), -0.01];
+        let u_at = |t: f64| 0.3 * (2.0 * t).cos() - 0.1;
+        let len = nz * (nz + 1) / 2 + nz + 1;
+        let (mut ints, mut out, mut scratch) = (vec![0.0; len], vec![0.0; len], vec![0.0; nz]);
+        let mut direct = [0.0; 5];
+        let steps = 50;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let (z, u) = (z_at(t), u_at(t));
+            write_moments(&z, sp, u, &mut scratch, &mut out);
+            ints.iter_mut().zip(&out).for_each(|(a, b)| *a += b * dt);
+            let psi = z[0] - sp + c[0] * z[1] + c[1] * z[2];
+            let rate = z[3] + c[0] * z[4] + c[1] * z[5];
+            for (d, v) in direct.iter_mut().zip([psi * psi, psi * rate, rate * rate, psi * u, rate * u]) {
+                *d += v * dt;
+            }
+        }
+        // The moments' layout: the last entry is ∫u, before it ∫z u with θ_d subtracted.
+        let want_u: f64 = (0..steps).map(|k| u_at(k as f64 * dt) * dt).sum();
+        assert!((ints[len - 1] - want_u).abs() < 1e-15);
+        let shifted = |t: f64| {
+            let mut z = z_at(t);
+            z[0] -= sp;
+            z
+        };
+        let (z0, z1) = (shifted(0.0), shifted(steps as f64 * dt));
+        // The row's ends are z with θ_d subtracted, as the re-learning controller stores them.
+        let row = Row { t0: 0.0, z0: z0.clone(), z1: z1.clone(), ints };
+        let slow = row.project(&c);
+        let end = |z: &[f64]| [z[0] + c[0] * z[1] + c[1] * z[2], z[3] + c[0] * z[4] + c[1] * z[5]];
+        assert_eq!(slow.x0, end(&z0));
+        assert_eq!(slow.x1, end(&z1));
+        for (i, (a, b)) in slow.ints.iter().zip(&direct).enumerate() {
+            // Sums of 50 products in another order: 1e-15 relative.
+            assert!((a - b).abs() <= 1e-13 * b.abs().max(1e-6), "moment {i}: {a} against {b}");
+        }
+        // c = 0 projects onto θ alone.
+        let theta_only = row.project(&[0.0, 0.0]);
+        assert_eq!(theta_only.x0, [z0[0], z0[3]]);
+    }
 }

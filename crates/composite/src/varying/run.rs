@@ -337,10 +337,8 @@ impl Recorder {
 }
 
 /// The tracking of every non-zero setpoint step, each measured on its own samples (from the
-/// step to the next one): settling and overshoot by [`metrics::step_response`]; the vibration's
-/// decay from the step to the first sample after the last one at ≥ 1 % of the step's peak.
+/// step to the next one) by [`step_of`].
 fn step_metrics(scenario: &VaryingScenario, rec: &Recorder) -> Vec<StepMetrics> {
-    let times = &rec.times;
     let mut steps = vec![];
     let mut prev_sp = 0.0;
     for (i, &(ts, sp)) in scenario.setpoints.iter().enumerate() {
@@ -350,29 +348,39 @@ fn step_metrics(scenario: &VaryingScenario, rec: &Recorder) -> Vec<StepMetrics> 
         if step == 0.0 {
             continue;
         }
-        // The samples of this step: from ts to the next step (times increase).
-        let (a, b) = (times.partition_point(|&t| t < ts), times.partition_point(|&t| t < end));
-        let (settling, overshoot) = metrics::step_response(&times[a..b], &rec.theta[a..b], ts, sp, step);
-        // Vibration: from the step until it stays below 1 % of its peak (0 if never above, NaN
-        // if still above at the last sample before the next step).
-        let window = &rec.vibration[a..b];
-        let peak = window.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let decay = if peak > 0.0 {
-            match window.iter().rposition(|v| v.abs() >= 0.01 * peak) {
-                None => 0.0,
-                Some(j) if a + j + 1 < b => times[a + j + 1] - ts,
-                Some(_) => f64::NAN,
-            }
-        } else {
-            0.0
-        };
-        steps.push(StepMetrics {
-            time_s: ts,
-            payload_kg: scenario.arm_at(ts).payload_kg,
-            settling_time_s: settling,
-            overshoot_percent: overshoot,
-            vibration_decay_time_s: decay,
-        });
+        steps.push(step_of(&rec.times, &rec.theta, &rec.vibration, (ts, end), sp, step, scenario.arm_at(ts).payload_kg));
     }
     steps
+}
+
+/// One setpoint step of size `step` to `sp` over `span` = (its time, the next step's or the
+/// horizon), measured on the recorded samples inside it: settling and overshoot by
+/// [`metrics::step_response`]; the vibration's decay from the step to the first sample after
+/// the last one at ≥ 1 % of the step's peak (0 if never above, NaN if still above at the last
+/// sample before the next step). The one rule for a schedule's steps and a single-step run.
+pub(crate) fn step_of(
+    times: &[f64],
+    theta: &[f64],
+    vibration: &[f64],
+    span: (f64, f64),
+    sp: f64,
+    step: f64,
+    payload_kg: f64,
+) -> StepMetrics {
+    let (ts, end) = span;
+    // The samples of this step: from ts to the next step (times increase).
+    let (a, b) = (times.partition_point(|&t| t < ts), times.partition_point(|&t| t < end));
+    let (settling, overshoot) = metrics::step_response(&times[a..b], &theta[a..b], ts, sp, step);
+    let window = &vibration[a..b];
+    let peak = window.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let decay = if peak > 0.0 {
+        match window.iter().rposition(|v| v.abs() >= 0.01 * peak) {
+            None => 0.0,
+            Some(j) if a + j + 1 < b => times[a + j + 1] - ts,
+            Some(_) => f64::NAN,
+        }
+    } else {
+        0.0
+    };
+    StepMetrics { time_s: ts, payload_kg, settling_time_s: settling, overshoot_percent: overshoot, vibration_decay_time_s: decay }
 }

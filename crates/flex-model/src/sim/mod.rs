@@ -69,10 +69,32 @@ pub enum Integrator {
     },
 }
 
+impl Integrator {
+    /// RK4's steps per sample; `None` for Dormand-Prince.
+    pub fn rk4_substeps(&self) -> Option<usize> {
+        match *self {
+            Integrator::Rk4 { substeps } => Some(substeps),
+            Integrator::DormandPrince { .. } => None,
+        }
+    }
+}
+
 impl Default for Integrator {
     fn default() -> Self {
         Self::Rk4 { substeps: 1 }
     }
+}
+
+/// RK4's stability limit on the imaginary axis: a mode of frequency ω integrated with step h is
+/// stable for ωh ≤ 2√2.
+pub const RK4_STABILITY_LIMIT: f64 = 2.0 * std::f64::consts::SQRT_2;
+
+/// The RK4 steps per sample of `sample_time_s` that keep ωh ≤ `omega_h` for a mode of
+/// `omega_rad_s` (at least 1; a non-finite or absurd product saturates, and the sample-count
+/// limits of the callers refuse it).
+pub fn rk4_substeps_for(omega_rad_s: f64, sample_time_s: f64, omega_h: f64) -> usize {
+    let n = (omega_rad_s * sample_time_s / omega_h).ceil();
+    if n.is_finite() && n >= 1.0 { n.min(1e9) as usize } else { 1 }
 }
 
 /// Options of [`simulate`].
