@@ -208,7 +208,7 @@ fn budget(r: &composite::budget::Resources, args: &Args) -> Outcome {
 const SUB_HELP: &[(&str, &str)] = &[
     (
         "run",
-        "flexarm run FILE.toml [--out DIR] [--force] [--max-memory SIZE]\n  reads FILE.toml; runs the learning phase if the controller learns (kind = composite, slow-only,\n  literal), then the control run; writes DIR/summary.json, DIR/trajectory.csv (header\n  t_s,theta_rad,theta_d_rad,q1..qN,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2) and\n  DIR/theta.svg, tip.svg, torque.svg, gain.svg (no gain.svg for the fuzzy law). DIR defaults to\n  out/<file stem>; existing files are kept unless --force. A run whose memory estimate is above\n  --max-memory (default 2G) is refused before it starts; what it did not reach (settling, the\n  vibration's decay) is printed as a warning and listed under `warnings` in summary.json.",
+        "flexarm run FILE.toml [--out DIR] [--force] [--max-memory SIZE]\n  reads FILE.toml; runs the learning phase if the controller learns (kind = composite, slow-only,\n  literal), then the control run; writes DIR/summary.json, DIR/trajectory.csv (header\n  t_s,theta_rad,theta_d_rad,q1..qN,tip_m,tau_n_m,tau_s_n_m,tau_f_n_m,s,payload_kg,k1,k2) and\n  DIR/theta.svg, tip.svg, torque.svg, gain.svg (no gain.svg for the fuzzy law). DIR defaults to\n  out/<file stem>; existing files are kept unless --force. A run whose memory estimate is above\n  --max-memory (default 2G) is refused before it starts; what it did not reach (settling, the\n  vibration's decay) is printed as a warning and listed under `warnings` in summary.json. An unstable or\n  limit-cycling closed loop (`closed_loop_failure` in summary.json) exits 1 after the outputs are\n  written, unless `[simulation] keep_going = true`.",
     ),
     (
         "learn",
@@ -290,7 +290,13 @@ fn read(path: &Path) -> Result<String, Failure> {
 
 fn load(path: &Path) -> Result<AnyScenario, Failure> {
     let text = read(path)?;
-    Ok(scenario_file::parse_any(&path.display().to_string(), &text)?)
+    let any = scenario_file::parse_any(&path.display().to_string(), &text)?;
+    if let AnyScenario::One(spec) = &any {
+        for w in scenario_file::unused_keys(&text, spec) {
+            eprintln!("warning: {}: {w}", path.display());
+        }
+    }
+    Ok(any)
 }
 
 fn stdout_json(v: &Value) -> Outcome {
@@ -376,7 +382,18 @@ fn run(file: &Path, args: &Args) -> Outcome {
         eprintln!("warning: {}: {w}", spec.name);
     }
     eprintln!("{}", report::run_line(&spec.name, &r, &out.display().to_string()));
-    Ok(())
+    match &r.closed_loop_failure {
+        Some(f) if !spec.simulation.keep_going => Err(Failure::Run(format!(
+            "{}: {f}; the outputs are written under {} (set simulation.keep_going = true to exit 0)",
+            spec.name,
+            out.display()
+        ))),
+        Some(f) => {
+            eprintln!("warning: {}: {f} (simulation.keep_going = true)", spec.name);
+            Ok(())
+        }
+        None => Ok(()),
+    }
 }
 
 fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {

@@ -53,6 +53,7 @@ pub fn run_summary(spec: &ScenarioSpec, r: &ScenarioRun) -> Value {
         "detections": r.detections,
         "detection_statistic": r.detection_statistic,
         "warnings": r.warnings,
+        "closed_loop_failure": r.closed_loop_failure,
     })
 }
 

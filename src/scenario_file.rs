@@ -191,6 +191,23 @@ pub fn chain_to_toml(spec: &ChainSpec) -> Result<String, String> {
     Ok(with_substeps_comment(text, spec.simulation.substeps, spec.substeps_in_force()))
 }
 
+/// Tables the file gives that the run will not use, as warnings: `[learning.filter]` with ideal
+/// sensors (no `theta_noise_rad`, no encoder), whose learning data are exact integrals of the
+/// simulated state, not filtered samples. `text` is the file, `spec` what it parsed to.
+pub fn unused_keys(text: &str, spec: &ScenarioSpec) -> Vec<String> {
+    let given = text.parse::<toml::Table>().ok().and_then(|t| t.get("learning")?.get("filter").cloned()).is_some();
+    let ideal = spec.sensors.theta_noise_rad == 0.0 && spec.sensors.encoder_counts_per_rev == 0;
+    if given && ideal && spec.controller.kind.learns() {
+        vec![
+            "[learning.filter] is not used: with ideal sensors the learning data are exact integrals of the simulated \
+              state, not filtered samples (set [sensors] theta_noise_rad or encoder_counts_per_rev to learn from measured samples)"
+                .to_string(),
+        ]
+    } else {
+        vec![]
+    }
+}
+
 /// Reads and parses the scenario file at `path` (a sweep's `base`).
 pub fn load_scenario(path: &std::path::Path) -> Result<ScenarioSpec, FileError> {
     let file = path.display().to_string();
@@ -222,12 +239,56 @@ fn with_substeps_comment(text: String, given: Option<usize>, in_force: Option<us
     }
 }
 
+/// The omitted keys that are derived from the arm (`composite::spec::DerivedSettings`), each
+/// shown as a comment with its value under its table (the keys stay omitted, so that the output
+/// reads back to the same scenario and re-derives them for another arm in a sweep).
+fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
+    let d = spec.derived();
+    let e = spec.learning_exploration();
+    let (l, x) = (&spec.learning, &spec.learning.exploration);
+    let omitted = |given: bool, key: &str, value: String| (!given).then(|| format!("{key} = {value}"));
+    let tables = [
+        (
+            "[learning]\n",
+            vec![
+                omitted(l.k0.is_some(), "k0", format!("[{}, {}]", d.k0[0], d.k0[1])),
+                omitted(l.duration_s.is_some(), "duration_s", d.duration_s.to_string()),
+                omitted(l.interval_s.is_some(), "interval_s", d.interval_s.to_string()),
+            ],
+        ),
+        (
+            "[learning.exploration]\n",
+            vec![
+                omitted(x.amplitude_n_m.is_some(), "amplitude_n_m", e.amplitude_n_m.to_string()),
+                omitted(x.freq_min_rad_s.is_some(), "freq_min_rad_s", e.freq_min_rad_s.to_string()),
+                omitted(x.freq_max_rad_s.is_some(), "freq_max_rad_s", e.freq_max_rad_s.to_string()),
+            ],
+        ),
+        ("[controller.fast]\n", vec![omitted(spec.controller.fast.bandwidth_hz.is_some(), "bandwidth_hz", d.bandwidth_hz.to_string())]),
+    ];
+    for (header, keys) in tables {
+        let keys: Vec<String> = keys.into_iter().flatten().collect();
+        if !keys.is_empty() {
+            let comment = format!(
+                "{header}# derived from the arm (J = {:.4} kg m², ω_s = {:.4} rad/s, ω_1 = {:.4} rad/s): {}\n",
+                d.rigid_inertia_kg_m2,
+                d.slow_omega_rad_s,
+                d.first_mode_rad_s,
+                keys.join(", ")
+            );
+            text = text.replacen(header, &comment, 1);
+        }
+    }
+    text
+}
+
 /// The resolved scenario (every default filled) as TOML, as `flexarm check` prints it. An arm
 /// given by material and section keeps that form (so that the output reads back to the same
 /// scenario) and shows the ρA and EI they set as a comment under `[arm]`.
 pub fn to_toml(spec: &ScenarioSpec) -> Result<String, String> {
     let text = toml::to_string(spec).map_err(|e| format!("cannot write the scenario as TOML: {e}"))?;
     let text = with_substeps_comment(text, spec.simulation.substeps, spec.substeps_in_force());
+    let text = with_derived_comments(text, spec);
     Ok(match spec.arm.section_in_force() {
         Some(s) => text.replacen(
             "[arm]\n",

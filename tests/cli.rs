@@ -386,8 +386,9 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
     let together =
         "[scenario]\n[grid]\n\"learning.interval_s\" = [0.2]\n\"simulation.sample_time_s\" = [0.02]\n\"simulation.horizon_s\" = [2.0]\n";
     assert!(parse_sweep("g.toml", together, &load).is_ok(), "{:?}", parse_sweep("g.toml", together, &load).err());
-    // 0.02 s alone: the default learning interval, 0.05 s, is not a whole number of samples.
-    let clash = "[scenario]\n[grid]\n\"simulation.sample_time_s\" = [0.02]\n";
+    // 0.02 s against a given learning interval of 0.05 s: not a whole number of samples (an
+    // omitted interval is derived on the grid, 0.06 s).
+    let clash = "[scenario]\n[scenario.learning]\ninterval_s = 0.05\n[grid]\n\"simulation.sample_time_s\" = [0.02]\n";
     assert!(parse_sweep("g.toml", clash, &load).unwrap_err().to_string().contains("learning.interval_s"));
 }
 
@@ -472,7 +473,10 @@ fn imperfect_plants_limit_the_torque_and_refuse_a_broken_learning_phase() {
     // definiteness (measured at k = 6, λ_min(P_6) = −0.20) and the learning phase is refused
     // instead of handing an indefinite "optimal" gain (it was K = [−0.40, 0.09]) to the run.
     let spec = parse_scenario("friction.toml", "[disturbance]\ncoulomb_n_m = 0.05\n").unwrap();
-    match run_scenario(&spec) {
+    let refused = run_scenario(&spec).err().map(|e| e.to_string()).unwrap_or_default();
+    // Every learning setting is the arm's own, so the advice points at the plant.
+    assert!(refused.contains("; to change: the settings are the arm's own; the misfit is in the plant"), "{refused}");
+    match run_scenario(&spec).map_err(|e| e.cause().clone()) {
         Err(composite::CompositeError::Adp(adp::AdpError::PolicyIteration { iteration, min_eigenvalue, .. })) => {
             assert!(iteration >= 1 && min_eigenvalue < 0.0, "{iteration} {min_eigenvalue}");
         }
@@ -637,4 +641,59 @@ fn an_arm_by_material_and_section_reads_back_and_shows_its_beam() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("arm.width_m: found -0.025"), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unstable_closed_loop_exits_1_after_writing_its_outputs_unless_asked_to_keep_going() {
+    // The super-twisting law of DESIGN.md §6 with k2 = 5e-3 on the default arm drifts away
+    // (measured: |θ − θ_d| grows from 2.4 to 3.0 rad over the last 10 s, 296 % overshoot).
+    let dir = temp_dir("unstable");
+    let text = "[controller]\nkind = \"lqr-composite\"\n[controller.fast]\nlaw = \"super-twisting\"\nk2 = 5e-3\n[simulation]\nrecord_every = 200\n";
+    for (keep, code) in [("false", 1), ("true", 0)] {
+        let file = dir.join(format!("st_{keep}.toml"));
+        std::fs::write(&file, format!("{text}keep_going = {keep}\n")).unwrap();
+        let out = dir.join(format!("out_{keep}"));
+        let o = flexarm(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{stderr}");
+        assert!(stderr.contains("the closed loop is unstable"), "{stderr}");
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert!(s["closed_loop_failure"].as_str().unwrap().starts_with("the closed loop is unstable"));
+    }
+}
+
+#[test]
+fn a_refused_learning_phase_names_the_keys_to_change_and_the_arms_values() {
+    // The light strip (scenarios/light_strip.toml) at 0.02 kg with the default arm's learning
+    // settings written out: refused, and the advice names each given key with the value derived
+    // from the arm (which learns it to 0.05 %, the README table).
+    let text = std::fs::read_to_string(root().join("scenarios/light_strip.toml")).unwrap()
+        + "[learning]\nk0 = [3.0, 5.0]\nduration_s = 10.0\n[learning.exploration]\nfreq_max_rad_s = 2.2\n";
+    let spec = parse_scenario("old.toml", &text).unwrap();
+    let e = composite::spec::learn_scenario(&spec).unwrap_err().to_string();
+    let d = spec.derived();
+    for tip in [
+        format!("learning.k0 = [3, 5] to about [{:.4}, {:.4}]", d.k0[0], d.k0[1]),
+        format!("learning.duration_s = 10 to about {:.1}", d.duration_s),
+        format!("learning.exploration.freq_max_rad_s = 2.2 to about {:.2}", d.freq_max_rad_s),
+    ] {
+        assert!(e.contains(&tip), "«{tip}» not in: {e}");
+    }
+}
+
+#[test]
+fn a_learning_filter_with_ideal_sensors_is_reported_unused() {
+    let dir = temp_dir("filter");
+    for (text, warned) in [
+        ("[learning.filter]\ncutoff_rad_s = 5.0\n", true),
+        ("[learning.filter]\ncutoff_rad_s = 5.0\n[sensors]\ntheta_noise_rad = 1e-4\n", false),
+        ("[learning]\nduration_s = 8.0\n", false),
+    ] {
+        let f = dir.join("f.toml");
+        std::fs::write(&f, text).unwrap();
+        let o = flexarm(&["check", f.to_str().unwrap()]);
+        assert!(o.status.success());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(stderr.contains("[learning.filter] is not used: with ideal sensors"), warned, "{text}: {stderr}");
+    }
 }

@@ -1,5 +1,6 @@
 //! README.md's tables of what a user sees on bad input, computed: each row is the error that
-//! the call (or the scenario file) produces, and README.md must print exactly that message.
+//! the call (or the scenario file) produces, and README.md must print exactly that message; and
+//! its TOML examples, run.
 
 use adp::radp::{RadpData, SumOfSines};
 use adp::{care, lyap, mat_from_row_major};
@@ -86,4 +87,61 @@ fn readme_bad_input_table_prints_the_errors_the_library_returns() {
         }
     }
     assert!(missing.is_empty(), "README.md's API bad-input table differs; the rows are:\n{}", missing.join("\n"));
+}
+
+/// The fenced blocks of README.md in `lang`, in order.
+fn readme_blocks(lang: &str) -> Vec<String> {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let mut blocks = vec![];
+    let mut current: Option<String> = None;
+    for line in readme.lines() {
+        match (&mut current, line.strip_prefix("```")) {
+            (None, Some(l)) if l.trim() == lang => current = Some(String::new()),
+            (Some(b), Some(_)) => {
+                blocks.push(std::mem::take(b));
+                current = None;
+            }
+            (Some(b), None) => {
+                b.push_str(line);
+                b.push('\n');
+            }
+            _ => {}
+        }
+    }
+    blocks
+}
+
+#[test]
+fn readme_toml_examples_run() {
+    let blocks = readme_blocks("toml");
+    assert_eq!(blocks.len(), 2, "the README's TOML examples: your own arm and the sweep");
+    // "Your own arm": through `flexarm run`, as a user would, on settings derived from the arm
+    // (its file has no learning key). It learns within 1 % of the slow LQR gain, settles, and
+    // the vibration decays; before the settings were derived it was refused ("RADP did not
+    // converge in 30 iterations").
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("readme-own-arm");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("my_arm.toml"), &blocks[0]).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flexarm"))
+        .args(["run", dir.join("my_arm.toml").to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
+    assert!(s["gain_error"].as_f64().unwrap() < 0.01, "{}", s["gain_error"]);
+    assert!(s["metrics"]["settling_time_s"].as_f64().is_some() && s["metrics"]["vibration_decay_time_s"].as_f64().is_some());
+    assert_eq!(s["warnings"].as_array().map(Vec::len), Some(0), "{}", s["warnings"]);
+    // The sweep: its base is relative to the sweep file, here scenarios/; 1000 points, the
+    // first of which runs.
+    let scenarios = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let load = |rel: &str| flexarm::scenario_file::parse_scenario(rel, &std::fs::read_to_string(scenarios.join(rel)).unwrap());
+    let sweep = flexarm::sweep::parse_sweep("readme_sweep.toml", &blocks[1], &load).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sweep.len(), 1000);
+    let mut p = sweep.point(0);
+    if let Ok(s) = p.scenario.as_mut() {
+        s.simulation.horizon_s = 2.0;
+        s.simulation.record_every = 1000;
+    }
+    assert_eq!(flexarm::sweep::run_point(&p).last().map(String::as_str), Some(""));
 }

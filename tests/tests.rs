@@ -15,6 +15,7 @@
 //! - `robustness`: issue 27's cases through the binary (no panic, no hang, no exhausted memory,
 //!   nothing computed lost), the command line and `merge` fuzzed as processes, resumed sweeps.
 //! - `observer`, `fe_beam`, `two_link`: the observer, the finite-element truth, two links.
+//! - `own_arm`: three arms unlike the default on settings derived from the arm (the README table).
 #![allow(non_snake_case, missing_docs)]
 
 mod cli;
@@ -24,7 +25,9 @@ mod fe_beam;
 mod flex_model;
 mod fuzz;
 mod fuzz_runs;
+mod keys;
 mod observer;
+mod own_arm;
 mod readme;
 mod robustness;
 mod smc;

@@ -101,6 +101,41 @@ def test_solvers_agree_with_closed_forms_and_each_other():
     assert np.allclose(Acl.T @ P + P @ Acl + Q + K.T @ R @ K, 0, atol=1e-12)
 
 
+def _double_integrator_samples():
+    """The slow double integrator sampled at 1 ms under u = −K0x + e (sum of sines), K0 = [3, 5]."""
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [0.5]])
+    K0 = np.array([[3.0, 5.0]])
+    h, T = 1e-3, 20.0
+    t = np.arange(0.0, T + h / 2, h)
+    x = np.zeros((t.size, 2))
+    u = np.zeros((t.size, 1))
+    x[0] = [0.2, 0.0]
+    for i in range(t.size):
+        e = sum(0.1 * math.sin(w * t[i]) for w in np.linspace(0.3, 3.0, 8))
+        u[i] = -K0 @ x[i] + e
+        if i + 1 < t.size:
+            f = lambda z: A @ z + B[:, 0] * u[i, 0]
+            k1 = f(x[i]); k2 = f(x[i] + h / 2 * k1); k3 = f(x[i] + h / 2 * k2); k4 = f(x[i] + h * k3)
+            x[i + 1] = x[i] + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return t, x, u
+
+
+@pytest.mark.parametrize("K0, why", [
+    # A − BK0 = [0 1; 1.5 −2.5]: eigenvalues 0.5 and −3, P_0 indefinite.
+    ([[-3.0, 5.0]], "P_0 is not positive definite"),
+    # A − BK0 = [0 1; 0 −1]: eigenvalues 0 and −1; λ_1 + λ_1 = 0 makes the Lyapunov operator singular.
+    ([[0.0, 2.0]], "Θ_0 is singular"),
+])
+def test_radp_names_a_destabilising_K0(K0, why):
+    # Off-policy: the data come from the stabilising behaviour gain [3, 5]; the K0 handed to
+    # the iteration is another one, which does not stabilise. The error names K0, not Θ_k.
+    t, x, u = _double_integrator_samples()
+    with pytest.raises(flexarm.FlexarmError, match="the initial gain K0 does not stabilise") as e:
+        flexarm.radp(t, x, u, list(range(0, t.size, 50)), np.diag([1.0, 0.1]), np.eye(1), np.array(K0))
+    assert why in str(e.value)
+
+
 def test_radp_learns_the_lqr_gain_from_samples():
     # The slow double integrator sampled at 1 ms under u = −K0x + e (sum of sines): RADP from the
     # samples alone (trapezoidal integrals, O(h²)) lands within 1e-3 of the CARE gain.

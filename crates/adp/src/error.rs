@@ -132,6 +132,20 @@ pub enum AdpError {
         /// The smallest eigenvalue of P_k, or of P_(k−1) − P_k.
         min_eigenvalue: f64,
     },
+    /// The initial gain of a data-driven policy iteration does not stabilise the system the data
+    /// come from: its first evaluation fails (P_0 not positive definite, or Θ_0 singular, as
+    /// when two closed-loop eigenvalues of A − BK_0 sum to zero). From exact data of a linear
+    /// system with a Hurwitz A − BK_0, P_0 is positive definite; so either K_0 does not stabilise
+    /// or the data do not fit ẋ = Ax + Bu.
+    #[error(
+        "{method}: the initial gain K0 does not stabilise the system of the data ({why}); Kleinman's iteration needs a K0 with A − BK0 Hurwitz: give a stabilising K0 (or the data do not fit ẋ = Ax + Bu)"
+    )]
+    InitialGainNotStabilising {
+        /// Which method.
+        method: &'static str,
+        /// What failed in the first evaluation.
+        why: String,
+    },
     /// A policy-iteration gain K_k whose closed loop A − BK_k is not Hurwitz (Kleinman's theory
     /// keeps every iterate stabilising from a stabilising K_0; this is a numerical breakdown).
     #[error("{method} iteration {iteration}: A − BK_k is not Hurwitz (max Re λ = {max_real:e})")]

@@ -312,6 +312,26 @@ fn radp_on_exact_data_reproduces_kleinman() {
 }
 
 #[test]
+fn radp_names_an_initial_gain_that_does_not_stabilise() {
+    // Off-policy: the data come from the stabilising behaviour gain k0; the iteration starts
+    // from another gain. With b = 1/J, A − BK = [0 1; −k1/J −k2/J]: K = [−3, 5] has a positive
+    // eigenvalue (P_0 indefinite), K = [0, 2] the eigenvalue 0 (λ + λ = 0: Θ_0 singular).
+    // Either way the error names K0, not the least-squares matrix.
+    let (a, b, q, r, k0) = slow_problem(1.0 / 2.3411);
+    let e = SumOfSines::multisine(10, 1.0, 0.2, 2.2);
+    let data = collect(&a, &b, &k0, &[0.5, 0.0], &e, Sampling { interval: 0.05, count: 200, dt: 1e-3 });
+    for (k, why) in [([-3.0, 5.0], "P_0 is not positive definite"), ([0.0, 2.0], "Θ_0 is singular")] {
+        let bad = mat_from_row_major(&k, 1, 2);
+        match radp(&data, q.as_ref(), r.as_ref(), bad.as_ref(), &RadpOptions::default()) {
+            Err(AdpError::InitialGainNotStabilising { method: "RADP", why: w }) => assert!(w.contains(why), "{k:?}: {w}"),
+            other => panic!("{k:?}: {:?}", other.map(|r| r.K().to_owned())),
+        }
+    }
+    // The behaviour gain itself passes its first evaluation.
+    assert!(radp(&data, q.as_ref(), r.as_ref(), k0.as_ref(), &RadpOptions::default()).is_ok());
+}
+
+#[test]
 fn jiang_book_example_2_2() {
     let ex = load("jiang_book_example_2_2.json");
     let (a, b, q, r, k0) = (mat(&ex["A"]), mat(&ex["B"]), mat(&ex["Q"]), mat(&ex["R"]), mat(&ex["K0"]));

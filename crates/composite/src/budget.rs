@@ -109,7 +109,7 @@ impl crate::spec::ScenarioSpec {
     /// What this run will cost ([`Resources::of_run`]; the state of the larger of the design
     /// and truth models).
     pub fn resources(&self) -> Resources {
-        let learning = if self.controller.kind.learns() { self.learning.duration_s } else { 0.0 };
+        let learning = if self.controller.kind.learns() { self.learning_duration_s() } else { 0.0 };
         let sim = &self.simulation;
         Resources::of_run(sim.horizon_s, learning, sim.sample_time_s, sim.record_every, self.budget_states(), Some(self.budget_first_hz()))
     }
@@ -117,7 +117,7 @@ impl crate::spec::ScenarioSpec {
     /// What the learning phase alone (`flexarm learn`) will cost.
     pub fn learning_resources(&self) -> Resources {
         let sim = &self.simulation;
-        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, self.budget_states(), None)
+        Resources::of_run(0.0, self.learning_duration_s(), sim.sample_time_s, sim.record_every, self.budget_states(), None)
     }
 
     fn budget_states(&self) -> usize {

@@ -35,6 +35,15 @@ pub enum CompositeError {
         /// Samples to record.
         records: u64,
     },
+    /// A scenario's learning phase failed (`cause`); `advice` names the scenario keys to
+    /// change and the values to try ([`crate::spec::ScenarioSpec::learning_advice`]).
+    #[error("{cause}; to change: {advice}")]
+    LearningRefused {
+        /// The error of the learning phase.
+        cause: Box<CompositeError>,
+        /// The keys to change, with values.
+        advice: String,
+    },
     /// A scenario or option is out of range.
     #[error("invalid parameter `{name}` = {value}: expected {expected}")]
     InvalidParameter {
@@ -45,4 +54,14 @@ pub enum CompositeError {
         /// What is accepted.
         expected: &'static str,
     },
+}
+
+impl CompositeError {
+    /// The error under any [`CompositeError::LearningRefused`] advice.
+    pub fn cause(&self) -> &CompositeError {
+        match self {
+            Self::LearningRefused { cause, .. } => cause.cause(),
+            e => e,
+        }
+    }
 }

@@ -153,6 +153,51 @@ pub fn goal_warnings(label: &str, settling_time_s: f64, overshoot_percent: f64, 
     w
 }
 
+/// How a run that did not settle ended, from the tracking error e = θ − θ_d over the second
+/// half of the segment after the last setpoint or payload change (`times`, `theta`, `theta_d`,
+/// `payload_kg` the recorded series, `step_rad` the last setpoint change's size): with p₃ and p₄
+/// the peaks of |e| over its third and fourth quarters and the settling band
+/// b = max(2 %·|step|, 2 mrad), `Some` when p₄ > b and either p₄ > 1.05·p₃ (the error grows:
+/// unstable) or p₄ ≥ p₃/2 (it does not decay: a limit cycle or a standing offset). `None` when
+/// the error still decays, or when the segment is shorter than `min_segment_s` (a loop that has
+/// had too little time to be judged: a horizon cut short, a change near the end) or has fewer
+/// than 8 samples.
+pub fn closed_loop_failure(
+    times: &[f64],
+    theta: &[f64],
+    theta_d: &[f64],
+    payload_kg: &[f64],
+    step_rad: f64,
+    min_segment_s: f64,
+) -> Option<String> {
+    let n = times.len().min(theta.len()).min(theta_d.len()).min(payload_kg.len());
+    let changed = |k: usize| theta_d[k] != theta_d[k + 1] || payload_kg[k] != payload_kg[k + 1];
+    let last = (0..n.saturating_sub(1)).rev().find(|&k| changed(k)).map_or(0, |k| k + 1);
+    let seg = n - last;
+    if seg < 8 || !(times[n - 1] - times[last] >= min_segment_s) {
+        return None;
+    }
+    let peak = |a: usize, b: usize| (a..b).map(|k| (theta[k] - theta_d[k]).abs()).fold(0.0, f64::max);
+    let (q3, q4) = (last + seg / 2, last + 3 * seg / 4);
+    let (p3, p4) = (peak(q3, q4), peak(q4, n));
+    let band = (SETTLING_BAND * step_rad.abs()).max(SETTLING_BAND_FLOOR_RAD);
+    let window = format!("t = {:.3}-{:.3} s", times[q3], times[n - 1]);
+    if !(p4 > band) {
+        return None;
+    }
+    if !(p4 <= 1.05 * p3) {
+        Some(format!(
+            "the closed loop is unstable: |θ − θ_d| grows from {p3:.3e} to {p4:.3e} rad over {window} (the settling band is {band:.1e} rad)"
+        ))
+    } else if p4 >= 0.5 * p3 {
+        Some(format!(
+            "the closed loop limit-cycles or holds an offset: |θ − θ_d| stays at {p4:.3e} rad over {window} (from {p3:.3e}; the settling band is {band:.1e} rad)"
+        ))
+    } else {
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,5 +296,38 @@ mod tests {
         torque.iter().for_each(|u| ch.push(*u));
         let m = compute(Recorded { times: &times, theta: &theta, tip: &tip, vibration: &zero, chattering: ch, setpoint: 1.0 }).unwrap();
         assert_eq!((m.vibration_decay_time_s, m.peak_vibration_m), (0.0, 0.0));
+    }
+
+    /// The closed-loop verdict on synthetic errors about θ_d = 1 after a step of 1 rad (band
+    /// 0.02 rad), 0-20 s every 0.01 s: a growing oscillation is unstable, a standing one a
+    /// limit cycle, a standing offset too; a decaying one (a slow loop cut short) and one
+    /// inside the band are not failures.
+    #[test]
+    fn closed_loop_failure_tells_growth_and_standing_oscillation_from_decay() {
+        let times: Vec<f64> = (0..=2000).map(|k| 0.01 * k as f64).collect();
+        let verdict = |e: &dyn Fn(f64) -> f64| {
+            let theta: Vec<f64> = times.iter().map(|&t| 1.0 + e(t)).collect();
+            closed_loop_failure(&times, &theta, &vec![1.0; times.len()], &vec![0.0; times.len()], 1.0, 15.0)
+        };
+        let grow = verdict(&|t| 0.05 * (0.1 * t).exp() * (3.0 * t).sin()).unwrap();
+        assert!(grow.starts_with("the closed loop is unstable"), "{grow}");
+        let cycle = verdict(&|t| 0.1 * (3.0 * t).sin()).unwrap();
+        assert!(cycle.starts_with("the closed loop limit-cycles"), "{cycle}");
+        assert!(verdict(&|_| 0.05).unwrap().starts_with("the closed loop limit-cycles or holds an offset"));
+        // Decaying by e^{-0.2·5} ≈ 0.37 per quarter: still outside the band, but converging.
+        assert_eq!(verdict(&|t| 0.5 * (-0.2 * t).exp() * (3.0 * t).sin()), None);
+        assert_eq!(verdict(&|t| 0.019 * (3.0 * t).sin()), None);
+        // Only the segment after the last setpoint change counts: a big error before it does not.
+        let theta_d: Vec<f64> = times.iter().map(|&t| if t < 10.0 { 0.0 } else { 1.0 }).collect();
+        let theta: Vec<f64> = times.iter().map(|&t| if t < 10.0 { 5.0 * (3.0 * t).sin() } else { 1.0 + 0.1 * (3.0 * t).sin() }).collect();
+        let zero = vec![0.0; times.len()];
+        let v = closed_loop_failure(&times, &theta, &theta_d, &zero, 1.0, 5.0).unwrap();
+        assert!(v.contains("over t = 15.000-20.000 s"), "{v}");
+        // A payload change counts as a change too; and a segment shorter than min_segment_s is
+        // not judged (10 s after the change against 15 s asked).
+        let payload: Vec<f64> = times.iter().map(|&t| if t < 10.0 { 0.0 } else { 0.1 }).collect();
+        let v = closed_loop_failure(&times, &theta, &vec![1.0; times.len()], &payload, 1.0, 5.0).unwrap();
+        assert!(v.contains("over t = 15.000-20.000 s"), "{v}");
+        assert_eq!(closed_loop_failure(&times, &theta, &theta_d, &zero, 1.0, 15.0), None);
     }
 }

@@ -731,7 +731,7 @@ fn a_scenarios_cost_counts_its_largest_state_and_its_truth_arms_first_mode() {
         ArmModel::new(&ArmParams::new(arm).unwrap()).unwrap().omegas_rad_s()[0] / (2.0 * std::f64::consts::PI)
     };
     let s = spec(json!({ "simulation": sim }));
-    let learning_s = s.learning.duration_s;
+    let learning_s = s.learning_duration_s();
     assert!(learning_s > 0.0 && s.controller.kind.learns());
     assert_eq!(s.resources(), Resources::of_run(20.0, learning_s, 1e-4, 10, 6, Some(first_hz(2))));
     assert_eq!(s.learning_resources(), Resources::of_run(0.0, learning_s, 1e-4, 10, 6, None));

@@ -170,7 +170,7 @@ fn a_scenario_run_is_the_library_run_it_resolves_to() {
     assert_eq!(summary.iterations, l.radp.iterates.iterations());
     assert_eq!(summary.condition, l.radp.condition);
     // The iterates from K_0 to the learned gain.
-    assert_eq!(r.iterates.first(), Some(&s.learning.k0));
+    assert_eq!(r.iterates.first(), Some(&s.k0()));
     assert_eq!(r.iterates.last(), Some(&l.k_learned));
     assert_eq!(r.iterates.len(), l.radp.iterates.gains.len());
     // 6 s of data in the default 0.05 s rows.
@@ -339,4 +339,77 @@ fn the_modes_report_says_how_far_the_design_is_from_converged() {
         assert!((m.free_frequencies_change[i] - (f[i] / m.free_frequencies_hz[i] - 1.0)).abs() < 1e-14);
     }
     assert_eq!(m.warnings.len(), m.free_frequencies_change.iter().filter(|d| d.abs() > 0.01).count());
+}
+
+#[test]
+fn derived_settings_are_the_default_arms_on_the_default_arm_at_every_payload() {
+    // The rules are written so that the default arm gets exactly DESIGN.md §7's settings (the
+    // figures depend on them bit for bit): compared with ==, at every payload (the rules use
+    // the bare arm) and at a sample time on whose grid 0.05 s lies.
+    for payload in [0.0, 0.1, 0.2, 0.5] {
+        let s = spec(json!({ "arm": { "payload_kg": payload }, "simulation": { "sample_time_s": 1e-3 } }));
+        let o = s.learning_options();
+        assert_eq!((o.k0, o.duration_s, o.interval_s), ([3.0, 5.0], 10.0, 0.05));
+        assert_eq!(o.exploration, Some(SumOfSines::sines(10, 1.0, 0.2, 2.2)));
+        assert_eq!(s.fast_law(), FastLaw::Reaching { bandwidth_hz: 1.0 });
+        assert_eq!(o, composite::LearningOptions { filter: o.filter, ..composite::LearningOptions::default() });
+    }
+    // Off the grid of 0.05 s (4 ms), the rows are the nearest whole number of samples.
+    let s = spec(json!({ "simulation": { "sample_time_s": 4e-3 } }));
+    assert!((s.learning_interval_s() - 13.0 * 4e-3).abs() < 1e-15, "{}", s.learning_interval_s());
+}
+
+#[test]
+fn derived_k0_places_the_learning_loop_below_the_first_mode_with_the_default_damping() {
+    // A second method: the poles of J s² + k2 s + k1 = 0 (the rigid arm under K_0), computed
+    // from the quadratic, against the rule's ω_0 = min(√3·ω_s, ω_1/16) and ζ_0 = 5/(2√(3·J_0)).
+    // Light strip (ω_1/16 binds), medium link (√3·ω_s binds), a stiff short arm.
+    let zeta0 = 5.0 / (2.0 * (3.0f64 * 2.2411).sqrt());
+    for (arm, q1, r) in [
+        (
+            json!({ "length_m": 0.96, "youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0, "width_m": 0.025,
+                  "thickness_m": 0.002, "hub_inertia_kg_m2": 0.01 }),
+            1.0,
+            1.0,
+        ),
+        (json!({ "length_m": 1.5, "density_kg_per_m": 0.81, "flexural_rigidity_n_m2": 62.1, "hub_inertia_kg_m2": 6.0 }), 1.0, 1.0),
+        (json!({ "length_m": 0.5, "flexural_rigidity_n_m2": 100.0 }), 4.0, 0.5),
+    ] {
+        let (q1, r): (f64, f64) = (q1, r);
+        let s = spec(json!({ "arm": arm, "controller": { "q": [q1, 0.1], "r": r } }));
+        let (l, rho, ei, jh) = (s.arm.length_m, s.arm.density_kg_per_m, s.arm.flexural_rigidity_n_m2, s.arm.hub_inertia_kg_m2);
+        let j = jh + rho * l.powi(3) / 3.0;
+        let omega_1 = 1.875_104_068_711_961f64.powi(2) * (ei / (rho * l.powi(4))).sqrt();
+        let omega_s = (q1 / r).powf(0.25) / j.sqrt();
+        let k0 = s.k0();
+        let (wn, zeta) = ((k0[0] / j).sqrt(), k0[1] / (2.0 * (k0[0] * j).sqrt()));
+        let expected = (3f64.sqrt() * omega_s).min(omega_1 / 16.0);
+        // 1e-12: the rule and this check are two roundings of the same closed form.
+        assert!((wn / expected - 1.0).abs() < 1e-12 && (zeta / zeta0 - 1.0).abs() < 1e-12, "{wn} vs {expected}, ζ {zeta}");
+        let e = s.learning_exploration();
+        // The default arm's ω_s0 = 1/√J_0, J_0 = 2.0611 + 0.54/3.
+        let top = (2.2 * omega_s * (2.0611f64 + 0.54 / 3.0).sqrt()).min(omega_1 / 9.0);
+        assert!((e.freq_max_rad_s / top - 1.0).abs() < 1e-12 && (e.freq_max_rad_s / e.freq_min_rad_s - 11.0).abs() < 1e-12, "{e:?}");
+        assert!((e.amplitude_n_m - k0[0] / 3.0).abs() < 1e-15);
+        assert!((s.learning_duration_s() * e.freq_max_rad_s - 22.0).abs() < 1e-9, "3.5 periods of the top: {}", s.learning_duration_s());
+    }
+}
+
+#[test]
+fn a_given_learning_or_fast_key_wins_over_the_derived_one() {
+    let light = json!({ "length_m": 0.96, "density_kg_per_m": 0.135, "flexural_rigidity_n_m2": 1.15, "hub_inertia_kg_m2": 0.01 });
+    let s = spec(json!({ "arm": light, "learning": { "k0": [0.5, 0.25], "duration_s": 7.0, "interval_s": 0.01,
+        "exploration": { "amplitude_n_m": 0.2, "freq_max_rad_s": 1.1 } }, "controller": { "fast": { "bandwidth_hz": 0.8 } } }));
+    let o = s.learning_options();
+    assert_eq!((o.k0, o.duration_s, o.interval_s), ([0.5, 0.25], 7.0, 0.01));
+    // The omitted lower edge follows the given upper one (ratio 11), not the derived band.
+    assert_eq!(o.exploration, Some(SumOfSines::sines(10, 0.2, 0.1, 1.1)));
+    assert_eq!(s.fast_law(), FastLaw::Reaching { bandwidth_hz: 0.8 });
+    let d = s.derived();
+    assert!(d.k0[0] < 0.1 && d.bandwidth_hz < 0.6, "the light arm's own values differ: {d:?}");
+    // An arm that does not validate gets the default arm's settings (nothing NaN); the scenario
+    // itself is refused by validation.
+    let bad: ScenarioSpec = serde_json::from_value(json!({ "arm": { "length_m": -1.0 } })).unwrap();
+    assert!(bad.validate().is_err());
+    assert_eq!((bad.k0(), bad.learning_duration_s(), bad.fast_bandwidth_hz()), ([3.0, 5.0], 10.0, 1.0));
 }

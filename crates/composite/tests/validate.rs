@@ -91,7 +91,7 @@ fn every_one_link_bound_is_refused_past_it_with_its_path() {
         (json!({ "learning": { "max_iterations": 0 } }), "learning.max_iterations"),
         (json!({ "learning": { "exploration": { "amplitude_n_m": -1.0 } } }), "learning.exploration.amplitude_n_m"),
         (json!({ "learning": { "exploration": { "freq_min_rad_s": 0.0 } } }), "learning.exploration.freq_min_rad_s"),
-        (json!({ "learning": { "exploration": { "freq_max_rad_s": 0.1 } } }), "learning.exploration.freq_max_rad_s"),
+        (json!({ "learning": { "exploration": { "freq_min_rad_s": 0.2, "freq_max_rad_s": 0.1 } } }), "learning.exploration.freq_max_rad_s"),
         (json!({ "learning": { "exploration": { "terms": 0 } } }), "learning.exploration.terms"),
         (json!({ "learning": { "exploration": { "terms": 1001 } } }), "learning.exploration.terms"),
         (json!({ "learning": { "filter": { "cutoff_rad_s": 0.0 } } }), "learning.filter.cutoff_rad_s"),

@@ -139,12 +139,25 @@ pub fn radp(
             }
         }
         let rhs_norm = kernels::dot(&rhs, &rhs).sqrt();
-        let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs, &mut work)?;
+        // The first evaluation is K_0's: a failure there names K_0.
+        let first = iterates.values.is_empty();
+        let initial = |e: AdpError| match (first, &e) {
+            (true, AdpError::Singular { rcond, .. }) => AdpError::InitialGainNotStabilising {
+                method: "RADP",
+                why: format!("the least-squares matrix Θ_0 is singular, reciprocal condition {rcond:e}"),
+            },
+            (true, AdpError::PolicyIteration { min_eigenvalue, .. }) => AdpError::InitialGainNotStabilising {
+                method: "RADP",
+                why: format!("P_0 is not positive definite, smallest eigenvalue {min_eigenvalue:e}"),
+            },
+            _ => e,
+        };
+        let (y, residual) = scaled_lstsq(&theta, kr_rows, unknowns, &rhs, &mut work).map_err(initial)?;
         residuals.push(residual);
         relative_residuals.push(if rhs_norm > 0.0 { residual / rhs_norm } else { residual });
         let p = value_matrix(&y, n);
         let k_index = iterates.values.len();
-        kleinman_theory_check(&p, iterates.values.last(), k_index)?;
+        kleinman_theory_check(&p, iterates.values.last(), k_index).map_err(initial)?;
         let k_next = Mat::from_fn(m, n, |c, j| y[s + c + j * m]);
         let change = iterates.values.last().map(|prev| {
             let mut d2 = 0.0;

@@ -15,13 +15,15 @@ use adp::radp::{DataFilter, SumOfSines};
 use flex_model::ArmConfig;
 use serde::{Deserialize, Serialize};
 
+mod derive;
 mod resolve;
 mod run;
 mod validate;
 
+pub use derive::*;
 pub use run::*;
 pub use validate::SpecError;
-pub(crate) use validate::{check, fmt_value, pair, positive, validate_payloads};
+pub(crate) use validate::{check, fmt_value, opt_pair, pair, positive, validate_payloads};
 
 /// A scenario file, every key resolved (DESIGN.md §11).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -131,6 +133,9 @@ pub struct SimulationSpec {
     pub atol: f64,
     /// Record every k-th sample in the trajectory.
     pub record_every: usize,
+    /// `flexarm run` exits 0 on an unstable or limit-cycling closed loop (reported in
+    /// `closed_loop_failure` and as a warning) instead of 1.
+    pub keep_going: bool,
 }
 
 impl Default for SimulationSpec {
@@ -143,6 +148,7 @@ impl Default for SimulationSpec {
             rtol: 1e-8,
             atol: 1e-10,
             record_every: 50,
+            keep_going: false,
         }
     }
 }
@@ -244,7 +250,9 @@ pub struct FastSpec {
     /// Switching function of the reaching, LQ-surface and paper laws.
     pub switching: SwitchingKind,
     /// Reaching bandwidth inside the boundary layer \[Hz\] (reaching, lq-surface): Φ follows.
-    pub bandwidth_hz: f64,
+    /// Omitted: derived from the arm ([`ScenarioSpec::derived`]; 1 Hz on the default arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bandwidth_hz: Option<f64>,
     /// Boundary-layer width Φ of the paper's law with sat or tanh.
     pub boundary_width: f64,
     /// R_f of the LQ fast law.
@@ -264,7 +272,7 @@ impl Default for FastSpec {
         Self {
             law: FastLawKind::Reaching,
             switching: SwitchingKind::Sat,
-            bandwidth_hz: 1.0,
+            bandwidth_hz: None,
             boundary_width: 1.0,
             lq_r: 1.0,
             k1: 0.03,
@@ -310,16 +318,23 @@ impl FilterSpec {
     }
 }
 
-/// `[learning.exploration]` and `[relearning.exploration]`: a sum of sines.
+/// `[learning.exploration]` and `[relearning.exploration]`: a sum of sines. An omitted
+/// amplitude or band edge is derived from the arm for the learning phase
+/// ([`ScenarioSpec::derived`]) and is [`RELEARNING_EXPLORATION`]'s for re-learning; an omitted
+/// band edge beside a given one follows it (`freq_max_rad_s = 11 · freq_min_rad_s`, the ratio of
+/// the default band 0.2-2.2 rad/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExplorationSpec {
     /// Total amplitude, split evenly over the terms \[N m\] (0: no exploration).
-    pub amplitude_n_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amplitude_n_m: Option<f64>,
     /// Lowest frequency \[rad/s\].
-    pub freq_min_rad_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub freq_min_rad_s: Option<f64>,
     /// Highest frequency \[rad/s\].
-    pub freq_max_rad_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub freq_max_rad_s: Option<f64>,
     /// Number of sines.
     pub terms: usize,
     /// Omitted: equally spaced frequencies with zero phases; given: frequencies drawn uniformly
@@ -328,10 +343,50 @@ pub struct ExplorationSpec {
     pub seed: Option<u64>,
 }
 
-impl ExplorationSpec {
-    const LEARNING: Self = Self { amplitude_n_m: 1.0, freq_min_rad_s: 0.2, freq_max_rad_s: 2.2, terms: 10, seed: None };
-    const RELEARNING: Self = Self { amplitude_n_m: 0.015, freq_min_rad_s: 0.3, freq_max_rad_s: 2.0, terms: 10, seed: None };
+/// The ratio freq_max / freq_min of a band with one edge omitted (that of the default band).
+pub const EXPLORATION_BAND_RATIO: f64 = 11.0;
 
+/// The re-learning exploration's amplitude \[N m\] and band \[rad/s\] when omitted.
+pub const RELEARNING_EXPLORATION: Exploration =
+    Exploration { amplitude_n_m: 0.015, freq_min_rad_s: 0.3, freq_max_rad_s: 2.0, terms: 10, seed: None };
+
+/// An exploration with every value in force (an [`ExplorationSpec`] with its omitted values
+/// filled).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Exploration {
+    /// Total amplitude \[N m\].
+    pub amplitude_n_m: f64,
+    /// Lowest frequency \[rad/s\].
+    pub freq_min_rad_s: f64,
+    /// Highest frequency \[rad/s\].
+    pub freq_max_rad_s: f64,
+    /// Number of sines.
+    pub terms: usize,
+    /// The seed of drawn frequencies (`None`: equally spaced).
+    pub seed: Option<u64>,
+}
+
+impl ExplorationSpec {
+    /// The exploration in force: each omitted value from `defaults`, except that an omitted band
+    /// edge beside a given one follows it ([`EXPLORATION_BAND_RATIO`]).
+    pub fn in_force(&self, defaults: &Exploration) -> Exploration {
+        let (fmin, fmax) = match (self.freq_min_rad_s, self.freq_max_rad_s) {
+            (Some(lo), Some(hi)) => (lo, hi),
+            (Some(lo), None) => (lo, lo * EXPLORATION_BAND_RATIO),
+            (None, Some(hi)) => (hi / EXPLORATION_BAND_RATIO, hi),
+            (None, None) => (defaults.freq_min_rad_s, defaults.freq_max_rad_s),
+        };
+        Exploration {
+            amplitude_n_m: self.amplitude_n_m.unwrap_or(defaults.amplitude_n_m),
+            freq_min_rad_s: fmin,
+            freq_max_rad_s: fmax,
+            terms: self.terms,
+            seed: self.seed,
+        }
+    }
+}
+
+impl Exploration {
     /// The signal (`None` for zero amplitude).
     pub fn signal(&self) -> Option<SumOfSines> {
         if self.amplitude_n_m == 0.0 {
@@ -374,7 +429,7 @@ impl ExplorationSpec {
 
 impl Default for ExplorationSpec {
     fn default() -> Self {
-        Self::LEARNING
+        Self { amplitude_n_m: None, freq_min_rad_s: None, freq_max_rad_s: None, terms: 10, seed: None }
     }
 }
 
@@ -382,13 +437,17 @@ impl Default for ExplorationSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearningSpec {
-    /// The initial stabilising gain K_0.
-    #[serde(deserialize_with = "pair")]
-    pub k0: [f64; 2],
-    /// Data length \[s\].
-    pub duration_s: f64,
-    /// Interval of one data row \[s\].
-    pub interval_s: f64,
+    /// The initial stabilising gain K_0; omitted: derived from the arm
+    /// ([`ScenarioSpec::derived`]; [3, 5] on the default arm).
+    #[serde(deserialize_with = "opt_pair", skip_serializing_if = "Option::is_none")]
+    pub k0: Option<[f64; 2]>,
+    /// Data length \[s\]; omitted: derived from the arm (10 s on the default arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    /// Interval of one data row \[s\]; omitted: derived from the arm (0.05 s on the default
+    /// arm), a whole number of sample times.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interval_s: Option<f64>,
     /// θ(0) − θ_d at the start of the learning run \[rad\].
     pub initial_error_rad: f64,
     /// Relative rank tolerance of the rank test on [I_xx, I_xu].
@@ -411,15 +470,15 @@ impl Default for LearningSpec {
     fn default() -> Self {
         let d = LearningOptions::default();
         Self {
-            k0: d.k0,
-            duration_s: d.duration_s,
-            interval_s: d.interval_s,
+            k0: None,
+            duration_s: None,
+            interval_s: None,
             initial_error_rad: d.initial_error_rad,
             rank_tolerance: d.radp.rank_tolerance,
             max_relative_residual: d.radp.max_relative_residual,
             tolerance: d.radp.stop.tolerance,
             max_iterations: d.radp.stop.max_iterations,
-            exploration: ExplorationSpec::LEARNING,
+            exploration: ExplorationSpec::default(),
             filter: FilterSpec::default(),
         }
     }
@@ -469,7 +528,7 @@ impl Default for RelearningSpec {
             max_relative_change: d.max_relative_change,
             rank_tolerance: d.radp.rank_tolerance,
             max_relative_residual: d.radp.max_relative_residual,
-            exploration: ExplorationSpec::RELEARNING,
+            exploration: ExplorationSpec::default(),
             detection: d.detection,
             filter: d.filter.map_or(FilterSpec { enabled: false, ..FilterSpec::default() }, |f| FilterSpec {
                 enabled: true,

@@ -72,11 +72,11 @@ impl ScenarioSpec {
     pub fn learning_options(&self) -> LearningOptions {
         let l = &self.learning;
         LearningOptions {
-            k0: l.k0,
+            k0: self.k0(),
             weights: self.controller.weights(),
-            exploration: l.exploration.signal(),
-            duration_s: l.duration_s,
-            interval_s: l.interval_s,
+            exploration: self.learning_exploration().signal(),
+            duration_s: self.learning_duration_s(),
+            interval_s: self.learning_interval_s(),
             fast: self.fast_law(),
             radp: RadpOptions {
                 stop: KleinmanOptions { tolerance: l.tolerance, max_iterations: l.max_iterations },
@@ -93,7 +93,7 @@ impl ScenarioSpec {
         let r = &self.relearning;
         let d = RelearnOptions::default();
         let rows = |s: f64| (s / r.interval_s).round().max(1.0) as usize;
-        let exploration = match (r.enabled, r.exploration.signal()) {
+        let exploration = match (r.enabled, r.exploration.in_force(&super::RELEARNING_EXPLORATION).signal()) {
             (true, Some(e)) => e,
             // Silent: zero amplitude on the same frequencies.
             _ => SumOfSines { amplitude_per_term: 0.0, ..SumOfSines::sines(1, 0.0, 1.0, 1.0) },
@@ -117,13 +117,14 @@ impl ScenarioSpec {
     /// The fast law of `[controller.fast]` (what the composite kinds use).
     pub fn fast_law(&self) -> FastLaw {
         let f = &self.controller.fast;
+        let bandwidth_hz = self.fast_bandwidth_hz();
         match f.law {
             FastLawKind::Reaching => match f.switching {
-                SwitchingKind::Sat => FastLaw::Reaching { bandwidth_hz: f.bandwidth_hz },
-                SwitchingKind::Tanh => FastLaw::ReachingTanh { bandwidth_hz: f.bandwidth_hz },
+                SwitchingKind::Sat => FastLaw::Reaching { bandwidth_hz },
+                SwitchingKind::Tanh => FastLaw::ReachingTanh { bandwidth_hz },
                 SwitchingKind::Sgn => FastLaw::ReachingSign,
             },
-            FastLawKind::LqSurface => FastLaw::LqSurface { bandwidth_hz: f.bandwidth_hz },
+            FastLawKind::LqSurface => FastLaw::LqSurface { bandwidth_hz },
             FastLawKind::Paper => FastLaw::PaperLiteral(self.paper_switching()),
             FastLawKind::SuperTwisting => FastLaw::SuperTwisting { k1: f.k1, k2: f.k2 },
             FastLawKind::Lq => FastLaw::Lq { r: f.lq_r },

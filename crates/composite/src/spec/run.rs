@@ -4,7 +4,7 @@
 use super::{DEFAULT_ELEMENTS, ScenarioSpec, TruthModel};
 use crate::controller::{ControllerKind, SlowLaw};
 use crate::varying::{RelearnEvent, run_schedule};
-use crate::{CompositeError, LearnResult, Metrics, learn, lqr_gain, run};
+use crate::{CompositeError, LearnResult, Metrics, lqr_gain, run};
 use flex_model::{ArmModel, ArmParams};
 use serde::Serialize;
 
@@ -18,7 +18,7 @@ pub fn learn_scenario(spec: &ScenarioSpec) -> Result<LearnResult, CompositeError
 pub fn learn_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Result<LearnResult, CompositeError> {
     spec.check()?;
     spec.learning_resources().check(max_memory_bytes)?;
-    learn(&spec.scenario(), &spec.learning_options())
+    spec.learn_advised(&spec.scenario())
 }
 
 /// The recorded series of a scenario run, one entry per recorded sample.
@@ -89,6 +89,9 @@ pub struct ScenarioRun {
     /// What the run did not reach within its horizon ([`crate::goal_warnings`]); empty when it
     /// settled and its vibration decayed.
     pub warnings: Vec<String>,
+    /// An unstable or limit-cycling closed loop ([`crate::closed_loop_failure`]), else
+    /// `None`. `flexarm run` exits 1 on it unless `simulation.keep_going` is set.
+    pub closed_loop_failure: Option<String>,
 }
 
 /// Runs a scenario: the learning phase if the controller learns, then the control run (the
@@ -107,7 +110,7 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
     spec.resources().check(max_memory_bytes)?;
     let scenario = spec.scenario();
     let k_lqr = lqr_gain(&scenario.arm, spec.controller.weights())?;
-    let learned = if spec.controller.kind.learns() { Some(learn(&scenario, &spec.learning_options())?) } else { None };
+    let learned = if spec.controller.kind.learns() { Some(spec.learn_advised(&scenario)?) } else { None };
     let k_learned = learned.as_ref().map(|l| l.k_learned);
     let kind = spec.controller_kind(k_learned, k_lqr)?;
     let ControllerKind::Composite { slow, fast } = kind;
@@ -188,6 +191,17 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
             // One-link decay time: the last sample at or above 1 % of the peak (absolute time).
             let end = trajectory.times.last().copied().unwrap_or(0.0);
             crate::goal_warnings("", metrics.settling_time_s, metrics.overshoot_percent, metrics.vibration_decay_time_s < end, end)
+        },
+        closed_loop_failure: if metrics.settling_time_s.is_nan() {
+            let t = &trajectory;
+            let last_step = spec.setpoint.last().map_or(0.0, |s| s.theta_rad)
+                - if spec.setpoint.len() > 1 { spec.setpoint[spec.setpoint.len() - 2].theta_rad } else { 0.0 };
+            // Judged only 10 LQR time constants 1/ω_s after the last change (15 s on the
+            // default arm, which settles in about 9 s).
+            let min_segment_s = 10.0 / spec.derived().slow_omega_rad_s;
+            crate::closed_loop_failure(&t.times, &t.theta, &t.theta_d, &t.payload_kg, last_step, min_segment_s)
+        } else {
+            None
         },
         trajectory,
     })

@@ -37,6 +37,11 @@ pub(crate) fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D
     }
 }
 
+/// [`pair`] of an optional key (`#[serde(default)]` gives `None` when it is omitted).
+pub(crate) fn opt_pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    pair(d).map(Some)
+}
+
 pub(crate) fn check(path: &str, value: f64, ok: bool, expected: &str) -> Result<(), SpecError> {
     if ok { Ok(()) } else { Err(SpecError::new(path, fmt_value(value), expected)) }
 }
@@ -213,7 +218,9 @@ impl ControllerSpec {
             )?;
         }
         let f = &c.fast;
-        positive("controller.fast.bandwidth_hz", f.bandwidth_hz)?;
+        if let Some(b) = f.bandwidth_hz {
+            positive("controller.fast.bandwidth_hz", b)?;
+        }
         positive("controller.fast.boundary_width", f.boundary_width)?;
         positive("controller.fast.lq_r", f.lq_r)?;
         positive("controller.fast.k1", f.k1)?;
@@ -224,9 +231,12 @@ impl ControllerSpec {
 
 impl LearningSpec {
     /// `[learning]` for the controller `kind` (the sample-time bounds only when it learns).
-    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+    /// `spec` gives the values in force of the omitted keys that are derived from the arm.
+    fn validate(&self, spec: &ScenarioSpec) -> Result<(), SpecError> {
+        let (kind, sim) = (spec.controller.kind, &spec.simulation);
         let l = self;
-        for (i, k) in l.k0.iter().enumerate() {
+        let (k0, interval_s, duration_s) = (spec.k0(), spec.learning_interval_s(), spec.learning_duration_s());
+        for (i, k) in k0.iter().enumerate() {
             check(
                 &format!("learning.k0[{i}]"),
                 *k,
@@ -234,32 +244,27 @@ impl LearningSpec {
                 "a finite gain > 0 (K_0 must stabilise the slow double integrator)",
             )?;
         }
-        positive("learning.interval_s", l.interval_s)?;
+        positive("learning.interval_s", interval_s)?;
         if kind.learns() {
             check(
                 "learning.interval_s",
-                l.interval_s,
-                l.interval_s >= sim.sample_time_s,
+                interval_s,
+                interval_s >= sim.sample_time_s,
                 "at least one sample time (simulation.sample_time_s)",
             )?;
-            check(
-                "learning.interval_s",
-                l.interval_s,
-                sim.on_grid(l.interval_s),
-                "a whole number of sample times (simulation.sample_time_s)",
-            )?;
+            check("learning.interval_s", interval_s, sim.on_grid(interval_s), "a whole number of sample times (simulation.sample_time_s)")?;
             check(
                 "learning.duration_s",
-                l.duration_s,
-                !(l.duration_s / sim.sample_time_s > 1e9),
+                duration_s,
+                !(duration_s / sim.sample_time_s > 1e9),
                 "at most 1e9 sample times (duration_s / simulation.sample_time_s)",
             )?;
         }
-        positive("learning.duration_s", l.duration_s)?;
+        positive("learning.duration_s", duration_s)?;
         check(
             "learning.duration_s",
-            l.duration_s,
-            l.duration_s >= 5.0 * l.interval_s,
+            duration_s,
+            duration_s >= 5.0 * interval_s,
             "at least 5 intervals (the rank condition needs n(n+1)/2 + mn = 5 rows)",
         )?;
         check("learning.initial_error_rad", l.initial_error_rad, l.initial_error_rad.is_finite(), "a finite angle")?;
@@ -274,7 +279,7 @@ impl LearningSpec {
         if l.max_iterations == 0 {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
         }
-        l.exploration.validate("learning.exploration")?;
+        spec.learning_exploration().validate("learning.exploration")?;
         l.filter.validate("learning")?;
         Ok(())
     }
@@ -317,7 +322,7 @@ impl RelearningSpec {
             "a relative tolerance in (0, 1)",
         )?;
         check("relearning.max_relative_residual", r.max_relative_residual, r.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
-        r.exploration.validate("relearning.exploration")?;
+        r.exploration.in_force(&super::RELEARNING_EXPLORATION).validate("relearning.exploration")?;
         r.filter.validate("relearning")?;
         r.detection.validate().map_err(|e| located_error("relearning", e))?;
         if r.enabled && kind == ControllerKindSpec::Fuzzy {
@@ -392,7 +397,7 @@ impl ScenarioSpec {
         validate_setpoints(&self.setpoint, sim)?;
         validate_payloads(&self.payload, sim)?;
         self.controller.validate()?;
-        self.learning.validate(self.controller.kind, sim)?;
+        self.learning.validate(self)?;
         self.relearning.validate(self.controller.kind, sim)?;
         self.sensors.validate(self.has_schedule())?;
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {

@@ -1,0 +1,107 @@
+//! Your own arm (DESIGN.md §21, issue 29): three shipped arms unlike the default one (1/45, 3.1
+//! and 10 times its rigid inertia; two given by material and section), each at three payloads,
+//! with no learning or fast-law key in the file, run through `flexarm run`: the learning and
+//! fast-law settings are derived from the arm. The table in README.md ("Three arms unlike the
+//! default") is what this test measures.
+
+use crate::common::assert_readme_says;
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::Command;
+
+/// (shipped file, label, payloads \[kg\]).
+const ARMS: [(&str, &str, [f64; 3]); 3] = [
+    ("light_strip.toml", "light aluminium strip", [0.0, 0.02, 0.05]),
+    ("medium_link.toml", "medium link", [0.0, 0.25, 0.5]),
+    ("heavy_steel_link.toml", "heavy steel link", [0.0, 1.0, 2.0]),
+];
+
+/// The default arm's learning and fast-law settings, written out (what every arm got before
+/// the settings were derived).
+const DEFAULT_ARM_SETTINGS: &str = "[learning]\nk0 = [3.0, 5.0]\nduration_s = 10.0\ninterval_s = 0.05\n\
+    [learning.exploration]\namplitude_n_m = 1.0\nfreq_min_rad_s = 0.2\nfreq_max_rad_s = 2.2\n\
+    [controller.fast]\nbandwidth_hz = 1.0\n";
+
+/// The shipped file with its payload set to `payload` and `extra` appended.
+fn arm_file(file: &str, payload: f64, extra: &str) -> String {
+    let text = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(file)).unwrap();
+    let lines: Vec<String> =
+        text.lines().map(|l| if l.starts_with("payload_kg") { format!("payload_kg = {payload}") } else { l.to_string() }).collect();
+    format!("{}\n{extra}", lines.join("\n"))
+}
+
+/// `flexarm run` on `text`: `Ok(summary.json)` on exit 0, else `Err(stderr)`.
+fn run(text: &str, tag: &str) -> Result<Value, String> {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("own-arm-{tag}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("arm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_flexarm"))
+        .args(["run", file.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()])
+        .output()
+        .unwrap();
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    Ok(serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap())
+}
+
+#[test]
+fn three_arms_unlike_the_default_learn_within_one_percent_with_derived_settings() {
+    for (file, _, _) in ARMS {
+        let text = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(file)).unwrap();
+        for key in ["[learning", "[controller.fast", "k0", "exploration", "bandwidth_hz"] {
+            assert!(!text.contains(key), "{file} sets {key}: the arms must run on derived settings");
+        }
+    }
+    let mut rows = vec![];
+    for (file, label, payloads) in ARMS {
+        for p in payloads {
+            let s = run(&arm_file(file, p, ""), &format!("{file}-{p}")).unwrap_or_else(|e| panic!("{label} at {p} kg: {e}"));
+            let error = s["gain_error"].as_f64().unwrap();
+            let m = &s["metrics"];
+            // Issue 29's bar: within 1 % of the slow LQR gain of the design arm at this payload.
+            assert!(error < 0.01, "{label} at {p} kg: learned gain {:.3} % off", 100.0 * error);
+            // Settled (into the 2 % band before the horizon) and the vibration decayed (below
+            // 1 % of its peak): a metric the run did not reach is null, and then a warning.
+            let settling = m["settling_time_s"].as_f64().unwrap_or_else(|| panic!("{label} at {p} kg: never settles"));
+            let decay = m["vibration_decay_time_s"].as_f64().unwrap_or_else(|| panic!("{label} at {p} kg: vibration never decays"));
+            assert_eq!(s["warnings"].as_array().unwrap().len(), 0, "{label} at {p} kg: {}", s["warnings"]);
+            // Settling and decay times lie on the 5 ms record grid: 3 decimals print them
+            // exactly (2 would round a tie such as 1.285 by the last bit of the JSON parse).
+            rows.push(format!(
+                "| {label} | {p} | {:.3} | {settling:.3} | {:.2} | {decay:.3} |",
+                100.0 * error,
+                m["overshoot_percent"].as_f64().unwrap()
+            ));
+        }
+    }
+    assert_readme_says(&rows.join(" "));
+}
+
+#[test]
+fn the_default_arms_settings_fail_on_the_light_and_heavy_arms() {
+    // Before the settings were derived, every arm got the default arm's: the light strip is
+    // refused at every payload and the heavy link is off by more than 1 % or refused. This is
+    // what the derivation fixes (and shows that the test above can fail).
+    let mut said = vec![];
+    for (file, label, payloads) in [ARMS[0], ARMS[2]] {
+        let outcomes: Vec<String> = payloads
+            .iter()
+            .map(|&p| match run(&arm_file(file, p, DEFAULT_ARM_SETTINGS), &format!("old-{file}-{p}")) {
+                Ok(s) => {
+                    let e = s["gain_error"].as_f64().unwrap();
+                    assert!(e > 0.01, "{label} at {p} kg learns within 1 % on the default arm's settings ({e})");
+                    format!("{:.2} % off at {p} kg", 100.0 * e)
+                }
+                Err(e) => {
+                    assert!(e.contains("data do not fit") || e.contains("not positive definite"), "{label} at {p} kg: {e}");
+                    format!("refused at {p} kg")
+                }
+            })
+            .collect();
+        said.push(format!("the {label} is {}", outcomes.join(", ")));
+    }
+    assert_readme_says(&format!("With the default arm's settings written into the files, {}.", said.join("; ")));
+}
