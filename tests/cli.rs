@@ -697,3 +697,15 @@ fn a_learning_filter_with_ideal_sensors_is_reported_unused() {
         assert_eq!(stderr.contains("[learning.filter] is not used: with ideal sensors"), warned, "{text}: {stderr}");
     }
 }
+
+#[test]
+fn a_diverging_run_says_whether_the_integrator_or_the_loop_diverged() {
+    // k_d = 1e5 on the default arm (J_t = 2.24 kg m²): k_d·T/J = 4.5 at T = 1e-4 s, beyond the
+    // sampled loop's stability (2); RK4 is within its limit (ωh = 0.013), so the advice names
+    // the PD gains, not the integrator.
+    let spec = parse_scenario("dv.toml", "[controller]\nkind = \"pd\"\npd_gains = [2.0, 1e5]\n[simulation]\nhorizon_s = 2.0\n").unwrap();
+    let e = run_scenario(&spec).unwrap_err();
+    assert!(matches!(e.cause(), composite::CompositeError::Model(flex_model::ModelError::Diverged { .. })), "{e:?}");
+    let m = e.to_string();
+    assert!(m.contains("; to change: the integrator is within its limit (ωh = 0.0129 per RK4 step at simulation.substeps = 1): the closed loop itself diverges; check controller.pd_gains"), "{m}");
+}

@@ -105,3 +105,21 @@ fn the_default_arms_settings_fail_on_the_light_and_heavy_arms() {
     }
     assert_readme_says(&format!("With the default arm's settings written into the files, {}.", said.join("; ")));
 }
+
+#[test]
+fn the_light_strip_learns_at_controller_rates_of_1_to_10_ms_and_on_an_eight_mode_truth() {
+    // Issue 29 found the light arm refused at 4-5 ms ("P_k is not positive definite") and
+    // diverging at 10 ms with the default arm's settings; on its derived settings (the rows a
+    // whole number of samples, the RK4 substeps from the stiffest mode) it learns at every rate
+    // a real loop runs, with the 2-mode design or an 8-mode plant (the README states the worst).
+    let mut worst: f64 = 0.0;
+    for (dt, truth) in [(1e-3, ""), (4e-3, ""), (1e-2, ""), (5e-3, "[truth]\nn_modes = 8\n")] {
+        let text = arm_file("light_strip.toml", 0.02, &format!("[simulation]\nsample_time_s = {dt}\nrecord_every = 1\n{truth}"));
+        let s = run(&text, &format!("rate-{dt}-{}", truth.len())).unwrap_or_else(|e| panic!("{dt} s: {e}"));
+        let error = s["gain_error"].as_f64().unwrap();
+        assert!(error < 0.01, "{dt} s {truth}: {error}");
+        assert!(s["metrics"]["settling_time_s"].as_f64().is_some(), "{dt} s {truth}: never settles");
+        worst = worst.max(error);
+    }
+    assert_readme_says(&format!("and at 5 ms on an 8-mode plant, within {:.3} %", 100.0 * worst));
+}

@@ -142,24 +142,11 @@ def test_radp_learns_the_lqr_gain_from_samples():
     A = np.array([[0.0, 1.0], [0.0, 0.0]])
     B = np.array([[0.0], [0.5]])
     Q, R = np.diag([1.0, 0.1]), np.eye(1)
-    K0 = np.array([[3.0, 5.0]])
-    h, T = 1e-3, 20.0
-    t = np.arange(0.0, T + h / 2, h)
-    x = np.zeros((t.size, 2))
-    u = np.zeros((t.size, 1))
-    x[0] = [0.2, 0.0]
-    for i in range(t.size):
-        e = sum(0.1 * math.sin(w * t[i]) for w in np.linspace(0.3, 3.0, 8))
-        u[i] = -K0 @ x[i] + e
-        if i + 1 < t.size:
-            f = lambda z: A @ z + B[:, 0] * u[i, 0]
-            k1 = f(x[i]); k2 = f(x[i] + h / 2 * k1); k3 = f(x[i] + h / 2 * k2); k4 = f(x[i] + h * k3)
-            x[i + 1] = x[i] + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    r = flexarm.radp(t, x, u, list(range(0, t.size, 50)), Q, R, K0)
+    t, x, u = _double_integrator_samples()
+    r = flexarm.radp(t, x, u, list(range(0, t.size, 50)), Q, R, np.array([[3.0, 5.0]]))
     assert r.rank == r.required_rank == 5
     K = flexarm.care(A, B, Q, R).K
     assert np.linalg.norm(r.K - K) / np.linalg.norm(K) < 1e-3
-
 
 BAD = [
     ("non-square A", lambda: flexarm.care([[0, 1, 2], [0, 0, 1]], [[0], [1]], np.eye(2), [[1]])),

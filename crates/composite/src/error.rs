@@ -35,10 +35,11 @@ pub enum CompositeError {
         /// Samples to record.
         records: u64,
     },
-    /// A scenario's learning phase failed (`cause`); `advice` names the scenario keys to
-    /// change and the values to try ([`crate::spec::ScenarioSpec::learning_advice`]).
+    /// A scenario's learning phase or run failed (`cause`); `advice` names the scenario keys to
+    /// change and the values to try ([`crate::spec::ScenarioSpec::learning_advice`],
+    /// [`crate::spec::ScenarioSpec::divergence_advice`]).
     #[error("{cause}; to change: {advice}")]
-    LearningRefused {
+    WithAdvice {
         /// The error of the learning phase.
         cause: Box<CompositeError>,
         /// The keys to change, with values.
@@ -57,10 +58,10 @@ pub enum CompositeError {
 }
 
 impl CompositeError {
-    /// The error under any [`CompositeError::LearningRefused`] advice.
+    /// The error under any [`CompositeError::WithAdvice`].
     pub fn cause(&self) -> &CompositeError {
         match self {
-            Self::LearningRefused { cause, .. } => cause.cause(),
+            Self::WithAdvice { cause, .. } => cause.cause(),
             e => e,
         }
     }

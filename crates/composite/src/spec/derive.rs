@@ -179,12 +179,54 @@ fn sig(v: f64) -> String {
 impl ScenarioSpec {
     /// The learning phase on `scenario` with this scenario's options; a refusal of the data
     /// (too little excitation, a misfit to ẋ = Ax + Bu, Kleinman's theory broken, no
-    /// convergence) comes back as [`CompositeError::LearningRefused`] with
+    /// convergence) comes back as [`CompositeError::WithAdvice`] with
     /// [`Self::learning_advice`].
     pub(crate) fn learn_advised(&self, scenario: &Scenario) -> Result<LearnResult, CompositeError> {
-        learn(scenario, &self.learning_options()).map_err(|e| match self.learning_advice(&e) {
-            Some(advice) => CompositeError::LearningRefused { cause: Box::new(e), advice },
-            None => e,
+        learn(scenario, &self.learning_options()).map_err(|e| self.advised(e))
+    }
+
+    /// `error` with [`Self::learning_advice`] or [`Self::divergence_advice`] attached
+    /// ([`CompositeError::WithAdvice`]) when either has something to say.
+    pub(crate) fn advised(&self, error: CompositeError) -> CompositeError {
+        match self.learning_advice(&error).or_else(|| self.divergence_advice(&error)) {
+            Some(advice) => CompositeError::WithAdvice { cause: Box::new(error), advice },
+            None => error,
+        }
+    }
+
+    /// What to change when a simulation of this scenario diverged: `None` for other errors.
+    /// With RK4 it names `simulation.substeps` in force and the ωh its stiffest mode takes
+    /// per step (RK4 is stable up to 2√2 ≈ 2.83), and the Dormand-Prince integrator; a
+    /// divergence within that limit is the closed loop's own (its gains).
+    pub fn divergence_advice(&self, error: &CompositeError) -> Option<String> {
+        let CompositeError::Model(flex_model::ModelError::Diverged { .. }) = error else { return None };
+        use super::ControllerKindSpec as K;
+        let loop_gains = match self.controller.kind {
+            K::Pd => "controller.pd_gains or controller.fast",
+            K::LqrComposite => "controller.q, controller.r or controller.fast",
+            K::Fuzzy => "controller.fast",
+            K::Composite | K::SlowOnly | K::Literal => "controller.q, controller.r, controller.fast or the learning settings",
+        };
+        Some(match (self.substeps_in_force(), self.stiffest_omega_rad_s()) {
+            (Some(n), Some(w)) => {
+                let wh = w * self.simulation.sample_time_s / n as f64;
+                if wh > 2.0 {
+                    format!(
+                        "simulation.substeps = {n} to at least {} (the stiffest mode, {} rad/s, takes ωh = {} per RK4 step, RK4 is \
+                         stable up to 2.83), or integrator = \"dopri5\"",
+                        (w * self.simulation.sample_time_s / 2.0).ceil(),
+                        sig(w),
+                        sig(wh)
+                    )
+                } else {
+                    format!(
+                        "the integrator is within its limit (ωh = {} per RK4 step at simulation.substeps = {n}): the closed loop \
+                         itself diverges; check {loop_gains}",
+                        sig(wh)
+                    )
+                }
+            }
+            _ => format!("the integrator's tolerances (simulation.rtol, atol) or the closed loop ({loop_gains})"),
         })
     }
 

@@ -120,7 +120,7 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
     };
     let (mut detections, mut detection_statistic) = (vec![], vec![]);
     let (metrics, steps, relearn_events, trajectory) = if spec.has_schedule() {
-        let r = run_schedule(&spec.varying(), slow, fast, &spec.relearn_options())?;
+        let r = run_schedule(&spec.varying(), slow, fast, &spec.relearn_options()).map_err(|e| spec.advised(e))?;
         let gain = r.gain.iter().map(|k| gain_of(slow).map(|_| *k)).collect();
         let t = ScenarioTrajectory {
             theta_d: r.setpoint,
@@ -140,7 +140,7 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
         detection_statistic = r.detection_statistic;
         (r.metrics, r.steps, events, t)
     } else {
-        let r = run(&scenario, &kind)?;
+        let r = run(&scenario, &kind).map_err(|e| spec.advised(e))?;
         let len = r.times.len();
         // The single step from rest at θ = 0, by the rule of a schedule's steps.
         let steps = if scenario.setpoint_rad == 0.0 {
