@@ -228,7 +228,7 @@ const SUB_HELP: &[(&str, &str)] = &[
     ),
     (
         "check",
-        "flexarm check FILE.toml\n  reads FILE.toml, validates it and prints the resolved scenario (every default filled) as TOML\n  on stdout; reading that output back gives the same scenario.",
+        "flexarm check FILE.toml\n  reads FILE.toml, validates it and prints the resolved scenario (every default filled) as TOML\n  on stdout, the settings derived from the arm (and the RK4 substeps) as comments; reading that\n  output back gives the same scenario.",
     ),
 ];
 

@@ -260,8 +260,17 @@ fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
             "[learning.exploration]\n",
             vec![
                 omitted(x.amplitude_n_m.is_some(), "amplitude_n_m", e.amplitude_n_m.to_string()),
-                omitted(x.freq_min_rad_s.is_some(), "freq_min_rad_s", e.freq_min_rad_s.to_string()),
-                omitted(x.freq_max_rad_s.is_some(), "freq_max_rad_s", e.freq_max_rad_s.to_string()),
+                // An edge beside a given one follows it, not the arm.
+                omitted(
+                    x.freq_min_rad_s.is_some(),
+                    "freq_min_rad_s",
+                    format!("{}{}", e.freq_min_rad_s, if x.freq_max_rad_s.is_some() { " (freq_max_rad_s / 11)" } else { "" }),
+                ),
+                omitted(
+                    x.freq_max_rad_s.is_some(),
+                    "freq_max_rad_s",
+                    format!("{}{}", e.freq_max_rad_s, if x.freq_min_rad_s.is_some() { " (11 · freq_min_rad_s)" } else { "" }),
+                ),
             ],
         ),
         ("[controller.fast]\n", vec![omitted(spec.controller.fast.bandwidth_hz.is_some(), "bandwidth_hz", d.bandwidth_hz.to_string())]),

@@ -671,13 +671,15 @@ fn a_refused_learning_phase_names_the_keys_to_change_and_the_arms_values() {
         + "[learning]\nk0 = [3.0, 5.0]\nduration_s = 10.0\n[learning.exploration]\nfreq_max_rad_s = 2.2\n";
     let spec = parse_scenario("old.toml", &text).unwrap();
     let e = composite::spec::learn_scenario(&spec).unwrap_err().to_string();
-    let d = spec.derived();
+    // The values by hand from the README's rules: J = 0.01 + 0.135·0.96³/3 = 0.04981 kg m²,
+    // ω_s = 4.4805 rad/s, ω_1 = 11.135 rad/s; m = ω_1/(16√3·ω_s) = 0.0897; K_0 = [3m²,
+    // 5√(J/2.2411)·m] = [0.0241, 0.0668]; t = ω_1/19.8 = 0.5624: 10/t = 17.8 s, 2.2t = 1.24.
     for tip in [
-        format!("learning.k0 = [3, 5] to about [{:.4}, {:.4}]", d.k0[0], d.k0[1]),
-        format!("learning.duration_s = 10 to about {:.1}", d.duration_s),
-        format!("learning.exploration.freq_max_rad_s = 2.2 to about {:.2}", d.freq_max_rad_s),
+        "learning.k0 = [3, 5] to about [0.0241, 0.0668]",
+        "learning.duration_s = 10 to about 17.8",
+        "learning.exploration.freq_max_rad_s = 2.2 to about 1.24 (at most ω_1/9 = 1.24 rad/s",
     ] {
-        assert!(e.contains(&tip), "«{tip}» not in: {e}");
+        assert!(e.contains(tip), "«{tip}» not in: {e}");
     }
 }
 

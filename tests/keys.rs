@@ -133,8 +133,25 @@ fn default_keys() -> BTreeMap<String, String> {
     out
 }
 
+/// Keys a probe needs beside the probed one (the valid rest of an entry or a group), so that
+/// the error it gets is the probed key's own.
+fn probe_context(key: &str) -> &'static str {
+    match key {
+        k if k.starts_with("setpoint[].") => "time_s = 0.0\ntheta_rad = 1.0\n",
+        k if k.starts_with("payload[].") => "time_s = 5.0\npayload_kg = 0.1\n",
+        "arm.youngs_modulus_pa" | "arm.material_density_kg_m3" | "arm.width_m" | "arm.thickness_m" => {
+            "youngs_modulus_pa = 69e9\nmaterial_density_kg_m3 = 2700.0\nwidth_m = 0.05\nthickness_m = 0.004\n"
+        }
+        k if k.ends_with("exploration.freq_max_rad_s") => "freq_min_rad_s = 0.2\n",
+        k if k.ends_with("exploration.freq_min_rad_s") => "freq_max_rad_s = 2.2\n",
+        "truth.elements" => "model = \"finite-element\"\n",
+        _ => "",
+    }
+}
+
 /// What the validation says a key accepts: the `expected` of the error for a value far out of
-/// range (NaN for a number, 0 for an integer, an unknown word for a string).
+/// range (NaN for a number, 0 for an integer, an unknown word for a string), or "any" when that
+/// value is accepted. A probe refused under another key is a bug of the probe: it panics.
 fn accepted(key: &str, default: &str) -> String {
     let bad = if default.starts_with('"') {
         "\"?\"".to_string()
@@ -147,19 +164,27 @@ fn accepted(key: &str, default: &str) -> String {
     };
     let (table, name) = key.rsplit_once('.').unwrap_or(("", key));
     let table = table.trim_end_matches("[]");
+    // The context's line for the probed key is replaced by the bad value.
+    let context: String = probe_context(key).lines().filter(|l| !l.starts_with(&format!("{name} ="))).map(|l| format!("{l}\n")).collect();
     let text = if key.contains("[]") {
-        format!("[[{table}]]\ntime_s = 0.0\ntheta_rad = 1.0\n{name} = {bad}\n")
+        format!("[[{table}]]\n{context}{name} = {bad}\n")
     } else if table.is_empty() {
         format!("{name} = {bad}\n")
     } else {
-        format!("[{table}]\n{name} = {bad}\n")
+        format!("[{table}]\n{context}{name} = {bad}\n")
     };
     match parse_scenario("k.toml", &text) {
         Ok(_) => "any".to_string(),
         Err(e) if e.path == key.replace("[]", "[0]") => {
             e.message.split_once("expected ").map_or(e.message.clone(), |(_, x)| x.to_string()).replace('|', "\\|")
         }
-        Err(_) => "any".to_string(),
+        // The section's keys are checked on the ρA and EI they set.
+        Err(e) if probe_context(key).contains("youngs_modulus_pa") && e.path.starts_with("arm.") => format!(
+            "{} (checked on the `{}` it sets)",
+            e.message.split_once("expected ").map_or(e.message.clone(), |(_, x)| x.to_string()),
+            e.path.trim_start_matches("arm.")
+        ),
+        Err(e) => panic!("the probe of {key} was refused under {}: {}", e.path, e.message),
     }
 }
 
@@ -187,6 +212,17 @@ fn render() -> String {
             .find_map(|s| docs.get(&(s.to_string(), name.to_string())).cloned())
             .unwrap_or_else(|| panic!("no doc comment for {key}: document its field"))
     };
+    // Every documented field of every table's struct is a rendered key (a new optional key
+    // missing from OPTIONAL fails here); the tables themselves and the arm's `section` are not keys.
+    for (table, st) in TABLES {
+        for ((s, field), _) in docs.iter().filter(|((s, _), _)| s == st) {
+            let key = if table.is_empty() { field.clone() } else { format!("{table}.{field}") };
+            let is_table = TABLES.iter().any(|(t, _)| t.trim_end_matches("[]") == key);
+            if !(is_table || s == "ArmConfig" && field == "section") {
+                assert!(keys.contains_key(&key), "{key} ({s}.{field}) is neither a default nor an OPTIONAL key");
+            }
+        }
+    }
     let mut out = String::from(
         "# Scenario keys\n\n\
          Every key of a one-link scenario file (`flexarm run | learn | modes | check`), generated from\n\

@@ -1,4 +1,4 @@
-//! Your own arm (DESIGN.md §21, issue 29): three shipped arms unlike the default one (1/45, 3.1
+//! Your own arm (README, "Settings derived from your arm"; issue 29): three shipped arms unlike the default one (1/45, 3.1
 //! and 10 times its rigid inertia; two given by material and section), each at three payloads,
 //! with no learning or fast-law key in the file, run through `flexarm run`: the learning and
 //! fast-law settings are derived from the arm. The table in README.md ("Three arms unlike the

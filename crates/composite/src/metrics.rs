@@ -158,7 +158,10 @@ pub fn goal_warnings(label: &str, settling_time_s: f64, overshoot_percent: f64, 
 /// `payload_kg` the recorded series, `step_rad` the last setpoint change's size): with p₃ and p₄
 /// the peaks of |e| over its third and fourth quarters and the settling band
 /// b = max(2 %·|step|, 2 mrad), `Some` when p₄ > b and either p₄ > 1.05·p₃ (the error grows:
-/// unstable) or p₄ ≥ p₃/2 (it does not decay: a limit cycle or a standing offset). `None` when
+/// unstable; a non-finite error counts as infinite) or it does not decay: p₄ ≥ p₃/2 for an
+/// oscillation (a limit cycle: the error changes sign at least twice over the second half) or
+/// p₄ ≥ 0.9·p₃ for a one-signed error (a standing offset; an overdamped loop decaying slower than
+/// that is not called one). `None` when
 /// the error still decays, or when the segment is shorter than `min_segment_s` (a loop that has
 /// had too little time to be judged: a horizon cut short, a change near the end) or has fewer
 /// than 8 samples.
@@ -177,7 +180,9 @@ pub fn closed_loop_failure(
     if seg < 8 || !(times[n - 1] - times[last] >= min_segment_s) {
         return None;
     }
-    let peak = |a: usize, b: usize| (a..b).map(|k| (theta[k] - theta_d[k]).abs()).fold(0.0, f64::max);
+    let e = |k: usize| theta[k] - theta_d[k];
+    // A non-finite error is the fastest growth there is (f64::max would drop a NaN).
+    let peak = |a: usize, b: usize| (a..b).map(|k| if e(k).is_finite() { e(k).abs() } else { f64::INFINITY }).fold(0.0, f64::max);
     let (q3, q4) = (last + seg / 2, last + 3 * seg / 4);
     let (p3, p4) = (peak(q3, q4), peak(q4, n));
     let band = (SETTLING_BAND * step_rad.abs()).max(SETTLING_BAND_FLOOR_RAD);
@@ -185,13 +190,19 @@ pub fn closed_loop_failure(
     if !(p4 > band) {
         return None;
     }
-    if !(p4 <= 1.05 * p3) {
+    // An oscillation (the error changes sign at least twice over the second half) that keeps
+    // half its peak is a limit cycle; a one-signed error must keep 90 % of it (a standing
+    // offset), so that a slow, overdamped decay is not called one.
+    let crossings = (q3..n - 1).filter(|&k| e(k) * e(k + 1) < 0.0).count();
+    let keeps = if crossings >= 2 { 0.5 } else { 0.9 };
+    if p4 > 1.05 * p3 {
         Some(format!(
             "the closed loop is unstable: |θ − θ_d| grows from {p3:.3e} to {p4:.3e} rad over {window} (the settling band is {band:.1e} rad)"
         ))
-    } else if p4 >= 0.5 * p3 {
+    } else if p4 >= keeps * p3 {
+        let what = if crossings >= 2 { "limit-cycles" } else { "holds an offset" };
         Some(format!(
-            "the closed loop limit-cycles or holds an offset: |θ − θ_d| stays at {p4:.3e} rad over {window} (from {p3:.3e}; the settling band is {band:.1e} rad)"
+            "the closed loop {what}: |θ − θ_d| stays at {p4:.3e} rad over {window} (from {p3:.3e}; the settling band is {band:.1e} rad)"
         ))
     } else {
         None
@@ -313,7 +324,24 @@ mod tests {
         assert!(grow.starts_with("the closed loop is unstable"), "{grow}");
         let cycle = verdict(&|t| 0.1 * (3.0 * t).sin()).unwrap();
         assert!(cycle.starts_with("the closed loop limit-cycles"), "{cycle}");
-        assert!(verdict(&|_| 0.05).unwrap().starts_with("the closed loop limit-cycles or holds an offset"));
+        assert!(verdict(&|_| 0.05).unwrap().starts_with("the closed loop holds an offset"));
+        // The bounds: an oscillation whose envelope e^{λt} changes by the factor r per quarter
+        // (5 s): unstable above r = 1.05, a limit cycle from 0.5, decaying below. Each quarter's
+        // peak falls up to one period (2.1 s) after its start, so the peaks' ratio is r to the
+        // power 1 ± 0.21: r = 1.1, 0.6 and 0.4 stay on their sides of 1.05 and 0.5.
+        let per_quarter = |r: f64| move |t: f64| 0.1 * (r.ln() / 5.0 * t).exp() * (3.0 * t).sin();
+        assert!(verdict(&per_quarter(1.1)).unwrap().starts_with("the closed loop is unstable"));
+        assert!(verdict(&per_quarter(1.0)).unwrap().starts_with("the closed loop limit-cycles"));
+        assert!(verdict(&per_quarter(0.6)).unwrap().starts_with("the closed loop limit-cycles"));
+        assert_eq!(verdict(&per_quarter(0.4)), None);
+        // A one-signed slow decay (an overdamped loop) keeping 80 % per quarter is not an offset;
+        // 95 % is.
+        assert_eq!(verdict(&|t| 0.1 * (0.8f64.ln() / 5.0 * t).exp()), None);
+        assert!(verdict(&|t| 0.1 * (0.95f64.ln() / 5.0 * t).exp()).unwrap().starts_with("the closed loop holds an offset"));
+        // A NaN is unstable; a series too short to judge is not judged.
+        assert!(verdict(&|t| if t > 19.0 { f64::NAN } else { 0.1 }).unwrap().starts_with("the closed loop is unstable"));
+        assert_eq!(closed_loop_failure(&times[..5], &times[..5], &[1.0; 5], &[0.0; 5], 1.0, 0.0), None);
+        assert_eq!(closed_loop_failure(&[], &[], &[], &[], 1.0, 0.0), None);
         // Decaying by e^{-0.2·5} ≈ 0.37 per quarter: still outside the band, but converging.
         assert_eq!(verdict(&|t| 0.5 * (-0.2 * t).exp() * (3.0 * t).sin()), None);
         assert_eq!(verdict(&|t| 0.019 * (3.0 * t).sin()), None);

@@ -354,9 +354,10 @@ fn derived_settings_are_the_default_arms_on_the_default_arm_at_every_payload() {
         assert_eq!(s.fast_law(), FastLaw::Reaching { bandwidth_hz: 1.0 });
         assert_eq!(o, composite::LearningOptions { filter: o.filter, ..composite::LearningOptions::default() });
     }
-    // Off the grid of 0.05 s (4 ms), the rows are the nearest whole number of samples.
-    let s = spec(json!({ "simulation": { "sample_time_s": 4e-3 } }));
-    assert!((s.learning_interval_s() - 13.0 * 4e-3).abs() < 1e-15, "{}", s.learning_interval_s());
+    // Off the grid of 0.05 s (3 ms: 16.7 samples), the rows are the nearest whole number of
+    // samples, 17.
+    let s = spec(json!({ "simulation": { "sample_time_s": 3e-3, "horizon_s": 21.0 } }));
+    assert!((s.learning_interval_s() - 17.0 * 3e-3).abs() < 1e-15, "{}", s.learning_interval_s());
 }
 
 #[test]
@@ -365,15 +366,16 @@ fn derived_k0_places_the_learning_loop_below_the_first_mode_with_the_default_dam
     // from the quadratic, against the rule's ω_0 = min(√3·ω_s, ω_1/16) and ζ_0 = 5/(2√(3·J_0)).
     // Light strip (ω_1/16 binds), medium link (√3·ω_s binds), a stiff short arm.
     let zeta0 = 5.0 / (2.0 * (3.0f64 * 2.2411).sqrt());
-    for (arm, q1, r) in [
+    for (arm, q1, r, mode_binds) in [
         (
             json!({ "length_m": 0.96, "youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0, "width_m": 0.025,
                   "thickness_m": 0.002, "hub_inertia_kg_m2": 0.01 }),
             1.0,
             1.0,
+            true,
         ),
-        (json!({ "length_m": 1.5, "density_kg_per_m": 0.81, "flexural_rigidity_n_m2": 62.1, "hub_inertia_kg_m2": 6.0 }), 1.0, 1.0),
-        (json!({ "length_m": 0.5, "flexural_rigidity_n_m2": 100.0 }), 4.0, 0.5),
+        (json!({ "length_m": 1.5, "density_kg_per_m": 0.81, "flexural_rigidity_n_m2": 62.1, "hub_inertia_kg_m2": 6.0 }), 1.0, 1.0, false),
+        (json!({ "length_m": 0.5, "flexural_rigidity_n_m2": 100.0 }), 4.0, 0.5, false),
     ] {
         let (q1, r): (f64, f64) = (q1, r);
         let s = spec(json!({ "arm": arm, "controller": { "q": [q1, 0.1], "r": r } }));
@@ -383,6 +385,7 @@ fn derived_k0_places_the_learning_loop_below_the_first_mode_with_the_default_dam
         let omega_s = (q1 / r).powf(0.25) / j.sqrt();
         let k0 = s.k0();
         let (wn, zeta) = ((k0[0] / j).sqrt(), k0[1] / (2.0 * (k0[0] * j).sqrt()));
+        assert_eq!(omega_1 / 16.0 < 3f64.sqrt() * omega_s, mode_binds, "which cap binds: ω_1 = {omega_1}, ω_s = {omega_s}");
         let expected = (3f64.sqrt() * omega_s).min(omega_1 / 16.0);
         // 1e-12: the rule and this check are two roundings of the same closed form.
         assert!((wn / expected - 1.0).abs() < 1e-12 && (zeta / zeta0 - 1.0).abs() < 1e-12, "{wn} vs {expected}, ζ {zeta}");
@@ -391,7 +394,11 @@ fn derived_k0_places_the_learning_loop_below_the_first_mode_with_the_default_dam
         let top = (2.2 * omega_s * (2.0611f64 + 0.54 / 3.0).sqrt()).min(omega_1 / 9.0);
         assert!((e.freq_max_rad_s / top - 1.0).abs() < 1e-12 && (e.freq_max_rad_s / e.freq_min_rad_s - 11.0).abs() < 1e-12, "{e:?}");
         assert!((e.amplitude_n_m - k0[0] / 3.0).abs() < 1e-15);
-        assert!((s.learning_duration_s() * e.freq_max_rad_s - 22.0).abs() < 1e-9, "3.5 periods of the top: {}", s.learning_duration_s());
+        // Duration 10 s/t and rows of 0.05 s/t (here on the 1e-4 s grid to 1e-6 of a sample),
+        // t from the two caps directly.
+        let t = (omega_s * (2.0611f64 + 0.54 / 3.0).sqrt()).min(omega_1 / 19.8);
+        assert!((s.learning_duration_s() * t / 10.0 - 1.0).abs() < 1e-12, "{} vs t = {t}", s.learning_duration_s());
+        assert!((s.learning_interval_s() - (0.05 / t / 1e-4).round() * 1e-4).abs() < 1e-10, "{}", s.learning_interval_s());
     }
 }
 

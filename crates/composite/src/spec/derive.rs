@@ -1,10 +1,11 @@
-//! Learning and fast-law settings derived from the arm (DESIGN.md §21): what an omitted
+//! Learning and fast-law settings derived from the arm (README, "Settings derived from your
+//! arm"): what an omitted
 //! `learning.k0`, `learning.duration_s`, `learning.interval_s`, `[learning.exploration]`
 //! amplitude and band, and `controller.fast.bandwidth_hz` are.
 //!
 //! The rules make the learning run on any arm dynamically similar to the run that works on the
-//! default arm (DESIGN.md §3, §7: K_0 = [3, 5], 1 N m over 0.2-2.2 rad/s for 10 s in rows of
-//! 0.05 s, a 1 Hz reaching law), so that the default arm keeps exactly those values. They use
+//! default arm (`LearningOptions::default` and the default `[controller.fast]`: K_0 = [3, 5],
+//! 1 N m over 0.2-2.2 rad/s for 10 s in rows of 0.05 s, a 1 Hz reaching law), so that the default arm keeps exactly those values. They use
 //! three numbers of the bare arm (no payload: the learning settings do not jump with the
 //! payload, and a payload only slows the arm, which the margins below absorb):
 //!
@@ -27,9 +28,10 @@
 //! - the reaching law's bandwidth follows the first mode: bandwidth = 1 Hz·ω_1/ω_10.
 //!
 //! Measured (`tests/own_arm.rs`, the table in the README): three arms of 1/45, 3.1 and 10 times
-//! the default's inertia at three payloads each learn within 1 % of the slow LQR gain with no
-//! learning or fast-law key in the file; with the default arm's settings the light one is 2.5 %
-//! off or refused and the heavy one refused.
+//! the default's inertia at three payloads each learn within 0.2 % of the slow LQR gain with no
+//! learning or fast-law key in the file; with the default arm's settings written out the light
+//! one is refused at every payload and the heavy one is 1.04 % off at 0 kg and refused at 1 and
+//! 2 kg.
 
 use super::{Exploration, ScenarioSpec};
 use crate::{CompositeError, LearnResult, Scenario, SlowWeights, learn};
@@ -255,7 +257,7 @@ impl ScenarioSpec {
         let d = self.derived();
         let (l, x) = (&self.learning, &self.learning.exploration);
         let e_in = self.learning_exploration();
-        let far = |given: f64, derived: f64| !(given / derived <= 1.5 && derived / given <= 1.5);
+        let far = |given: f64, derived: f64| !(given > 0.0 && derived > 0.0 && given / derived <= 1.5 && derived / given <= 1.5);
         let mut tips = vec![];
         let k0_far = l.k0.is_some_and(|k| far(k[0], d.k0[0]) || far(k[1], d.k0[1]));
         if let Some(k) = l.k0.filter(|_| k0_far) {

@@ -197,8 +197,17 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
             let last_step = spec.setpoint.last().map_or(0.0, |s| s.theta_rad)
                 - if spec.setpoint.len() > 1 { spec.setpoint[spec.setpoint.len() - 2].theta_rad } else { 0.0 };
             // Judged only 10 LQR time constants 1/ω_s after the last change (15 s on the
-            // default arm, which settles in about 9 s).
-            let min_segment_s = 10.0 / spec.derived().slow_omega_rad_s;
+            // default arm, which settles in about 9 s), ω_s of the arm with its heaviest payload
+            // of the run (a payload slows the loop).
+            let d = spec.derived();
+            let (l, arm) = (spec.arm.length_m, &spec.arm);
+            let tip = spec
+                .payload
+                .iter()
+                .map(|p| p.payload_kg * l * l + p.payload_inertia_kg_m2)
+                .fold(arm.payload_kg * l * l + arm.payload_inertia_kg_m2, f64::max);
+            let omega_s = d.slow_omega_rad_s * (d.rigid_inertia_kg_m2 / (d.rigid_inertia_kg_m2 + tip)).sqrt();
+            let min_segment_s = 10.0 / omega_s;
             crate::closed_loop_failure(&t.times, &t.theta, &t.theta_d, &t.payload_kg, last_step, min_segment_s)
         } else {
             None
