@@ -124,8 +124,10 @@ def _double_integrator_samples():
 @pytest.mark.parametrize("K0, why", [
     # A − BK0 = [0 1; 1.5 −2.5]: eigenvalues 0.5 and −3, P_0 indefinite.
     ([[-3.0, 5.0]], "P_0 is not positive definite"),
-    # A − BK0 = [0 1; 0 −1]: eigenvalues 0 and −1; λ_1 + λ_1 = 0 makes the Lyapunov operator singular.
-    ([[0.0, 2.0]], "Θ_0 is singular"),
+    # A − BK0 = [0 1; −1.5 2.5]: eigenvalues 1 and 1.5, P_0 negative definite. (K0 = [0, 2],
+    # eigenvalues 0 and −1, makes Θ_0 singular only for exact integrals, the Rust test's data;
+    # the trapezoidal integrals of samples here lift it off singular.)
+    ([[3.0, -5.0]], "P_0 is not positive definite"),
 ])
 def test_radp_names_a_destabilising_K0(K0, why):
     # Off-policy: the data come from the stabilising behaviour gain [3, 5]; the K0 handed to
