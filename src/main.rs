@@ -382,18 +382,7 @@ fn run(file: &Path, args: &Args) -> Outcome {
         eprintln!("warning: {}: {w}", spec.name);
     }
     eprintln!("{}", report::run_line(&spec.name, &r, &out.display().to_string()));
-    match &r.closed_loop_failure {
-        Some(f) if !spec.simulation.keep_going => Err(Failure::Run(format!(
-            "{}: {f}; the outputs are written under {} (set simulation.keep_going = true to exit 0)",
-            spec.name,
-            out.display()
-        ))),
-        Some(f) => {
-            eprintln!("warning: {}: {f} (simulation.keep_going = true)", spec.name);
-            Ok(())
-        }
-        None => Ok(()),
-    }
+    closed_loop_outcome(&spec.name, r.closed_loop_failure.as_deref(), spec.simulation.keep_going, &out)
 }
 
 fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
@@ -422,7 +411,23 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
         r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
         out.display()
     );
-    Ok(())
+    closed_loop_outcome(&spec.name, r.closed_loop_failure.as_deref(), spec.simulation.keep_going, &out)
+}
+
+/// Exit 1 on an unstable or limit-cycling closed loop (after the outputs are written) unless
+/// `simulation.keep_going`, which makes it a warning.
+fn closed_loop_outcome(name: &str, failure: Option<&str>, keep_going: bool, out: &Path) -> Outcome {
+    match failure {
+        Some(f) if !keep_going => Err(Failure::Run(format!(
+            "{name}: {f}; the outputs are written under {} (set simulation.keep_going = true to exit 0)",
+            out.display()
+        ))),
+        Some(f) => {
+            eprintln!("warning: {name}: {f} (simulation.keep_going = true)");
+            Ok(())
+        }
+        None => Ok(()),
+    }
 }
 
 fn chain_plots(out: &Path, spec: &ChainSpec, r: &ChainRun) -> Result<(), String> {

@@ -97,6 +97,7 @@ pub fn chain_summary(spec: &ChainSpec, r: &ChainRun) -> Value {
         "iterates": r.iterates,
         "relearn_events": [],
         "warnings": r.warnings,
+        "closed_loop_failure": r.closed_loop_failure,
     })
 }
 

@@ -145,6 +145,86 @@ fn an_absurd_two_link_gain_is_an_error_not_a_panic() {
     let o = flexarm(&["run", &f, "--out", dir.join("o").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    // Without a fast law the simulation diverges at the first sample, within RK4's limit: the
+    // closed loop's keys are named.
+    assert!(stderr(&o).contains("the closed loop itself diverges; check controller.pd_gains"), "{}", stderr(&o));
+    // With the default fast law, designed with the slow gain's action on the fast subsystem,
+    // the design fails first (the PBH test of a 1e300 matrix): the gain is named, in 3 digits.
+    let f = write(
+        &dir,
+        "pd_fast.toml",
+        "[[links]]\n[[links]]\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = [0.6, 0.4]\n[simulation]\nhorizon_s = 0.5\nrecord_every = 100\n\
+         [controller]\nkind = \"pd\"\npd_gains = [1e300, 1.0]\n",
+    );
+    let o = flexarm(&["run", &f, "--out", dir.join("o2").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("to change: controller.pd_gains = [1e300, 1]: lower them"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Two links whose PD law has almost no damping (k_d = 1e-3, no fast law, undamped links):
+/// joint 1 swings at about its first amplitude over the second half of a 10 s run, 10/ω_s =
+/// 3.2 s after the step on the DLS arm. `flexarm run` writes its outputs, names the joint and
+/// exits 1; with `keep_going` it warns and exits 0. The shipped two-link scenario settles and is
+/// not flagged.
+#[test]
+fn a_two_link_limit_cycle_exits_one_unless_keep_going() {
+    let dir = temp_dir("chain-lc");
+    let body = "[[links]]\n[[links]]\n[[setpoint]]\ntime_s = 0.0\ntheta_rad = [0.6, 0.4]\n[simulation]\nhorizon_s = 10.0\n\
+                record_every = 100\n{}[controller]\nkind = \"pd\"\npd_gains = [1.0, 0.001]\n[controller.fast]\nlaw = \"none\"\n";
+    let f = write(&dir, "lc.toml", &body.replace("{}", ""));
+    let out_dir = dir.join("o");
+    let o = flexarm(&["run", &f, "--out", out_dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("joint 1: the closed loop limit-cycles"), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert!(s["closed_loop_failure"].as_str().is_some_and(|f| f.starts_with("joint 1: the closed loop limit-cycles")), "{s}");
+    let f = write(&dir, "lc_keep.toml", &body.replace("{}", "keep_going = true\n"));
+    let o = flexarm(&["run", &f, "--out", dir.join("o2").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: n-link arm: joint 1: the closed loop limit-cycles"), "{}", stderr(&o));
+    let o = flexarm(&["run", "scenarios/two_link_dls.toml", "--out", dir.join("o3").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("o3/summary.json")).unwrap()).unwrap();
+    assert!(s["closed_loop_failure"].is_null(), "{s}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A refused two-link learning phase names the key to change, with its value: too few data rows
+/// for the 18 unknowns, an iteration cap, a K_0 that does not hold the arm.
+#[test]
+fn a_refused_two_link_learning_names_the_key() {
+    let dir = temp_dir("chain-learn");
+    let base = std::fs::read_to_string("scenarios/two_link_dls.toml").unwrap();
+    let cases = [
+        (
+            "duration_s = 10.0",
+            "duration_s = 0.3",
+            "learning.duration_s = 0.3 gives 6 data rows of learning.interval_s = 0.05 (rank 6, 18 needed): at least 1.8 s",
+        ),
+        (
+            "duration_s = 10.0",
+            "duration_s = 10.0\nmax_iterations = 2",
+            "to change: learning.max_iterations = 2 (raise it) or learning.tolerance = 1e-8",
+        ),
+        (
+            "duration_s = 10.0",
+            "duration_s = 10.0\nk0 = [-1.0, 0, 0, 0, 0, 0, 0, 0]",
+            "to change: learning.k0: give a gain that holds the arm",
+        ),
+    ];
+    for (i, (from, to, says)) in cases.iter().enumerate() {
+        assert!(base.contains(from));
+        let f = write(&dir, &format!("c{i}.toml"), &base.replacen(from, to, 1));
+        let o = flexarm(&["learn", &f]);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{to}: {}", stderr(&o));
+    }
+    // One link: the iteration cap too.
+    let f = write(&dir, "one.toml", "[learning]\nmax_iterations = 2\n");
+    let o = flexarm(&["learn", &f]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("to change: learning.max_iterations = 2 (raise it) or learning.tolerance = 1e-8"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

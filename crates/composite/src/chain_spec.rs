@@ -255,9 +255,22 @@ pub struct ChainRun {
     /// What the run did not reach within its horizon, per joint and link
     /// ([`crate::goal_warnings`]; times from the last setpoint change).
     pub warnings: Vec<String>,
+    /// An unstable, limit-cycling or offset joint ([`crate::closed_loop_failure`] per joint,
+    /// prefixed "joint i: "), else `None`. `flexarm run` exits 1 on it unless
+    /// `simulation.keep_going` is set.
+    pub closed_loop_failure: Option<String>,
     /// The recorded run.
     #[serde(skip)]
     pub trajectory: ChainTrajectory,
+}
+
+/// Which phase an error of an n-link run came from (for [`ChainSpec::advised`]).
+#[derive(Debug, Clone, Copy)]
+enum Phase<'a> {
+    /// The learning phase.
+    Learning,
+    /// The control run with this slow gain (n × 2n row-major).
+    Control(&'a [f64]),
 }
 
 /// The learning phase of an n-link scenario.
@@ -485,7 +498,7 @@ impl ChainSpec {
         self.learning_resources().check(max_memory_bytes)?;
         let model = ChainModel::new(&self.arm())?;
         let sp = self.setpoints()[0].1.clone();
-        let l = chain_learn(&model, &sp, &self.learning_options())?;
+        let l = chain_learn(&model, &sp, &self.learning_options()).map_err(|e| self.advised(e, Phase::Learning))?;
         let n = self.n();
         Ok(ChainLearnReport {
             k_learned: rows(&l.k_learned, n),
@@ -550,8 +563,10 @@ impl ChainSpec {
         };
         let fast = if self.controller.kind == ChainKindSpec::SlowOnly { ChainFastLaw::None } else { self.controller.fast.law() };
         let control = self.control(gain, fast);
-        let (metrics, trajectory) = chain_run(&self.arm(), &control)?;
+        let (metrics, trajectory) = chain_run(&self.arm(), &control).map_err(|e| self.advised(e, Phase::Control(&control.gain)))?;
+        let closed_loop_failure = self.closed_loop_failure(&metrics, &trajectory)?;
         Ok(ChainRun {
+            closed_loop_failure,
             gain_error: learned.as_ref().map(|l| l.gain_error),
             k_learned: learned.as_ref().map(|l| l.k_learned.clone()),
             k_lqr: rows(&k_lqr, n),
@@ -628,6 +643,174 @@ impl ChainSpec {
 
 /// The goal warnings of every joint and link of an n-link run (its decay times count from the
 /// last setpoint change `t_last_change`).
+impl ChainSpec {
+    /// The keys that set the slow gain of the control run.
+    fn loop_gain_keys(&self) -> &'static str {
+        match self.controller.kind {
+            ChainKindSpec::Pd => "controller.pd_gains or controller.fast",
+            ChainKindSpec::LqrComposite => "controller.q, controller.r or controller.fast",
+            ChainKindSpec::Composite | ChainKindSpec::SlowOnly => "controller.q, controller.r, controller.fast or the learning settings",
+        }
+    }
+
+    /// `error` with what to change attached ([`CompositeError::WithAdvice`]) when there is
+    /// something to say: a diverged simulation (the substeps, the integrator or the loop's keys,
+    /// as for one link), a refused learning phase ([`Self::learning_advice`]), or a fast law that
+    /// could not be designed around the slow gain in force (the fast subsystem is designed with
+    /// the slow gain's action on it: a gain far out of scale leaves no finite design).
+    fn advised(&self, error: CompositeError, phase: Phase<'_>) -> CompositeError {
+        let advice = crate::spec::derive::divergence_advice(
+            &error,
+            self.substeps_in_force(),
+            self.stiffest_omega_rad_s(),
+            self.simulation.sample_time_s,
+            self.loop_gain_keys(),
+        )
+        .or_else(|| match phase {
+            Phase::Learning => self.learning_advice(&error),
+            Phase::Control(gain) => self.design_advice(&error, gain),
+        });
+        match advice {
+            Some(advice) => CompositeError::WithAdvice { cause: Box::new(error), advice },
+            None => error,
+        }
+    }
+
+    /// What to change when the fast law's design around the slow gain `gain` failed (an adp
+    /// error of the control run): the keys of that gain, with its largest entry.
+    fn design_advice(&self, error: &CompositeError, gain: &[f64]) -> Option<String> {
+        let CompositeError::Adp(_) = error else { return None };
+        let sig = crate::spec::derive::sig;
+        let largest = gain.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let what = match self.controller.kind {
+            ChainKindSpec::Pd => format!(
+                "controller.pd_gains = [{}, {}]: lower them (the fast law is designed with the slow gain's action on the \
+                 fast subsystem, and a gain of this size leaves no finite design)",
+                sig(self.controller.pd_gains[0]),
+                sig(self.controller.pd_gains[1])
+            ),
+            _ => format!(
+                "the slow gain in force (largest entry {}) leaves the fast law no finite design; check {}",
+                sig(largest),
+                self.loop_gain_keys()
+            ),
+        };
+        Some(what)
+    }
+
+    /// What to change when the n-link learning phase failed with `error` (`None` for errors that
+    /// are not about the learning data): too few data rows for the rank (fewer than twice the
+    /// unknowns: lengthen `learning.duration_s`), else too little excitation (the exploration's
+    /// amplitude and terms); an iteration cap reached (`learning.max_iterations`,
+    /// `learning.tolerance`); a K_0 that does not hold the arm (`learning.k0`); else the plant.
+    /// (The n-link learning is on the rigid-body coordinate and is not sensitive to the band's
+    /// place against the first mode as one link's hub angle is: the DLS arm learns within 0.02 %
+    /// with the band's top at 13 times its lowest clamped mode.)
+    pub fn learning_advice(&self, error: &CompositeError) -> Option<String> {
+        let CompositeError::Adp(e) = error else { return None };
+        use adp::AdpError as A;
+        if !matches!(
+            e,
+            A::InsufficientExcitation { .. }
+                | A::InitialGainNotStabilising { .. }
+                | A::PolicyIteration { .. }
+                | A::DataMismatch { .. }
+                | A::NotConverged { .. }
+                | A::Singular { .. }
+                | A::IterateNotStabilising { .. }
+        ) {
+            return None;
+        }
+        let sig = crate::spec::derive::sig;
+        let (n, l, x) = (self.n(), &self.learning, &self.learning.exploration);
+        let mut tips = vec![];
+        if let A::NotConverged { .. } = e {
+            tips.push(format!(
+                "learning.max_iterations = {} (raise it) or learning.tolerance = {} (loosen it)",
+                l.max_iterations,
+                sig(l.tolerance)
+            ));
+        }
+        if let A::InitialGainNotStabilising { .. } = e {
+            tips.push("learning.k0: give a gain that holds the arm at the first setpoint (omitted: [I, I])".to_string());
+        }
+        if let A::InsufficientExcitation { rank, required, .. } = e {
+            let (rank, required) = (*rank, *required);
+            let rows = (l.duration_s / l.interval_s).round() as usize;
+            if rows < 2 * required {
+                tips.push(format!(
+                    "learning.duration_s = {} gives {rows} data rows of learning.interval_s = {} (rank {rank}, {required} \
+                     needed): at least {} s, or a shorter interval",
+                    sig(l.duration_s),
+                    sig(l.interval_s),
+                    sig(2.0 * required as f64 * l.interval_s)
+                ));
+            } else {
+                let k0 = self.k0();
+                let kp = (0..n).map(|i| k0[i * 2 * n + i].abs()).fold(0.0, f64::max);
+                tips.push(format!(
+                    "learning.exploration.amplitude_n_m = {} (it moves a joint by about {} rad against K_0's position gain) or \
+                     learning.exploration.terms = {}: raise them",
+                    sig(x.amplitude_n_m),
+                    sig(x.amplitude_n_m / kp.max(f64::MIN_POSITIVE)),
+                    x.terms
+                ));
+            }
+        }
+        if tips.is_empty() {
+            tips.push(
+                "the learning settings leave nothing to name; the misfit is in the plant (vibration the fast law does not \
+                 damp, or an integrator error: see controller.fast and simulation.substeps), or lengthen learning.duration_s"
+                    .to_string(),
+            );
+        }
+        Some(tips.join("; "))
+    }
+
+    /// The closed-loop verdict of an n-link run ([`crate::closed_loop_failure`] per joint that
+    /// did not settle), judged only 10/ω_s after the last change, ω_s the slowest closed-loop
+    /// pole magnitude of the slow subsystem under its LQR gain at the last setpoint with the
+    /// heaviest payload of the run (for one link this is (q1/r)^{1/4}/√J, the one-link rule).
+    fn closed_loop_failure(&self, m: &ChainMetrics, t: &ChainTrajectory) -> Result<Option<String>, CompositeError> {
+        if m.settling_time_s.iter().all(|s| !s.is_nan()) {
+            return Ok(None);
+        }
+        let setpoints = self.setpoints();
+        let last = &setpoints[setpoints.len() - 1].1;
+        let before = if setpoints.len() > 1 { setpoints[setpoints.len() - 2].1.clone() } else { vec![0.0; self.n()] };
+        let mut arm = self.arm();
+        if let Some(p) =
+            self.payload.iter().filter(|p| p.payload_kg > arm.tip.payload_kg).reduce(|a, b| if b.payload_kg > a.payload_kg { b } else { a })
+        {
+            arm.tip.payload_kg = p.payload_kg;
+            arm.tip.payload_inertia_kg_m2 = arm.tip.payload_inertia_kg_m2.max(p.payload_inertia_kg_m2);
+        }
+        let omega_s = slowest_lqr_pole(&ChainModel::new(&arm)?, last, &self.q(), &self.r())?;
+        let min_segment_s = 10.0 / omega_s;
+        for i in 0..self.n() {
+            if m.settling_time_s[i].is_nan()
+                && let Some(f) =
+                    crate::closed_loop_failure(&t.times, &t.theta[i], &t.theta_d[i], &t.payload_kg, last[i] - before[i], min_segment_s)
+            {
+                return Ok(Some(format!("joint {}: {f}", i + 1)));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// min |λ| over the closed-loop poles of the slow subsystem linearised at `theta` under its LQR
+/// gain \[rad/s\].
+fn slowest_lqr_pole(model: &ChainModel, theta: &[f64], q: &[f64], r: &[f64]) -> Result<f64, CompositeError> {
+    let k = chain_lqr_gain(model, theta, q, r)?;
+    let dec = sp_decompose::ChainDecomposition::new(model, theta)?;
+    let (a, b) = dec.slow();
+    let n = b.ncols();
+    let km = nalgebra::DMatrix::from_row_slice(n, 2 * n, &k);
+    let closed = a - b * km;
+    Ok(closed.complex_eigenvalues().iter().map(|l| l.norm()).fold(f64::INFINITY, f64::min))
+}
+
 fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> Vec<String> {
     let end = t.times.last().copied().unwrap_or(0.0);
     // The n-link decay time counts from the last setpoint change.

@@ -168,10 +168,54 @@ impl ScenarioSpec {
     }
 }
 
+/// What to change when a simulation diverged (`error` is [`flex_model::ModelError::Diverged`];
+/// `None` for other errors), for both the one-link and the n-link scenarios. With RK4
+/// (`substeps` in force) it names `simulation.substeps` and the ωh its stiffest mode takes per
+/// step (RK4 is stable up to 2√2 ≈ 2.83; the advice asks for ωh ≤
+/// [`super::AUTO_SUBSTEPS_OMEGA_H`], the automatic choice), and the Dormand-Prince integrator; a
+/// divergence within that limit is the closed loop's own, whose keys are `loop_gains`.
+pub(crate) fn divergence_advice(
+    error: &CompositeError,
+    substeps: Option<usize>,
+    stiffest_rad_s: Option<f64>,
+    sample_time_s: f64,
+    loop_gains: &str,
+) -> Option<String> {
+    let CompositeError::Model(flex_model::ModelError::Diverged { .. }) = error else { return None };
+    Some(match (substeps, stiffest_rad_s) {
+        (Some(n), Some(w)) => {
+            let wh = w * sample_time_s / n as f64;
+            if wh > super::AUTO_SUBSTEPS_OMEGA_H {
+                format!(
+                    "simulation.substeps = {n} to at least {} (the stiffest mode, {} rad/s, takes ωh = {} per RK4 step, RK4 is \
+                     stable up to 2.83), or integrator = \"dopri5\"",
+                    flex_model::sim::rk4_substeps_for(w, sample_time_s, super::AUTO_SUBSTEPS_OMEGA_H),
+                    sig(w),
+                    sig(wh)
+                )
+            } else {
+                format!(
+                    "the integrator is within its limit (ωh = {} per RK4 step at simulation.substeps = {n}): the closed loop \
+                     itself diverges; check {loop_gains}",
+                    sig(wh)
+                )
+            }
+        }
+        _ => format!("the integrator's tolerances (simulation.rtol, atol) or the closed loop ({loop_gains})"),
+    })
+}
+
 /// A value for a message: 3 significant digits.
-fn sig(v: f64) -> String {
+pub(crate) fn sig(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
+    }
+    if !(1e-4..1e6).contains(&v.abs()) {
+        // 1e300, not 301 digits.
+        let s = format!("{v:.2e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
+        return format!("{m}e{e}");
     }
     let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
     let s = format!("{v:.digits$}");
@@ -201,7 +245,6 @@ impl ScenarioSpec {
     /// per step (RK4 is stable up to 2√2 ≈ 2.83), and the Dormand-Prince integrator; a
     /// divergence within that limit is the closed loop's own (its gains).
     pub fn divergence_advice(&self, error: &CompositeError) -> Option<String> {
-        let CompositeError::Model(flex_model::ModelError::Diverged { .. }) = error else { return None };
         use super::ControllerKindSpec as K;
         let loop_gains = match self.controller.kind {
             K::Pd => "controller.pd_gains or controller.fast",
@@ -209,27 +252,7 @@ impl ScenarioSpec {
             K::Fuzzy => "controller.fast",
             K::Composite | K::SlowOnly | K::Literal => "controller.q, controller.r, controller.fast or the learning settings",
         };
-        Some(match (self.substeps_in_force(), self.stiffest_omega_rad_s()) {
-            (Some(n), Some(w)) => {
-                let wh = w * self.simulation.sample_time_s / n as f64;
-                if wh > 2.0 {
-                    format!(
-                        "simulation.substeps = {n} to at least {} (the stiffest mode, {} rad/s, takes ωh = {} per RK4 step, RK4 is \
-                         stable up to 2.83), or integrator = \"dopri5\"",
-                        (w * self.simulation.sample_time_s / 2.0).ceil(),
-                        sig(w),
-                        sig(wh)
-                    )
-                } else {
-                    format!(
-                        "the integrator is within its limit (ωh = {} per RK4 step at simulation.substeps = {n}): the closed loop \
-                         itself diverges; check {loop_gains}",
-                        sig(wh)
-                    )
-                }
-            }
-            _ => format!("the integrator's tolerances (simulation.rtol, atol) or the closed loop ({loop_gains})"),
-        })
+        divergence_advice(error, self.substeps_in_force(), self.stiffest_omega_rad_s(), self.simulation.sample_time_s, loop_gains)
     }
 
     /// What to change when the learning phase failed with `error`: `None` for errors that are
@@ -259,6 +282,13 @@ impl ScenarioSpec {
         let e_in = self.learning_exploration();
         let far = |given: f64, derived: f64| !(given > 0.0 && derived > 0.0 && given / derived <= 1.5 && derived / given <= 1.5);
         let mut tips = vec![];
+        if let A::NotConverged { .. } = e {
+            tips.push(format!(
+                "learning.max_iterations = {} (raise it) or learning.tolerance = {} (loosen it)",
+                l.max_iterations,
+                sig(l.tolerance)
+            ));
+        }
         let k0_far = l.k0.is_some_and(|k| far(k[0], d.k0[0]) || far(k[1], d.k0[1]));
         if let Some(k) = l.k0.filter(|_| k0_far) {
             tips.push(format!("learning.k0 = [{}, {}] to about [{}, {}]", sig(k[0]), sig(k[1]), sig(d.k0[0]), sig(d.k0[1])));
@@ -314,5 +344,24 @@ impl ScenarioSpec {
             }
         }
         Some(tips.join("; "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sig;
+
+    /// Three significant digits, trailing zeros dropped; outside [1e-4, 1e6) in exponent form
+    /// (1e300 once printed its 301 digits).
+    #[test]
+    fn sig_prints_three_digits_and_exponents_at_the_extremes() {
+        assert_eq!(sig(0.335_11), "0.335");
+        assert_eq!(sig(41.887), "41.9");
+        assert_eq!(sig(3.0), "3");
+        assert_eq!(sig(123_456.0), "123456");
+        assert_eq!(sig(1e300), "1e300");
+        assert_eq!(sig(-2.5e-7), "-2.5e-7");
+        assert_eq!(sig(1.234_5e7), "1.23e7");
+        assert_eq!(sig(0.0), "0");
     }
 }

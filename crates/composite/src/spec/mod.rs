@@ -15,7 +15,7 @@ use adp::radp::{DataFilter, SumOfSines};
 use flex_model::ArmConfig;
 use serde::{Deserialize, Serialize};
 
-mod derive;
+pub(crate) mod derive;
 mod resolve;
 mod run;
 mod validate;
