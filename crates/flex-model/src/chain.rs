@@ -25,7 +25,7 @@
 
 use crate::error::{ModelError, non_negative};
 use crate::model::{ArmModel, check_len};
-use crate::params::{ArmConfig, ArmParams, MAX_MODES, Nonlinearity};
+use crate::params::{ArmConfig, ArmParams, BeamSection, MAX_MODES, Nonlinearity};
 use crate::sim::Plant;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -38,21 +38,24 @@ pub const MAX_COORDS: usize = 24;
 /// One link and the joint that drives it (a `[[links]]` table of a scenario file).
 ///
 /// Omitted keys take DLS's example link (L = 0.5 m, ρ = 0.2 kg/m, EI = 1 N m², two modes,
-/// J_h = 0.1 kg m², m_h = 1 kg, no damping).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// J_h = 0.1 kg m², m_h = 1 kg, no damping). A flexible link's beam is given either as
+/// `density_kg_per_m` and `flexural_rigidity_n_m2`, or by material and section
+/// (`youngs_modulus_pa`, `material_density_kg_m3`, `width_m`, `thickness_m`, all four:
+/// [`BeamSection`], ρA = ρ_m·b·t, EI = E·b·t³/12), as `[arm]` is; a table with keys of both
+/// forms, or a section on a rigid link (which has no EI), is refused. Serialising writes the
+/// form it was read in.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(try_from = "LinkConfigRepr")]
 pub struct LinkConfig {
     /// Link length L \[m\].
     pub length_m: f64,
     /// Linear mass density ρ \[kg/m\].
     pub density_kg_per_m: f64,
     /// Flexural rigidity EI \[N m²\] (flexible links; must be absent when `rigid`).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub flexural_rigidity_n_m2: Option<f64>,
     /// A rigid link (no modes).
     pub rigid: bool,
     /// Number of clamped-mass modes (1..=20 for a flexible link; 0 or absent for a rigid one).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub n_modes: Option<usize>,
     /// Rotor inertia of the joint's hub \[kg m²\] (turns with the link's base).
     pub joint_inertia_kg_m2: f64,
@@ -60,6 +63,94 @@ pub struct LinkConfig {
     pub joint_mass_kg: f64,
     /// Modal damping ratio ζ.
     pub damping_ratio: f64,
+    /// The material and section the beam was given by, if it was (`density_kg_per_m` and
+    /// `flexural_rigidity_n_m2` are then its ρA and EI).
+    pub section: Option<BeamSection>,
+}
+
+/// A `[[links]]` table as written: every key optional, the section's keys beside the others.
+#[derive(Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+struct LinkConfigRepr {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    length_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    density_kg_per_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    flexural_rigidity_n_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    youngs_modulus_pa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    material_density_kg_m3: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    width_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    thickness_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rigid: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    n_modes: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joint_inertia_kg_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joint_mass_kg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    damping_ratio: Option<f64>,
+}
+
+impl TryFrom<LinkConfigRepr> for LinkConfig {
+    type Error = String;
+    fn try_from(r: LinkConfigRepr) -> Result<Self, String> {
+        let d = LinkConfig::de_luca_siciliano();
+        let section = crate::params::section_of(
+            [r.youngs_modulus_pa, r.material_density_kg_m3, r.width_m, r.thickness_m],
+            r.density_kg_per_m,
+            r.flexural_rigidity_n_m2,
+        )?;
+        let rigid = r.rigid.unwrap_or(false);
+        if rigid && section.is_some() {
+            return Err("a material and section on a link marked rigid = true (it has no EI): give density_kg_per_m".into());
+        }
+        Ok(LinkConfig {
+            length_m: r.length_m.unwrap_or(d.length_m),
+            density_kg_per_m: section.map_or(r.density_kg_per_m.unwrap_or(d.density_kg_per_m), |s| s.density_kg_per_m()),
+            flexural_rigidity_n_m2: section.map(|s| s.flexural_rigidity_n_m2()).or(r.flexural_rigidity_n_m2),
+            rigid,
+            n_modes: r.n_modes,
+            joint_inertia_kg_m2: r.joint_inertia_kg_m2.unwrap_or(d.joint_inertia_kg_m2),
+            joint_mass_kg: r.joint_mass_kg.unwrap_or(d.joint_mass_kg),
+            damping_ratio: r.damping_ratio.unwrap_or(d.damping_ratio),
+            section,
+        })
+    }
+}
+
+impl LinkConfig {
+    /// The section in force: the one the beam was given by, while ρA and EI still are its own.
+    pub fn section_in_force(&self) -> Option<BeamSection> {
+        self.section.and_then(|s| s.matching(self.density_kg_per_m, self.rigidity()))
+    }
+}
+
+impl Serialize for LinkConfig {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let section = if self.rigid { None } else { self.section_in_force() };
+        LinkConfigRepr {
+            length_m: Some(self.length_m),
+            density_kg_per_m: section.is_none().then_some(self.density_kg_per_m),
+            flexural_rigidity_n_m2: if section.is_none() { self.flexural_rigidity_n_m2 } else { None },
+            youngs_modulus_pa: section.map(|s| s.youngs_modulus_pa),
+            material_density_kg_m3: section.map(|s| s.material_density_kg_m3),
+            width_m: section.map(|s| s.width_m),
+            thickness_m: section.map(|s| s.thickness_m),
+            rigid: Some(self.rigid),
+            n_modes: self.n_modes,
+            joint_inertia_kg_m2: Some(self.joint_inertia_kg_m2),
+            joint_mass_kg: Some(self.joint_mass_kg),
+            damping_ratio: Some(self.damping_ratio),
+        }
+        .serialize(serializer)
+    }
 }
 
 impl Default for LinkConfig {
@@ -80,6 +171,7 @@ impl LinkConfig {
             joint_inertia_kg_m2: 0.1,
             joint_mass_kg: 1.0,
             damping_ratio: 0.0,
+            section: None,
         }
     }
     /// The number of modes in force (2 for a flexible link when omitted, 0 for a rigid one).
@@ -142,6 +234,7 @@ impl ChainConfig {
                 joint_inertia_kg_m2: arm.hub_inertia_kg_m2,
                 joint_mass_kg: 0.0,
                 damping_ratio: arm.damping_ratio,
+                section: arm.section_in_force(),
             }],
             tip: TipConfig { payload_kg: arm.payload_kg, payload_inertia_kg_m2: arm.payload_inertia_kg_m2 },
         }
@@ -205,6 +298,19 @@ impl ChainModel {
             let nn = |v: f64| v.is_finite() && v >= 0.0;
             if !ok(l.length_m) {
                 return Err(link_error(i, "length_m", l.length_m, "a finite value > 0"));
+            }
+            // The section's own keys first: they are what the user wrote.
+            if let Some(sec) = l.section_in_force() {
+                for (name, v) in [
+                    ("youngs_modulus_pa", sec.youngs_modulus_pa),
+                    ("material_density_kg_m3", sec.material_density_kg_m3),
+                    ("width_m", sec.width_m),
+                    ("thickness_m", sec.thickness_m),
+                ] {
+                    if !ok(v) {
+                        return Err(link_error(i, name, v, "a finite value > 0"));
+                    }
+                }
             }
             if !ok(l.density_kg_per_m) {
                 return Err(link_error(i, "density_kg_per_m", l.density_kg_per_m, "a finite value > 0"));
@@ -759,6 +865,53 @@ impl Plant for ChainModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A `[[links]]` entry by material and section is the link of ρA = ρ_m·b·t and
+    /// EI = E·b·t³/12 (hand-computed for a 20 × 1.5 mm aluminium strip: ρA = 0.081 kg/m,
+    /// EI = 69e9·0.02·0.0015³/12 = 0.388125 N m²), its clamped modes those of that link, it is
+    /// written back in the form it was read in, and the refusals name the keys.
+    #[test]
+    fn a_link_by_material_and_section_is_the_link_of_its_rho_a_and_ei() {
+        let by_section: LinkConfig = serde_json::from_value(serde_json::json!({
+            "length_m": 0.5, "youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0, "width_m": 0.02, "thickness_m": 0.0015
+        }))
+        .unwrap();
+        assert!((by_section.density_kg_per_m - 0.081).abs() < 1e-15);
+        assert!((by_section.rigidity() - 0.388_125).abs() < 1e-13);
+        let direct = LinkConfig { density_kg_per_m: 0.081, flexural_rigidity_n_m2: Some(0.388_125), ..LinkConfig::de_luca_siciliano() };
+        let model =
+            |l: &LinkConfig| ChainModel::new(&ChainConfig { links: vec![l.clone(), LinkConfig::default()], tip: TipConfig::default() });
+        let (a, b) = (model(&by_section).unwrap().clamped_omegas_rad_s(), model(&direct).unwrap().clamped_omegas_rad_s());
+        for (x, y) in a.iter().zip(&b) {
+            // The two ρA, EI differ by the rounding of the products (≤ 1e-15 relative).
+            assert!((x - y).abs() <= 1e-12 * y, "{a:?} {b:?}");
+        }
+        let written = serde_json::to_value(&by_section).unwrap();
+        assert!(written.get("density_kg_per_m").is_none() && written["youngs_modulus_pa"] == 69e9, "{written}");
+        assert_eq!(serde_json::from_value::<LinkConfig>(written).unwrap(), by_section);
+        let written = serde_json::to_value(&direct).unwrap();
+        assert!(written.get("youngs_modulus_pa").is_none() && written["density_kg_per_m"] == 0.081, "{written}");
+        let refused = |v: serde_json::Value| serde_json::from_value::<LinkConfig>(v).unwrap_err().to_string();
+        assert!(
+            refused(serde_json::json!({"youngs_modulus_pa": 69e9, "width_m": 0.02})).contains("add material_density_kg_m3, thickness_m")
+        );
+        assert!(
+            refused(serde_json::json!({"youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0, "width_m": 0.02, "thickness_m": 0.0015, "density_kg_per_m": 0.1}))
+                .contains("the beam is given twice (density_kg_per_m")
+        );
+        assert!(
+            refused(serde_json::json!({"rigid": true, "youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0, "width_m": 0.02, "thickness_m": 0.0015}))
+                .contains("rigid = true (it has no EI)")
+        );
+        let negative = LinkConfig { section: by_section.section.map(|s| BeamSection { width_m: -0.02, ..s }), ..by_section.clone() };
+        // Edited field by field, the section no longer matches ρA and EI: the two fields hold.
+        assert!(negative.section_in_force().is_none());
+        let mut bad = by_section.clone();
+        bad.section = bad.section.map(|s| BeamSection { width_m: -0.02, ..s });
+        bad.density_kg_per_m = bad.section.unwrap().density_kg_per_m();
+        bad.flexural_rigidity_n_m2 = Some(bad.section.unwrap().flexural_rigidity_n_m2());
+        assert!(matches!(model(&bad), Err(ModelError::InvalidLinkParameter { link: 0, name: "width_m", .. })));
+    }
 
     #[test]
     fn rigid_two_link_inertia_matches_the_textbook_formula() {

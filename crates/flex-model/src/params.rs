@@ -130,39 +130,11 @@ impl TryFrom<ArmConfigRepr> for ArmConfig {
     type Error = String;
     fn try_from(r: ArmConfigRepr) -> Result<Self, String> {
         let d = ArmConfig::default();
-        let section_keys = [
-            ("youngs_modulus_pa", r.youngs_modulus_pa),
-            ("material_density_kg_m3", r.material_density_kg_m3),
-            ("width_m", r.width_m),
-            ("thickness_m", r.thickness_m),
-        ];
-        let given: Vec<&str> = section_keys.iter().filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect();
-        let section = match (given.len(), section_keys.map(|(_, v)| v)) {
-            (0, _) => None,
-            (4, [Some(e), Some(rho), Some(b), Some(t)]) => {
-                let direct: Vec<&str> = [("density_kg_per_m", r.density_kg_per_m), ("flexural_rigidity_n_m2", r.flexural_rigidity_n_m2)]
-                    .iter()
-                    .filter(|(_, v)| v.is_some())
-                    .map(|(k, _)| *k)
-                    .collect();
-                if !direct.is_empty() {
-                    return Err(format!(
-                        "the beam is given twice ({} beside the material and section): give either density_kg_per_m and \
-                         flexural_rigidity_n_m2, or youngs_modulus_pa, material_density_kg_m3, width_m and thickness_m",
-                        direct.join(" and ")
-                    ));
-                }
-                Some(BeamSection { youngs_modulus_pa: e, material_density_kg_m3: rho, width_m: b, thickness_m: t })
-            }
-            _ => {
-                let missing: Vec<&str> = section_keys.iter().filter(|(_, v)| v.is_none()).map(|(k, _)| *k).collect();
-                return Err(format!(
-                    "an incomplete material and section ({} given): add {} (all four set ρA and EI)",
-                    given.join(", "),
-                    missing.join(", ")
-                ));
-            }
-        };
+        let section = section_of(
+            [r.youngs_modulus_pa, r.material_density_kg_m3, r.width_m, r.thickness_m],
+            r.density_kg_per_m,
+            r.flexural_rigidity_n_m2,
+        )?;
         Ok(ArmConfig {
             length_m: r.length_m.unwrap_or(d.length_m),
             density_kg_per_m: section.map_or(r.density_kg_per_m.unwrap_or(d.density_kg_per_m), |s| s.density_kg_per_m()),
@@ -179,14 +151,55 @@ impl TryFrom<ArmConfigRepr> for ArmConfig {
     }
 }
 
+/// The material and section of a beam's table (`[arm]` or a `[[links]]` entry) from its four
+/// keys, in the order E, ρ_m, b, t: none given, or all four with neither `density_kg_per_m`
+/// nor `flexural_rigidity_n_m2` beside them (`density`, `rigidity`); otherwise a message that
+/// names the keys given and the ones missing.
+pub(crate) fn section_of(keys: [Option<f64>; 4], density: Option<f64>, rigidity: Option<f64>) -> Result<Option<BeamSection>, String> {
+    const NAMES: [&str; 4] = ["youngs_modulus_pa", "material_density_kg_m3", "width_m", "thickness_m"];
+    let given: Vec<&str> = NAMES.iter().zip(&keys).filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect();
+    match keys {
+        _ if given.is_empty() => Ok(None),
+        [Some(e), Some(rho), Some(b), Some(t)] => {
+            let direct: Vec<&str> = [("density_kg_per_m", density), ("flexural_rigidity_n_m2", rigidity)]
+                .iter()
+                .filter(|(_, v)| v.is_some())
+                .map(|(k, _)| *k)
+                .collect();
+            if !direct.is_empty() {
+                return Err(format!(
+                    "the beam is given twice ({} beside the material and section): give either density_kg_per_m and \
+                     flexural_rigidity_n_m2, or youngs_modulus_pa, material_density_kg_m3, width_m and thickness_m",
+                    direct.join(" and ")
+                ));
+            }
+            Ok(Some(BeamSection { youngs_modulus_pa: e, material_density_kg_m3: rho, width_m: b, thickness_m: t }))
+        }
+        _ => {
+            let missing: Vec<&str> = NAMES.iter().zip(&keys).filter(|(_, v)| v.is_none()).map(|(k, _)| *k).collect();
+            Err(format!(
+                "an incomplete material and section ({} given): add {} (all four set ρA and EI)",
+                given.join(", "),
+                missing.join(", ")
+            ))
+        }
+    }
+}
+
+impl BeamSection {
+    /// This section, if `density` and `rigidity` are still its ρA and EI (to 1e-12 relative):
+    /// a description edited field by field afterwards is the two fields' beam.
+    pub fn matching(self, density: f64, rigidity: f64) -> Option<Self> {
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        (same(self.density_kg_per_m(), density) && same(self.flexural_rigidity_n_m2(), rigidity)).then_some(self)
+    }
+}
+
 impl ArmConfig {
     /// The section in force: the one the beam was given by, while ρA and EI still are its own
     /// (a config edited field by field afterwards is the two fields' arm).
     pub fn section_in_force(&self) -> Option<BeamSection> {
-        self.section.filter(|s| {
-            let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
-            same(s.density_kg_per_m(), self.density_kg_per_m) && same(s.flexural_rigidity_n_m2(), self.flexural_rigidity_n_m2)
-        })
+        self.section.and_then(|s| s.matching(self.density_kg_per_m, self.flexural_rigidity_n_m2))
     }
 }
 
