@@ -277,6 +277,15 @@ fn composite_benches(c: &mut Criterion) {
             run(&sc, &ControllerKind::Composite { slow: SlowLaw::Gain(l.k_learned), fast: FastLaw::DEFAULT }).unwrap()
         })
     });
+    // The learning phase of a scenario file with 1e-4 rad θ noise (filtered data), through
+    // `learn_scenario` (what `flexarm learn` runs): with an imperfect plant the data-model bias
+    // is measured on a second, ideal learning run of the design arm.
+    {
+        let mut spec = composite::spec::ScenarioSpec::default();
+        spec.arm.payload_kg = 0.1;
+        spec.sensors.theta_noise_rad = 1e-4;
+        g.bench_function("learn_scenario_theta_noise_m0.1", |b| b.iter(|| composite::spec::learn_scenario(black_box(&spec)).unwrap()));
+    }
     // The grasp/release run (60 s at 1e-4 s), with the re-learning controller and with its
     // gain fixed (the same controller, re-learning off): the difference is what the data rows,
     // the filter, the detector and the re-solves cost.

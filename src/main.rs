@@ -212,7 +212,7 @@ const SUB_HELP: &[(&str, &str)] = &[
     ),
     (
         "learn",
-        "flexarm learn FILE.toml\n  reads FILE.toml; runs the learning phase on the arm at t = 0 and prints JSON on stdout:\n  k_learned, k_lqr, gain_error, iterations, rank, required_rank, condition, iterates.",
+        "flexarm learn FILE.toml\n  reads FILE.toml; runs the learning phase on the arm at t = 0 and prints JSON on stdout:\n  k_learned, k_lqr, gain_error, data_model_bias (the gain error of the same settings on exact,\n  noise-free data of the design arm), warnings, iterations, rank, required_rank, condition, iterates.",
     ),
     (
         "modes",
@@ -319,6 +319,9 @@ fn learn(file: &Path, args: &Args) -> Outcome {
         AnyScenario::One(spec) => {
             budget(&spec.learning_resources(), args)?;
             let l = learn_scenario_with_limit(&spec, limit(args)).map_err(|e| Failure::Run(e.to_string()))?;
+            if let Some(w) = spec.data_model_bias_warning(l.data_model_bias) {
+                eprintln!("warning: {}: {w}", spec.name);
+            }
             stdout_json(&report::learn_json(&spec, &l))
         }
         AnyScenario::Chain(spec) => {

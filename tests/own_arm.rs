@@ -123,3 +123,54 @@ fn the_light_strip_learns_at_controller_rates_of_1_to_10_ms_and_on_an_eight_mode
     }
     assert_readme_says(&format!("and at 5 ms on an 8-mode plant, within {:.3} %", 100.0 * worst));
 }
+
+/// `flexarm learn` on `text`: (stdout JSON, stderr) on exit 0.
+fn learn(text: &str, tag: &str) -> (Value, String) {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("own-arm-learn-{tag}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("arm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_flexarm")).args(["learn", file.to_str().unwrap()]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
+#[test]
+fn a_bias_of_the_data_model_is_reported_and_told_from_noise() {
+    // Issue 29: on a light hub the learned gain did not move (to 1e-7) when the exploration
+    // changed 50-fold, and nothing said the error was a bias. The light strip at 0 kg with a
+    // fast K_0 = [1, 0.5] (the derived one is [0.024, 0.067]) learns 2.2 % off on exact data.
+    let k0 = "[learning]\nk0 = [1.0, 0.5]\n";
+    let (ideal, stderr) = learn(&arm_file("light_strip.toml", 0.0, k0), "bias-ideal");
+    let bias = ideal["data_model_bias"].as_f64().unwrap();
+    // The plant is the ideal one of the design arm: the bias is the gain error itself.
+    assert_eq!(bias, ideal["gain_error"].as_f64().unwrap());
+    assert!(bias > 0.02 && bias < 0.025, "{bias}");
+    assert!(stderr.contains("warning: light aluminium strip: the learned gain carries a bias of the data model"), "{stderr}");
+    assert!(stderr.contains("to reduce it: learning.k0 = [1, 0.5] to about [0.0241, 0.0668]"), "{stderr}");
+    assert_eq!(ideal["warnings"].as_array().unwrap().len(), 1);
+    // It is a bias, not noise: the exploration's amplitude, 0.002 to 0.2 N m (θ moved 2e-3 to
+    // 0.2 rad), moves it by at most 0.1 % of itself (measured 3e-4 relative, the arm's
+    // nonlinearity at 0.2 rad); a noise-driven error would scale as 1/amplitude.
+    for a in [0.002, 0.2] {
+        let (l, _) = learn(&arm_file("light_strip.toml", 0.0, &format!("{k0}[learning.exploration]\namplitude_n_m = {a}\n")), "bias-amp");
+        let b = l["data_model_bias"].as_f64().unwrap();
+        assert!((b - bias).abs() <= 1e-3 * bias, "amplitude {a}: {b} against {bias}");
+    }
+    // With 1e-4 rad θ noise the gain error grows (measured 2.82 %) while the reported bias is the
+    // ideal twin's, to the bit: the report separates the data model's part from the noise's.
+    let (noisy, _) = learn(&arm_file("light_strip.toml", 0.0, &format!("{k0}[sensors]\ntheta_noise_rad = 1e-4\n")), "bias-noise");
+    assert_eq!(noisy["data_model_bias"].as_f64().unwrap(), bias);
+    let e = noisy["gain_error"].as_f64().unwrap();
+    assert!(e > bias * 1.1, "noisy {e} against bias {bias}");
+    // `measure_bias = false` skips the second run on such a plant (the bias is then unknown).
+    let text = arm_file("light_strip.toml", 0.0, "[learning]\nk0 = [1.0, 0.5]\nmeasure_bias = false\n[sensors]\ntheta_noise_rad = 1e-4\n");
+    let (off, _) = learn(&text, "bias-off");
+    assert!(off["data_model_bias"].is_null() && off["gain_error"].as_f64().unwrap() == e, "{off}");
+    // On the arm's derived settings the bias is small and nothing is warned.
+    let (own, stderr) = learn(&arm_file("light_strip.toml", 0.0, ""), "bias-own");
+    assert!(own["data_model_bias"].as_f64().unwrap() < 1e-3, "{own}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+}

@@ -164,7 +164,7 @@ fn an_absurd_two_link_gain_is_an_error_not_a_panic() {
 
 /// Two links whose PD law has almost no damping (k_d = 1e-3, no fast law, undamped links):
 /// joint 1 swings at about its first amplitude over the second half of a 10 s run, 10/ω_s =
-/// 3.2 s after the step on the DLS arm. `flexarm run` writes its outputs, names the joint and
+/// 5.8 s after the step on the DLS arm. `flexarm run` writes its outputs, names the joint and
 /// exits 1; with `keep_going` it warns and exits 0. The shipped two-link scenario settles and is
 /// not flagged.
 #[test]

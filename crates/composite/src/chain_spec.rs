@@ -819,3 +819,29 @@ fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> 
         .flat_map(|i| crate::goal_warnings(&format!("joint {}", i + 1), m.settling_time_s[i], m.overshoot_percent[i], decayed(i), end))
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The slowest pole of the LQR slow loop: for one link the slow subsystem is J θ̈ = τ with
+    /// J the whole arm's inertia about the joint, whose LQR loop has |λ| = (q1/r)^{1/4}/√J for
+    /// both poles (the one-link rule of the verdict); on DLS's arm at [0.6, 0.4] rad it puts the
+    /// verdict 10/ω_s = 5.8 s after the step (the README's figure).
+    #[test]
+    fn the_slowest_lqr_pole_is_the_one_link_rule_on_one_link() {
+        let link = LinkConfig { joint_inertia_kg_m2: 0.3, joint_mass_kg: 0.0, ..LinkConfig::default() };
+        let tip = TipConfig { payload_kg: 0.2, payload_inertia_kg_m2: 1e-3 };
+        let model = ChainModel::new(&ChainConfig { links: vec![link.clone()], tip }).unwrap();
+        let (l, rho) = (link.length_m, link.density_kg_per_m);
+        let j = 0.3 + rho * l.powi(3) / 3.0 + 0.2 * l * l + 1e-3;
+        let (q1, r) = (4.0, 0.5);
+        let w = slowest_lqr_pole(&model, &[0.3], &[q1, 0.4], &[r]).unwrap();
+        let expected = (q1 / r).sqrt().sqrt() / j.sqrt();
+        // Both poles have this magnitude; the eigenvalue solver's round-off is ~1e-15.
+        assert!((w - expected).abs() <= 1e-10 * expected, "{w} against {expected}");
+        let dls: ChainSpec = serde_json::from_value(serde_json::json!({"links": [{}, {}]})).unwrap();
+        let w = slowest_lqr_pole(&ChainModel::new(&dls.arm()).unwrap(), &[0.6, 0.4], &dls.q(), &dls.r()).unwrap();
+        assert_eq!(format!("{:.1}", 10.0 / w), "5.8");
+    }
+}

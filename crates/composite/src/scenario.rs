@@ -289,6 +289,15 @@ pub struct LearnResult {
     pub k_lqr: [f64; 2],
     /// ‖K − K_lqr‖/‖K_lqr‖.
     pub relative_error: f64,
+    /// The data model's own bias: ‖K − K_lqr‖/‖K_lqr‖ of the same learning settings on exact,
+    /// noise-free data of the design arm (ideal sensors, actuator and hub, the design's modes),
+    /// against that arm's slow LQR gain. It is the part of the gain error that no amount of
+    /// exploration or filtering removes (on a light hub the hub angle is far from the arm's
+    /// rigid-body coordinate). Filled by the scenario-file path
+    /// ([`crate::spec::learn_scenario`], [`crate::spec::run_scenario`]), which measures it on a
+    /// second learning run when the plant is not already that ideal one (else it is
+    /// `relative_error`); `None` from [`learn`] and when that second run is refused.
+    pub data_model_bias: Option<f64>,
 }
 
 /// ‖K − K_ref‖ / ‖K_ref‖ (Euclidean norms of the 1 × 2 gains).
@@ -439,7 +448,7 @@ pub fn learn(scenario: &Scenario, options: &LearningOptions) -> Result<LearnResu
     let k_lqr = lqr_gain(&scenario.arm, options.weights)?;
     let relative_error = gain_error(k_learned, k_lqr);
     tracing::info!(payload = scenario.arm.payload_kg, ?k_learned, ?k_lqr, relative_error, "RADP learned");
-    Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error })
+    Ok(LearnResult { radp: res, k_learned, k_lqr, relative_error, data_model_bias: None })
 }
 
 /// How θ is measured: white Gaussian noise of standard deviation `sigma`, then rounding to a

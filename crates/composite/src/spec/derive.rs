@@ -38,6 +38,10 @@ use crate::{CompositeError, LearnResult, Scenario, SlowWeights, learn};
 use flex_model::ArmConfig;
 use serde::Serialize;
 
+/// The data-model bias ([`LearnResult::data_model_bias`]) above which a run warns: 2 %, above the
+/// O(ε) bias of the default arm's own settings (at most 1.2 % at 0 to 0.5 kg).
+pub const DATA_MODEL_BIAS_WARNING: f64 = 0.02;
+
 /// β_1·L of the clamped-free beam's first mode (cos βL·cosh βL = −1).
 const BETA1_L: f64 = 1.875_104_068_711_961;
 /// ω_0 ≤ ω_1 / this.
@@ -205,6 +209,25 @@ pub(crate) fn divergence_advice(
     })
 }
 
+/// `scenario` on its design arm's ideal plant: that arm (the design's modes) with ideal sensors
+/// (the modal state, no noise, no encoder), an ideal actuator and no friction or disturbance,
+/// its assumed-modes model as the truth.
+fn ideal_twin(scenario: &Scenario) -> Scenario {
+    let d = Scenario::paper(0.0);
+    Scenario {
+        arm: scenario.design_arm.clone().unwrap_or_else(|| scenario.arm.clone()),
+        design_arm: None,
+        measurement_noise_rad: d.measurement_noise_rad,
+        encoder_counts_per_rev: d.encoder_counts_per_rev,
+        actuator: d.actuator,
+        disturbance: d.disturbance,
+        truth_elements: None,
+        measured: d.measured,
+        sensor_noise: d.sensor_noise,
+        ..scenario.clone()
+    }
+}
+
 /// A value for a message: 3 significant digits.
 pub(crate) fn sig(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
@@ -227,8 +250,43 @@ impl ScenarioSpec {
     /// (too little excitation, a misfit to ẋ = Ax + Bu, Kleinman's theory broken, no
     /// convergence) comes back as [`CompositeError::WithAdvice`] with
     /// [`Self::learning_advice`].
+    ///
+    /// The result carries [`LearnResult::data_model_bias`]: when `scenario` is not already the
+    /// ideal plant of its design arm, the same options learn once more on that plant (unless
+    /// `learning.measure_bias = false`).
     pub(crate) fn learn_advised(&self, scenario: &Scenario) -> Result<LearnResult, CompositeError> {
-        learn(scenario, &self.learning_options()).map_err(|e| self.advised(e))
+        let options = self.learning_options();
+        let mut l = learn(scenario, &options).map_err(|e| self.advised(e))?;
+        let twin = ideal_twin(scenario);
+        l.data_model_bias = if twin == *scenario {
+            Some(l.relative_error)
+        } else if !self.learning.measure_bias {
+            None
+        } else {
+            // The twin's data are exact integrals, never filtered (as any ideal run's).
+            learn(&twin, &options).ok().map(|t| t.relative_error)
+        };
+        Ok(l)
+    }
+
+    /// The warning for a data-model bias above [`DATA_MODEL_BIAS_WARNING`], with the learning
+    /// keys that are far from the arm's own (an exploration amplitude is not among them: the
+    /// bias does not depend on it); `None` below it or when it is not known.
+    pub fn data_model_bias_warning(&self, bias: Option<f64>) -> Option<String> {
+        let b = bias.filter(|b| *b > DATA_MODEL_BIAS_WARNING)?;
+        let tips: Vec<String> =
+            self.far_setting_tips().into_iter().filter(|t| !t.starts_with("learning.exploration.amplitude_n_m")).collect();
+        let change = if tips.is_empty() {
+            "a tip or root-strain sensor, a stiffer or heavier-hub arm, or a slower loop (a larger controller.r) reduce it".to_string()
+        } else {
+            format!("to reduce it: {}", tips.join("; "))
+        };
+        Some(format!(
+            "the learned gain carries a bias of the data model: on exact, noise-free data of the design arm these learning \
+             settings learn a gain {:.2} % from its slow LQR gain (the hub angle is not the arm's rigid-body coordinate at \
+             these settings), which a larger exploration does not reduce; {change}",
+            100.0 * b
+        ))
     }
 
     /// `error` with [`Self::learning_advice`] or [`Self::divergence_advice`] attached
@@ -278,9 +336,7 @@ impl ScenarioSpec {
             return None;
         }
         let d = self.derived();
-        let (l, x) = (&self.learning, &self.learning.exploration);
-        let e_in = self.learning_exploration();
-        let far = |given: f64, derived: f64| !(given > 0.0 && derived > 0.0 && given / derived <= 1.5 && derived / given <= 1.5);
+        let l = &self.learning;
         let mut tips = vec![];
         if let A::NotConverged { .. } = e {
             tips.push(format!(
@@ -289,6 +345,42 @@ impl ScenarioSpec {
                 sig(l.tolerance)
             ));
         }
+        tips.extend(self.far_setting_tips());
+        if tips.is_empty() {
+            // Every learning setting is the arm's own: what is left is the loop itself.
+            let ratio = d.first_mode_rad_s / d.slow_omega_rad_s;
+            let target = d.first_mode_rad_s / 5.0;
+            let r = self.controller.q[0] / (target * target * d.rigid_inertia_kg_m2).powi(2);
+            if ratio < 5.0 && r > self.controller.r {
+                tips.push(format!(
+                    "controller.r = {} to about {} (the LQR loop's ω_s = {} rad/s is only {:.1} times below the first mode's {} rad/s; \
+                     this puts it 5 times below)",
+                    sig(self.controller.r),
+                    sig(r),
+                    sig(d.slow_omega_rad_s),
+                    ratio,
+                    sig(d.first_mode_rad_s)
+                ));
+            } else {
+                tips.push(
+                    "the settings are the arm's own; the misfit is in the plant (friction, a disturbance or sensor noise not in \
+                     ẋ = Ax + Bu): see [disturbance] and [sensors], or lengthen learning.duration_s"
+                        .to_string(),
+                );
+            }
+        }
+        Some(tips.join("; "))
+    }
+
+    /// The learning settings given in the file that are far (more than a factor 1.5) from the
+    /// ones derived from the arm, each with its derived value; an exploration that moves θ by
+    /// less than 0.03 rad; a band whose top is above ω_1/9.
+    fn far_setting_tips(&self) -> Vec<String> {
+        let d = self.derived();
+        let (l, x) = (&self.learning, &self.learning.exploration);
+        let e_in = self.learning_exploration();
+        let far = |given: f64, derived: f64| !(given > 0.0 && derived > 0.0 && given / derived <= 1.5 && derived / given <= 1.5);
+        let mut tips = vec![];
         let k0_far = l.k0.is_some_and(|k| far(k[0], d.k0[0]) || far(k[1], d.k0[1]));
         if let Some(k) = l.k0.filter(|_| k0_far) {
             tips.push(format!("learning.k0 = [{}, {}] to about [{}, {}]", sig(k[0]), sig(k[1]), sig(d.k0[0]), sig(d.k0[1])));
@@ -320,30 +412,7 @@ impl ScenarioSpec {
         if let Some(v) = l.interval_s.filter(|v| far(*v, d.interval_s)) {
             tips.push(format!("learning.interval_s = {} to about {}", sig(v), sig(d.interval_s)));
         }
-        if tips.is_empty() {
-            // Every learning setting is the arm's own: what is left is the loop itself.
-            let ratio = d.first_mode_rad_s / d.slow_omega_rad_s;
-            let target = d.first_mode_rad_s / 5.0;
-            let r = self.controller.q[0] / (target * target * d.rigid_inertia_kg_m2).powi(2);
-            if ratio < 5.0 && r > self.controller.r {
-                tips.push(format!(
-                    "controller.r = {} to about {} (the LQR loop's ω_s = {} rad/s is only {:.1} times below the first mode's {} rad/s; \
-                     this puts it 5 times below)",
-                    sig(self.controller.r),
-                    sig(r),
-                    sig(d.slow_omega_rad_s),
-                    ratio,
-                    sig(d.first_mode_rad_s)
-                ));
-            } else {
-                tips.push(
-                    "the settings are the arm's own; the misfit is in the plant (friction, a disturbance or sensor noise not in \
-                     ẋ = Ax + Bu): see [disturbance] and [sensors], or lengthen learning.duration_s"
-                        .to_string(),
-                );
-            }
-        }
-        Some(tips.join("; "))
+        tips
     }
 }
 

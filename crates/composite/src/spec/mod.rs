@@ -464,6 +464,11 @@ pub struct LearningSpec {
     pub exploration: ExplorationSpec,
     /// The filter of measured data (used when `[sensors]` adds noise or an encoder).
     pub filter: FilterSpec,
+    /// Measure the data model's bias (`data_model_bias`) on a second learning run of the design
+    /// arm's ideal plant when the plant is not that one (a sensor, the actuator, friction, a
+    /// disturbance or another truth); that run costs one more learning phase (measured 71 → 101
+    /// ms for the default arm's learning with θ noise). `false`: not measured on such plants.
+    pub measure_bias: bool,
 }
 
 impl Default for LearningSpec {
@@ -480,6 +485,7 @@ impl Default for LearningSpec {
             max_iterations: d.radp.stop.max_iterations,
             exploration: ExplorationSpec::default(),
             filter: FilterSpec::default(),
+            measure_bias: true,
         }
     }
 }

@@ -70,6 +70,8 @@ pub struct ScenarioRun {
     pub k_lqr: [f64; 2],
     /// ‖K_learned − K_lqr‖/‖K_lqr‖ (for the kinds that learn).
     pub gain_error: Option<f64>,
+    /// The data model's own bias ([`LearnResult::data_model_bias`]; for the kinds that learn).
+    pub data_model_bias: Option<f64>,
     /// The learning phase's rank, condition and iterations.
     pub learning: Option<LearningSummary>,
     /// Every RADP iterate K_k of the learning phase.
@@ -175,6 +177,7 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
         k_learned,
         k_lqr,
         gain_error: k_learned.map(|k| crate::scenario::gain_error(k, k_lqr)),
+        data_model_bias: learned.as_ref().and_then(|l| l.data_model_bias),
         learning: learned.as_ref().map(|l| LearningSummary {
             iterations: l.radp.iterates.iterations(),
             rank: l.radp.rank,
@@ -190,7 +193,10 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
         warnings: {
             // One-link decay time: the last sample at or above 1 % of the peak (absolute time).
             let end = trajectory.times.last().copied().unwrap_or(0.0);
-            crate::goal_warnings("", metrics.settling_time_s, metrics.overshoot_percent, metrics.vibration_decay_time_s < end, end)
+            let mut w =
+                crate::goal_warnings("", metrics.settling_time_s, metrics.overshoot_percent, metrics.vibration_decay_time_s < end, end);
+            w.extend(spec.data_model_bias_warning(learned.as_ref().and_then(|l| l.data_model_bias)));
+            w
         },
         closed_loop_failure: if metrics.settling_time_s.is_nan() {
             let t = &trajectory;
