@@ -246,6 +246,7 @@ fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
     let d = spec.derived();
     let e = spec.learning_exploration();
     let (l, x) = (&spec.learning, &spec.learning.exploration);
+    let (re, rx) = (spec.relearning_exploration(), &spec.relearning.exploration);
     let omitted = |given: bool, key: &str, value: String| (!given).then(|| format!("{key} = {value}"));
     let tables = [
         (
@@ -274,6 +275,14 @@ fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
             ],
         ),
         ("[controller.fast]\n", vec![omitted(spec.controller.fast.bandwidth_hz.is_some(), "bandwidth_hz", d.bandwidth_hz.to_string())]),
+        (
+            "[relearning.exploration]\n",
+            vec![
+                omitted(rx.amplitude_n_m.is_some(), "amplitude_n_m", re.amplitude_n_m.to_string()),
+                omitted(rx.freq_min_rad_s.is_some(), "freq_min_rad_s", re.freq_min_rad_s.to_string()),
+                omitted(rx.freq_max_rad_s.is_some(), "freq_max_rad_s", re.freq_max_rad_s.to_string()),
+            ],
+        ),
     ];
     for (header, keys) in tables {
         let keys: Vec<String> = keys.into_iter().flatten().collect();

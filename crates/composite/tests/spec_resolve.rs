@@ -353,7 +353,19 @@ fn derived_settings_are_the_default_arms_on_the_default_arm_at_every_payload() {
         assert_eq!(o.exploration, Some(SumOfSines::sines(10, 1.0, 0.2, 2.2)));
         assert_eq!(s.fast_law(), FastLaw::Reaching { bandwidth_hz: 1.0 });
         assert_eq!(o, composite::LearningOptions { filter: o.filter, ..composite::LearningOptions::default() });
+        assert_eq!(s.relearning_exploration(), composite::spec::RELEARNING_EXPLORATION);
     }
+    // On the light strip (ω_1 = 11.1 rad/s caps the band: t = ω_1/19.8) the re-learning
+    // exploration scales as the learning one: amplitude 0.015 × K_0[0]/3, band [0.3t, 2.0t]
+    // (issue 29: the default arm's 0.015 N m moves the light strip's θ by about 0.6 rad).
+    let light = spec(json!({ "arm": { "length_m": 0.96, "youngs_modulus_pa": 69e9, "material_density_kg_m3": 2700.0,
+        "width_m": 0.025, "thickness_m": 0.002, "hub_inertia_kg_m2": 0.01 } }));
+    let d = light.derived();
+    let t = d.first_mode_rad_s / (9.0 * 2.2);
+    let e = light.relearning_exploration();
+    assert!((e.amplitude_n_m - 0.015 * d.k0[0] / 3.0).abs() < 1e-15, "{e:?}");
+    assert!((e.freq_min_rad_s - 0.3 * t).abs() < 1e-12 && (e.freq_max_rad_s - 2.0 * t).abs() < 1e-12, "{e:?} t = {t}");
+    assert!(e.amplitude_n_m < 2e-4, "{e:?}");
     // Off the grid of 0.05 s (3 ms: 16.7 samples), the rows are the nearest whole number of
     // samples, 17.
     let s = spec(json!({ "simulation": { "sample_time_s": 3e-3, "horizon_s": 21.0 } }));

@@ -72,6 +72,10 @@ pub struct DerivedSettings {
     pub freq_max_rad_s: f64,
     /// `controller.fast.bandwidth_hz` \[Hz\].
     pub bandwidth_hz: f64,
+    /// The band's scale t (1 on the default arm): the re-learning exploration's band is
+    /// [0.3·t, 2.0·t] rad/s and its amplitude 0.015 times the learning amplitude
+    /// ([`DerivedSettings::relearning_exploration`]).
+    pub band_scale: f64,
 }
 
 /// (J, ω_s, ω_1) of `arm` without its payload, for the slow weights `q1`, `r`.
@@ -108,6 +112,22 @@ impl DerivedSettings {
             freq_min_rad_s: 0.2 * t,
             freq_max_rad_s: 2.2 * t,
             bandwidth_hz: omega_1 / omega_10,
+            band_scale: t,
+        }
+    }
+
+    /// The re-learning exploration these settings give: the default arm's
+    /// ([`super::RELEARNING_EXPLORATION`], 0.015 N m over 0.3-2.0 rad/s) scaled as the learning
+    /// exploration is, amplitude with the learning amplitude (1 N m on the default arm) and band
+    /// with t, so that it moves θ by the same 5 mrad on any arm (0.015 N m moves the light
+    /// strip's θ by about 0.6 rad).
+    pub fn relearning_exploration(&self) -> Exploration {
+        let d = super::RELEARNING_EXPLORATION;
+        Exploration {
+            amplitude_n_m: d.amplitude_n_m * self.amplitude_n_m,
+            freq_min_rad_s: d.freq_min_rad_s * self.band_scale,
+            freq_max_rad_s: d.freq_max_rad_s * self.band_scale,
+            ..d
         }
     }
 
@@ -164,6 +184,11 @@ impl ScenarioSpec {
     /// `[learning.exploration]` in force.
     pub fn learning_exploration(&self) -> Exploration {
         self.learning.exploration.in_force(&self.derived().exploration())
+    }
+
+    /// `[relearning.exploration]` in force (its omitted values derived from the arm).
+    pub fn relearning_exploration(&self) -> Exploration {
+        self.relearning.exploration.in_force(&self.derived().relearning_exploration())
     }
 
     /// `controller.fast.bandwidth_hz` in force \[Hz\].

@@ -320,7 +320,8 @@ impl FilterSpec {
 
 /// `[learning.exploration]` and `[relearning.exploration]`: a sum of sines. An omitted
 /// amplitude or band edge is derived from the arm for the learning phase
-/// ([`ScenarioSpec::derived`]) and is [`RELEARNING_EXPLORATION`]'s for re-learning; an omitted
+/// ([`ScenarioSpec::derived`]), for re-learning [`RELEARNING_EXPLORATION`]'s scaled to the arm
+/// ([`DerivedSettings::relearning_exploration`]); an omitted
 /// band edge beside a given one follows it (`freq_max_rad_s = 11 · freq_min_rad_s`, the ratio of
 /// the default band 0.2-2.2 rad/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -346,7 +347,8 @@ pub struct ExplorationSpec {
 /// The ratio freq_max / freq_min of a band with one edge omitted (that of the default band).
 pub const EXPLORATION_BAND_RATIO: f64 = 11.0;
 
-/// The re-learning exploration's amplitude \[N m\] and band \[rad/s\] when omitted.
+/// The re-learning exploration's amplitude \[N m\] and band \[rad/s\] on the default arm, when
+/// omitted (on another arm scaled by [`DerivedSettings::relearning_exploration`]).
 pub const RELEARNING_EXPLORATION: Exploration =
     Exploration { amplitude_n_m: 0.015, freq_min_rad_s: 0.3, freq_max_rad_s: 2.0, terms: 10, seed: None };
 

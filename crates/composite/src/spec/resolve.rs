@@ -93,7 +93,7 @@ impl ScenarioSpec {
         let r = &self.relearning;
         let d = RelearnOptions::default();
         let rows = |s: f64| (s / r.interval_s).round().max(1.0) as usize;
-        let exploration = match (r.enabled, r.exploration.in_force(&super::RELEARNING_EXPLORATION).signal()) {
+        let exploration = match (r.enabled, self.relearning_exploration().signal()) {
             (true, Some(e)) => e,
             // Silent: zero amplitude on the same frequencies.
             _ => SumOfSines { amplitude_per_term: 0.0, ..SumOfSines::sines(1, 0.0, 1.0, 1.0) },

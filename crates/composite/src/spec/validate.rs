@@ -287,7 +287,7 @@ impl LearningSpec {
 
 impl RelearningSpec {
     /// `[relearning]` for the controller `kind`.
-    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec) -> Result<(), SpecError> {
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec, derived: &super::Exploration) -> Result<(), SpecError> {
         let r = self;
         positive("relearning.interval_s", r.interval_s)?;
         if r.enabled {
@@ -322,7 +322,7 @@ impl RelearningSpec {
             "a relative tolerance in (0, 1)",
         )?;
         check("relearning.max_relative_residual", r.max_relative_residual, r.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
-        r.exploration.in_force(&super::RELEARNING_EXPLORATION).validate("relearning.exploration")?;
+        r.exploration.in_force(derived).validate("relearning.exploration")?;
         r.filter.validate("relearning")?;
         r.detection.validate().map_err(|e| located_error("relearning", e))?;
         if r.enabled && kind == ControllerKindSpec::Fuzzy {
@@ -398,7 +398,7 @@ impl ScenarioSpec {
         validate_payloads(&self.payload, sim)?;
         self.controller.validate()?;
         self.learning.validate(self)?;
-        self.relearning.validate(self.controller.kind, sim)?;
+        self.relearning.validate(self.controller.kind, sim, &self.derived().relearning_exploration())?;
         self.sensors.validate(self.has_schedule())?;
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
             r.map_err(|e| located_error(table, e))?;
