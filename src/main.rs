@@ -28,7 +28,8 @@ commands:
         (default DIR: out/<file stem>)
   learn FILE.toml [--max-memory SIZE]
         the learning phase only; JSON on stdout (k_learned, k_lqr, gain_error,
-        iterations, rank, required_rank, condition, every iterate)
+        data_model_bias, warnings, iterations, rank, required_rank, condition,
+        every iterate)
   modes FILE.toml
         the arm's clamped-mass modal data and free frequencies; JSON on stdout
   sweep FILE.toml [--out DIR] [--shard I/N] [--jobs J] [--force] [--resume] [--max-memory SIZE]

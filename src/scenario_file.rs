@@ -247,6 +247,7 @@ fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
     let e = spec.learning_exploration();
     let (l, x) = (&spec.learning, &spec.learning.exploration);
     let (re, rx) = (spec.relearning_exploration(), &spec.relearning.exploration);
+    let (rd, dd) = (&spec.relearning.detection, spec.relearning.detection.in_force(&d));
     let omitted = |given: bool, key: &str, value: String| (!given).then(|| format!("{key} = {value}"));
     let tables = [
         (
@@ -275,6 +276,19 @@ fn with_derived_comments(mut text: String, spec: &ScenarioSpec) -> String {
             ],
         ),
         ("[controller.fast]\n", vec![omitted(spec.controller.fast.bandwidth_hz.is_some(), "bandwidth_hz", d.bandwidth_hz.to_string())]),
+        ("[learning.filter]\n", vec![omitted(l.filter.cutoff_rad_s.is_some(), "cutoff_rad_s", d.filter_cutoff_rad_s.to_string())]),
+        (
+            "[relearning.filter]\n",
+            vec![omitted(spec.relearning.filter.cutoff_rad_s.is_some(), "cutoff_rad_s", d.relearning_filter_cutoff_rad_s.to_string())],
+        ),
+        (
+            "[relearning.detection]\n",
+            vec![
+                omitted(rd.boost_amplitude_n_m.is_some(), "boost_amplitude_n_m", dd.boost_amplitude_n_m.to_string()),
+                omitted(rd.boost_freq_min_rad_s.is_some(), "boost_freq_min_rad_s", dd.boost_freq_min_rad_s.to_string()),
+                omitted(rd.boost_freq_max_rad_s.is_some(), "boost_freq_max_rad_s", dd.boost_freq_max_rad_s.to_string()),
+            ],
+        ),
         (
             "[relearning.exploration]\n",
             vec![

@@ -71,7 +71,7 @@ const TABLES: [(&str, &str); 18] = [
     ("learning.filter", "FilterSpec"),
     ("relearning", "RelearningSpec"),
     ("relearning.exploration", "ExplorationSpec"),
-    ("relearning.detection", "ChangeDetection"),
+    ("relearning.detection", "DetectionSpec"),
     ("relearning.filter", "FilterSpec"),
     ("sensors", "SensorsSpec"),
     ("actuator", "Actuator"),
@@ -81,7 +81,7 @@ const TABLES: [(&str, &str); 18] = [
 
 /// Keys that are omitted in the resolved default (optional, or derived from the arm), with
 /// what an omission means.
-const OPTIONAL: [(&str, &str); 25] = [
+const OPTIONAL: [(&str, &str); 30] = [
     ("arm.youngs_modulus_pa", "omitted (the beam by `density_kg_per_m` and `flexural_rigidity_n_m2`)"),
     ("arm.material_density_kg_m3", "omitted (as `youngs_modulus_pa`)"),
     ("arm.width_m", "omitted (as `youngs_modulus_pa`)"),
@@ -94,14 +94,19 @@ const OPTIONAL: [(&str, &str); 25] = [
     ("learning.k0", "derived from the arm: [3·√(q1/r)·m², 5·√(J/J_0)·(q1/r)^(1/4)·m]"),
     ("learning.duration_s", "derived from the arm: 10 s/t"),
     ("learning.interval_s", "derived from the arm: 0.05 s/t on the sample grid"),
-    ("learning.exploration.amplitude_n_m", "derived from the arm: K_0[0]/3 (re-learning: 0.015·K_0[0]/3)"),
+    ("learning.exploration.amplitude_n_m", "derived from the arm: K_0[0]/3, K_0 the derived one (re-learning: 0.015 times that)"),
     ("learning.exploration.freq_min_rad_s", "derived from the arm: 0.2·t (re-learning: 0.3·t)"),
     ("learning.exploration.freq_max_rad_s", "derived from the arm: 2.2·t (re-learning: 2.0·t)"),
     ("learning.exploration.seed", "omitted: equally spaced frequencies"),
-    ("relearning.exploration.amplitude_n_m", "derived from the arm: 0.015·K_0[0]/3 (0.015 on the default arm)"),
+    ("relearning.exploration.amplitude_n_m", "derived from the arm: 0.015·K_0[0]/3, K_0 the derived one (0.015 on the default arm)"),
     ("relearning.exploration.freq_min_rad_s", "derived from the arm: 0.3·t (0.3 on the default arm)"),
     ("relearning.exploration.freq_max_rad_s", "derived from the arm: 2.0·t (2.0 on the default arm)"),
     ("relearning.exploration.seed", "omitted: equally spaced frequencies"),
+    ("learning.filter.cutoff_rad_s", "derived from the arm: 10 rad/s·max(t, min(1, ω_1/ω_10)) (10 on the default arm)"),
+    ("relearning.filter.cutoff_rad_s", "derived from the arm: 20 rad/s·max(t, min(1, ω_1/ω_10)) (20 on the default arm)"),
+    ("relearning.detection.boost_amplitude_n_m", "derived from the arm: 0.2·K_0[0]/3, K_0 the derived one (0.2 on the default arm)"),
+    ("relearning.detection.boost_freq_min_rad_s", "derived from the arm: 0.5·min(1, ω_1/ω_10) (0.5 on the default arm)"),
+    ("relearning.detection.boost_freq_max_rad_s", "derived from the arm: 2.0·min(1, ω_1/ω_10) (2.0 on the default arm)"),
     ("actuator.torque_limit_n_m", "omitted: no limit"),
     ("actuator.rate_limit_n_m_s", "omitted: no limit"),
     ("disturbance.torque", "omitted: none (a table with `kind` = `step`, `sine` or `noise`)"),

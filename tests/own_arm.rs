@@ -145,7 +145,8 @@ fn a_bias_of_the_data_model_is_reported_and_told_from_noise() {
     let k0 = "[learning]\nk0 = [1.0, 0.5]\n";
     let (ideal, stderr) = learn(&arm_file("light_strip.toml", 0.0, k0), "bias-ideal");
     let bias = ideal["data_model_bias"].as_f64().unwrap();
-    // The plant is the ideal one of the design arm: the bias is the gain error itself.
+    // The plant is the ideal one of the design arm: the bias is the gain error itself (a value
+    // check of the definition; the noisy case below is the one that tells the twin apart).
     assert_eq!(bias, ideal["gain_error"].as_f64().unwrap());
     assert!(bias > 0.02 && bias < 0.025, "{bias}");
     assert!(stderr.contains("warning: light aluminium strip: the learned gain carries a bias of the data model"), "{stderr}");
@@ -159,12 +160,14 @@ fn a_bias_of_the_data_model_is_reported_and_told_from_noise() {
         let b = l["data_model_bias"].as_f64().unwrap();
         assert!((b - bias).abs() <= 1e-3 * bias, "amplitude {a}: {b} against {bias}");
     }
-    // With 1e-4 rad θ noise the gain error grows (measured 2.82 %) while the reported bias is the
-    // ideal twin's, to the bit: the report separates the data model's part from the noise's.
+    // With 1e-4 rad θ noise the learning runs on filtered samples (the derived 5.6 rad/s filter,
+    // which also attenuates the vibration in the data: measured 1.07 %) while the reported bias
+    // is the ideal twin's, to the bit: the twin is the exact-integral run of the design arm, not
+    // the noisy run itself.
     let (noisy, _) = learn(&arm_file("light_strip.toml", 0.0, &format!("{k0}[sensors]\ntheta_noise_rad = 1e-4\n")), "bias-noise");
     assert_eq!(noisy["data_model_bias"].as_f64().unwrap(), bias);
     let e = noisy["gain_error"].as_f64().unwrap();
-    assert!(e > bias * 1.1, "noisy {e} against bias {bias}");
+    assert!((e - bias).abs() > 0.1 * bias, "noisy {e} against bias {bias}");
     // `measure_bias = false` skips the second run on such a plant (the bias is then unknown).
     let text = arm_file("light_strip.toml", 0.0, "[learning]\nk0 = [1.0, 0.5]\nmeasure_bias = false\n[sensors]\ntheta_noise_rad = 1e-4\n");
     let (off, _) = learn(&text, "bias-off");
@@ -173,4 +176,61 @@ fn a_bias_of_the_data_model_is_reported_and_told_from_noise() {
     let (own, stderr) = learn(&arm_file("light_strip.toml", 0.0, ""), "bias-own");
     assert!(own["data_model_bias"].as_f64().unwrap() < 1e-3, "{own}");
     assert!(!stderr.contains("warning"), "{stderr}");
+}
+
+/// The `[arm]` table of a shipped file (up to the next table).
+fn arm_table(file: &str) -> String {
+    let text = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(file)).unwrap();
+    let start = text.find("[arm]").unwrap();
+    let end = text[start + 5..].find("\n[").map_or(text.len(), |i| start + 5 + i + 1);
+    text[start..end].to_string()
+}
+
+#[test]
+fn re_learning_on_the_light_and_heavy_arms_follows_a_grasp_with_derived_settings() {
+    // Issue 29: the re-learning exploration (0.015 N m), the boost (0.2 N m over 0.5-2 rad/s)
+    // and the data filters (10 and 20 rad/s) were the default arm's whatever the arm; 0.015 N m
+    // moves the light strip's θ by about 0.6 rad. Derived (README table), a grasp from 0 kg
+    // with a step back 3 s (light) or 10 s (heavy) later, `[relearning] enabled = true` and
+    // no other re-learning key: the first accepted gain after the detection is within 1 % of
+    // the slow LQR gain at the new payload within 3 s of the switch, each step settles and its
+    // vibration decays. Measured: light 1.75 s (0.023 %), heavy 1.75 s (0.60 %); with the
+    // default arm's values written in, the light strip's first step left its band at the grasp
+    // and settled only at 32.12 s, and the heavy link's vibration stayed above 1 % of its peak
+    // until 60.59 s.
+    let mut said = vec![];
+    for (file, label, grasp, back, horizon, mass) in
+        [("light_strip.toml", "light strip", 30.0, 33.0, 60.0, 0.05), ("heavy_steel_link.toml", "heavy steel link", 60.0, 70.0, 120.0, 2.0)]
+    {
+        let arm = arm_table(file).replace("payload_kg = 1.0", "payload_kg = 0.0").replace("payload_kg = 0.02", "payload_kg = 0.0");
+        assert!(arm.contains("payload_kg = 0.0"), "{arm}");
+        let text = format!(
+            "name = \"{label} grasp\"\n{arm}\n[[payload]]\ntime_s = {grasp:.1}\npayload_kg = {mass}\n[[setpoint]]\ntime_s = 0.0\n\
+             theta_rad = 1.0\n[[setpoint]]\ntime_s = {back:.1}\ntheta_rad = 0.0\n[simulation]\nhorizon_s = {horizon:.1}\n\
+             record_every = 100\n[relearning]\nenabled = true\n"
+        );
+        let s = run(&text, &format!("relearn-{file}")).unwrap_or_else(|e| panic!("{label}: {e}"));
+        let detection = s["detections"][0].as_f64().unwrap_or_else(|| panic!("{label}: no detection: {}", s["detections"]));
+        assert!(detection > grasp && detection < grasp + 1.0, "{label}: detected at {detection}");
+        let first = s["relearn_events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["time_s"].as_f64().unwrap() >= detection && e["decision"]["decision"] == "accepted")
+            .unwrap_or_else(|| panic!("{label}: nothing accepted after the detection"));
+        let (at, error) = (first["time_s"].as_f64().unwrap() - grasp, first["error_learned"].as_f64().unwrap());
+        assert!(at <= 3.0 && error < 0.01, "{label}: first accepted {at} s after the grasp, {error} off");
+        for (i, step) in s["steps"].as_array().unwrap().iter().enumerate() {
+            let (settle, decay) = (step["settling_time_s"].as_f64().unwrap(), step["vibration_decay_time_s"].as_f64().unwrap());
+            assert!(settle.is_finite() && decay.is_finite(), "{label}: {step}");
+            // The first step's times run over the grasp: it stays settled and quiet through it.
+            assert!(i > 0 || (settle < grasp && decay < grasp), "{label}: {step}");
+        }
+        assert!(s["closed_loop_failure"].is_null(), "{label}: {}", s["closed_loop_failure"]);
+        said.push(format!("the {label} {at:.2} s after the grasp ({:.3} % off)", 100.0 * error));
+    }
+    assert_readme_says(&format!(
+        "With re-learning on and no re-learning key, the first gain accepted after the change is within 1 % of the new payload's LQR gain for {}.",
+        said.join(" and ")
+    ));
 }

@@ -158,7 +158,7 @@ fn an_absurd_two_link_gain_is_an_error_not_a_panic() {
     );
     let o = flexarm(&["run", &f, "--out", dir.join("o2").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("to change: controller.pd_gains = [1e300, 1]: lower them"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("to change: controller.pd_gains = [1e300, 1]: lower them, or check controller.fast"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -183,6 +183,11 @@ fn a_two_link_limit_cycle_exits_one_unless_keep_going() {
     let o = flexarm(&["run", &f, "--out", dir.join("o2").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("warning: n-link arm: joint 1: the closed loop limit-cycles"), "{}", stderr(&o));
+    // Judged only 10/ω_s = 5.8 s after the step: a 5 s run of the same loop is only warned about.
+    let f = write(&dir, "lc_short.toml", &body.replace("{}", "").replace("horizon_s = 10.0", "horizon_s = 5.0"));
+    let o = flexarm(&["run", &f, "--out", dir.join("o4").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("does not settle") && !stderr(&o).contains("limit-cycles"), "{}", stderr(&o));
     let o = flexarm(&["run", "scenarios/two_link_dls.toml", "--out", dir.join("o3").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("o3/summary.json")).unwrap()).unwrap();

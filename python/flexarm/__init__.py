@@ -332,7 +332,9 @@ def modes(scenario: Scenario) -> dict:
 
 
 def learn(scenario: Scenario) -> dict:
-    """The learning phase (``flexarm learn``): k_learned, k_lqr, gain_error, iterations, rank, required_rank, condition, iterates."""
+    """The learning phase (``flexarm learn``): k_learned, k_lqr, gain_error, data_model_bias (the gain error of the same
+    settings on exact, noise-free data of the design arm; one link), warnings, iterations, rank, required_rank, condition,
+    iterates."""
     return _arrays(_native.learn(*_scenario_args(scenario)))
 
 

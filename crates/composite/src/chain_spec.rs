@@ -3,6 +3,7 @@
 //! ```toml
 //! name = "DLS two-link arm"
 //! [[links]]            # flex_model::LinkConfig: length_m, density_kg_per_m, flexural_rigidity_n_m2
+//!                      # (or youngs_modulus_pa, material_density_kg_m3, width_m, thickness_m),
 //! [[links]]            # or rigid = true, n_modes, joint_inertia_kg_m2, joint_mass_kg, damping_ratio
 //! [tip]                # payload_kg, payload_inertia_kg_m2
 //! [[payload]]          # time_s, payload_kg, payload_inertia_kg_m2 (a change of the tip payload)
@@ -641,11 +642,12 @@ impl ChainSpec {
     }
 }
 
-/// The goal warnings of every joint and link of an n-link run (its decay times count from the
-/// last setpoint change `t_last_change`).
 impl ChainSpec {
-    /// The keys that set the slow gain of the control run.
-    fn loop_gain_keys(&self) -> &'static str {
+    /// The keys that set the loop of `phase`: the learning loop's, or the control run's slow gain.
+    fn loop_gain_keys(&self, phase: Phase<'_>) -> &'static str {
+        if let Phase::Learning = phase {
+            return "learning.k0, learning.exploration or controller.fast";
+        }
         match self.controller.kind {
             ChainKindSpec::Pd => "controller.pd_gains or controller.fast",
             ChainKindSpec::LqrComposite => "controller.q, controller.r or controller.fast",
@@ -664,7 +666,7 @@ impl ChainSpec {
             self.substeps_in_force(),
             self.stiffest_omega_rad_s(),
             self.simulation.sample_time_s,
-            self.loop_gain_keys(),
+            self.loop_gain_keys(phase),
         )
         .or_else(|| match phase {
             Phase::Learning => self.learning_advice(&error),
@@ -684,15 +686,15 @@ impl ChainSpec {
         let largest = gain.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let what = match self.controller.kind {
             ChainKindSpec::Pd => format!(
-                "controller.pd_gains = [{}, {}]: lower them (the fast law is designed with the slow gain's action on the \
-                 fast subsystem, and a gain of this size leaves no finite design)",
+                "controller.pd_gains = [{}, {}]: lower them, or check controller.fast (the fast law is designed with the \
+                 slow gain's action on the fast subsystem: a gain far out of scale leaves no finite design)",
                 sig(self.controller.pd_gains[0]),
                 sig(self.controller.pd_gains[1])
             ),
             _ => format!(
                 "the slow gain in force (largest entry {}) leaves the fast law no finite design; check {}",
                 sig(largest),
-                self.loop_gain_keys()
+                self.loop_gain_keys(Phase::Control(gain))
             ),
         };
         Some(what)
@@ -785,7 +787,11 @@ impl ChainSpec {
             arm.tip.payload_kg = p.payload_kg;
             arm.tip.payload_inertia_kg_m2 = arm.tip.payload_inertia_kg_m2.max(p.payload_inertia_kg_m2);
         }
-        let omega_s = slowest_lqr_pole(&ChainModel::new(&arm)?, last, &self.q(), &self.r())?;
+        // Without a linearised LQR loop to time it by (a model or solver refusal at the
+        // heaviest payload), no verdict: the run's outputs and warnings still stand.
+        let Some(omega_s) = ChainModel::new(&arm).ok().and_then(|m| slowest_lqr_pole(&m, last, &self.q(), &self.r()).ok()) else {
+            return Ok(None);
+        };
         let min_segment_s = 10.0 / omega_s;
         for i in 0..self.n() {
             if m.settling_time_s[i].is_nan()
@@ -811,6 +817,8 @@ fn slowest_lqr_pole(model: &ChainModel, theta: &[f64], q: &[f64], r: &[f64]) -> 
     Ok(closed.complex_eigenvalues().iter().map(|l| l.norm()).fold(f64::INFINITY, f64::min))
 }
 
+/// The goal warnings of every joint and link of an n-link run (its decay times count from the
+/// last setpoint change `t_last_change`).
 fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> Vec<String> {
     let end = t.times.last().copied().unwrap_or(0.0);
     // The n-link decay time counts from the last setpoint change.

@@ -291,9 +291,10 @@ pub struct LearnResult {
     pub relative_error: f64,
     /// The data model's own bias: ‖K − K_lqr‖/‖K_lqr‖ of the same learning settings on exact,
     /// noise-free data of the design arm (ideal sensors, actuator and hub, the design's modes),
-    /// against that arm's slow LQR gain. It is the part of the gain error that no amount of
-    /// exploration or filtering removes (on a light hub the hub angle is far from the arm's
-    /// rigid-body coordinate). Filled by the scenario-file path
+    /// against that arm's slow LQR gain, from exact integrals. It is the part of that data's gain
+    /// error that no exploration amplitude removes (on a light hub the hub angle is far from the
+    /// arm's rigid-body coordinate); a sensor's filtered samples, whose filter also attenuates
+    /// the vibration, can learn closer than it. Filled by the scenario-file path
     /// ([`crate::spec::learn_scenario`], [`crate::spec::run_scenario`]), which measures it on a
     /// second learning run when the plant is not already that ideal one (else it is
     /// `relative_error`); `None` from [`learn`] and when that second run is refused.

@@ -352,8 +352,10 @@ fn derived_settings_are_the_default_arms_on_the_default_arm_at_every_payload() {
         assert_eq!((o.k0, o.duration_s, o.interval_s), ([3.0, 5.0], 10.0, 0.05));
         assert_eq!(o.exploration, Some(SumOfSines::sines(10, 1.0, 0.2, 2.2)));
         assert_eq!(s.fast_law(), FastLaw::Reaching { bandwidth_hz: 1.0 });
-        assert_eq!(o, composite::LearningOptions { filter: o.filter, ..composite::LearningOptions::default() });
+        assert_eq!(o, composite::LearningOptions::default());
         assert_eq!(s.relearning_exploration(), composite::spec::RELEARNING_EXPLORATION);
+        let (r, d) = (s.relearn_options(), composite::RelearnOptions::default());
+        assert_eq!((r.detection, r.filter), (d.detection, d.filter));
     }
     // On the light strip (ω_1 = 11.1 rad/s caps the band: t = ω_1/19.8) the re-learning
     // exploration scales as the learning one: amplitude 0.015 × K_0[0]/3, band [0.3t, 2.0t]
@@ -366,6 +368,20 @@ fn derived_settings_are_the_default_arms_on_the_default_arm_at_every_payload() {
     assert!((e.amplitude_n_m - 0.015 * d.k0[0] / 3.0).abs() < 1e-15, "{e:?}");
     assert!((e.freq_min_rad_s - 0.3 * t).abs() < 1e-12 && (e.freq_max_rad_s - 2.0 * t).abs() < 1e-12, "{e:?} t = {t}");
     assert!(e.amplitude_n_m < 2e-4, "{e:?}");
+    // The filters and the boost: cutoffs 10 and 20 rad/s·max(t, s), the boost 0.2 N m·K_0[0]/3
+    // over [0.5, 2.0]·s, s = ω_1/ω_10 (< 1 here), hand-computed from ω_10 = 1.8751²·√(18.4/0.54).
+    let s_mode = d.first_mode_rad_s / (1.875_104_068_711_961f64.powi(2) * (18.4f64 / 0.54).sqrt());
+    assert!(s_mode < 1.0 && s_mode < t, "{s_mode} {t}");
+    let (o, r) = (light.learning_options(), light.relearn_options());
+    assert!((o.filter.unwrap().cutoff_rad_s - 10.0 * t).abs() < 1e-12, "{:?}", o.filter);
+    assert!((r.filter.unwrap().cutoff_rad_s - 20.0 * t).abs() < 1e-12, "{:?}", r.filter);
+    assert!((r.detection.boost_amplitude_n_m - 0.2 * d.k0[0] / 3.0).abs() < 1e-15, "{:?}", r.detection);
+    assert!((r.detection.boost_freq_min_rad_s - 0.5 * s_mode).abs() < 1e-12, "{:?}", r.detection);
+    assert!((r.detection.boost_freq_max_rad_s - 2.0 * s_mode).abs() < 1e-12, "{:?}", r.detection);
+    // A given value wins.
+    let given = spec(json!({ "relearning": { "detection": { "boost_amplitude_n_m": 0.3 }, "filter": { "cutoff_rad_s": 7.0 } } }));
+    let r = given.relearn_options();
+    assert_eq!((r.detection.boost_amplitude_n_m, r.filter.unwrap().cutoff_rad_s), (0.3, 7.0));
     // Off the grid of 0.05 s (3 ms: 16.7 samples), the rows are the nearest whole number of
     // samples, 17.
     let s = spec(json!({ "simulation": { "sample_time_s": 3e-3, "horizon_s": 21.0 } }));

@@ -300,7 +300,9 @@ impl ChainModel {
                 return Err(link_error(i, "length_m", l.length_m, "a finite value > 0"));
             }
             // The section's own keys first: they are what the user wrote.
-            if let Some(sec) = l.section_in_force() {
+            // The section as given (not only while it matches ρA and EI: a NaN key would
+            // otherwise be reported under density_kg_per_m, which the user did not write).
+            if let Some(sec) = l.section {
                 for (name, v) in [
                     ("youngs_modulus_pa", sec.youngs_modulus_pa),
                     ("material_density_kg_m3", sec.material_density_kg_m3),
@@ -891,6 +893,16 @@ mod tests {
         assert_eq!(serde_json::from_value::<LinkConfig>(written).unwrap(), by_section);
         let written = serde_json::to_value(&direct).unwrap();
         assert!(written.get("youngs_modulus_pa").is_none() && written["density_kg_per_m"] == 0.081, "{written}");
+        // Every form comes back as it was: direct, rigid, and with n_modes and EI omitted.
+        let rigid = LinkConfig { rigid: true, n_modes: Some(0), ..LinkConfig::de_luca_siciliano() };
+        for l in [direct.clone(), rigid, LinkConfig::de_luca_siciliano(), by_section.clone()] {
+            assert_eq!(serde_json::from_value::<LinkConfig>(serde_json::to_value(&l).unwrap()).unwrap(), l);
+        }
+        // A non-finite section key is named as itself.
+        let nan =
+            LinkConfig { section: by_section.section.map(|s| BeamSection { youngs_modulus_pa: f64::NAN, ..s }), ..by_section.clone() };
+        let nan = LinkConfig { flexural_rigidity_n_m2: Some(f64::NAN), ..nan };
+        assert!(matches!(model(&nan), Err(ModelError::InvalidLinkParameter { link: 0, name: "youngs_modulus_pa", .. })));
         let refused = |v: serde_json::Value| serde_json::from_value::<LinkConfig>(v).unwrap_err().to_string();
         assert!(
             refused(serde_json::json!({"youngs_modulus_pa": 69e9, "width_m": 0.02})).contains("add material_density_kg_m3, thickness_m")

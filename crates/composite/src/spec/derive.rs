@@ -1,7 +1,9 @@
 //! Learning and fast-law settings derived from the arm (README, "Settings derived from your
 //! arm"): what an omitted
 //! `learning.k0`, `learning.duration_s`, `learning.interval_s`, `[learning.exploration]`
-//! amplitude and band, and `controller.fast.bandwidth_hz` are.
+//! amplitude and band, `[relearning.exploration]` amplitude and band
+//! ([`DerivedSettings::relearning_exploration`]) and `controller.fast.bandwidth_hz` are; and the
+//! advice that a refusal or a diverged simulation carries, and the data-model bias.
 //!
 //! The rules make the learning run on any arm dynamically similar to the run that works on the
 //! default arm (`LearningOptions::default` and the default `[controller.fast]`: K_0 = [3, 5],
@@ -76,6 +78,17 @@ pub struct DerivedSettings {
     /// [0.3·t, 2.0·t] rad/s and its amplitude 0.015 times the learning amplitude
     /// ([`DerivedSettings::relearning_exploration`]).
     pub band_scale: f64,
+    /// `learning.filter.cutoff_rad_s`: 10 rad/s·max(t, s), s = [`Self::mode_scale`] \[rad/s\]:
+    /// at least 4.5 times the band's top 2.2·t, at most ω_1/2 (t ≤ ω_1/19.8 and 10·s ≤
+    /// ω_1/2.05). A slow loop on a stiff link keeps the cutoff of its modes, not of its loop: the
+    /// filter's settling time is where re-learning rows start after a change.
+    pub filter_cutoff_rad_s: f64,
+    /// `relearning.filter.cutoff_rad_s`: 20 rad/s·max(t, s) \[rad/s\].
+    pub relearning_filter_cutoff_rad_s: f64,
+    /// min(1, ω_1/ω_10): the scale of the re-learning boost's band, which is bounded by the
+    /// first mode only (the slow model holds there to (ω/ω_1)² ≲ 1 %), not by the loop's speed
+    /// (a slower band would only slow the re-learning).
+    pub mode_scale: f64,
 }
 
 /// (J, ω_s, ω_1) of `arm` without its payload, for the slow weights `q1`, `r`.
@@ -97,6 +110,7 @@ impl DerivedSettings {
         let m = (omega_1 / (LOOP_BELOW_MODE * 3f64.sqrt() * omega_s)).min(1.0);
         let k0 = [3.0 * root_k1 * m * m, 5.0 * (j / j0).sqrt() * root_k1.sqrt() * m];
         let t = (omega_s / omega_s0).min(omega_1 / (BAND_BELOW_MODE * 2.2));
+        let mode_scale = (omega_1 / omega_10).min(1.0);
         let interval = 0.05 / t;
         let steps = interval / sample_time_s;
         let interval_s =
@@ -113,6 +127,9 @@ impl DerivedSettings {
             freq_max_rad_s: 2.2 * t,
             bandwidth_hz: omega_1 / omega_10,
             band_scale: t,
+            filter_cutoff_rad_s: crate::DEFAULT_DATA_FILTER.cutoff_rad_s * t.max(mode_scale),
+            relearning_filter_cutoff_rad_s: crate::varying::RELEARNING_FILTER_CUTOFF_RAD_S * t.max(mode_scale),
+            mode_scale,
         }
     }
 
@@ -302,7 +319,9 @@ impl ScenarioSpec {
         let tips: Vec<String> =
             self.far_setting_tips().into_iter().filter(|t| !t.starts_with("learning.exploration.amplitude_n_m")).collect();
         let change = if tips.is_empty() {
-            "a tip or root-strain sensor, a stiffer or heavier-hub arm, or a slower loop (a larger controller.r) reduce it".to_string()
+            "a slower learning loop (a smaller learning.k0), a lower band (learning.exploration.freq_max_rad_s) or a slower \
+             LQR loop (a larger controller.r) reduce it"
+                .to_string()
         } else {
             format!("to reduce it: {}", tips.join("; "))
         };

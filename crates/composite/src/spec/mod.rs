@@ -288,28 +288,31 @@ impl Default for FastSpec {
 pub struct FilterSpec {
     /// Filter on (false: raw samples).
     pub enabled: bool,
-    /// Cutoff of each stage \[rad/s\].
-    pub cutoff_rad_s: f64,
+    /// Cutoff of each stage \[rad/s\]; omitted: derived from the arm, 10 rad/s·max(t, s) for
+    /// the learning phase and 20 rad/s·max(t, s) for re-learning (t the band's scale and s =
+    /// min(1, ω_1/ω_10) of [`ScenarioSpec::derived`]; 10 and 20 rad/s on the default arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cutoff_rad_s: Option<f64>,
     /// Number of first-order stages (1..=4).
     pub order: usize,
 }
 
 impl Default for FilterSpec {
     fn default() -> Self {
-        let d = crate::DEFAULT_DATA_FILTER;
-        Self { enabled: true, cutoff_rad_s: d.cutoff_rad_s, order: d.order }
+        Self { enabled: true, cutoff_rad_s: None, order: crate::DEFAULT_DATA_FILTER.order }
     }
 }
 
 impl FilterSpec {
-    /// The filter (`None` when off).
-    pub fn filter(&self) -> Option<DataFilter> {
-        self.enabled.then_some(DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order })
+    /// The filter (`None` when off), an omitted cutoff `derived_cutoff_rad_s`.
+    pub fn filter(&self, derived_cutoff_rad_s: f64) -> Option<DataFilter> {
+        self.enabled.then_some(DataFilter { cutoff_rad_s: self.cutoff_rad_s.unwrap_or(derived_cutoff_rad_s), order: self.order })
     }
 
     /// `DataFilter::validate`, its error located under `table` (e.g. `learning`).
-    fn validate(&self, table: &str) -> Result<(), SpecError> {
-        match (DataFilter { cutoff_rad_s: self.cutoff_rad_s, order: self.order }).validate() {
+    fn validate(&self, table: &str, derived_cutoff_rad_s: f64) -> Result<(), SpecError> {
+        let cutoff_rad_s = self.cutoff_rad_s.unwrap_or(derived_cutoff_rad_s);
+        match (DataFilter { cutoff_rad_s, order: self.order }).validate() {
             Err(adp::AdpError::InvalidParameter { name, value, expected }) => {
                 Err(SpecError::new(format!("{table}.{name}"), fmt_value(value), expected))
             }
@@ -517,7 +520,7 @@ pub struct RelearningSpec {
     /// The persistent exploration (used only while re-learning is enabled).
     pub exploration: ExplorationSpec,
     /// Change detection and the exploration boost after a detected change.
-    pub detection: ChangeDetection,
+    pub detection: DetectionSpec,
     /// The filter of the data rows.
     pub filter: FilterSpec,
     /// The angle of the data rows: "rigid-body" (ψ = θ + cᵀq of the design arm) or "hub" (θ).
@@ -537,13 +540,101 @@ impl Default for RelearningSpec {
             rank_tolerance: d.radp.rank_tolerance,
             max_relative_residual: d.radp.max_relative_residual,
             exploration: ExplorationSpec::default(),
-            detection: d.detection,
+            detection: DetectionSpec::default(),
             filter: d.filter.map_or(FilterSpec { enabled: false, ..FilterSpec::default() }, |f| FilterSpec {
                 enabled: true,
-                cutoff_rad_s: f.cutoff_rad_s,
+                cutoff_rad_s: None,
                 order: f.order,
             }),
             slow_coordinate: d.slow_coordinate,
+        }
+    }
+}
+
+/// `[relearning.detection]`: the change detector and the exploration boost after a detected
+/// change ([`ChangeDetection`], whose documentation gives the measured defaults), with the
+/// boost's amplitude and band derived from the arm when omitted: 0.2 N m·(K_0\[0\]/3) over
+/// [0.5·s, 2.0·s] rad/s with s = min(1, ω_1/ω_10), K_0 and ω_1 those of
+/// [`ScenarioSpec::derived`] (0.2 N m over 0.5-2.0 rad/s on the default arm; the band follows
+/// the first mode only, [`DerivedSettings::mode_scale`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionSpec {
+    /// Detection on.
+    pub enabled: bool,
+    /// Alarm threshold, in multiples of the largest merged ρ of the accepted window.
+    pub threshold: f64,
+    /// Rows averaged by the alarm.
+    pub rows: usize,
+    /// Rows after a detection before the first re-solve (at most the window's length).
+    pub min_rows: usize,
+    /// Total amplitude of the boost exploration \[N m\] (added to the persistent one); omitted:
+    /// derived from the arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub boost_amplitude_n_m: Option<f64>,
+    /// Boost duration \[s\], raised-cosine onset and end included.
+    pub boost_duration_s: f64,
+    /// Onset (and end) of the boost's raised-cosine envelope \[s\]: no torque step to ring the
+    /// modes.
+    pub boost_ramp_s: f64,
+    /// Band of the boost's sines \[rad/s\]; omitted: derived from the arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub boost_freq_min_rad_s: Option<f64>,
+    /// Band of the boost's sines \[rad/s\]; omitted: derived from the arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub boost_freq_max_rad_s: Option<f64>,
+    /// Number of sines of the boost (Schroeder phases).
+    pub boost_terms: usize,
+    /// The tracking error bound \[rad\]: the boost is faded out linearly from full at half this
+    /// |θ − θ_d| to none at it.
+    pub boost_max_error_rad: f64,
+    /// Floor of the baseline: residuals below `threshold × min_baseline` are not alarms.
+    pub min_baseline: f64,
+    /// After a detection a learned gain is accepted only when it agrees with the previous
+    /// admissible one (one row earlier) to this relative difference.
+    pub confirm_tolerance: f64,
+}
+
+impl Default for DetectionSpec {
+    fn default() -> Self {
+        let d = ChangeDetection::default();
+        Self {
+            enabled: d.enabled,
+            threshold: d.threshold,
+            rows: d.rows,
+            min_rows: d.min_rows,
+            boost_amplitude_n_m: None,
+            boost_duration_s: d.boost_duration_s,
+            boost_ramp_s: d.boost_ramp_s,
+            boost_freq_min_rad_s: None,
+            boost_freq_max_rad_s: None,
+            boost_terms: d.boost_terms,
+            boost_max_error_rad: d.boost_max_error_rad,
+            min_baseline: d.min_baseline,
+            confirm_tolerance: d.confirm_tolerance,
+        }
+    }
+}
+
+impl DetectionSpec {
+    /// The detector in force, its omitted boost values from `derived`.
+    pub fn in_force(&self, derived: &DerivedSettings) -> ChangeDetection {
+        let d = ChangeDetection::default();
+        let t = derived.mode_scale;
+        ChangeDetection {
+            enabled: self.enabled,
+            threshold: self.threshold,
+            rows: self.rows,
+            min_rows: self.min_rows,
+            boost_amplitude_n_m: self.boost_amplitude_n_m.unwrap_or(d.boost_amplitude_n_m * derived.amplitude_n_m),
+            boost_duration_s: self.boost_duration_s,
+            boost_ramp_s: self.boost_ramp_s,
+            boost_freq_min_rad_s: self.boost_freq_min_rad_s.unwrap_or(d.boost_freq_min_rad_s * t),
+            boost_freq_max_rad_s: self.boost_freq_max_rad_s.unwrap_or(d.boost_freq_max_rad_s * t),
+            boost_terms: self.boost_terms,
+            boost_max_error_rad: self.boost_max_error_rad,
+            min_baseline: self.min_baseline,
+            confirm_tolerance: self.confirm_tolerance,
         }
     }
 }

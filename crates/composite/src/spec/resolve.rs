@@ -84,7 +84,7 @@ impl ScenarioSpec {
                 max_relative_residual: l.max_relative_residual,
             },
             initial_error_rad: l.initial_error_rad,
-            filter: l.filter.filter(),
+            filter: l.filter.filter(self.derived().filter_cutoff_rad_s),
         }
     }
 
@@ -108,8 +108,8 @@ impl ScenarioSpec {
             radp: RadpOptions { rank_tolerance: r.rank_tolerance, max_relative_residual: r.max_relative_residual, ..d.radp },
             guard_after_setpoint_s: r.guard_after_setpoint_s,
             max_relative_change: r.max_relative_change,
-            detection: r.detection,
-            filter: r.filter.filter(),
+            detection: r.detection.in_force(&self.derived()),
+            filter: r.filter.filter(self.derived().relearning_filter_cutoff_rad_s),
             slow_coordinate: r.slow_coordinate,
         }
     }

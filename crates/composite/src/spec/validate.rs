@@ -280,14 +280,16 @@ impl LearningSpec {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
         }
         spec.learning_exploration().validate("learning.exploration")?;
-        l.filter.validate("learning")?;
+        l.filter.validate("learning", spec.derived().filter_cutoff_rad_s)?;
         Ok(())
     }
 }
 
 impl RelearningSpec {
     /// `[relearning]` for the controller `kind`.
-    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec, derived: &super::Exploration) -> Result<(), SpecError> {
+    fn validate(&self, kind: ControllerKindSpec, sim: &SimulationSpec, derived_settings: &super::DerivedSettings) -> Result<(), SpecError> {
+        let derived = &derived_settings.relearning_exploration();
+        let relearning_cutoff_rad_s = derived_settings.relearning_filter_cutoff_rad_s;
         let r = self;
         positive("relearning.interval_s", r.interval_s)?;
         if r.enabled {
@@ -323,8 +325,8 @@ impl RelearningSpec {
         )?;
         check("relearning.max_relative_residual", r.max_relative_residual, r.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
         r.exploration.in_force(derived).validate("relearning.exploration")?;
-        r.filter.validate("relearning")?;
-        r.detection.validate().map_err(|e| located_error("relearning", e))?;
+        r.filter.validate("relearning", relearning_cutoff_rad_s)?;
+        r.detection.in_force(derived_settings).validate().map_err(|e| located_error("relearning", e))?;
         if r.enabled && kind == ControllerKindSpec::Fuzzy {
             return Err(SpecError::new("relearning.enabled", "true", "false for kind = \"fuzzy\" (the fuzzy law has no gain to re-learn)"));
         }
@@ -398,7 +400,8 @@ impl ScenarioSpec {
         validate_payloads(&self.payload, sim)?;
         self.controller.validate()?;
         self.learning.validate(self)?;
-        self.relearning.validate(self.controller.kind, sim, &self.derived().relearning_exploration())?;
+        let d = self.derived();
+        self.relearning.validate(self.controller.kind, sim, &d)?;
         self.sensors.validate(self.has_schedule())?;
         for (table, r) in [("actuator", self.actuator.validate()), ("disturbance", self.disturbance.validate())] {
             r.map_err(|e| located_error(table, e))?;

@@ -12,6 +12,10 @@ use adp::radp::{DataFilter, RadpOptions, SumOfSines};
 pub const RELEARNING_MAX_RESIDUAL: f64 = 5e-2;
 use serde::{Deserialize, Serialize};
 
+/// The re-learning data filter's cutoff on the default arm \[rad/s\] (see
+/// [`RelearnOptions::default`]).
+pub const RELEARNING_FILTER_CUTOFF_RAD_S: f64 = 20.0;
+
 /// Online re-learning options.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RelearnOptions {
@@ -239,7 +243,7 @@ impl Default for RelearnOptions {
             // 20 rad/s, not the learning phase's 10: after a detected change the rows are kept
             // only from the filter's settling time (to 1 %) on, 0.33 s at 20 rad/s against
             // 0.66 s at 10, and the grasp of the shipped run leaves 2 s before the next step.
-            filter: Some(DataFilter { cutoff_rad_s: 20.0, order: 2 }),
+            filter: Some(DataFilter { cutoff_rad_s: RELEARNING_FILTER_CUTOFF_RAD_S, order: 2 }),
             slow_coordinate: SlowCoordinate::Identified,
         }
     }
