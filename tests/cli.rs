@@ -668,7 +668,7 @@ fn a_refused_learning_phase_names_the_keys_to_change_and_the_arms_values() {
     // settings written out: refused, and the advice names each given key with the value derived
     // from the arm (which learns it to 0.05 %, the README table).
     let text = std::fs::read_to_string(root().join("scenarios/light_strip.toml")).unwrap()
-        + "[learning]\nk0 = [3.0, 5.0]\nduration_s = 10.0\n[learning.exploration]\nfreq_max_rad_s = 2.2\n";
+        + "[learning]\nk0 = [3.0, 5.0]\nduration_s = 10.0\n[learning.exploration]\nfreq_min_rad_s = 0.2\nfreq_max_rad_s = 2.2\n";
     let spec = parse_scenario("old.toml", &text).unwrap();
     let e = composite::spec::learn_scenario(&spec).unwrap_err().to_string();
     // The values by hand from the README's rules: J = 0.01 + 0.135·0.96³/3 = 0.04981 kg m²,
@@ -678,6 +678,8 @@ fn a_refused_learning_phase_names_the_keys_to_change_and_the_arms_values() {
         "learning.k0 = [3, 5] to about [0.0241, 0.0668]",
         "learning.duration_s = 10 to about 17.8",
         "learning.exploration.freq_max_rad_s = 2.2 to about 1.24 (at most ω_1/9 = 1.24 rad/s",
+        // 0.2·t = 0.1125: the given 0.2 is 1.78 times it.
+        "learning.exploration.freq_min_rad_s = 0.2 to about 0.112",
     ] {
         assert!(e.contains(tip), "«{tip}» not in: {e}");
     }

@@ -417,8 +417,9 @@ impl ScenarioSpec {
     }
 
     /// The learning settings given in the file that are far (more than a factor 1.5) from the
-    /// ones derived from the arm, each with its derived value; an exploration that moves θ by
-    /// less than 0.03 rad; a band whose top is above ω_1/9.
+    /// ones derived from the arm, each with its derived value (k0, duration, amplitude, either
+    /// band edge, interval); an exploration that moves θ by less than 0.03 rad; a band whose top
+    /// is above ω_1/9.
     fn far_setting_tips(&self) -> Vec<String> {
         let d = self.derived();
         let (l, x) = (&self.learning, &self.learning.exploration);
@@ -452,6 +453,10 @@ impl ScenarioSpec {
                 sig(d.freq_max_rad_s),
                 sig(top)
             ));
+        }
+        // A given lower edge far from the arm's (the upper one follows it when omitted).
+        if let Some(f) = x.freq_min_rad_s.filter(|f| far(*f, d.freq_min_rad_s)) {
+            tips.push(format!("learning.exploration.freq_min_rad_s = {} to about {}", sig(f), sig(d.freq_min_rad_s)));
         }
         if let Some(v) = l.interval_s.filter(|v| far(*v, d.interval_s)) {
             tips.push(format!("learning.interval_s = {} to about {}", sig(v), sig(d.interval_s)));
