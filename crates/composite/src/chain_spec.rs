@@ -711,27 +711,14 @@ impl ChainSpec {
     pub fn learning_advice(&self, error: &CompositeError) -> Option<String> {
         let CompositeError::Adp(e) = error else { return None };
         use adp::AdpError as A;
-        if !matches!(
-            e,
-            A::InsufficientExcitation { .. }
-                | A::InitialGainNotStabilising { .. }
-                | A::PolicyIteration { .. }
-                | A::DataMismatch { .. }
-                | A::NotConverged { .. }
-                | A::Singular { .. }
-                | A::IterateNotStabilising { .. }
-        ) {
+        if !crate::spec::derive::is_learning_data_error(e) {
             return None;
         }
         let sig = crate::spec::derive::sig;
         let (n, l, x) = (self.n(), &self.learning, &self.learning.exploration);
         let mut tips = vec![];
         if let A::NotConverged { .. } = e {
-            tips.push(format!(
-                "learning.max_iterations = {} (raise it) or learning.tolerance = {} (loosen it)",
-                l.max_iterations,
-                sig(l.tolerance)
-            ));
+            tips.push(crate::spec::derive::iteration_cap_tip(l.max_iterations, l.tolerance));
         }
         if let A::InitialGainNotStabilising { .. } = e {
             tips.push("learning.k0: give a gain that holds the arm at the first setpoint (omitted: [I, I])".to_string());

@@ -270,6 +270,27 @@ fn ideal_twin(scenario: &Scenario) -> Scenario {
     }
 }
 
+/// An error of RADP about its data (too little excitation, Kleinman's theory broken, a misfit,
+/// no convergence, a K_0 that does not stabilise): what the learning advice speaks to.
+pub(crate) fn is_learning_data_error(e: &adp::AdpError) -> bool {
+    use adp::AdpError as A;
+    matches!(
+        e,
+        A::InsufficientExcitation { .. }
+            | A::InitialGainNotStabilising { .. }
+            | A::PolicyIteration { .. }
+            | A::DataMismatch { .. }
+            | A::NotConverged { .. }
+            | A::Singular { .. }
+            | A::IterateNotStabilising { .. }
+    )
+}
+
+/// The tip for a learning phase that reached its iteration cap.
+pub(crate) fn iteration_cap_tip(max_iterations: usize, tolerance: f64) -> String {
+    format!("learning.max_iterations = {max_iterations} (raise it) or learning.tolerance = {} (loosen it)", sig(tolerance))
+}
+
 /// A value for a message: 3 significant digits.
 pub(crate) fn sig(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
@@ -367,27 +388,14 @@ impl ScenarioSpec {
     pub fn learning_advice(&self, error: &CompositeError) -> Option<String> {
         let CompositeError::Adp(e) = error else { return None };
         use adp::AdpError as A;
-        if !matches!(
-            e,
-            A::InsufficientExcitation { .. }
-                | A::InitialGainNotStabilising { .. }
-                | A::PolicyIteration { .. }
-                | A::DataMismatch { .. }
-                | A::NotConverged { .. }
-                | A::Singular { .. }
-                | A::IterateNotStabilising { .. }
-        ) {
+        if !crate::spec::derive::is_learning_data_error(e) {
             return None;
         }
         let d = self.derived();
         let l = &self.learning;
         let mut tips = vec![];
         if let A::NotConverged { .. } = e {
-            tips.push(format!(
-                "learning.max_iterations = {} (raise it) or learning.tolerance = {} (loosen it)",
-                l.max_iterations,
-                sig(l.tolerance)
-            ));
+            tips.push(crate::spec::derive::iteration_cap_tip(l.max_iterations, l.tolerance));
         }
         tips.extend(self.far_setting_tips());
         if tips.is_empty() {
