@@ -405,13 +405,15 @@ fn run_chain(file: &Path, spec: &ChainSpec, args: &Args) -> Outcome {
         eprintln!("warning: {}: {w}", spec.name);
     }
     let m = &r.metrics;
+    // One value per joint (per link for the vibration), as the one-link line prints its steps.
+    let per = |v: &[f64], digits: usize| v.iter().map(|x| format!("{x:.digits$}")).collect::<Vec<_>>().join(" / ");
     eprintln!(
-        "{}: settling {:?} s, overshoot {:?} %, vibration < 1 % after {:?} s, peak torque {:?} N m{}; written under {}",
+        "{}: settling {} s, overshoot {} %, vibration < 1 % after {} s, peak torque {} N m{}; written under {}",
         spec.name,
-        m.settling_time_s,
-        m.overshoot_percent,
-        m.vibration_decay_time_s,
-        m.peak_torque_n_m,
+        per(&m.settling_time_s, 2),
+        per(&m.overshoot_percent, 2),
+        per(&m.vibration_decay_time_s, 2),
+        per(&m.peak_torque_n_m, 3),
         r.gain_error.map_or(String::new(), |e| format!(", learned-gain error {e:.3e}")),
         out.display()
     );

@@ -177,6 +177,8 @@ fn a_two_link_limit_cycle_exits_one_unless_keep_going() {
     let o = flexarm(&["run", &f, "--out", out_dir.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("joint 1: the closed loop limit-cycles"), "{}", stderr(&o));
+    // The run line prints one value per joint, as the one-link line prints its steps.
+    assert!(stderr(&o).contains("n-link arm: settling NaN / NaN s, overshoot 109.55 / 92.73 %"), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
     assert!(s["closed_loop_failure"].as_str().is_some_and(|f| f.starts_with("joint 1: the closed loop limit-cycles")), "{s}");
     let f = write(&dir, "lc_keep.toml", &body.replace("{}", "keep_going = true\n"));
