@@ -574,17 +574,109 @@ pub struct ChainControl {
     pub record_every: usize,
 }
 
+/// What the controller reads of the simulated arm's state (DESIGN.md §15): θ and θ̇ as they
+/// are, each link's deflection and deflection rate as the design arm's modes see them, i.e. the
+/// physical deflection w_i(ξ) of the simulated arm projected onto the design arm's modes in the
+/// design's mass inner product. On the design arm itself that is the identity.
+///
+/// Reading the simulated arm's modal coordinates as if they were the design's instead (the
+/// modes of a link change with the payload it carries) is a wrong measurement, not a model
+/// error: on De Luca & Siciliano's arm designed at 0.1 kg, the slow law alone on the
+/// rigid-body coordinate then has closed-loop eigenvalues at Re λ = +1.7 rad/s for a 0.101 kg
+/// payload and +82 rad/s at 0.15 kg, against +0.0005 and +0.035 with the projection (measured
+/// on the undamped linearised loop, `chain_linear_closed_loop_measured`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainMeasurement {
+    n: usize,
+    nc: usize,
+    /// Block-diagonal over the links: simulated-arm modal coordinates → design-arm ones.
+    map: DMatrix<f64>,
+    buf: Vec<f64>,
+}
+
+impl ChainMeasurement {
+    /// The reading of `plant`'s state by a controller designed on `design` (the same links
+    /// and mode counts, another payload).
+    pub fn new(design: &ChainModel, plant: &ChainModel) -> Result<Self, CompositeError> {
+        let (n, nc) = (design.n_links(), design.n_coords());
+        check_len("links of the simulated arm", plant.n_links(), n)?;
+        check_len("modal coordinates of the simulated arm", plant.n_coords(), nc)?;
+        let nm = nc - n;
+        let mut map = DMatrix::zeros(nm, nm);
+        for i in 0..n {
+            if let (Some(d), Some(p)) = (design.link_model(i), plant.link_model(i)) {
+                let (o, k) = (design.link_offset(i)? - n, design.link_modes(i)?);
+                check_len("modes of a simulated link", plant.link_modes(i)?, k)?;
+                let mut e = vec![0.0; k];
+                for j in 0..k {
+                    e.fill(0.0);
+                    e[j] = 1.0;
+                    let y = d.project_deflection(p, &e)?;
+                    for (r, v) in y.iter().enumerate() {
+                        map[(o + r, o + j)] = *v;
+                    }
+                }
+            }
+        }
+        Ok(Self { n, nc, map, buf: vec![0.0; 2 * nc] })
+    }
+
+    /// The measured state of the simulated state `x` (allocation-free).
+    pub fn read(&mut self, x: &[f64]) -> &[f64] {
+        let (n, nc) = (self.n, self.nc);
+        self.buf.copy_from_slice(x);
+        for (from, to) in [(n, n), (nc + n, nc + n)] {
+            for r in 0..nc - n {
+                self.buf[to + r] = (0..nc - n).map(|j| self.map[(r, j)] * x[from + j]).sum();
+            }
+        }
+        &self.buf
+    }
+
+    /// The same map on the whole state [q, q̇] (2n_c × 2n_c).
+    pub fn state_map(&self) -> DMatrix<f64> {
+        let (n, nc) = (self.n, self.nc);
+        let mut m = DMatrix::identity(2 * nc, 2 * nc);
+        for o in [n, nc + n] {
+            m.view_mut((o, o), (nc - n, nc - n)).copy_from(&self.map);
+        }
+        m
+    }
+}
+
+/// A controller that reads the simulated arm through a [`ChainMeasurement`].
+struct Measured<'a> {
+    ctrl: &'a mut ChainController,
+    reading: Option<&'a mut ChainMeasurement>,
+}
+
+impl Controller for Measured<'_> {
+    fn control(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        match &mut self.reading {
+            None => self.ctrl.control(t, x, u),
+            Some(m) => self.ctrl.control(t, m.read(x), u),
+        }
+    }
+}
+
 /// Runs the composite law (or any gain + fast law) on the n-link arm from rest at θ = 0,
 /// switching setpoints and payloads on schedule (the deflection of every link is projected
 /// onto the new payload's modes at a payload change, in the new mass inner product, so that
 /// w_i(ξ) and ẇ_i(ξ) are continuous), and measures it.
+///
+/// The controller uses only `config`, the design arm: its decomposition and fast law are built
+/// on it, re-linearised on it at each new setpoint, and kept across payload changes (the
+/// simulated arm follows the schedule; the controller reads its state as the measurement).
 pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainMetrics, ChainTrajectory), CompositeError> {
-    let mut model = ChainModel::new(config)?;
+    // The controller's arm: `config` as given (its payload is the design's). The simulated arm
+    // follows the payload schedule; the controller is never rebuilt on it (DESIGN.md §15).
+    let design = ChainModel::new(config)?;
+    let mut model = design.clone();
     let n = model.n_links();
     let nc = model.n_coords();
     check_schedules(control, n)?;
     let first = &control.setpoints[0].1;
-    let mut ctrl = ChainController::new(&model, &control.gain, control.fast, first, None)?;
+    let mut ctrl = ChainController::new(&design, &control.gain, control.fast, first, None)?;
     ctrl.start_log(control.record_every);
     // Segment boundaries: every setpoint or payload time.
     let mut events: Vec<f64> =
@@ -608,12 +700,14 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
         payload_kg: vec![],
     };
     let mut cfg = config.clone();
+    // None while the simulated arm is the design arm.
+    let mut reading: Option<ChainMeasurement> = None;
     for &t1 in &events {
         if t1 <= t0 {
             continue;
         }
         let sp = crate::schedule::in_force(&control.setpoints, |s| s.0, t0).map_or(first, |s| &s.1).clone();
-        ctrl.set_setpoint(&model, &sp)?;
+        ctrl.set_setpoint(&design, &sp)?;
         let opts = SimOptions {
             sample_time_s: control.sample_time_s,
             horizon_s: t1 - t0,
@@ -622,7 +716,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             start_time_s: t0,
             ..Default::default()
         };
-        let seg = simulate(&model, &mut ctrl, &x, &opts);
+        let seg = simulate(&model, &mut Measured { ctrl: &mut ctrl, reading: reading.as_mut() }, &x, &opts);
         if let Some(e) = ctrl.take_failure() {
             return Err(e);
         }
@@ -683,11 +777,9 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
             x = project_chain_state(&model, &next, &x)?;
             model = next;
             cfg = next_cfg;
-            // The controller is rebuilt on the new arm with the same gain (no re-learning).
-            let sp = ctrl.setpoint.clone();
-            let mut fresh = ChainController::new(&model, &control.gain, control.fast, &sp, None)?;
-            fresh.start_log(control.record_every);
-            ctrl = fresh;
+            // The controller keeps its design arm, gain and fast-law state: it is not told; it
+            // reads the new arm's deflections in its design arm's modes.
+            reading = Some(ChainMeasurement::new(&design, &model)?);
         }
     }
     let metrics = chain_metrics(&traj, control)?;
@@ -802,6 +894,16 @@ fn chain_metrics(traj: &ChainTrajectory, control: &ChainControl) -> Result<Chain
 /// sgn, which have no linear regime): ẋ = A_cl x on x = [q, q̇] (continuous time, the ZOH
 /// ignored). Its eigenvalues show which modes the design damps.
 pub fn chain_linear_closed_loop(model: &ChainModel, controller: &ChainController) -> Result<DMatrix<f64>, CompositeError> {
+    chain_linear_closed_loop_measured(model, controller, None)
+}
+
+/// [`chain_linear_closed_loop`] of a simulated arm `model` that the controller reads through
+/// `reading` ([`ChainMeasurement`]; `None`: its state as it is): ẋ = (A + BLM)x.
+pub fn chain_linear_closed_loop_measured(
+    model: &ChainModel,
+    controller: &ChainController,
+    reading: Option<&ChainMeasurement>,
+) -> Result<DMatrix<f64>, CompositeError> {
     let dec = controller.decomposition();
     let (n, nm, nc) = (model.n_links(), model.n_modes_total(), model.n_coords());
     let ns = 2 * nc;
@@ -839,7 +941,10 @@ pub fn chain_linear_closed_loop(model: &ChainModel, controller: &ChainController
         },
         FastImpl::Lq(kf) => -(kf * &xf),
     };
-    let l = ls + lf;
+    let l = match reading {
+        Some(r) => (ls + lf) * r.state_map(),
+        None => ls + lf,
+    };
     let m = model.mass_matrix(&{
         let mut q = vec![0.0; nc];
         q[..n].copy_from_slice(dec.theta());
@@ -990,5 +1095,57 @@ mod tests {
         }
         // The last link carries the payload: its coordinates change.
         assert!(y[nc - 2..nc].iter().zip(&x[nc - 2..nc]).any(|(p, q)| (p - q).abs() > 1e-6), "{y:?}");
+    }
+
+    /// DESIGN.md §15: across a payload change (0.1 → 0.15 kg at 0.5 s) the controller keeps its
+    /// design arm and reads the new arm through [`ChainMeasurement`]. The run equals a second
+    /// construction (the two segments simulated by hand, one controller built once on the
+    /// design arm) to rounding. Measured when broken: a controller rebuilt on the true payload
+    /// ends joint 1 at 0.3772 rad instead of 0.3797 (2.5e-3 rad off), one that reads the new
+    /// modal coordinates as the design's at 0.4187 (3.9e-2 off).
+    #[test]
+    fn a_payload_change_leaves_the_controller_on_its_design_arm() {
+        let cfg = |m: f64| ChainConfig {
+            links: vec![Default::default(), Default::default()],
+            tip: flex_model::TipConfig { payload_kg: m, payload_inertia_kg_m2: 5e-3 * m },
+        };
+        let design = ChainModel::new(&cfg(0.1)).unwrap();
+        let gain = chain_lqr_gain(&design, &[0.6, 0.4], &[10.0, 10.0, 1.0, 1.0], &[1.0, 1.0]).unwrap();
+        // 1e-4 s: the ZOH at 1e-3 s is unstable on this arm (docs/two_link.md).
+        let (t1, horizon, dt) = (0.5, 1.0, 1e-4);
+        let control = ChainControl {
+            gain: gain.clone(),
+            fast: ChainFastLaw::DEFAULT,
+            setpoints: vec![(0.0, vec![0.6, 0.4])],
+            payloads: vec![(t1, 0.15, 7.5e-4)],
+            sample_time_s: dt,
+            horizon_s: horizon,
+            integrator: Integrator::Rk4 { substeps: 1 },
+            record_every: 10,
+        };
+        let (_, traj) = chain_run(&cfg(0.1), &control).unwrap();
+        let mut ctrl = ChainController::new(&design, &gain, ChainFastLaw::DEFAULT, &[0.6, 0.4], None).unwrap();
+        let opts = |t0: f64, t1: f64| SimOptions {
+            sample_time_s: dt,
+            horizon_s: t1 - t0,
+            start_time_s: t0,
+            integrator: control.integrator,
+            ..Default::default()
+        };
+        let x0 = vec![0.0; design.n_states()];
+        let first = simulate(&design, &mut ctrl, &x0, &opts(0.0, t1)).unwrap();
+        let truth = ChainModel::new(&cfg(0.15)).unwrap();
+        let x1 = project_chain_state(&design, &truth, first.final_state()).unwrap();
+        let mut reading = ChainMeasurement::new(&design, &truth).unwrap();
+        let mut measured = |t: f64, x: &[f64], u: &mut [f64]| ctrl.control(t, reading.read(x), u);
+        let second = simulate(&truth, &mut measured, &x1, &opts(t1, horizon)).unwrap();
+        let end = second.final_state();
+        let last = traj.times.len() - 1;
+        assert!((traj.times[last] - horizon).abs() < 1e-12);
+        for i in 0..2 {
+            // The same arithmetic in the same order: equal to a few ulps of the ~0.5 rad angles.
+            assert!((traj.theta[i][last] - end[i]).abs() < 1e-12, "joint {i}: {} against {}", traj.theta[i][last], end[i]);
+        }
+        assert_eq!(traj.payload_kg[last], 0.15);
     }
 }

@@ -12,7 +12,8 @@
 //! [controller]         # kind = "composite" | "lqr-composite" | "pd" | "slow-only"; q (2n), r (n), pd_gains
 //! [controller.fast]    # law = "reaching" | "super-twisting" | "lq" | "none"; switching, lq_r,
 //!                      # torque_bound_n_m, boundary_width, k1, k2
-//! [learning]           # k0 (n × 2n, row-major), duration_s, interval_s, rank_tolerance, tolerance,
+//! [learning]           # k0 (n × 2n, row-major), duration_s, interval_s, rank_tolerance,
+//!                      # max_relative_residual, tolerance,
 //!                      # max_iterations; [learning.exploration] amplitude_n_m, freq_min_rad_s,
 //!                      # freq_max_rad_s, terms, seed
 //! ```
@@ -180,8 +181,15 @@ pub struct ChainLearningSpec {
     pub duration_s: f64,
     /// One data row per interval \[s\].
     pub interval_s: f64,
-    /// Rank tolerance of [I_xx, I_xu].
+    /// Relative rank tolerance of the rank test on [I_xx, I_xu] (the one-link default 1e-3,
+    /// [`crate::LearningOptions`]: a numerical 1e-10 passes data that carry no slow
+    /// information).
     pub rank_tolerance: f64,
+    /// Largest accepted relative least-squares residual of the converged RADP iteration (the
+    /// data's misfit to ẋ = Ax + Bu; default 1.5e-2 as for one link, [`crate::MAX_DATA_RESIDUAL`];
+    /// `inf` switches the check off). Measured on De Luca & Siciliano's arm at 0-0.3 kg:
+    /// 1.2e-5 … 1.4e-4 with the fast law, 5.4e-5 … 3.9e-4 without.
+    pub max_relative_residual: f64,
     /// Stop when ‖P_k − P_{k−1}‖ is below this.
     pub tolerance: f64,
     /// Iteration cap.
@@ -192,12 +200,14 @@ pub struct ChainLearningSpec {
 
 impl Default for ChainLearningSpec {
     fn default() -> Self {
-        let d = adp::radp::RadpOptions::default();
+        // The one-link learning's safeguards (rank tolerance, data-fit bound, tolerances).
+        let d = crate::LearningOptions::default().radp;
         Self {
             k0: None,
             duration_s: 10.0,
             interval_s: 0.05,
             rank_tolerance: d.rank_tolerance,
+            max_relative_residual: d.max_relative_residual,
             tolerance: d.stop.tolerance,
             max_iterations: d.stop.max_iterations,
             exploration: ChainExplorationSpec::default(),
@@ -430,6 +440,12 @@ impl ChainSpec {
             "a whole number (>= 1) of sample times",
         )?;
         check("learning.rank_tolerance", l.rank_tolerance, l.rank_tolerance > 0.0 && l.rank_tolerance < 1.0, "a value in (0, 1)")?;
+        check(
+            "learning.max_relative_residual",
+            l.max_relative_residual,
+            l.max_relative_residual > 0.0,
+            "a bound > 0 (inf: no check)",
+        )?;
         positive("learning.tolerance", l.tolerance)?;
         if l.max_iterations == 0 {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
@@ -480,6 +496,7 @@ impl ChainSpec {
         o.exploration = SumOfSines::seeded(n, e.terms, e.amplitude_n_m / e.terms as f64, e.freq_min_rad_s, e.freq_max_rad_s, e.seed);
         o.fast = self.controller.fast.law();
         o.radp.rank_tolerance = l.rank_tolerance;
+        o.radp.max_relative_residual = l.max_relative_residual;
         o.radp.stop.tolerance = l.tolerance;
         o.radp.stop.max_iterations = l.max_iterations;
         o.sample_time_s = self.simulation.sample_time_s;
@@ -700,6 +717,19 @@ impl ChainSpec {
         Some(what)
     }
 
+    /// Whether K_0 leaves the design arm's slow subsystem, linearised at the first setpoint,
+    /// unstable (false when that linearisation cannot be built).
+    fn k0_leaves_the_slow_loop_unstable(&self) -> bool {
+        let n = self.n();
+        let Ok(model) = ChainModel::new(&self.arm()) else { return false };
+        let Some((_, sp)) = self.setpoints().into_iter().next() else { return false };
+        let Ok(dec) = sp_decompose::ChainDecomposition::new(&model, &sp) else { return false };
+        let (a, b) = dec.slow();
+        let k = nalgebra::DMatrix::from_row_slice(n, 2 * n, &self.k0());
+        let acl = a - b * k;
+        acl.complex_eigenvalues().iter().any(|l| !(l.re < 0.0))
+    }
+
     /// What to change when the n-link learning phase failed with `error` (`None` for errors that
     /// are not about the learning data): too few data rows for the rank (fewer than twice the
     /// unknowns: lengthen `learning.duration_s`), else too little excitation (the exploration's
@@ -720,7 +750,11 @@ impl ChainSpec {
         if let A::NotConverged { .. } = e {
             tips.push(crate::spec::derive::iteration_cap_tip(l.max_iterations, l.tolerance));
         }
-        if let A::InitialGainNotStabilising { .. } = e {
+        // A K_0 that does not hold the design arm's linearised slow subsystem spoils whatever
+        // the data then show (a diverging run leaves a rank-deficient [I_xx, I_xu], rank 17
+        // of 18 for K_0 = [−1, 0, …]): name it first. The design model is read for this advice
+        // only, never for the learning.
+        if matches!(e, A::InitialGainNotStabilising { .. }) || self.k0_leaves_the_slow_loop_unstable() {
             tips.push("learning.k0: give a gain that holds the arm at the first setpoint (omitted: [I, I])".to_string());
         }
         if let A::InsufficientExcitation { rank, required, .. } = e {
