@@ -105,60 +105,6 @@ impl Resources {
     }
 }
 
-impl crate::spec::ScenarioSpec {
-    /// What this run will cost ([`Resources::of_run`]; the state of the larger of the design
-    /// and truth models).
-    pub fn resources(&self) -> Resources {
-        let learning = if self.controller.kind.learns() { self.learning_duration_s() } else { 0.0 };
-        let sim = &self.simulation;
-        Resources::of_run(sim.horizon_s, learning, sim.sample_time_s, sim.record_every, self.budget_states(), Some(self.budget_first_hz()))
-    }
-
-    /// What the learning phase alone (`flexarm learn`) will cost.
-    pub fn learning_resources(&self) -> Resources {
-        let sim = &self.simulation;
-        Resources::of_run(0.0, self.learning_duration_s(), sim.sample_time_s, sim.record_every, self.budget_states(), None)
-    }
-
-    fn budget_states(&self) -> usize {
-        2 + 2 * self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2)
-    }
-
-    /// The truth arm's first free frequency by assumed modes, NaN (the worst case) if the arm
-    /// does not build (the run then fails before it allocates).
-    fn budget_first_hz(&self) -> f64 {
-        flex_model::ArmParams::new(self.truth_arm())
-            .ok()
-            .and_then(|p| flex_model::ArmModel::new(&p).ok())
-            .map_or(f64::NAN, |m| m.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI))
-    }
-}
-
-impl crate::chain_spec::ChainSpec {
-    /// What the learning phase alone (`flexarm learn`) will cost.
-    pub fn learning_resources(&self) -> Resources {
-        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
-        let sim = &self.simulation;
-        Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords, None)
-    }
-
-    /// What this run will cost ([`Resources::of_run`]).
-    pub fn resources(&self) -> Resources {
-        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
-        let learns =
-            matches!(self.controller.kind, crate::chain_spec::ChainKindSpec::Composite | crate::chain_spec::ChainKindSpec::SlowOnly);
-        let sim = &self.simulation;
-        Resources::of_run(
-            sim.horizon_s,
-            if learns { self.learning.duration_s } else { 0.0 },
-            sim.sample_time_s,
-            sim.record_every,
-            2 * coords,
-            None,
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

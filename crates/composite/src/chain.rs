@@ -553,6 +553,84 @@ pub struct ChainTrajectory {
     pub payload_kg: Vec<f64>,
 }
 
+impl ChainTrajectory {
+    fn empty(n: usize, n_modes: usize) -> Self {
+        Self {
+            times: vec![],
+            theta: vec![vec![]; n],
+            theta_d: vec![vec![]; n],
+            q: vec![vec![]; n_modes],
+            tip: vec![vec![]; n],
+            tip_fast: vec![vec![]; n],
+            torque: vec![vec![]; n],
+            torque_slow: vec![vec![]; n],
+            torque_fast: vec![vec![]; n],
+            sliding: vec![vec![]; n],
+            payload_kg: vec![],
+        }
+    }
+
+    /// Appends a simulated segment of `model` at setpoint `sp` and payload `payload_kg`, with the
+    /// controller's `log` of its samples ([`ChainController::take_log`]) and its `last` split;
+    /// the segment's final sample is left out when `skip_last` (the next segment starts there).
+    #[allow(clippy::too_many_arguments)]
+    fn record_segment(
+        &mut self,
+        model: &ChainModel,
+        seg: &flex_model::sim::Trajectory,
+        log: &[f64],
+        sp: &[f64],
+        payload_kg: f64,
+        last_split: &ChainSplit,
+        skip_last: bool,
+    ) -> Result<(), CompositeError> {
+        let (n, nc) = (model.n_links(), model.n_coords());
+        let last = seg.len() - 1;
+        for k in 0..seg.len() {
+            if k == last && skip_last {
+                continue;
+            }
+            let s = seg.state(k);
+            self.times.push(seg.times[k]);
+            let tips = model.tip_deflections(s)?;
+            let st = flex_model::ArmState::new(s, n, nc - n)?;
+            for i in 0..n {
+                self.theta[i].push(st.theta[i]);
+                self.theta_d[i].push(sp[i]);
+                self.tip[i].push(tips[i]);
+            }
+            for (series, q) in self.q.iter_mut().zip(st.q) {
+                series.push(*q);
+            }
+            self.payload_kg.push(payload_kg);
+            // The split logged at this record (one log entry per recorded sample from the
+            // segment's start, the controller logging the same samples 0, r, 2r, … as the
+            // simulator; the final state of the run has none and shows the last evaluation,
+            // its held input).
+            let rows = log.len() / (4 * n);
+            let split = if k >= rows {
+                last_split.clone()
+            } else {
+                let row = &log[k * 4 * n..(k + 1) * 4 * n];
+                ChainSplit {
+                    slow: row[..n].to_vec(),
+                    fast: row[n..2 * n].to_vec(),
+                    s: row[2 * n..3 * n].to_vec(),
+                    tip_fast: row[3 * n..].to_vec(),
+                }
+            };
+            for i in 0..n {
+                self.torque[i].push(split.slow[i] + split.fast[i]);
+                self.torque_slow[i].push(split.slow[i]);
+                self.torque_fast[i].push(split.fast[i]);
+                self.sliding[i].push(split.s[i]);
+                self.tip_fast[i].push(split.tip_fast[i]);
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A control run of the n-link arm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChainControl {
@@ -686,19 +764,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     events.dedup();
     let mut x = vec![0.0; 2 * nc];
     let mut t0 = 0.0;
-    let mut traj = ChainTrajectory {
-        times: vec![],
-        theta: vec![vec![]; n],
-        theta_d: vec![vec![]; n],
-        q: vec![vec![]; nc - n],
-        tip: vec![vec![]; n],
-        tip_fast: vec![vec![]; n],
-        torque: vec![vec![]; n],
-        torque_slow: vec![vec![]; n],
-        torque_fast: vec![vec![]; n],
-        sliding: vec![vec![]; n],
-        payload_kg: vec![],
-    };
+    let mut traj = ChainTrajectory::empty(n, nc - n);
     let mut cfg = config.clone();
     // None while the simulated arm is the design arm.
     let mut reading: Option<ChainMeasurement> = None;
@@ -723,49 +789,8 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
         let seg = seg?;
         let log = ctrl.take_log();
         ctrl.start_log(control.record_every);
-        let last = seg.len() - 1;
-        for k in 0..seg.len() {
-            // The segment's last sample is the next segment's first: record it once.
-            if k == last && t1 < control.horizon_s {
-                continue;
-            }
-            let s = seg.state(k);
-            let t = seg.times[k];
-            traj.times.push(t);
-            let tips = model.tip_deflections(s)?;
-            let st = flex_model::ArmState::new(s, n, nc - n)?;
-            for i in 0..n {
-                traj.theta[i].push(st.theta[i]);
-                traj.theta_d[i].push(sp[i]);
-                traj.tip[i].push(tips[i]);
-            }
-            for (series, q) in traj.q.iter_mut().zip(st.q) {
-                series.push(*q);
-            }
-            traj.payload_kg.push(cfg.tip.payload_kg);
-            // The split logged at this record (one log entry per recorded sample from t0, the
-            // controller logging the same samples 0, r, 2r, … as the simulator; the final state
-            // of the run has none and shows the last evaluation, its held input).
-            let rows = log.len() / (4 * n);
-            let split = if k >= rows {
-                ctrl.last_split().clone()
-            } else {
-                let row = &log[k * 4 * n..(k + 1) * 4 * n];
-                ChainSplit {
-                    slow: row[..n].to_vec(),
-                    fast: row[n..2 * n].to_vec(),
-                    s: row[2 * n..3 * n].to_vec(),
-                    tip_fast: row[3 * n..].to_vec(),
-                }
-            };
-            for i in 0..n {
-                traj.torque[i].push(split.slow[i] + split.fast[i]);
-                traj.torque_slow[i].push(split.slow[i]);
-                traj.torque_fast[i].push(split.fast[i]);
-                traj.sliding[i].push(split.s[i]);
-                traj.tip_fast[i].push(split.tip_fast[i]);
-            }
-        }
+        // The segment's last sample is the next segment's first: record it once.
+        traj.record_segment(&model, &seg, &log, &sp, cfg.tip.payload_kg, ctrl.last_split(), t1 < control.horizon_s)?;
         x = seg.final_state().to_vec();
         t0 = t1;
         // Payload change at t1?

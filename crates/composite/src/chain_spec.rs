@@ -429,6 +429,21 @@ impl ChainSpec {
         positive("controller.fast.k2", f.k2)?;
         let l = &self.learning;
         vector("learning.k0", &l.k0, 2 * n * n, &|x| x.is_finite(), "a finite gain")?;
+        self.validate_learning()?;
+        sim.check_substeps(|| self.stiffest_omega_rad_s())?;
+        if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
+            return Err(SpecError::new(
+                "controller.fast.law",
+                format!("{:?}", c.fast.law).to_lowercase(),
+                "\"none\" on an arm whose links are all rigid",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The `[learning]` checks after K_0's (in the file's order).
+    fn validate_learning(&self) -> Result<(), SpecError> {
+        let (l, sim) = (&self.learning, &self.simulation);
         positive("learning.duration_s", l.duration_s)?;
         check("learning.duration_s", l.duration_s, l.duration_s <= 1e4, "at most 1e4 s of data")?;
         positive("learning.interval_s", l.interval_s)?;
@@ -436,16 +451,11 @@ impl ChainSpec {
         check(
             "learning.interval_s",
             l.interval_s,
-            l.interval_s >= sim.sample_time_s && on_grid(l.interval_s),
+            l.interval_s >= sim.sample_time_s && sim.on_grid(l.interval_s),
             "a whole number (>= 1) of sample times",
         )?;
         check("learning.rank_tolerance", l.rank_tolerance, l.rank_tolerance > 0.0 && l.rank_tolerance < 1.0, "a value in (0, 1)")?;
-        check(
-            "learning.max_relative_residual",
-            l.max_relative_residual,
-            l.max_relative_residual > 0.0,
-            "a bound > 0 (inf: no check)",
-        )?;
+        check("learning.max_relative_residual", l.max_relative_residual, l.max_relative_residual > 0.0, "a bound > 0 (inf: no check)")?;
         positive("learning.tolerance", l.tolerance)?;
         if l.max_iterations == 0 {
             return Err(SpecError::new("learning.max_iterations", "0", "an integer >= 1"));
@@ -466,14 +476,6 @@ impl ChainSpec {
         )?;
         if !(1..=1000).contains(&e.terms) {
             return Err(SpecError::new("learning.exploration.terms", e.terms.to_string(), "an integer in 1..=1000"));
-        }
-        sim.check_substeps(|| self.stiffest_omega_rad_s())?;
-        if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
-            return Err(SpecError::new(
-                "controller.fast.law",
-                format!("{:?}", c.fast.law).to_lowercase(),
-                "\"none\" on an arm whose links are all rigid",
-            ));
         }
         Ok(())
     }
@@ -847,6 +849,30 @@ fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> 
     (0..m.settling_time_s.len())
         .flat_map(|i| crate::goal_warnings(&format!("joint {}", i + 1), m.settling_time_s[i], m.overshoot_percent[i], decayed(i), end))
         .collect()
+}
+
+impl ChainSpec {
+    /// What the learning phase alone (`flexarm learn`) will cost.
+    pub fn learning_resources(&self) -> crate::budget::Resources {
+        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let sim = &self.simulation;
+        crate::budget::Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords, None)
+    }
+
+    /// What this run will cost ([`crate::budget::Resources::of_run`]).
+    pub fn resources(&self) -> crate::budget::Resources {
+        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let learns = matches!(self.controller.kind, ChainKindSpec::Composite | ChainKindSpec::SlowOnly);
+        let sim = &self.simulation;
+        crate::budget::Resources::of_run(
+            sim.horizon_s,
+            if learns { self.learning.duration_s } else { 0.0 },
+            sim.sample_time_s,
+            sim.record_every,
+            2 * coords,
+            None,
+        )
+    }
 }
 
 #[cfg(test)]

@@ -371,7 +371,7 @@ fn build_fast(dec: &Decomposition, fast: FastLaw) -> Result<FastImpl, CompositeE
 fn lq_fast_gain(dec: &Decomposition, r: f64) -> Result<Vec<f64>, CompositeError> {
     let f = dec.fast();
     let n2 = f.A.nrows();
-    let (a, bm) = (crate::scenario::to_faer(&f.A), crate::scenario::to_faer(&f.B));
+    let (a, bm) = (crate::state::to_faer(&f.A), crate::state::to_faer(&f.B));
     let q = faer::Mat::<f64>::identity(n2, n2);
     let rm = adp::mat_from_row_major(&[r], 1, 1);
     let sol = adp::care(a.as_ref(), bm.as_ref(), q.as_ref(), rm.as_ref())?;

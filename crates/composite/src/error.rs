@@ -18,7 +18,7 @@ pub enum CompositeError {
     Smc(#[from] smc::SmcError),
     /// A scenario file's value is out of range (the key path, the value, what is accepted).
     #[error(transparent)]
-    Spec(#[from] crate::spec::SpecError),
+    Spec(#[from] SpecError),
     /// A run whose memory estimate ([`crate::budget::Resources`]) is above the limit.
     #[error(
         "this would need about {:.2} GiB of memory ({samples} samples simulated, {records} recorded), above the limit of {:.2} GiB: shorten simulation.horizon_s or learning.duration_s, raise simulation.record_every, lower [monte_carlo] samples or --jobs (a sweep), or raise the limit with --max-memory",
@@ -64,5 +64,24 @@ impl CompositeError {
             Self::WithAdvice { cause, .. } => cause.cause(),
             e => e,
         }
+    }
+}
+
+/// A value of a scenario that is out of range: where, what was found, what was expected
+/// (re-exported as `spec::SpecError`, where the scenario files are read).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{path}: found {found}, expected {expected}")]
+pub struct SpecError {
+    /// The dotted key path (`arm.length_m`, `setpoint[1].time_s`).
+    pub path: String,
+    /// The value found.
+    pub found: String,
+    /// What is accepted.
+    pub expected: String,
+}
+
+impl SpecError {
+    pub(crate) fn new(path: impl Into<String>, found: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self { path: path.into(), found: found.into(), expected: expected.into() }
     }
 }

@@ -29,6 +29,7 @@ mod projection;
 mod scenario;
 mod schedule;
 pub mod spec;
+mod state;
 mod sweep;
 mod truth;
 mod varying;

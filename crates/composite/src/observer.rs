@@ -149,7 +149,7 @@ impl Observer {
     /// Writes the estimate for this sample into `out` and advances with the measurement of the
     /// truth state `x` (θ already as measured) and the input of the previous sample.
     pub(crate) fn estimate(&mut self, x: &[f64], out: &mut [f64]) {
-        let x = crate::scenario::one_link(x);
+        let x = crate::state::one_link(x);
         let theta = x.hub_angle();
         if !self.started {
             // Start from the first measured angle, at rest and undeflected (the runs start at rest).

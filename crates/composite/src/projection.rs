@@ -49,8 +49,8 @@ impl Projection {
     /// Writes the design state of the truth state `x` into `out`.
     pub(crate) fn apply(&self, x: &[f64], out: &mut [f64]) {
         let (nf, nt) = (self.n_from, self.n_to);
-        let x = crate::scenario::one_link(x);
-        let out = crate::scenario::one_link_mut(out);
+        let x = crate::state::one_link(x);
+        let out = crate::state::one_link_mut(out);
         out.theta[0] = x.hub_angle();
         out.theta_dot[0] = x.hub_rate();
         for i in 0..nt {

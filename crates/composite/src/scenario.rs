@@ -4,6 +4,7 @@ use crate::controller::{CompositeController, ControllerKind, FastLaw, SlowLaw};
 use crate::imperfect::{Actuated, Actuator, Disturbance, simulate_arm};
 use crate::observer::Measured;
 use crate::projection::{Projected, Projection};
+use crate::state::{one_link, one_link_mut, to_faer};
 use crate::truth::TruthPlant;
 use crate::{CompositeError, Metrics, metrics};
 use adp::radp::{DataFilter, RadpData, RadpOptions, RadpResult, SplitMix64, SumOfSines, integrand_len, radp, write_integrand};
@@ -325,38 +326,6 @@ pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> Result<f64, Comp
 /// (an LQR or learned gain, never 0: K = 0 does not stabilise it) and both are finite.
 pub(crate) fn gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
     ((k[0] - reference[0]).powi(2) + (k[1] - reference[1]).powi(2)).sqrt() / (reference[0].powi(2) + reference[1].powi(2)).sqrt()
-}
-
-/// The view of a one-link state inside composite (the simulator's and the projections' states,
-/// of even length ≥ 2 by construction).
-///
-/// # Panics
-/// If `x` has an odd length or fewer than 2 entries (internal invariant).
-#[track_caller]
-pub(crate) fn one_link(x: &[f64]) -> ArmState<'_> {
-    match ArmState::one_link_of(x) {
-        Ok(v) => v,
-        Err(e) => panic!("internal invariant: {e}"),
-    }
-}
-
-/// The mutable view of a one-link state inside composite (see [`one_link`]).
-///
-/// # Panics
-/// If `x` has an odd length or fewer than 2 entries (internal invariant).
-#[track_caller]
-pub(crate) fn one_link_mut(x: &mut [f64]) -> flex_model::ArmStateMut<'_> {
-    let modes = (x.len() / 2).saturating_sub(1);
-    match flex_model::ArmStateMut::one_link(x, modes) {
-        Ok(v) => v,
-        Err(e) => panic!("internal invariant: {e}"),
-    }
-}
-
-/// A nalgebra matrix (the model side: sp-decompose) as a faer matrix (the solver side: adp):
-/// the one place where composite converts between them.
-pub(crate) fn to_faer(m: &nalgebra::DMatrix<f64>) -> faer::Mat<f64> {
-    faer::Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
 }
 
 /// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.

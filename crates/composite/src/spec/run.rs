@@ -357,3 +357,39 @@ pub fn free_frequencies_hz(model: &ArmModel) -> Result<Vec<f64>, CompositeError>
     w2.sort_by(f64::total_cmp);
     Ok(flex_model::modes::frequencies_hz_of_squared(&w2)?)
 }
+
+impl ScenarioSpec {
+    /// What this run will cost ([`crate::budget::Resources::of_run`]; the state of the larger of the design
+    /// and truth models).
+    pub fn resources(&self) -> crate::budget::Resources {
+        let learning = if self.controller.kind.learns() { self.learning_duration_s() } else { 0.0 };
+        let sim = &self.simulation;
+        crate::budget::Resources::of_run(
+            sim.horizon_s,
+            learning,
+            sim.sample_time_s,
+            sim.record_every,
+            self.budget_states(),
+            Some(self.budget_first_hz()),
+        )
+    }
+
+    /// What the learning phase alone (`flexarm learn`) will cost.
+    pub fn learning_resources(&self) -> crate::budget::Resources {
+        let sim = &self.simulation;
+        crate::budget::Resources::of_run(0.0, self.learning_duration_s(), sim.sample_time_s, sim.record_every, self.budget_states(), None)
+    }
+
+    fn budget_states(&self) -> usize {
+        2 + 2 * self.arm.n_modes.max(self.truth.n_modes.unwrap_or(0)).max(self.truth.elements.unwrap_or(0) * 2)
+    }
+
+    /// The truth arm's first free frequency by assumed modes, NaN (the worst case) if the arm
+    /// does not build (the run then fails before it allocates).
+    fn budget_first_hz(&self) -> f64 {
+        flex_model::ArmParams::new(self.truth_arm())
+            .ok()
+            .and_then(|p| flex_model::ArmModel::new(&p).ok())
+            .map_or(f64::NAN, |m| m.omegas_rad_s()[0] / (2.0 * std::f64::consts::PI))
+    }
+}

@@ -9,23 +9,7 @@ use crate::CompositeError;
 use flex_model::{ArmParams, ModelError};
 use serde::Deserialize;
 
-/// A value of a scenario that is out of range: where, what was found, what was expected.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{path}: found {found}, expected {expected}")]
-pub struct SpecError {
-    /// The dotted key path (`arm.length_m`, `setpoint[1].time_s`).
-    pub path: String,
-    /// The value found.
-    pub found: String,
-    /// What is accepted.
-    pub expected: String,
-}
-
-impl SpecError {
-    pub(crate) fn new(path: impl Into<String>, found: impl Into<String>, expected: impl Into<String>) -> Self {
-        Self { path: path.into(), found: found.into(), expected: expected.into() }
-    }
-}
+pub use crate::error::SpecError;
 
 /// A pair of numbers: exactly two, never silently cut (serde's fixed-size arrays ignore extra
 /// elements of a longer sequence).

@@ -578,7 +578,7 @@ impl RelearningController {
         let d = self.options.detection;
         if since >= 0.0 && since < d.boost_duration_s {
             // The tracking error bound: full boost up to half the bound, none at the bound.
-            let err = (crate::scenario::one_link(x).hub_angle() - sp).abs() / d.boost_max_error_rad;
+            let err = (crate::state::one_link(x).hub_angle() - sp).abs() / d.boost_max_error_rad;
             let fade = (2.0 - 2.0 * err).clamp(0.0, 1.0);
             let mut b = [0.0];
             self.boost.eval(t, &mut b)?;

@@ -54,10 +54,10 @@ impl Row {
         let nz = self.z0.len();
         // The weights of ψ = θ + cᵀq (w0) and of ψ̇ = θ̇ + cᵀq̇ (w1) on the state's layout.
         let (mut w0, mut w1) = (vec![0.0; nz], vec![0.0; nz]);
-        let v0 = crate::scenario::one_link_mut(&mut w0);
+        let v0 = crate::state::one_link_mut(&mut w0);
         v0.theta[0] = 1.0;
         v0.q.copy_from_slice(&c[..v0.q.len()]);
-        let v1 = crate::scenario::one_link_mut(&mut w1);
+        let v1 = crate::state::one_link_mut(&mut w1);
         v1.theta_dot[0] = 1.0;
         v1.q_dot.copy_from_slice(&c[..v1.q_dot.len()]);
         let dot = |w: &[f64], z: &[f64]| w.iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
@@ -88,7 +88,7 @@ impl Row {
     /// the linearised arm, G = 1/M_θθ): its coefficients [Δq̇, −∫u] and right side −Δθ̇.
     pub(crate) fn hub_relation(&self) -> (Vec<f64>, f64) {
         let nz = self.z0.len();
-        let (z0, z1) = (crate::scenario::one_link(&self.z0), crate::scenario::one_link(&self.z1));
+        let (z0, z1) = (crate::state::one_link(&self.z0), crate::state::one_link(&self.z1));
         let mut a: Vec<f64> = z1.q_dot.iter().zip(z0.q_dot).map(|(b, a)| b - a).collect();
         a.push(-self.ints[nz * (nz + 1) / 2 + nz]);
         (a, -(z1.hub_rate() - z0.hub_rate()))
