@@ -109,7 +109,7 @@ fn paper_scenarios_reproduce_table_1() {
         );
         assert!(
             committed.contains(&row),
-            "docs/figures/table1.md lacks `{row}`: regenerate with `cargo xtask figures --out docs/figures --no-data`"
+            "docs/figures/table1.md lacks `{row}`: regenerate with `cargo xtask figures --studies --out docs/figures --no-data`"
         );
         assert!(readme.contains(&row), "README.md's Table 1 lacks `{row}`");
     }
@@ -438,7 +438,7 @@ fn free_frequencies_approach_the_exact_euler_bernoulli_values_from_above() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
     let d = v["free_frequencies_change"][1].as_f64().unwrap();
-    crate::common::assert_readme_says(&format!("the second free frequency changes by {:.1} % with two more modes (warned)", 100.0 * d));
+    crate::common::assert_docs_say(&format!("the second free frequency changes by {:.1} % with two more modes (warned)", 100.0 * d));
 }
 
 #[test]

@@ -37,17 +37,33 @@ pub fn assert_dls_link2(model: &flex_model::ArmModel) {
     check("int_rho_x_phi", &ints.int_rho_x_phi, s, 0.0005);
 }
 
-/// Holds a claim of README.md against the value computed by the test that calls it: `claim` is
-/// the README's wording with the computed numbers formatted to the digits the README prints
-/// (so the tolerance is half a unit of the last printed digit), and README.md must contain it
-/// (line breaks and repeated spaces count as one space). A change of the code that moves a
-/// headline number fails the suite, and the README cannot drift from the code.
+/// Holds a claim of the documentation against the value computed by the test that calls it:
+/// `claim` is the docs' wording with the computed numbers formatted to the digits they print
+/// (so the tolerance is half a unit of the last printed digit), and README.md or a page of
+/// docs/ must contain it (line breaks and repeated spaces count as one space). A change of the
+/// code that moves a headline number fails the suite, and the docs cannot drift from the code.
 #[track_caller]
-pub fn assert_readme_says(claim: &str) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md");
-    let text = std::fs::read_to_string(&path).unwrap();
+pub fn assert_docs_say(claim: &str) {
     let norm = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
-    assert!(norm(&text).contains(&norm(claim)), "README.md does not say what the code measures: «{claim}»");
+    assert!(norm(&docs_text()).contains(&norm(claim)), "neither README.md nor docs/*.md says what the code measures: «{claim}»");
+}
+
+/// The project's own documentation: README.md and every `docs/*.md` (not `docs/figures/`, which
+/// `cargo xtask figures` writes), one after the other.
+pub fn docs_text() -> String {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut text = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let mut pages: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    pages.sort();
+    for p in pages {
+        text.push_str("\n\n");
+        text.push_str(&std::fs::read_to_string(p).unwrap());
+    }
+    text
 }
 
 /// "a-b" of the smallest and the largest value at `digits` decimals, or one value when they

@@ -80,11 +80,11 @@ fn composite_tracks_and_damps_for_every_payload() {
             let (a, b) = (v.as_f64().unwrap_or(f64::NAN), computed[key].as_f64().unwrap_or(f64::NAN));
             assert!(
                 (a - b).abs() <= 1e-12 * a.abs().max(1e-300) || (a.is_nan() && b.is_nan()),
-                "docs/figures/summary.json run at {p} kg: {key} = {a} committed, {b} computed; regenerate with `cargo xtask figures --out docs/figures --no-data`"
+                "docs/figures/summary.json run at {p} kg: {key} = {a} committed, {b} computed; regenerate with `cargo xtask figures --studies --out docs/figures --no-data`"
             );
         }
     }
-    crate::common::assert_readme_says(&format!(
+    crate::common::assert_docs_say(&format!(
         "2 % settling {} s, overshoot {} %, the vibration below 1 % of its peak after {} s; without the fast controller it never decays within the 20 s horizon.",
         crate::common::range(&settling, 1),
         crate::common::range(&overshoot, 1),
@@ -114,7 +114,7 @@ fn the_papers_printed_variant_fails_loudly() {
     let (theta_t, peak) = (*sgn.theta.last().unwrap(), sgn.metrics.peak_torque_n_m);
     eprintln!("LITERAL sgn: θ(T) = {theta_t}, peak torque {peak}");
     assert!(theta_t > 5.0 && peak > 100.0, "sgn: θ(T) = {theta_t}, peak {peak}");
-    crate::common::assert_readme_says(&format!(
+    crate::common::assert_docs_say(&format!(
         "The literal law (32) leaves the arm at θ = 0 with sat (τ^s + τ^f ≡ 0) and drives it to θ = {theta_t:.1} rad with sgn under {peak:.0} N m peaks."
     ));
 }

@@ -4,7 +4,7 @@
 //! fast-law settings are derived from the arm. The table in README.md ("Three arms unlike the
 //! default") is what this test measures.
 
-use crate::common::assert_readme_says;
+use crate::common::assert_docs_say;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
@@ -77,7 +77,7 @@ fn three_arms_unlike_the_default_learn_within_one_percent_with_derived_settings(
             ));
         }
     }
-    assert_readme_says(&rows.join(" "));
+    assert_docs_say(&rows.join(" "));
 }
 
 #[test]
@@ -103,7 +103,7 @@ fn the_default_arms_settings_fail_on_the_light_and_heavy_arms() {
             .collect();
         said.push(format!("the {label} is {}", outcomes.join(", ")));
     }
-    assert_readme_says(&format!("With the default arm's settings written into the files, {}.", said.join("; ")));
+    assert_docs_say(&format!("With the default arm's settings written into the files, {}.", said.join("; ")));
 }
 
 #[test]
@@ -121,7 +121,7 @@ fn the_light_strip_learns_at_controller_rates_of_1_to_10_ms_and_on_an_eight_mode
         assert!(s["metrics"]["settling_time_s"].as_f64().is_some(), "{dt} s {truth}: never settles");
         worst = worst.max(error);
     }
-    assert_readme_says(&format!("and at 5 ms on an 8-mode plant, within {:.3} %", 100.0 * worst));
+    assert_docs_say(&format!("and at 5 ms on an 8-mode plant, within {:.3} %", 100.0 * worst));
 }
 
 /// `flexarm learn` on `text`: (stdout JSON, stderr) on exit 0.
@@ -229,7 +229,7 @@ fn re_learning_on_the_light_and_heavy_arms_follows_a_grasp_with_derived_settings
         assert!(s["closed_loop_failure"].is_null(), "{label}: {}", s["closed_loop_failure"]);
         said.push(format!("the {label} {at:.2} s after the grasp ({:.3} % off)", 100.0 * error));
     }
-    assert_readme_says(&format!(
+    assert_docs_say(&format!(
         "With re-learning on and no re-learning key, the first gain accepted after the change is within 1 % of the new payload's LQR gain for {}.",
         said.join(" and ")
     ));

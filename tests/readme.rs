@@ -1,6 +1,6 @@
-//! README.md's tables of what a user sees on bad input, computed: each row is the error that
-//! the call (or the scenario file) produces, and README.md must print exactly that message; and
-//! its TOML examples, run.
+//! The docs' tables of what a user sees on bad input (docs/guide.md), computed: each row is the
+//! error that the call (or the scenario file) produces, and the docs must print exactly that
+//! message; and README.md's TOML examples, run.
 
 use adp::radp::{RadpData, SumOfSines};
 use adp::{care, lyap, mat_from_row_major};
@@ -78,15 +78,15 @@ fn library_rows() -> Vec<(String, String)> {
 
 #[test]
 fn readme_bad_input_table_prints_the_errors_the_library_returns() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let docs = crate::common::docs_text();
     let mut missing = vec![];
     for (call, err) in library_rows() {
         let row = format!("| `{call}` | {err} |");
-        if !readme.contains(&row) {
+        if !docs.contains(&row) {
             missing.push(row);
         }
     }
-    assert!(missing.is_empty(), "README.md's API bad-input table differs; the rows are:\n{}", missing.join("\n"));
+    assert!(missing.is_empty(), "the API bad-input table (docs/guide.md) differs; the rows are:\n{}", missing.join("\n"));
 }
 
 /// The fenced blocks of README.md in `lang`, in order.

@@ -338,7 +338,7 @@ fn two_link_radp_learns_the_lqr_gain_at_every_payload() {
         assert!(l.gain_error < 2.0 * measured, "m_p {p}: gain error {:.3e} (measured {measured:.2e})", l.gain_error);
         errors.push(100.0 * l.gain_error);
     }
-    crate::common::assert_readme_says(&format!(
+    crate::common::assert_docs_say(&format!(
         "the learned gain is within {} % of the LQR gain of the linearised slow subsystem at 0, 0.1 and 0.2 kg",
         crate::common::range(&errors, 2)
     ));

@@ -55,10 +55,13 @@ fn relearning_follows_the_grasp_and_the_release_within_3_s_and_beats_the_fixed_g
     let section = c.section("Grasp (0 → 0.2 kg) at 20 s, release at 40 s", "grasp_release.toml");
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let committed = std::fs::read_to_string(root.join("docs/figures/varying.md")).unwrap();
-    assert!(committed.contains(&section), "regenerate docs/figures with `cargo xtask figures --out docs/figures --no-data`:\n{section}");
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    assert!(
+        committed.contains(&section),
+        "regenerate docs/figures with `cargo xtask figures --studies --out docs/figures --no-data`:\n{section}"
+    );
+    let docs = crate::common::docs_text();
     for table in [c.adaptation_table("").trim_start().to_string(), c.steps_table()] {
-        assert!(readme.contains(&table), "README.md's varying-load tables differ from:\n{table}");
+        assert!(docs.contains(&table), "the varying-load tables of docs/results.md differ from:\n{table}");
     }
 }
 
@@ -81,7 +84,7 @@ fn relearning_follows_a_payload_that_changes_three_times() {
     assert!(c.longest_excess_s <= 1.0, "{} s worse than the fixed gain", c.longest_excess_s);
     assert!(on.max_error <= off.max_error + 0.01, "{} vs {}", on.max_error, off.max_error);
     let r = &on.recovery_s;
-    crate::common::assert_readme_says(&format!(
+    crate::common::assert_docs_say(&format!(
         "within 1 % {:.2}, {:.2} (recall of the 0 kg gain) and {:.2} s after the three changes, ∫ error {:.1} against {:.1} %·s, longest stretch worse than the fixed gain {:.2} s, no false alarm.",
         r[0],
         r[1],
@@ -101,7 +104,7 @@ fn relearning_follows_a_slow_payload_ramp() {
     // steps, and the sliding window follows the rest.
     assert!(on.integral_s < 0.25 * off.integral_s, "∫ error {} vs fixed {}", on.integral_s, off.integral_s);
     assert!(!c.relearning.detections.is_empty() && c.relearning.detections.len() <= 2, "{:?}", c.relearning.detections);
-    crate::common::assert_readme_says(&format!("(∫ error {:.1} against {:.1} %·s;", 100.0 * on.integral_s, 100.0 * off.integral_s));
+    crate::common::assert_docs_say(&format!("(∫ error {:.1} against {:.1} %·s;", 100.0 * on.integral_s, 100.0 * off.integral_s));
 }
 
 #[test]
@@ -156,8 +159,8 @@ fn no_false_alarm_without_a_change_and_detection_under_noise() {
         fixed.push(100.0 * c.fixed_adaptation.integral_s);
     }
     assert!(detected >= 15 && spurious <= 1, "{detected} of 16 detected, {spurious} spurious");
-    crate::common::assert_readme_says(&format!("{detected} of the 16 changes detected"));
-    crate::common::assert_readme_says(&format!(
+    crate::common::assert_docs_say(&format!("{detected} of the 16 changes detected"));
+    crate::common::assert_docs_say(&format!(
         "∫ error {} against {} %·s, below the fixed gain for every seed.",
         crate::common::range(&integrals, 1),
         crate::common::range(&fixed, 1)
@@ -181,8 +184,8 @@ fn learning_from_noisy_or_quantised_theta_stays_within_1_percent_of_the_noise_fr
             worst[i] = worst[i].max(err);
         }
     }
-    crate::common::assert_readme_says(&format!("moves the learned gain by ≤ {:.3} %", 100.0 * worst[0]));
-    crate::common::assert_readme_says(&format!("a 4096-count encoder by ≤ {:.2} %", 100.0 * worst[1]));
+    crate::common::assert_docs_say(&format!("moves the learned gain by ≤ {:.3} %", 100.0 * worst[0]));
+    crate::common::assert_docs_say(&format!("a 4096-count encoder by ≤ {:.2} %", 100.0 * worst[1]));
     // The filter is what makes it: raw samples at 0.3 kg with the same noise leave a data misfit
     // of 3.3e-2 (measured), above composite's bound, and are refused; without the bound their
     // gain is 2.2 % off (measured), which the bound exists to keep from being returned.

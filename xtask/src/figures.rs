@@ -84,6 +84,12 @@ pub struct FigureOptions {
     pub quick: bool,
     /// Write the CSV data and PNG bitmaps next to every SVG.
     pub data_files: bool,
+    /// Also the heavy studies that the README links to but does not show: the imperfect-plant
+    /// study (`imperfect.md`, 13 imperfections × 6 fast laws, truths with more modes and the
+    /// finite-element truth) and the full robustness sweep (`sweep.csv`). Measured on 2 cores:
+    /// the figures without them take 16 s, the studies another 180 s. `--quick` runs their
+    /// quick forms whatever this says.
+    pub studies: bool,
 }
 
 /// Writes every figure, table and `summary.json` under `out`; returns the number of files
@@ -97,8 +103,12 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     let payloads = Scenario::paper_payloads();
     let horizon = if quick { 4.0 } else { 20.0 };
 
+    let clock = std::time::Instant::now();
+    let lap = |what: &str| eprintln!("figures: {what} done at {:.1} s", clock.elapsed().as_secs_f64());
     mode_figures(out, &payloads)?;
+    lap("modes");
     let (tk, sweep) = tikhonov_figures(out, quick)?;
+    lap("tikhonov");
     // Learning (figure 4, Table 1) and control runs (figures 5-7), per payload, in parallel.
     let (results, laws): (Vec<Result<PayloadRuns, String>>, LawRuns) = std::thread::scope(|s| {
         let handles: Vec<_> = payloads.iter().map(|&p| s.spawn(move || payload_runs(p, horizon))).collect();
@@ -108,18 +118,31 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
             laws.join().unwrap_or_else(|_| Err("a worker panicked".into())),
         )
     });
+    lap("payload runs and fast laws");
     let laws = laws?;
     let laws_json = fast_law_table(out, &laws)?;
     let (table1, runs_json) = payload_figures(out, results)?;
+    lap("payload figures");
     let literal = literal_figure(out, quick)?;
+    lap("literal law");
     // Varying loads: the schedules of VARYING, with and without re-learning.
     let vary = varying_figures(out, quick)?;
+    lap("varying loads");
     let coarse = coarse_sweep(out, quick)?;
+    lap("coarse sweep");
     let two_link = two_link::figures(out, quick)?;
-    let imperfect = imperfect::figures(out, quick)?;
+    lap("two links");
+    let imperfect = if quick || options.studies {
+        let v = imperfect::figures(out, quick)?;
+        lap("imperfect plants");
+        v
+    } else {
+        Value::Null
+    };
 
     let summary = json!({
         "quick": quick,
+        "studies": quick || options.studies,
         "two_link": two_link,
         "imperfect": imperfect,
         "table1": table1,
@@ -135,8 +158,9 @@ pub fn figures(out: &Path, options: FigureOptions) -> Result<usize, String> {
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(e)?).map_err(e)?;
     // The full robustness sweep too (sweep.csv, its two heat maps as SVG and PNG and
     // sweep_summary.json), so that one command regenerates docs/figures.
-    if !quick {
+    if options.studies && !quick {
         full_sweep(out, false)?;
+        lap("full sweep");
     }
     Ok(written.count())
 }
@@ -555,7 +579,7 @@ mod tests {
     #[test]
     fn quick_pipeline_writes_every_file() {
         let dir = std::env::temp_dir().join(format!("flexarm-figures-{}", std::process::id()));
-        let n = super::figures(&dir, super::FigureOptions { quick: true, data_files: true }).unwrap();
+        let n = super::figures(&dir, super::FigureOptions { quick: true, data_files: true, studies: false }).unwrap();
         for f in [
             "table1.md",
             "table1.csv",

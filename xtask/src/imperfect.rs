@@ -87,7 +87,7 @@ pub fn figures(out: &Path, quick: bool) -> Result<Value, String> {
     let base = Scenario { horizon_s: horizon, record_every: 10, ..Scenario::paper(0.1) };
     let k = learn(&Scenario { horizon_s: 20.0, ..Scenario::paper(0.1) }, &LearningOptions::default()).map_err(e)?.k_learned;
     let mut md = format!(
-        "# Imperfect plants (written by `cargo xtask figures`)\n\n\
+        "# Imperfect plants (written by `cargo xtask figures --studies`)\n\n\
          Default arm, 0.1 kg, θ 0 → 1 rad, {horizon} s, slow gain learned once on the ideal plant (K = [{:.4}, {:.4}]) and kept \
          for every run, so that the rows differ by the fast law only. Settling: 2 % band; vibration: the fast part of the tip \
          deflection below 1 % of its peak; TV: total variation of τ; HF: share of τ's power above the first clamped frequency; \
