@@ -9,7 +9,7 @@ use composite::spec::{ScenarioRun, ScenarioSpec, learn_scenario_with_limit, mode
 use flexarm::plot::{self, Figure, Series};
 use flexarm::report;
 use flexarm::scenario_file::{self, AnyScenario, FileError};
-use flexarm::sweep::{self, Sweep, metric_columns};
+use flexarm::sweep::{self, Sweep};
 use serde_json::Value;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -533,7 +533,7 @@ fn sweep_cmd(file: &Path, args: &Args) -> Outcome {
     use rayon::prelude::*;
     let text = read(file)?;
     let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    let load_base = |rel: &str| scenario_file::load_scenario(&dir.join(rel));
+    let load_base = |rel: &str| scenario_file::load_any(&dir.join(rel));
     let sw = sweep::parse_sweep(&file.display().to_string(), &text, &load_base)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(file));
     let (shard, of) = args.shard.unwrap_or((1, 1));
@@ -686,7 +686,7 @@ fn read_progress(path: &Path, id: &str, shard: Option<(usize, usize)>, header: &
 fn sweep_header(sw: &Sweep) -> Vec<String> {
     let mut h = vec!["index".to_string(), "seed".into()];
     h.extend(sw.keys());
-    h.extend(metric_columns().iter().map(|s| s.to_string()));
+    h.extend(sw.metric_columns());
     h
 }
 
@@ -759,8 +759,7 @@ fn merge(args: &Args) -> Outcome {
         }
     }
     let (Some(header), Some((name, points))) = (header, meta) else { return Err(usage("no shard read")) };
-    let metrics = metric_columns();
-    if header.len() < 2 + metrics.len() || header[..2] != ["index", "seed"] || header[header.len() - metrics.len()..] != metrics[..] {
+    if header.len() < 2 || header[..2] != ["index", "seed"] || sweep::metric_start(&header).is_none() {
         return Err(Failure::Usage(format!("{}: not the header of a flexarm sweep.csv", args.files[0].join("sweep.csv").display())));
     }
     if rows.iter().any(|r| r.1.len() != header.len()) {

@@ -2,7 +2,7 @@
 //! bindings so that both give the same names and the same numbers: the run's `summary.json`,
 //! the trajectory's columns, the learning phase's JSON and the sweep's summary.
 
-use crate::sweep::{metric_columns, num};
+use crate::sweep::{metric_start, num};
 use composite::LearnResult;
 use composite::chain_spec::{ChainRun, ChainSpec};
 use composite::spec::{ScenarioRun, ScenarioSpec};
@@ -228,7 +228,8 @@ pub fn sweep_csv(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, Str
 /// `sweep_summary.json`, computed from the CSV cells (so that a merge, which reads them back,
 /// gives the same bytes): per metric the count, min, median, mean and max of its finite values.
 pub fn sweep_summary(name: &str, points: usize, header: &[String], rows: &[Vec<String>], shard: Option<(usize, usize)>) -> Value {
-    let n_keys = header.len() - 2 - metric_columns().len();
+    // A header that ends with neither metric set (only a hand-made one) counts no key.
+    let n_keys = metric_start(header).map_or(0, |m| m - 2);
     let mut stats = serde_json::Map::new();
     for (c, col) in header.iter().enumerate().skip(2 + n_keys) {
         if col == "error" {

@@ -125,13 +125,7 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<ScenarioSpec, FileError>
     let doc = Located::parse(file, text)?;
     for key in ["links", "tip"] {
         if doc.has_top_level(key) {
-            return Err(doc.error(
-                key,
-                &format!(
-                    "found a `{key}` table (an n-link arm), expected a one-link scenario here: sweeps over [[links]] \
-                     scenarios are not implemented yet (`flexarm run`, `learn`, `modes` and `check` take them)"
-                ),
-            ));
+            return Err(doc.error(key, &format!("found a `{key}` table (an n-link arm), expected a one-link scenario here")));
         }
     }
     let spec: ScenarioSpec = doc.deserialize()?;
@@ -208,16 +202,27 @@ pub fn unused_keys(text: &str, spec: &ScenarioSpec) -> Vec<String> {
     }
 }
 
-/// Reads and parses the scenario file at `path` (a sweep's `base`).
-pub fn load_scenario(path: &std::path::Path) -> Result<ScenarioSpec, FileError> {
+/// Reads and parses the scenario file at `path`, of either kind (a sweep's `base`).
+pub fn load_any(path: &std::path::Path) -> Result<AnyScenario, FileError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| FileError {
-        file: file.clone(),
+    let text = read_scenario_text(path)?;
+    parse_any(&file, &text)
+}
+
+fn read_scenario_text(path: &std::path::Path) -> Result<String, FileError> {
+    std::fs::read_to_string(path).map_err(|e| FileError {
+        file: path.display().to_string(),
         line: 1,
         column: 1,
         path: "(file)".into(),
         message: format!("found an unreadable file ({e}), expected a UTF-8 scenario file"),
-    })?;
+    })
+}
+
+/// Reads and parses the one-link scenario file at `path`.
+pub fn load_scenario(path: &std::path::Path) -> Result<ScenarioSpec, FileError> {
+    let file = path.display().to_string();
+    let text = read_scenario_text(path)?;
     parse_scenario(&file, &text)
 }
 

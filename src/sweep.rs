@@ -1,14 +1,22 @@
-//! Sweep files (DESIGN.md §11): a base scenario, a `[grid]` or a seeded `[monte_carlo]` over
-//! any scenario key by dotted path, shards, and the rows of `sweep.csv`.
+//! Sweep files (DESIGN.md §11, §15): a base scenario of one link or of n links, a `[grid]` or a
+//! seeded `[monte_carlo]` over any scenario key by dotted path (arrays of tables by a 0-based
+//! index: `links[1].flexural_rigidity_n_m2`), shards, and the rows of `sweep.csv`.
 //!
 //! Point `i` of a sweep gets the seed [`point_seed`]`(seed, i)`: it depends on the sweep's seed
 //! and the index only, so a shard computes exactly the rows the unsharded run computes, and
 //! merged shards sorted by index are byte for byte the unsharded `sweep.csv`. The seed draws
-//! the point's Monte Carlo values and is written to `sensors.seed` (unless the sweep varies
-//! that key itself), so noisy points get independent noise.
+//! the point's Monte Carlo values and, for one link, is written to `sensors.seed` (unless the
+//! sweep varies that key itself), so noisy points get independent noise.
+//!
+//! The metric columns of a one-link sweep are [`metric_columns`]; those of an n-link sweep
+//! [`chain_metric_columns`]: the gain K (`k{i}_{j}`, row i, column j, 1-based) and the LQR gain
+//! (`k_lqr{i}_{j}`), `gain_error`, every [`ChainMetrics`] value per joint or link
+//! (`settling_time_s_1`, …) and `error`.
 
-use crate::scenario_file::{FileError, Located, PathPart, locate_spec_error, split_path};
+use crate::scenario_file::{AnyScenario, FileError, Located, PathPart, locate_spec_error, split_path};
 use adp::radp::SplitMix64;
+use composite::chain::ChainMetrics;
+use composite::chain_spec::ChainSpec;
 use composite::spec::{ScenarioSpec, run_scenario};
 use serde::Deserialize;
 use toml::Value;
@@ -43,8 +51,8 @@ pub enum Design {
 pub struct Sweep {
     /// A label.
     pub name: String,
-    /// The resolved base scenario.
-    pub base: ScenarioSpec,
+    /// The resolved base scenario (one link or n links).
+    pub base: AnyScenario,
     /// The design.
     pub design: Design,
     /// The sweep seed.
@@ -61,8 +69,10 @@ pub struct Point {
     pub seed: u64,
     /// The varied values, in the order of [`Sweep::keys`].
     pub values: Vec<Value>,
-    /// The scenario, or why there is none.
-    pub scenario: Result<ScenarioSpec, String>,
+    /// The scenario (of the base's kind), or why there is none.
+    pub scenario: Result<AnyScenario, String>,
+    /// The number of metric columns of its row ([`Sweep::metric_columns`]).
+    pub n_metrics: usize,
 }
 
 #[derive(Deserialize)]
@@ -73,7 +83,7 @@ struct RawSweep {
     #[serde(default)]
     base: Option<String>,
     #[serde(default)]
-    scenario: Option<ScenarioSpec>,
+    scenario: Option<toml::Table>,
     #[serde(default)]
     grid: Option<toml::Table>,
     #[serde(default)]
@@ -89,11 +99,11 @@ pub fn point_seed(seed: u64, index: usize) -> u64 {
 
 /// Parses a sweep file; `load_base` reads the `base` scenario (a path relative to the sweep file)
 /// and returns it parsed, or its located error.
-pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<ScenarioSpec, FileError>) -> Result<Sweep, FileError> {
+pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<AnyScenario, FileError>) -> Result<Sweep, FileError> {
     let doc = Located::parse(file, text)?;
     let raw: RawSweep = doc.deserialize()?;
     let base = base_scenario(&doc, raw.base.as_deref(), raw.scenario, load_base)?;
-    let name = raw.name.unwrap_or_else(|| base.name.clone());
+    let name = raw.name.unwrap_or_else(|| base_name(&base).to_string());
     match (raw.grid, raw.monte_carlo) {
         (Some(_), Some(_)) => Err(doc.error("monte_carlo", "found both `[grid]` and `[monte_carlo]`, expected one of them")),
         (None, None) => Err(doc.error("", "found neither `[grid]` nor `[monte_carlo]`, expected one of them")),
@@ -114,13 +124,22 @@ pub fn parse_sweep(file: &str, text: &str, load_base: &dyn Fn(&str) -> Result<Sc
     }
 }
 
+/// The name of a scenario of either kind.
+fn base_name(s: &AnyScenario) -> &str {
+    match s {
+        AnyScenario::One(s) => &s.name,
+        AnyScenario::Chain(s) => &s.name,
+    }
+}
+
 /// The base scenario: `base` (a file, read by `load_base`) or an inline `[scenario]`, exactly one.
+/// An inline scenario with `links` is an n-link one.
 fn base_scenario(
     doc: &Located<'_>,
     base: Option<&str>,
-    scenario: Option<ScenarioSpec>,
-    load_base: &dyn Fn(&str) -> Result<ScenarioSpec, FileError>,
-) -> Result<ScenarioSpec, FileError> {
+    scenario: Option<toml::Table>,
+    load_base: &dyn Fn(&str) -> Result<AnyScenario, FileError>,
+) -> Result<AnyScenario, FileError> {
     match (base, scenario) {
         (Some(_), Some(_)) => Err(doc.error("scenario", "found both `base` and `[scenario]`, expected one of them")),
         (None, None) => Err(doc.error("", "found neither `base` nor `[scenario]`, expected a base scenario")),
@@ -129,18 +148,34 @@ fn base_scenario(
             outer.message = format!("found an invalid base scenario: {e}");
             outer
         }),
-        (None, Some(spec)) => {
-            spec.validate().map_err(|e| {
+        (None, Some(table)) => {
+            let located = |e: composite::spec::SpecError| {
                 let mut e = e;
                 e.path = format!("scenario.{}", e.path);
                 locate_spec_error(doc, &e)
-            })?;
-            Ok(spec)
+            };
+            let typed = |e: String| doc.error("scenario", &format!("found {e}"));
+            if table.contains_key("links") {
+                let spec: ChainSpec = deserialize(Value::Table(table)).map_err(typed)?;
+                spec.validate().map_err(located)?;
+                Ok(AnyScenario::Chain(Box::new(spec)))
+            } else {
+                let spec: ScenarioSpec = deserialize(Value::Table(table)).map_err(typed)?;
+                spec.validate().map_err(located)?;
+                Ok(AnyScenario::One(Box::new(spec)))
+            }
         }
     }
 }
 
-/// The keys of `[grid]`, each with its non-empty array of values.
+/// A scenario of type `T` from a TOML value; the error names the key path.
+fn deserialize<T: serde::de::DeserializeOwned>(root: Value) -> Result<T, String> {
+    serde_path_to_error::deserialize(root).map_err(|e| {
+        let path = e.path().to_string();
+        format!("{path}: found {}", e.into_inner().message().trim_start_matches("invalid type: "))
+    })
+}
+
 fn grid_keys(doc: &Located<'_>, grid: toml::Table) -> Result<Vec<(String, Vec<Value>)>, FileError> {
     let mut keys = vec![];
     for (k, v) in grid {
@@ -388,38 +423,52 @@ impl Sweep {
             }
         };
         let overrides: Vec<(String, Value)> = self.keys().into_iter().zip(values.iter().cloned()).collect();
-        Point { index, seed, scenario: self.apply(&overrides, seed), values }
+        Point { index, seed, scenario: self.apply(&overrides, seed), values, n_metrics: self.metric_columns().len() }
     }
 
     /// The base scenario with `overrides` applied, deserialised (unknown keys and wrong types
     /// are errors) but not range-checked.
-    pub fn apply_unchecked(&self, overrides: &[(String, Value)]) -> Result<ScenarioSpec, String> {
-        let mut root = Value::try_from(&self.base).map_err(|e| e.to_string())?;
-        for (k, v) in overrides {
-            set_path(&mut root, &split_path(k), v.clone()).map_err(|m| format!("{k}: {m}"))?;
-        }
-        serde_path_to_error::deserialize(root).map_err(|e| {
-            let path = e.path().to_string();
-            format!("{path}: found {}", e.into_inner().message().trim_start_matches("invalid type: "))
-        })
+    pub fn apply_unchecked(&self, overrides: &[(String, Value)]) -> Result<AnyScenario, String> {
+        self.applied(overrides, None)
     }
 
-    /// The base scenario with `overrides` applied (and `sensors.seed` set to `seed` unless
-    /// overridden), checked.
-    pub fn apply(&self, overrides: &[(String, Value)], seed: u64) -> Result<ScenarioSpec, String> {
-        let mut root = Value::try_from(&self.base).map_err(|e| e.to_string())?;
-        if !overrides.iter().any(|(k, _)| k == "sensors.seed") {
+    /// The base scenario with `overrides` applied (and, for one link, `sensors.seed` set to
+    /// `seed` unless overridden), checked.
+    pub fn apply(&self, overrides: &[(String, Value)], seed: u64) -> Result<AnyScenario, String> {
+        let spec = self.applied(overrides, Some(seed))?;
+        match &spec {
+            AnyScenario::One(s) => s.validate().map_err(|e| e.to_string())?,
+            AnyScenario::Chain(s) => s.validate().map_err(|e| e.to_string())?,
+        }
+        Ok(spec)
+    }
+
+    fn applied(&self, overrides: &[(String, Value)], seed: Option<u64>) -> Result<AnyScenario, String> {
+        let mut root = match &self.base {
+            AnyScenario::One(s) => Value::try_from(s.as_ref()),
+            AnyScenario::Chain(s) => Value::try_from(s.as_ref()),
+        }
+        .map_err(|e| e.to_string())?;
+        if let (Some(seed), AnyScenario::One(_)) = (seed, &self.base)
+            && !overrides.iter().any(|(k, _)| k == "sensors.seed")
+        {
             set_path(&mut root, &split_path("sensors.seed"), Value::Integer(seed as i64 & i64::MAX))?;
         }
         for (k, v) in overrides {
             set_path(&mut root, &split_path(k), v.clone()).map_err(|m| format!("{k}: {m}"))?;
         }
-        let spec: ScenarioSpec = serde_path_to_error::deserialize(root).map_err(|e| {
-            let path = e.path().to_string();
-            format!("{path}: found {}", e.into_inner().message().trim_start_matches("invalid type: "))
-        })?;
-        spec.validate().map_err(|e| e.to_string())?;
-        Ok(spec)
+        Ok(match &self.base {
+            AnyScenario::One(_) => AnyScenario::One(Box::new(deserialize(root)?)),
+            AnyScenario::Chain(_) => AnyScenario::Chain(Box::new(deserialize(root)?)),
+        })
+    }
+
+    /// The metric columns of this sweep's `sweep.csv` (after `index`, `seed` and the keys).
+    pub fn metric_columns(&self) -> Vec<String> {
+        match &self.base {
+            AnyScenario::One(_) => metric_columns().into_iter().map(String::from).collect(),
+            AnyScenario::Chain(s) => chain_metric_columns(s.links.len()),
+        }
     }
 }
 
@@ -464,7 +513,7 @@ pub fn num(v: f64) -> String {
     format!("{v:?}")
 }
 
-/// The metric columns of `sweep.csv`, after `index`, `seed` and the varied keys.
+/// The metric columns of a one-link `sweep.csv`, after `index`, `seed` and the varied keys.
 pub fn metric_columns() -> Vec<&'static str> {
     let mut c = vec!["k1", "k2", "k_lqr1", "k_lqr2", "gain_error"];
     c.extend(composite::Metrics::default_names());
@@ -472,15 +521,41 @@ pub fn metric_columns() -> Vec<&'static str> {
     c
 }
 
+/// The metric columns of an n-link `sweep.csv` (module docs).
+pub fn chain_metric_columns(n: usize) -> Vec<String> {
+    let gains = |prefix: &str| (1..=n).flat_map(move |i| (1..=2 * n).map(move |j| format!("{prefix}{i}_{j}"))).collect::<Vec<_>>();
+    let mut c = gains("k");
+    c.extend(gains("k_lqr"));
+    c.push("gain_error".into());
+    c.extend(ChainMetrics::names(n));
+    c.push("error".into());
+    c
+}
+
+/// Where the metric columns of a `sweep.csv` header start (after `index`, `seed` and the keys),
+/// for a one-link or an n-link sweep; `None` if the header ends with neither.
+pub fn metric_start(header: &[String]) -> Option<usize> {
+    let ends_with = |cols: &[String]| header.len() >= 2 + cols.len() && header[header.len() - cols.len()..] == cols[..];
+    let one: Vec<String> = metric_columns().into_iter().map(String::from).collect();
+    if ends_with(&one) {
+        return Some(header.len() - one.len());
+    }
+    (1..=flex_model::chain::MAX_LINKS).map(chain_metric_columns).find(|c| ends_with(c)).map(|c| header.len() - c.len())
+}
+
 impl Sweep {
     /// What the sweep will cost with `jobs` points at once, for one shard of `shards`: the
     /// costliest of the base scenario and of every single varied value applied to it
     /// (a horizon or a sample time may be a varied key), times `jobs`, plus its rows in memory.
     pub fn budget(&self, shards: usize, jobs: usize) -> composite::budget::Resources {
-        let mut worst = self.base.resources();
+        let resources = |s: &AnyScenario| match s {
+            AnyScenario::One(s) => s.resources(),
+            AnyScenario::Chain(s) => s.resources(),
+        };
+        let mut worst = resources(&self.base);
         let mut consider = |k: &str, v: &Value| {
             if let Ok(spec) = self.apply_unchecked(&[(k.to_string(), v.clone())]) {
-                let r = spec.resources();
+                let r = resources(&spec);
                 if r.bytes > worst.bytes {
                     worst = r;
                 }
@@ -499,7 +574,7 @@ impl Sweep {
             }
         }
         let rows = (self.len() / shards.max(1) + 1) as u64;
-        let row_bytes = 32 * (2 + self.keys().len() + metric_columns().len()) as u64;
+        let row_bytes = 32 * (2 + self.keys().len() + self.metric_columns().len()) as u64;
         worst.concurrent(jobs.min(self.len().max(1)), rows.saturating_mul(row_bytes))
     }
 }
@@ -508,7 +583,7 @@ impl Sweep {
 pub fn failed_row(point: &Point, error: &str) -> Vec<String> {
     let mut row = vec![point.index.to_string(), point.seed.to_string()];
     row.extend(point.values.iter().map(cell));
-    row.extend(std::iter::repeat_n(String::new(), metric_columns().len() - 1));
+    row.extend(std::iter::repeat_n(String::new(), point.n_metrics - 1));
     row.push(error.to_string());
     row
 }
@@ -516,27 +591,43 @@ pub fn failed_row(point: &Point, error: &str) -> Vec<String> {
 /// Runs one point and returns its CSV row; a point whose run panics (a bug of flexarm) gets
 /// its row with the panic as its error, so that one point never takes the sweep down.
 pub fn run_point(point: &Point) -> Vec<String> {
-    std::panic::catch_unwind(|| run_point_unguarded(point)).unwrap_or_else(|p| {
+    std::panic::catch_unwind(|| run_point_unguarded(point, point.n_metrics)).unwrap_or_else(|p| {
         let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default();
         failed_row(point, &format!("internal error (a bug of flexarm, please report it): {what}"))
     })
 }
 
-fn run_point_unguarded(point: &Point) -> Vec<String> {
+fn run_point_unguarded(point: &Point, n_metrics: usize) -> Vec<String> {
     let mut row = vec![point.index.to_string(), point.seed.to_string()];
     row.extend(point.values.iter().map(cell));
-    let n_metrics = metric_columns().len() - 1;
-    let result = point.scenario.clone().and_then(|s| run_scenario(&s).map_err(|e| e.to_string()));
+    let result = match point.scenario.clone() {
+        Err(e) => Err(e),
+        Ok(AnyScenario::One(s)) => run_scenario(&s).map_err(|e| e.to_string()).map(|r| {
+            let mut cells = r.k_learned.map_or([String::new(), String::new()], |k| [num(k[0]), num(k[1])]).to_vec();
+            cells.extend([num(r.k_lqr[0]), num(r.k_lqr[1]), r.gain_error.map_or(String::new(), num)]);
+            cells.extend(r.metrics.named().iter().map(|(_, v)| num(*v)));
+            cells
+        }),
+        Ok(AnyScenario::Chain(s)) => s.run().map_err(|e| e.to_string()).map(|r| {
+            let n = s.links.len();
+            let mut cells: Vec<String> = match &r.k_learned {
+                Some(k) => k.iter().flatten().map(|v| num(*v)).collect(),
+                None => vec![String::new(); 2 * n * n],
+            };
+            cells.extend(r.k_lqr.iter().flatten().map(|v| num(*v)));
+            cells.push(r.gain_error.map_or(String::new(), num));
+            cells.extend(r.metrics.named().iter().map(|(_, v)| num(*v)));
+            cells
+        }),
+    };
     match result {
-        Ok(r) => {
-            let k = r.k_learned.map_or([String::new(), String::new()], |k| [num(k[0]), num(k[1])]);
-            row.extend(k);
-            row.extend([num(r.k_lqr[0]), num(r.k_lqr[1]), r.gain_error.map_or(String::new(), num)]);
-            row.extend(r.metrics.named().iter().map(|(_, v)| num(*v)));
+        Ok(cells) => {
+            debug_assert_eq!(cells.len(), n_metrics - 1);
+            row.extend(cells);
             row.push(String::new());
         }
         Err(e) => {
-            row.extend(std::iter::repeat_n(String::new(), n_metrics));
+            row.extend(std::iter::repeat_n(String::new(), n_metrics - 1));
             row.push(e);
         }
     }

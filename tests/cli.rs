@@ -341,7 +341,7 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
     let dir = root().join("scenarios");
     let load = |rel: &str| {
         let p = dir.join(rel);
-        parse_scenario(rel, &std::fs::read_to_string(p).unwrap())
+        flexarm::scenario_file::parse_any(rel, &std::fs::read_to_string(p).unwrap())
     };
     for name in ["grid_sweep.toml", "monte_carlo.toml"] {
         let text = std::fs::read_to_string(dir.join(name)).unwrap();
@@ -354,7 +354,7 @@ fn shipped_sweeps_parse_and_their_first_points_run() {
         assert_eq!(sw.point(3).seed, flexarm::sweep::point_seed(sw.seed, 3));
         assert_ne!(sw.point(3).seed, sw.point(4).seed);
         let mut p = sw.point(1);
-        if let Ok(s) = p.scenario.as_mut() {
+        if let Ok(flexarm::scenario_file::AnyScenario::One(s)) = p.scenario.as_mut() {
             s.simulation.horizon_s = 2.0;
             s.simulation.record_every = 1000;
         }

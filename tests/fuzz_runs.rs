@@ -257,14 +257,14 @@ pub(super) fn run_targets(cases: u32) -> Vec<(&'static str, u64, u64)> {
         let r = drive("sweep::parse_sweep + run_point", cases / 5 + 1, (0..ONE_KEYS.len(), proptest::collection::vec(toml_value(), 1..3)), |(k, vals)| {
             let arr = toml::Value::Array(vals);
             let text = format!("[scenario]\nname = \"s\"\n[scenario.simulation]\nhorizon_s = 0.05\nrecord_every = 50\n[scenario.controller]\nkind = \"lqr-composite\"\n[grid]\n\"{}\" = {}\n", ONE_KEYS[k], arr);
-            let none = |_: &str| -> Result<composite::spec::ScenarioSpec, flexarm::scenario_file::FileError> { unreachable!("inline base") };
+            let none = |_: &str| -> Result<flexarm::scenario_file::AnyScenario, flexarm::scenario_file::FileError> { unreachable!("inline base") };
             match flexarm::sweep::parse_sweep("sweep.toml", &text, &none) {
                 Err(e) => {
                     prop_assert!(e.to_string().starts_with("sweep.toml"), "{e}");
                     Ok(false)
                 }
                 Ok(sw) => {
-                    let width = 2 + sw.keys().len() + flexarm::sweep::metric_columns().len();
+                    let width = 2 + sw.keys().len() + sw.metric_columns().len();
                     for i in 0..sw.len() {
                         let row = flexarm::sweep::run_point(&sw.point(i));
                         prop_assert_eq!(row.len(), width);

@@ -135,11 +135,11 @@ fn readme_toml_examples_run() {
     // The sweep: its base is relative to the sweep file, here scenarios/; 1000 points, the
     // first of which runs.
     let scenarios = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let load = |rel: &str| flexarm::scenario_file::parse_scenario(rel, &std::fs::read_to_string(scenarios.join(rel)).unwrap());
+    let load = |rel: &str| flexarm::scenario_file::parse_any(rel, &std::fs::read_to_string(scenarios.join(rel)).unwrap());
     let sweep = flexarm::sweep::parse_sweep("readme_sweep.toml", &blocks[1], &load).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(sweep.len(), 1000);
     let mut p = sweep.point(0);
-    if let Ok(s) = p.scenario.as_mut() {
+    if let Ok(flexarm::scenario_file::AnyScenario::One(s)) = p.scenario.as_mut() {
         s.simulation.horizon_s = 2.0;
         s.simulation.record_every = 1000;
     }

@@ -408,3 +408,63 @@ fn two_link_controller_refuses_bad_shapes() {
         Err(composite::CompositeError::InvalidParameter { .. })
     ));
 }
+
+/// DESIGN.md §15: sweeps over n-link scenarios, keys into arrays of tables by a 0-based index.
+/// A 6-point Monte Carlo of DLS's arm (payload, EI of each link; the shipped 10 s of learning
+/// data, a 3 s run to keep the suite short; 3 s of data leave rank 17 of 18), unsharded and in 3 shards merged: byte for byte the same files; the
+/// columns are the documented ones; every point learns within 1 % of its own arm's LQR gain
+/// (the shipped 200-point sweep, 10 s + 10 s: at most 0.25 %), and the LQR gains differ between
+/// points (the drawn values reached the arm).
+#[test]
+fn a_two_link_monte_carlo_sweep_in_three_shards_merges_to_the_unsharded_files() {
+    let dir = std::env::temp_dir().join(format!("flexarm-two-link-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/two_link_dls.toml")).unwrap();
+    let base = base.replacen("horizon_s = 10.0", "horizon_s = 3.0", 1);
+    std::fs::write(dir.join("dls.toml"), base).unwrap();
+    let sweep = dir.join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        "base = \"dls.toml\"\n[monte_carlo]\nsamples = 6\nseed = 1991\n\"tip.payload_kg\" = { uniform = [0.05, 0.2] }\n\
+         \"links[0].flexural_rigidity_n_m2\" = { uniform = [0.8, 1.2] }\n\"links[1].flexural_rigidity_n_m2\" = { uniform = [0.8, 1.2] }\n",
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_flexarm")).args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    let s = sweep.to_str().unwrap();
+    let full = dir.join("full");
+    run(&["sweep", s, "--out", full.to_str().unwrap()]);
+    let shards: Vec<String> = (1..=3).map(|i| dir.join(format!("s{i}")).to_str().unwrap().to_string()).collect();
+    for (i, d) in shards.iter().enumerate() {
+        run(&["sweep", s, "--out", d, "--shard", &format!("{}/3", i + 1), "--jobs", "1"]);
+    }
+    let merged = dir.join("merged");
+    let mut args = vec!["merge"];
+    args.extend(shards.iter().map(String::as_str));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    run(&args);
+    for f in ["sweep.csv", "sweep_summary.json"] {
+        assert_eq!(std::fs::read(merged.join(f)).unwrap(), std::fs::read(full.join(f)).unwrap(), "{f}");
+    }
+    let mut rdr = csv::Reader::from_path(full.join("sweep.csv")).unwrap();
+    let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header[..5], ["index", "seed", "tip.payload_kg", "links[0].flexural_rigidity_n_m2", "links[1].flexural_rigidity_n_m2"]);
+    assert_eq!(header[5..], flexarm::sweep::chain_metric_columns(2)[..]);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 6);
+    let mut k_lqr = vec![];
+    for r in &rows {
+        assert_eq!(r.get(header.len() - 1), Some(""), "a point failed: {r:?}");
+        let e: f64 = r.get(col("gain_error")).unwrap().parse().unwrap();
+        // Measured 0.10-0.17 % on these points (the learning is the shipped sweep's).
+        assert!(e < 0.01, "gain error {e}");
+        assert!(r.get(col("settling_time_s_2")).unwrap().parse::<f64>().is_ok());
+        k_lqr.push(r.get(col("k_lqr1_3")).unwrap().parse::<f64>().unwrap());
+    }
+    assert!(k_lqr.windows(2).all(|w| w[0] != w[1]), "{k_lqr:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

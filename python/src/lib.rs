@@ -421,7 +421,7 @@ fn sweep<'py>(
         text
     };
     let dir = std::path::PathBuf::from(base_dir);
-    let load = |rel: &str| flexarm::scenario_file::load_scenario(&dir.join(rel));
+    let load = |rel: &str| flexarm::scenario_file::load_any(&dir.join(rel));
     let sw = flexarm::sweep::parse_sweep(file, text, &load).map_err(err)?;
     let (i, n) = shard.unwrap_or((1, 1));
     if !(n >= 1 && (1..=n).contains(&i)) {
@@ -441,7 +441,7 @@ fn sweep<'py>(
     let rows = rows.map_err(err)?;
     let mut header = vec!["index".to_string(), "seed".into()];
     header.extend(sw.keys());
-    header.extend(flexarm::sweep::metric_columns().iter().map(|s| s.to_string()));
+    header.extend(sw.metric_columns());
     let summary = flexarm::report::sweep_summary(&sw.name, sw.len(), &header, &rows, shard);
     let cols = PyDict::new(py);
     for (c, name) in header.iter().enumerate() {

@@ -339,3 +339,29 @@ def test_two_link_scenario_from_python():
     assert r["trajectory"]["theta2_rad"].shape == r["trajectory"]["t_s"].shape
     with pytest.raises(flexarm.FlexarmError, match=r"links\[1\]\.n_modes"):
         flexarm.check({"links": [{}, {"n_modes": 0}]})
+
+
+def test_a_two_link_sweep_equals_the_command_line_and_its_shards(tmp_path):
+    # DESIGN.md §15: an n-link Monte Carlo sweep through Python (payload and each link's EI of
+    # De Luca & Siciliano's arm, keys into [[links]] by a 0-based index): the same sweep.csv as
+    # `flexarm sweep` byte for byte, and its 3 shards together the unsharded rows.
+    exe = binary()
+    base = (ROOT / "scenarios" / "two_link_dls.toml").read_text().replace("horizon_s = 10.0", "horizon_s = 2.0", 1)
+    (tmp_path / "dls.toml").write_text(base)
+    sweep_file = tmp_path / "sweep.toml"
+    sweep_file.write_text(
+        'base = "dls.toml"\n[monte_carlo]\nsamples = 3\nseed = 1991\n"tip.payload_kg" = { uniform = [0.05, 0.2] }\n'
+        '"links[0].flexural_rigidity_n_m2" = { uniform = [0.8, 1.2] }\n"links[1].flexural_rigidity_n_m2" = { uniform = [0.8, 1.2] }\n'
+    )
+    out = tmp_path / "out"
+    subprocess.run([str(exe), "sweep", str(sweep_file), "--out", str(out)], check=True, capture_output=True)
+    py = flexarm.sweep(sweep_file)
+    assert py["csv"].encode() == (out / "sweep.csv").read_bytes()
+    assert py["header"][5:8] == ["k1_1", "k1_2", "k1_3"] and "vibration_decay_time_s_2" in py["header"]
+    assert py["summary"]["errors"] == 0
+    rows = {}
+    for i in (1, 2, 3):
+        part = flexarm.sweep(sweep_file, shard=(i, 3))
+        for line in part["csv"].splitlines()[1:]:
+            rows[int(line.split(",")[0])] = line
+    assert [rows[k] for k in sorted(rows)] == py["csv"].splitlines()[1:]

@@ -526,6 +526,48 @@ pub struct ChainMetrics {
     pub torque_total_variation: Vec<f64>,
 }
 
+impl ChainMetrics {
+    /// The metric names, in the order of the struct's fields.
+    pub const NAMES: [&'static str; 9] = [
+        "settling_time_s",
+        "overshoot_percent",
+        "steady_state_error_rad",
+        "peak_tip_deflection_m",
+        "peak_vibration_m",
+        "vibration_decay_time_s",
+        "deflection_decay_time_s",
+        "peak_torque_n_m",
+        "torque_total_variation",
+    ];
+
+    /// Every value with its name and 1-based joint (or link) number, field by field:
+    /// `settling_time_s_1`, `settling_time_s_2`, …, `torque_total_variation_n` (the columns of
+    /// an n-link `sweep.csv`).
+    pub fn named(&self) -> Vec<(String, f64)> {
+        let fields = [
+            &self.settling_time_s,
+            &self.overshoot_percent,
+            &self.steady_state_error_rad,
+            &self.peak_tip_deflection_m,
+            &self.peak_vibration_m,
+            &self.vibration_decay_time_s,
+            &self.deflection_decay_time_s,
+            &self.peak_torque_n_m,
+            &self.torque_total_variation,
+        ];
+        Self::NAMES
+            .iter()
+            .zip(fields)
+            .flat_map(|(name, v)| v.iter().enumerate().map(move |(i, x)| (format!("{name}_{}", i + 1), *x)))
+            .collect()
+    }
+
+    /// The names of [`Self::named`] for `n` joints.
+    pub fn names(n: usize) -> Vec<String> {
+        Self::NAMES.iter().flat_map(|name| (1..=n).map(move |i| format!("{name}_{i}"))).collect()
+    }
+}
+
 /// The recorded series of an n-link run (at the recorded samples).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChainTrajectory {
