@@ -349,23 +349,7 @@ pub fn chain_lqr_gain(model: &ChainModel, theta: &[f64], q: &[f64], r: &[f64]) -
     Ok((0..n * 2 * n).map(|k| sol.K[(k / (2 * n), k % (2 * n))]).collect())
 }
 
-/// ‖K − K_ref‖_F / ‖K_ref‖_F.
-///
-/// # Errors
-/// [`CompositeError::InvalidParameter`] if the lengths differ, an entry is not finite, or
-/// K_ref = 0.
-pub fn relative_gain_error_of(k: &[f64], reference: &[f64]) -> Result<f64, CompositeError> {
-    check_len("k (length of the reference)", k.len(), reference.len())?;
-    if let Some(v) = k.iter().chain(reference).find(|v| !v.is_finite()) {
-        return Err(CompositeError::InvalidParameter { name: "gain", value: *v, expected: "finite entries" });
-    }
-    let num: f64 = k.iter().zip(reference).map(|(a, b)| (a - b).powi(2)).sum();
-    let den: f64 = reference.iter().map(|b| b * b).sum();
-    if !(den > 0.0) {
-        return Err(CompositeError::InvalidParameter { name: "reference gain", value: den.sqrt(), expected: "a nonzero gain" });
-    }
-    Ok((num / den).sqrt())
-}
+pub use crate::metrics::relative_gain_error_of;
 
 /// Options of the n-link learning phase.
 #[derive(Debug, Clone, PartialEq)]

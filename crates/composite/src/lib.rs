@@ -37,7 +37,7 @@ mod varying;
 pub use controller::{CompositeController, ControllerKind, FastLaw, SlowLaw, Split};
 pub use error::CompositeError;
 pub use fuzzy::FuzzyPd;
-pub use metrics::{Metrics, SETTLING_BAND, SETTLING_BAND_FLOOR_RAD, closed_loop_failure, goal_warnings};
+pub use metrics::{Metrics, SETTLING_BAND, SETTLING_BAND_FLOOR_RAD, closed_loop_failure, goal_warnings, relative_gain_error_of};
 pub use scenario::{
     DEFAULT_DATA_FILTER, LearnResult, LearningOptions, MAX_DATA_RESIDUAL, RunResult, Scenario, SlowWeights, learn, lqr_gain,
     relative_gain_error, run,

@@ -1,6 +1,38 @@
 //! Closed-loop performance metrics of one run.
 
+use crate::CompositeError;
 use serde::{Deserialize, Serialize};
+
+/// The relative gain error ‖K − K_ref‖_F/‖K_ref‖_F of gains of any shape (as flat slices of
+/// equal length): the one definition behind every `gain_error` that flexarm reports (one link,
+/// n links, re-learning, sweeps). The norms are accumulated by `hypot`, so gains near the top
+/// of the f64 range do not overflow.
+///
+/// # Errors
+/// [`CompositeError::InvalidParameter`] if the lengths differ, an entry is not finite, K_ref = 0
+/// or the difference overflows.
+pub fn relative_gain_error_of(k: &[f64], reference: &[f64]) -> Result<f64, CompositeError> {
+    if k.len() != reference.len() {
+        return Err(CompositeError::InvalidParameter {
+            name: "k (length of the reference)",
+            value: k.len() as f64,
+            expected: "a gain of the reference's size",
+        });
+    }
+    if let Some(v) = k.iter().chain(reference).find(|v| !v.is_finite()) {
+        return Err(CompositeError::InvalidParameter { name: "gain", value: *v, expected: "finite entries" });
+    }
+    let norm = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, f64::hypot);
+    let den = norm(&mut reference.iter().copied());
+    if den == 0.0 {
+        return Err(CompositeError::InvalidParameter { name: "reference gain", value: 0.0, expected: "a nonzero gain" });
+    }
+    let e = norm(&mut k.iter().zip(reference).map(|(a, b)| a - b)) / den;
+    if !e.is_finite() {
+        return Err(CompositeError::InvalidParameter { name: "gain", value: e, expected: "gains whose difference is finite" });
+    }
+    Ok(e)
+}
 
 /// Metrics of a setpoint run (DESIGN.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -211,6 +243,25 @@ pub fn closed_loop_failure(
 
 #[cfg(test)]
 mod tests {
+    /// The one gain error: ‖K − K_ref‖_F/‖K_ref‖_F by hand on a 2 × 4 gain (a 3-4-5 triangle in
+    /// each row), equal to the 1 × 2 form, refusing mismatched lengths, a zero reference and
+    /// non-finite entries, and not overflowing near the top of the f64 range.
+    #[test]
+    fn the_relative_gain_error_is_the_frobenius_ratio_for_any_shape() {
+        let reference = [3.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 0.0];
+        let k = [3.0, 0.3, 0.0, 4.0, 0.0, 0.0, 0.4, 0.0];
+        // ‖ΔK‖ = 0.5, ‖K_ref‖ = 5.
+        assert!((relative_gain_error_of(&k, &reference).unwrap() - 0.1).abs() < 1e-15);
+        assert_eq!(relative_gain_error_of(&[1.0, 2.0], &[1.0, 2.5]).unwrap(), 0.5 / 1.0f64.hypot(2.5));
+        assert!(relative_gain_error_of(&k[..7], &reference).is_err());
+        assert!(relative_gain_error_of(&[1.0, 2.0], &[0.0, 0.0]).is_err());
+        assert!(relative_gain_error_of(&[f64::NAN, 2.0], &[1.0, 2.0]).is_err());
+        // Squares of 2e200 overflow; hypot does not. A difference that itself overflows is refused.
+        let big = relative_gain_error_of(&[1e200, 1e200], &[1e200, -1e200]).unwrap();
+        assert!((big - 2.0f64.sqrt()).abs() < 4.0 * f64::EPSILON, "{big}");
+        assert!(relative_gain_error_of(&[1e308, 1e308], &[1e308, -1e308]).is_err());
+    }
+
     use super::*;
 
     /// A synthetic response sampled every 0.1 s: up 0 → 1.1 rad (10 % overshoot), back inside the

@@ -308,24 +308,14 @@ pub struct LearnResult {
 /// [`CompositeError::InvalidParameter`] if an entry is not finite or K_ref = 0 (no relative
 /// error is defined).
 pub fn relative_gain_error(k: [f64; 2], reference: [f64; 2]) -> Result<f64, CompositeError> {
-    if let Some(v) = k.iter().chain(&reference).find(|v| !v.is_finite()) {
-        return Err(CompositeError::InvalidParameter { name: "gain", value: *v, expected: "finite entries" });
-    }
-    if reference == [0.0, 0.0] {
-        return Err(CompositeError::InvalidParameter { name: "reference gain", value: 0.0, expected: "a nonzero gain" });
-    }
-    // hypot: no overflow of the squares for gains near the top of the f64 range.
-    let e = (k[0] - reference[0]).hypot(k[1] - reference[1]) / reference[0].hypot(reference[1]);
-    if !e.is_finite() {
-        return Err(CompositeError::InvalidParameter { name: "gain", value: e, expected: "gains whose difference is finite" });
-    }
-    Ok(e)
+    crate::metrics::relative_gain_error_of(&k, &reference)
 }
 
 /// [`relative_gain_error`] where K_ref is a stabilising gain of the slow double integrator
-/// (an LQR or learned gain, never 0: K = 0 does not stabilise it) and both are finite.
+/// (an LQR or learned gain, never 0: K = 0 does not stabilise it) and both are finite; NaN
+/// otherwise (the same definition, [`crate::metrics::relative_gain_error_of`]).
 pub(crate) fn gain_error(k: [f64; 2], reference: [f64; 2]) -> f64 {
-    ((k[0] - reference[0]).powi(2) + (k[1] - reference[1]).powi(2)).sqrt() / (reference[0].powi(2) + reference[1].powi(2)).sqrt()
+    crate::metrics::relative_gain_error_of(&k, &reference).unwrap_or(f64::NAN)
 }
 
 /// The model-based LQR gain of the slow subsystem (A^s, B^s) of `arm`.
