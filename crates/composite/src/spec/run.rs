@@ -198,28 +198,30 @@ pub fn run_scenario_with_limit(spec: &ScenarioSpec, max_memory_bytes: u64) -> Re
             w.extend(spec.data_model_bias_warning(learned.as_ref().and_then(|l| l.data_model_bias)));
             w
         },
-        closed_loop_failure: if metrics.settling_time_s.is_nan() {
-            let t = &trajectory;
-            let last_step = spec.setpoint.last().map_or(0.0, |s| s.theta_rad)
-                - if spec.setpoint.len() > 1 { spec.setpoint[spec.setpoint.len() - 2].theta_rad } else { 0.0 };
-            // Judged only 10 LQR time constants 1/ω_s after the last change (15 s on the
-            // default arm, which settles in about 9 s), ω_s of the arm with its heaviest payload
-            // of the run (a payload slows the loop).
-            let d = spec.derived();
-            let (l, arm) = (spec.arm.length_m, &spec.arm);
-            let tip = spec
-                .payload
-                .iter()
-                .map(|p| p.payload_kg * l * l + p.payload_inertia_kg_m2)
-                .fold(arm.payload_kg * l * l + arm.payload_inertia_kg_m2, f64::max);
-            let omega_s = d.slow_omega_rad_s * (d.rigid_inertia_kg_m2 / (d.rigid_inertia_kg_m2 + tip)).sqrt();
-            let min_segment_s = 10.0 / omega_s;
-            crate::closed_loop_failure(&t.times, &t.theta, &t.theta_d, &t.payload_kg, last_step, min_segment_s)
-        } else {
-            None
-        },
+        closed_loop_failure: if metrics.settling_time_s.is_nan() { spec.closed_loop_verdict(&trajectory) } else { None },
         trajectory,
     })
+}
+
+impl ScenarioSpec {
+    /// The closed-loop verdict of a run that did not settle ([`crate::closed_loop_failure`]),
+    /// judged only 10 LQR time constants 1/ω_s after the last change (15 s on the default arm,
+    /// which settles in about 9 s), ω_s of the arm with its heaviest payload of the run (a
+    /// payload slows the loop).
+    fn closed_loop_verdict(&self, t: &ScenarioTrajectory) -> Option<String> {
+        let last_step = self.setpoint.last().map_or(0.0, |s| s.theta_rad)
+            - if self.setpoint.len() > 1 { self.setpoint[self.setpoint.len() - 2].theta_rad } else { 0.0 };
+        let d = self.derived();
+        let (l, arm) = (self.arm.length_m, &self.arm);
+        let tip = self
+            .payload
+            .iter()
+            .map(|p| p.payload_kg * l * l + p.payload_inertia_kg_m2)
+            .fold(arm.payload_kg * l * l + arm.payload_inertia_kg_m2, f64::max);
+        let omega_s = d.slow_omega_rad_s * (d.rigid_inertia_kg_m2 / (d.rigid_inertia_kg_m2 + tip)).sqrt();
+        let min_segment_s = 10.0 / omega_s;
+        crate::closed_loop_failure(&t.times, &t.theta, &t.theta_d, &t.payload_kg, last_step, min_segment_s)
+    }
 }
 
 /// The modal data of one link (DESIGN.md §11 `modes`).

@@ -502,74 +502,7 @@ impl RelearningController {
         self.inner.set_setpoint(sp)?;
         // The data: only when re-learning (a fixed gain needs none).
         if self.options.enabled {
-            self.z_raw.copy_from_slice(&x[..nz]);
-            // Close the previous sample interval of the running row.
-            if self.started {
-                let psp = self.prev_sp;
-                if psp != sp {
-                    self.row.valid = false;
-                    self.last_setpoint_change_s = t;
-                }
-                // The data at the new sample: filtered z and input, or the raw state with the held
-                // input at both ends of the interval.
-                let (uf_start, uf_end) = match self.filter.as_mut() {
-                    Some(f) => {
-                        f.step(self.dt, &self.z_raw, &[self.prev_input])?;
-                        (self.prev_uf, f.input()[0])
-                    }
-                    None => (self.prev_input, self.prev_input),
-                };
-                // The interval's start moments are the last interval's end moments when both were
-                // formed with the same θ_d and, filtered, with the same (continuous) input; raw
-                // data hold a new input over the new interval.
-                if self.filter.is_some() && self.g1_setpoint == psp {
-                    std::mem::swap(&mut self.g0, &mut self.g1);
-                } else {
-                    write_moments(&self.prev_z, psp, uf_start, &mut self.z_shifted, &mut self.g0);
-                }
-                let z_now: &[f64] = match self.filter.as_ref() {
-                    Some(f) => f.state(),
-                    None => &self.z_raw,
-                };
-                write_moments(z_now, psp, uf_end, &mut self.z_shifted, &mut self.g1);
-                self.g1_setpoint = psp;
-                self.prev_z.copy_from_slice(z_now);
-                for (acc, (a, b)) in self.row.ints.iter_mut().zip(self.g0.iter().zip(&self.g1)) {
-                    *acc += 0.5 * self.dt * (a + b);
-                }
-                self.row.samples += 1;
-                if self.row.samples == self.per_row {
-                    let guarded = self.row.start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
-                    let mut z_end = self.prev_z.clone();
-                    z_end[0] -= psp;
-                    let mut z_next = self.prev_z.clone();
-                    z_next[0] -= sp;
-                    let start = self.row.start.take();
-                    if self.row.valid
-                        && !guarded
-                        && let Some(start) = start
-                    {
-                        let row = Row { t0: self.row.start_time_s, z0: start, z1: z_end, ints: std::mem::take(&mut self.row.ints) };
-                        self.close_row(t, row);
-                    }
-                    let len = self.g0.len();
-                    self.row = RowAccumulator::start(z_next, len, t);
-                    self.after_row(t);
-                }
-                self.prev_uf = uf_end;
-            } else {
-                // The first sample: the filter starts at rest here, with no input before it.
-                self.started = true;
-                if let Some(f) = self.filter.as_mut() {
-                    f.reset(&self.z_raw, &[0.0])?;
-                }
-                self.prev_z.copy_from_slice(&self.z_raw);
-                let mut z0 = self.z_raw.clone();
-                z0[0] -= sp;
-                let len = self.g0.len();
-                self.row = RowAccumulator::start(z0, len, t);
-                self.prev_uf = 0.0;
-            }
+            self.accumulate(t, x, sp, nz)?;
         }
         self.prev_sp = sp;
         let parts = self.inner.evaluate(t, x)?;
@@ -589,4 +522,79 @@ impl RelearningController {
         self.prev_input = u[0];
         Ok(())
     }
+
+    /// Adds the sample (t, x) at setpoint `sp` to the running data row (the first `nz` states):
+    /// closes the previous sample interval, and the row when it is full.
+    fn accumulate(&mut self, t: f64, x: &[f64], sp: f64, nz: usize) -> Result<(), CompositeError> {
+        self.z_raw.copy_from_slice(&x[..nz]);
+        // Close the previous sample interval of the running row.
+        if self.started {
+            let psp = self.prev_sp;
+            if psp != sp {
+                self.row.valid = false;
+                self.last_setpoint_change_s = t;
+            }
+            // The data at the new sample: filtered z and input, or the raw state with the held
+            // input at both ends of the interval.
+            let (uf_start, uf_end) = match self.filter.as_mut() {
+                Some(f) => {
+                    f.step(self.dt, &self.z_raw, &[self.prev_input])?;
+                    (self.prev_uf, f.input()[0])
+                }
+                None => (self.prev_input, self.prev_input),
+            };
+            // The interval's start moments are the last interval's end moments when both were
+            // formed with the same θ_d and, filtered, with the same (continuous) input; raw
+            // data hold a new input over the new interval.
+            if self.filter.is_some() && self.g1_setpoint == psp {
+                std::mem::swap(&mut self.g0, &mut self.g1);
+            } else {
+                write_moments(&self.prev_z, psp, uf_start, &mut self.z_shifted, &mut self.g0);
+            }
+            let z_now: &[f64] = match self.filter.as_ref() {
+                Some(f) => f.state(),
+                None => &self.z_raw,
+            };
+            write_moments(z_now, psp, uf_end, &mut self.z_shifted, &mut self.g1);
+            self.g1_setpoint = psp;
+            self.prev_z.copy_from_slice(z_now);
+            for (acc, (a, b)) in self.row.ints.iter_mut().zip(self.g0.iter().zip(&self.g1)) {
+                *acc += 0.5 * self.dt * (a + b);
+            }
+            self.row.samples += 1;
+            if self.row.samples == self.per_row {
+                let guarded = self.row.start_time_s < self.last_setpoint_change_s + self.options.guard_after_setpoint_s;
+                let mut z_end = self.prev_z.clone();
+                z_end[0] -= psp;
+                let mut z_next = self.prev_z.clone();
+                z_next[0] -= sp;
+                let start = self.row.start.take();
+                if self.row.valid
+                    && !guarded
+                    && let Some(start) = start
+                {
+                    let row = Row { t0: self.row.start_time_s, z0: start, z1: z_end, ints: std::mem::take(&mut self.row.ints) };
+                    self.close_row(t, row);
+                }
+                let len = self.g0.len();
+                self.row = RowAccumulator::start(z_next, len, t);
+                self.after_row(t);
+            }
+            self.prev_uf = uf_end;
+        } else {
+            // The first sample: the filter starts at rest here, with no input before it.
+            self.started = true;
+            if let Some(f) = self.filter.as_mut() {
+                f.reset(&self.z_raw, &[0.0])?;
+            }
+            self.prev_z.copy_from_slice(&self.z_raw);
+            let mut z0 = self.z_raw.clone();
+            z0[0] -= sp;
+            let len = self.g0.len();
+            self.row = RowAccumulator::start(z0, len, t);
+            self.prev_uf = 0.0;
+        }
+        Ok(())
+    }
+
 }

@@ -206,14 +206,27 @@ pub fn run_schedule(
         rec.segment(&model, &traj, &parts, arm.payload_kg, usize::from(seg > 0))?;
         x = traj.final_state().to_vec();
     }
+    finish(scenario, ctrl.inner, rec, &lqr_at, k0, chattering)
+}
+
+/// The result of a [`run_schedule`] from its recorded samples: the events annotated with the
+/// LQR gain of the payload in force, the gain checks, the per-step and whole-run metrics.
+fn finish(
+    scenario: &VaryingScenario,
+    relearning: &RelearningController,
+    rec: Recorder,
+    lqr_at: &[(f64, [f64; 2])],
+    k0: [f64; 2],
+    chattering: smc::chattering::Streaming,
+) -> Result<VaryingResult, CompositeError> {
     let lqr_of = |t: f64| in_force(&lqr_at, |e| e.0, t).map_or(lqr_at[0].1, |e| e.1);
-    let mut events = ctrl.inner.events().to_vec();
+    let mut events = relearning.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
         e.error_before = crate::scenario::gain_error(e.k_before, e.k_lqr_current);
         e.error_learned = e.k_learned.map_or(f64::NAN, |k| crate::scenario::gain_error(k, e.k_lqr_current));
     }
-    let history = ctrl.inner.gain_history().to_vec();
+    let history = relearning.gain_history().to_vec();
     let gain_at = |t: f64| in_force(&history, |e| e.time_s, t).map_or(k0, |e| e.k);
     // Just before each switch (and the end): the gain that was controlling that payload.
     let check = |tc: f64| {
@@ -247,8 +260,8 @@ pub fn run_schedule(
         metrics,
         gain_history: history,
         events,
-        detections: ctrl.inner.detections().to_vec(),
-        detection_statistic: ctrl.inner.detection_statistic().to_vec(),
+        detections: relearning.detections().to_vec(),
+        detection_statistic: relearning.detection_statistic().to_vec(),
         steps,
         final_gain,
         final_gain_error,
