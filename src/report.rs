@@ -118,8 +118,8 @@ pub fn chain_trajectory_columns(r: &ChainRun, spec: &ChainSpec, gain: &[Vec<f64>
         cols.push((format!("theta{}_d_rad", i + 1), t.theta_d[i].clone()));
     }
     let mut k = 0;
-    for (i, l) in spec.links.iter().enumerate() {
-        for j in 0..l.modes() {
+    for i in 0..spec.links.len() {
+        for j in 0..spec.plant_link_modes(i) {
             cols.push((format!("q{}_{}", i + 1, j + 1), t.q[k].clone()));
             k += 1;
         }

@@ -154,11 +154,11 @@ pub fn parse_any(file: &str, text: &str) -> Result<AnyScenario, FileError> {
         }
         return parse_scenario(file, text).map(|s| AnyScenario::One(Box::new(s)));
     }
-    for key in ["arm", "relearning", "sensors", "actuator", "disturbance", "truth"] {
+    for key in ["arm", "relearning", "sensors", "actuator", "disturbance"] {
         if doc.has_top_level(key) {
             return Err(doc.error(
                 key,
-                &format!("found [{key}] in an n-link scenario, expected only name, [[links]], [tip], [[payload]], [[setpoint]], [simulation], [controller], [learning]"),
+                &format!("found [{key}] in an n-link scenario, expected only name, [[links]], [tip], [[payload]], [[setpoint]], [simulation], [controller], [learning], [truth]"),
             ));
         }
     }

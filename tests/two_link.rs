@@ -468,3 +468,45 @@ fn a_two_link_monte_carlo_sweep_in_three_shards_merges_to_the_unsharded_files() 
     assert!(k_lqr.windows(2).all(|w| w[0] != w[1]), "{k_lqr:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `[truth] n_modes` for n links (DESIGN.md §15: the controller uses its design arm and what it
+/// measures): the simulated arm has that many modes per flexible link, the controller reads its
+/// deflections through the design's modes. A truth equal to the design gives the design's run
+/// to the bit; on DLS's undamped arm a 3-mode truth under the 2-mode design is refused in the
+/// learning phase with the plant named (the design's fast law leaves the third mode of each
+/// link undamped: the linearised loop has max Re λ = +6e-4 at 253 rad/s, measured), and out of
+/// range counts are located errors.
+#[test]
+fn an_n_link_truth_plant_with_more_modes_is_read_through_the_design_modes() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/two_link_dls.toml")).unwrap();
+    let short = base.replacen("horizon_s = 10.0", "horizon_s = 2.0", 1);
+    let parse = |text: &str| match flexarm::scenario_file::parse_any("t.toml", text) {
+        Ok(flexarm::scenario_file::AnyScenario::Chain(s)) => Ok(*s),
+        Ok(_) => panic!("not an n-link scenario"),
+        Err(e) => Err(e.to_string()),
+    };
+    let plain = parse(&short).unwrap().run().unwrap();
+    let same = parse(&format!("{short}\n[truth]\nn_modes = 2\n")).unwrap().run().unwrap();
+    assert_eq!(plain.k_learned, same.k_learned);
+    assert_eq!(plain.trajectory.theta, same.trajectory.theta);
+    let three = parse(&format!("{short}\n[truth]\nn_modes = 3\n")).unwrap();
+    assert_eq!(three.plant_link_modes(1), 3);
+    let err = three.run().unwrap_err().to_string();
+    assert!(err.contains("the misfit is in the plant"), "{err}");
+    // The spillover, on the linearised loop under the LQR gain and the default fast law.
+    let cfg = three.arm();
+    let design = flex_model::ChainModel::new(&cfg).unwrap();
+    let truth = flex_model::ChainModel::new(&composite::chain::with_link_modes(&cfg, Some(3))).unwrap();
+    let k = composite::chain::chain_lqr_gain(&design, &[0.6, 0.4], &three.q(), &three.r()).unwrap();
+    let c = composite::chain::ChainController::new(&design, &k, composite::chain::ChainFastLaw::DEFAULT, &[0.6, 0.4], None).unwrap();
+    let reading = composite::chain::ChainMeasurement::new(&design, &truth).unwrap();
+    let a = composite::chain::chain_linear_closed_loop_measured(&truth, &c, Some(&reading)).unwrap();
+    let worst = a.complex_eigenvalues().iter().copied().max_by(|a, b| a.re.total_cmp(&b.re)).unwrap();
+    assert!(worst.re > 0.0 && (worst.im.abs() - 253.2).abs() < 1.0, "{worst}");
+    // Without the reading, the 2-mode controller cannot take the 3-mode state.
+    assert!(composite::chain::chain_linear_closed_loop(&truth, &c).is_err());
+    for bad in ["0", "21"] {
+        let e = parse(&format!("{short}\n[truth]\nn_modes = {bad}\n")).unwrap_err();
+        assert!(e.contains("truth.n_modes"), "{e}");
+    }
+}

@@ -419,6 +419,8 @@ struct ChainIntegrand {
     n: usize,
     dec: ChainDecomposition,
     setpoint: Vec<f64>,
+    /// The reading of a plant whose modes differ from the design's, with its buffer.
+    reading: Option<(ChainMeasurement, std::cell::RefCell<Vec<f64>>)>,
 }
 
 impl Integrand for ChainIntegrand {
@@ -429,7 +431,15 @@ impl Integrand for ChainIntegrand {
         let mut xs = [0.0; 2 * flex_model::chain::MAX_LINKS];
         let xs = &mut xs[..2 * self.n];
         // Lengths fixed at construction; the simulator hands states of the model's size.
-        if self.dec.slow_state_into(x, &self.setpoint, xs).is_err() {
+        let ok = match &self.reading {
+            None => self.dec.slow_state_into(x, &self.setpoint, xs).is_ok(),
+            Some((m, buf)) => {
+                let mut b = buf.borrow_mut();
+                m.read_into(x, &mut b);
+                self.dec.slow_state_into(&b, &self.setpoint, xs).is_ok()
+            }
+        };
+        if !ok {
             xs.fill(f64::NAN);
         }
         write_integrand(xs, u, out);
@@ -440,8 +450,22 @@ impl Integrand for ChainIntegrand {
 /// τ = −K_0x^s + e + τ^f, the RADP integrals carried exactly as simulation states; K from the
 /// data alone, then compared with the LQR gain of the slow subsystem linearised at `setpoint`.
 pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning) -> Result<ChainLearnResult, CompositeError> {
+    chain_learn_on(model, model, setpoint, options)
+}
+
+/// [`chain_learn`] with the controller on `design` and the data from `plant`, a truth plant
+/// with other mode counts per link, which the controller and the data's slow coordinate read
+/// through a [`ChainMeasurement`]; K_lqr is the design arm's.
+pub fn chain_learn_on(
+    design: &ChainModel,
+    plant: &ChainModel,
+    setpoint: &[f64],
+    options: &ChainLearning,
+) -> Result<ChainLearnResult, CompositeError> {
+    let model = design;
     let n = model.n_links();
-    let nc = model.n_coords();
+    let nc = plant.n_coords();
+    let differs = plant.n_coords() != design.n_coords();
     check_len("setpoint", setpoint.len(), n)?;
     check_len("q", options.q.len(), 2 * n)?;
     check_len("r", options.r.len(), n)?;
@@ -462,17 +486,32 @@ pub fn chain_learn(model: &ChainModel, setpoint: &[f64], options: &ChainLearning
         ..Default::default()
     };
     let dec = ctrl.decomposition().clone();
-    let integrand = ChainIntegrand { n, dec: dec.clone(), setpoint: setpoint.to_vec() };
+    let reading = if differs { Some(ChainMeasurement::new(design, plant)?) } else { None };
+    let integrand = ChainIntegrand {
+        n,
+        dec: dec.clone(),
+        setpoint: setpoint.to_vec(),
+        reading: reading.clone().map(|m| (m, std::cell::RefCell::new(vec![0.0; 2 * design.n_coords()]))),
+    };
     let mut x0 = vec![0.0; 2 * nc];
     x0[..n].copy_from_slice(setpoint);
-    let traj = simulate_with_integrals(model, &mut ctrl, Some(&integrand), &x0, &sim);
+    let mut reading = reading;
+    let traj = simulate_with_integrals(plant, &mut Measured { ctrl: &mut ctrl, reading: reading.as_mut() }, Some(&integrand), &x0, &sim);
     if let Some(e) = ctrl.take_failure() {
         return Err(e);
     }
     let traj = traj?;
     let mut xs = vec![0.0; traj.len() * 2 * n];
+    let mut measured = vec![0.0; 2 * design.n_coords()];
     for k in 0..traj.len() {
-        dec.slow_state_into(traj.state(k), setpoint, &mut xs[k * 2 * n..(k + 1) * 2 * n])?;
+        let x = match &reading {
+            Some(m) => {
+                m.read_into(traj.state(k), &mut measured);
+                &measured[..]
+            }
+            None => traj.state(k),
+        };
+        dec.slow_state_into(x, setpoint, &mut xs[k * 2 * n..(k + 1) * 2 * n])?;
     }
     let data = RadpData::from_integrals(2 * n, n, &xs, &traj.integrals)?;
     let diag = |v: &[f64]| faer::Mat::from_fn(v.len(), v.len(), |i, j| if i == j { v[i] } else { 0.0 });
@@ -676,6 +715,9 @@ pub struct ChainControl {
     pub integrator: Integrator,
     /// Record every k-th sample.
     pub record_every: usize,
+    /// The simulated arm's modes per flexible link, when it has more (or fewer) than the
+    /// design's (a truth plant; `None`: the design's).
+    pub truth_modes: Option<usize>,
 }
 
 /// What the controller reads of the simulated arm's state (DESIGN.md §15): θ and θ̇ as they
@@ -692,60 +734,96 @@ pub struct ChainControl {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChainMeasurement {
     n: usize,
-    nc: usize,
-    /// Block-diagonal over the links: simulated-arm modal coordinates → design-arm ones.
+    /// Coordinates of the design arm and of the simulated arm.
+    nc_design: usize,
+    nc_plant: usize,
+    /// Block-diagonal over the links: simulated-arm modal coordinates → design-arm ones
+    /// (ΣN_design × ΣN_plant).
     map: DMatrix<f64>,
     buf: Vec<f64>,
 }
 
 impl ChainMeasurement {
-    /// The reading of `plant`'s state by a controller designed on `design` (the same links
-    /// and mode counts, another payload).
+    /// The reading of `plant`'s state by a controller designed on `design`: the same links,
+    /// another payload or other mode counts (a truth plant with more modes per link).
     pub fn new(design: &ChainModel, plant: &ChainModel) -> Result<Self, CompositeError> {
-        let (n, nc) = (design.n_links(), design.n_coords());
+        let n = design.n_links();
         check_len("links of the simulated arm", plant.n_links(), n)?;
-        check_len("modal coordinates of the simulated arm", plant.n_coords(), nc)?;
-        let nm = nc - n;
-        let mut map = DMatrix::zeros(nm, nm);
+        let (nc_design, nc_plant) = (design.n_coords(), plant.n_coords());
+        let mut map = DMatrix::zeros(nc_design - n, nc_plant - n);
         for i in 0..n {
-            if let (Some(d), Some(p)) = (design.link_model(i), plant.link_model(i)) {
-                let (o, k) = (design.link_offset(i)? - n, design.link_modes(i)?);
-                check_len("modes of a simulated link", plant.link_modes(i)?, k)?;
-                let mut e = vec![0.0; k];
-                for j in 0..k {
-                    e.fill(0.0);
-                    e[j] = 1.0;
-                    let y = d.project_deflection(p, &e)?;
-                    for (r, v) in y.iter().enumerate() {
-                        map[(o + r, o + j)] = *v;
+            match (design.link_model(i), plant.link_model(i)) {
+                (Some(d), Some(p)) => {
+                    let (od, kd) = (design.link_offset(i)? - n, design.link_modes(i)?);
+                    let (op, kp) = (plant.link_offset(i)? - n, plant.link_modes(i)?);
+                    let mut e = vec![0.0; kp];
+                    for j in 0..kp {
+                        e.fill(0.0);
+                        e[j] = 1.0;
+                        let y = d.project_deflection(p, &e)?;
+                        for (r, v) in y.iter().take(kd).enumerate() {
+                            map[(od + r, op + j)] = *v;
+                        }
                     }
+                }
+                (None, None) => {}
+                _ => {
+                    return Err(CompositeError::InvalidParameter {
+                        name: "links (rigid or flexible)",
+                        value: i as f64,
+                        expected: "the same rigid and flexible links in the simulated arm as in the design",
+                    });
                 }
             }
         }
-        Ok(Self { n, nc, map, buf: vec![0.0; 2 * nc] })
+        Ok(Self { n, nc_design, nc_plant, map, buf: vec![0.0; 2 * nc_design] })
+    }
+
+    /// The measured state (the design arm's size) of the simulated state `x` into `out`.
+    pub fn read_into(&self, x: &[f64], out: &mut [f64]) {
+        let (n, nd, np) = (self.n, self.nc_design, self.nc_plant);
+        out[..n].copy_from_slice(&x[..n]);
+        out[nd..nd + n].copy_from_slice(&x[np..np + n]);
+        for (from, to) in [(n, n), (np + n, nd + n)] {
+            for r in 0..nd - n {
+                out[to + r] = (0..np - n).map(|j| self.map[(r, j)] * x[from + j]).sum();
+            }
+        }
     }
 
     /// The measured state of the simulated state `x` (allocation-free).
     pub fn read(&mut self, x: &[f64]) -> &[f64] {
-        let (n, nc) = (self.n, self.nc);
-        self.buf.copy_from_slice(x);
-        for (from, to) in [(n, n), (nc + n, nc + n)] {
-            for r in 0..nc - n {
-                self.buf[to + r] = (0..nc - n).map(|j| self.map[(r, j)] * x[from + j]).sum();
-            }
-        }
+        let mut buf = std::mem::take(&mut self.buf);
+        self.read_into(x, &mut buf);
+        self.buf = buf;
         &self.buf
     }
 
-    /// The same map on the whole state [q, q̇] (2n_c × 2n_c).
+    /// The same map on the whole state, [q, q̇] of the simulated arm → of the design arm
+    /// (2n_c,design × 2n_c,plant).
     pub fn state_map(&self) -> DMatrix<f64> {
-        let (n, nc) = (self.n, self.nc);
-        let mut m = DMatrix::identity(2 * nc, 2 * nc);
-        for o in [n, nc + n] {
-            m.view_mut((o, o), (nc - n, nc - n)).copy_from(&self.map);
+        let (n, nd, np) = (self.n, self.nc_design, self.nc_plant);
+        let mut m = DMatrix::zeros(2 * nd, 2 * np);
+        for i in 0..n {
+            m[(i, i)] = 1.0;
+            m[(nd + i, np + i)] = 1.0;
+        }
+        for (od, op) in [(n, n), (nd + n, np + n)] {
+            m.view_mut((od, op), (nd - n, np - n)).copy_from(&self.map);
         }
         m
     }
+}
+
+/// `config` with every flexible link at `modes` modes (`None`: as it is).
+pub fn with_link_modes(config: &ChainConfig, modes: Option<usize>) -> ChainConfig {
+    let mut c = config.clone();
+    if let Some(m) = modes {
+        for l in c.links.iter_mut().filter(|l| !l.rigid) {
+            l.n_modes = Some(m);
+        }
+    }
+    c
 }
 
 /// A controller that reads the simulated arm through a [`ChainMeasurement`].
@@ -775,7 +853,7 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     // The controller's arm: `config` as given (its payload is the design's). The simulated arm
     // follows the payload schedule; the controller is never rebuilt on it (DESIGN.md §15).
     let design = ChainModel::new(config)?;
-    let mut model = design.clone();
+    let mut model = ChainModel::new(&with_link_modes(config, control.truth_modes))?;
     let n = model.n_links();
     let nc = model.n_coords();
     check_schedules(control, n)?;
@@ -791,9 +869,10 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     let mut x = vec![0.0; 2 * nc];
     let mut t0 = 0.0;
     let mut traj = ChainTrajectory::empty(n, nc - n);
-    let mut cfg = config.clone();
+    let mut cfg = with_link_modes(config, control.truth_modes);
     // None while the simulated arm is the design arm.
-    let mut reading: Option<ChainMeasurement> = None;
+    // (A truth with the design's own mode counts is the design arm: no reading, exactly.)
+    let mut reading: Option<ChainMeasurement> = if cfg != *config { Some(ChainMeasurement::new(&design, &model)?) } else { None };
     for &t1 in &events {
         if t1 <= t0 {
             continue;
@@ -956,7 +1035,10 @@ pub fn chain_linear_closed_loop_measured(
     reading: Option<&ChainMeasurement>,
 ) -> Result<DMatrix<f64>, CompositeError> {
     let dec = controller.decomposition();
-    let (n, nm, nc) = (model.n_links(), model.n_modes_total(), model.n_coords());
+    // The controller's part in the design arm's coordinates (those of its decomposition), the
+    // plant's in its own; `reading` maps the one onto the other.
+    let (n, nm) = (dec.n_links(), dec.n_modes());
+    let nc = n + nm;
     let ns = 2 * nc;
     // τ^s = −K S_s x with S_s = [[I, C, 0, 0], [0, 0, I, C]].
     let c = dec.rigid_coupling();
@@ -996,6 +1078,15 @@ pub fn chain_linear_closed_loop_measured(
         Some(r) => (ls + lf) * r.state_map(),
         None => ls + lf,
     };
+    let nc = model.n_coords();
+    let ns = 2 * nc;
+    if l.ncols() != ns {
+        return Err(CompositeError::InvalidParameter {
+            name: "reading (simulated arm's coordinates)",
+            value: l.ncols() as f64,
+            expected: "a ChainMeasurement onto this arm when its modes differ from the controller's",
+        });
+    }
     let m = model.mass_matrix(&{
         let mut q = vec![0.0; nc];
         q[..n].copy_from_slice(dec.theta());
@@ -1067,6 +1158,7 @@ mod tests {
             horizon_s: 6.0,
             integrator: Integrator::Rk4 { substeps: 1 },
             record_every: 1,
+            truth_modes: None,
         };
         (traj, control)
     }
@@ -1173,6 +1265,7 @@ mod tests {
             horizon_s: horizon,
             integrator: Integrator::Rk4 { substeps: 1 },
             record_every: 10,
+            truth_modes: None,
         };
         let (_, traj) = chain_run(&cfg(0.1), &control).unwrap();
         let mut ctrl = ChainController::new(&design, &gain, ChainFastLaw::DEFAULT, &[0.6, 0.4], None).unwrap();

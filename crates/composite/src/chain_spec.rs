@@ -22,7 +22,7 @@
 //! θ_d = [0.6, 0.4] rad (0.2 rad for any further joint), Q = diag(4 I, 0.4 I), R = I.
 
 use crate::CompositeError;
-use crate::chain::{ChainControl, ChainFastLaw, ChainLearning, ChainMetrics, ChainTrajectory, chain_learn, chain_lqr_gain, chain_run};
+use crate::chain::{ChainControl, ChainFastLaw, ChainLearning, ChainMetrics, ChainTrajectory, chain_learn_on, chain_lqr_gain, chain_run};
 use crate::spec::{LearningSummary, PayloadEntry, SimulationSpec, SpecError, SwitchingKind, check, fmt_value, pair, positive};
 use adp::radp::SumOfSines;
 use flex_model::sim::Integrator;
@@ -242,6 +242,27 @@ pub struct ChainSpec {
     /// The learning phase.
     #[serde(default)]
     pub learning: ChainLearningSpec,
+    /// The plant the runs are judged on, when it is not the design arm.
+    #[serde(default, skip_serializing_if = "ChainTruthSpec::is_design")]
+    pub truth: ChainTruthSpec,
+}
+
+/// `[truth]` of an n-link scenario: the simulated arm has `n_modes` modes on every flexible
+/// link (the design, `[[links]]`, keeps its own); the controller reads the simulated arm's
+/// deflections through the design's modes (`chain::ChainMeasurement`), in the learning phase
+/// and the control run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainTruthSpec {
+    /// Modes per flexible link of the simulated arm (`None`: the design's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_modes: Option<usize>,
+}
+
+impl ChainTruthSpec {
+    fn is_design(&self) -> bool {
+        self.n_modes.is_none()
+    }
 }
 
 fn default_name() -> String {
@@ -352,10 +373,19 @@ impl ChainSpec {
     pub fn arm(&self) -> ChainConfig {
         ChainConfig { links: self.links.clone(), tip: self.tip }
     }
+    /// The simulated arm: the design arm with `[truth] n_modes` on every flexible link.
+    pub fn plant_arm(&self) -> ChainConfig {
+        crate::chain::with_link_modes(&self.arm(), self.truth.n_modes)
+    }
+    /// Modes of link `i` of the simulated arm.
+    pub fn plant_link_modes(&self, i: usize) -> usize {
+        let l = &self.links[i];
+        if l.rigid { 0 } else { self.truth.n_modes.unwrap_or_else(|| l.modes()) }
+    }
     /// The stiffest clamped-mass mode of the arm's links \[rad/s\] (`None`: no flexible link, or
     /// an arm that does not build).
     fn stiffest_omega_rad_s(&self) -> Option<f64> {
-        ChainModel::new(&self.arm()).ok()?.clamped_omegas_rad_s().into_iter().reduce(f64::max)
+        ChainModel::new(&self.plant_arm()).ok()?.clamped_omegas_rad_s().into_iter().reduce(f64::max)
     }
 
     /// The RK4 steps per sample the runs use (`simulation.substeps`, or chosen from the stiffest
@@ -430,6 +460,11 @@ impl ChainSpec {
         let l = &self.learning;
         vector("learning.k0", &l.k0, 2 * n * n, &|x| x.is_finite(), "a finite gain")?;
         self.validate_learning()?;
+        if let Some(m) = self.truth.n_modes
+            && !(1..=20).contains(&m)
+        {
+            return Err(SpecError::new("truth.n_modes", m.to_string(), "1..=20 modes on every flexible link of the simulated arm"));
+        }
         sim.check_substeps(|| self.stiffest_omega_rad_s())?;
         if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
             return Err(SpecError::new(
@@ -517,8 +552,9 @@ impl ChainSpec {
         self.validate()?;
         self.learning_resources().check(max_memory_bytes)?;
         let model = ChainModel::new(&self.arm())?;
+        let plant = ChainModel::new(&self.plant_arm())?;
         let sp = self.setpoints()[0].1.clone();
-        let l = chain_learn(&model, &sp, &self.learning_options()).map_err(|e| self.advised(e, Phase::Learning))?;
+        let l = chain_learn_on(&model, &plant, &sp, &self.learning_options()).map_err(|e| self.advised(e, Phase::Learning))?;
         let n = self.n();
         Ok(ChainLearnReport {
             k_learned: rows(&l.k_learned, n),
@@ -550,6 +586,7 @@ impl ChainSpec {
             horizon_s: self.simulation.horizon_s,
             integrator: self.integrator(),
             record_every: self.simulation.record_every,
+            truth_modes: self.truth.n_modes,
         }
     }
 
@@ -756,7 +793,9 @@ impl ChainSpec {
         // the data then show (a diverging run leaves a rank-deficient [I_xx, I_xu], rank 17
         // of 18 for K_0 = [−1, 0, …]): name it first. The design model is read for this advice
         // only, never for the learning.
-        if matches!(e, A::InitialGainNotStabilising { .. }) || self.k0_leaves_the_slow_loop_unstable() {
+        // (K_0 is named only when it fails the design arm: data that say otherwise point at
+        // the plant, e.g. a truth with modes the design does not damp.)
+        if self.k0_leaves_the_slow_loop_unstable() {
             tips.push("learning.k0: give a gain that holds the arm at the first setpoint (omitted: [I, I])".to_string());
         }
         if let A::InsufficientExcitation { rank, required, .. } = e {
@@ -788,6 +827,12 @@ impl ChainSpec {
                  damp, or an integrator error: see controller.fast and simulation.substeps), or lengthen learning.duration_s"
                     .to_string(),
             );
+            if let Some(m) = self.truth.n_modes {
+                tips.push(format!(
+                    "truth.n_modes = {m}: the simulated arm has modes that the design ([[links]] n_modes) neither sees nor damps; \
+                     design with as many modes, or add structural damping (links[i].damping_ratio) if the real arm has it"
+                ));
+            }
         }
         Some(tips.join("; "))
     }
@@ -854,14 +899,16 @@ fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> 
 impl ChainSpec {
     /// What the learning phase alone (`flexarm learn`) will cost.
     pub fn learning_resources(&self) -> crate::budget::Resources {
-        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let coords: usize =
+            self.links.len() + (0..self.links.len()).map(|i| self.plant_link_modes(i).max(self.links[i].modes())).sum::<usize>();
         let sim = &self.simulation;
         crate::budget::Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords, None)
     }
 
     /// What this run will cost ([`crate::budget::Resources::of_run`]).
     pub fn resources(&self) -> crate::budget::Resources {
-        let coords: usize = self.links.len() + self.links.iter().map(|l| l.modes()).sum::<usize>();
+        let coords: usize =
+            self.links.len() + (0..self.links.len()).map(|i| self.plant_link_modes(i).max(self.links[i].modes())).sum::<usize>();
         let learns = matches!(self.controller.kind, ChainKindSpec::Composite | ChainKindSpec::SlowOnly);
         let sim = &self.simulation;
         crate::budget::Resources::of_run(

@@ -309,6 +309,7 @@ fn the_chain_run_records_each_sample_once_across_its_segments() {
         horizon_s: 1.2,
         integrator,
         record_every: 4,
+        truth_modes: None,
     };
     let (_, t) = chain_run(&cfg, &control(Integrator::Rk4 { substeps: 1 })).unwrap();
     // 240 samples recorded every 4th: 0, 0.02, …, 1.2 s, each once (the segments at 0.5 and
@@ -439,6 +440,7 @@ fn the_chain_run_refuses_schedules_it_cannot_run() {
         horizon_s: 0.5,
         integrator: Integrator::Rk4 { substeps: 1 },
         record_every: 10,
+        truth_modes: None,
     };
     assert!(chain_run(&cfg, &base).is_ok());
     let cases: Vec<(ChainControl, &str)> = vec![
@@ -529,6 +531,7 @@ fn three_rigid_links_learn_their_lqr_gain_and_three_flexible_ones_split_their_to
         horizon_s: 0.3,
         integrator: flex_model::sim::Integrator::Rk4 { substeps: 1 },
         record_every: 50,
+        truth_modes: None,
     };
     let (_, t) = chain_run(&flex, &control).unwrap();
     for i in 0..3 {

@@ -596,5 +596,4 @@ impl RelearningController {
         }
         Ok(())
     }
-
 }

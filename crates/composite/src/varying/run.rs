@@ -219,7 +219,7 @@ fn finish(
     k0: [f64; 2],
     chattering: smc::chattering::Streaming,
 ) -> Result<VaryingResult, CompositeError> {
-    let lqr_of = |t: f64| in_force(&lqr_at, |e| e.0, t).map_or(lqr_at[0].1, |e| e.1);
+    let lqr_of = |t: f64| in_force(lqr_at, |e| e.0, t).map_or(lqr_at[0].1, |e| e.1);
     let mut events = relearning.events().to_vec();
     for e in &mut events {
         e.k_lqr_current = lqr_of(e.time_s);
