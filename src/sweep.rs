@@ -459,7 +459,18 @@ impl Sweep {
         }
         Ok(match &self.base {
             AnyScenario::One(_) => AnyScenario::One(Box::new(deserialize(root)?)),
-            AnyScenario::Chain(_) => AnyScenario::Chain(Box::new(deserialize(root)?)),
+            AnyScenario::Chain(base) => {
+                let spec: ChainSpec = deserialize(root)?;
+                // The rows' columns follow the number of links: a sweep varies values, not it.
+                if spec.links.len() != base.links.len() {
+                    return Err(format!(
+                        "links: found {} links, expected the base scenario's {} (a sweep varies the links' values, not their number)",
+                        spec.links.len(),
+                        base.links.len()
+                    ));
+                }
+                AnyScenario::Chain(Box::new(spec))
+            }
         })
     }
 

@@ -220,7 +220,11 @@ fn a_refused_two_link_learning_names_the_key() {
             "to change: learning.k0: give a gain that holds the arm",
         ),
         // The data-fit bound of one link, for n links: the arm's data leave 3.9e-5 at 0.1 kg.
-        ("duration_s = 10.0", "duration_s = 10.0\nmax_relative_residual = 1e-6", "relative least-squares residual 3.89"),
+        (
+            "duration_s = 10.0",
+            "duration_s = 10.0\nmax_relative_residual = 1e-6",
+            "to change: learning.max_relative_residual = 1e-6: the data's misfit 3.89e-5 is below the default bound 1.5e-2",
+        ),
     ];
     for (i, (from, to, says)) in cases.iter().enumerate() {
         assert!(base.contains(from));

@@ -452,7 +452,12 @@ fn a_two_link_monte_carlo_sweep_in_three_shards_merges_to_the_unsharded_files() 
     let mut rdr = csv::Reader::from_path(full.join("sweep.csv")).unwrap();
     let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
     assert_eq!(header[..5], ["index", "seed", "tip.payload_kg", "links[0].flexural_rigidity_n_m2", "links[1].flexural_rigidity_n_m2"]);
-    assert_eq!(header[5..], flexarm::sweep::chain_metric_columns(2)[..]);
+    // The documented columns (docs/two_link.md), spelled out.
+    assert_eq!(header[5..9], ["k1_1", "k1_2", "k1_3", "k1_4"]);
+    assert_eq!(header[13..14], ["k_lqr1_1"]);
+    assert_eq!(header[21..24], ["gain_error", "settling_time_s_1", "settling_time_s_2"]);
+    assert_eq!(header[header.len() - 3..], ["torque_total_variation_1", "torque_total_variation_2", "error"]);
+    assert_eq!(header.len(), 5 + 8 + 8 + 1 + 2 * 9 + 1);
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
     assert_eq!(rows.len(), 6);
@@ -462,7 +467,7 @@ fn a_two_link_monte_carlo_sweep_in_three_shards_merges_to_the_unsharded_files() 
         let e: f64 = r.get(col("gain_error")).unwrap().parse().unwrap();
         // Measured 0.10-0.17 % on these points (the learning is the shipped sweep's).
         assert!(e < 0.01, "gain error {e}");
-        assert!(r.get(col("settling_time_s_2")).unwrap().parse::<f64>().is_ok());
+        assert!(r.get(col("settling_time_s_2")).unwrap().parse::<f64>().unwrap().is_finite(), "{r:?}");
         k_lqr.push(r.get(col("k_lqr1_3")).unwrap().parse::<f64>().unwrap());
     }
     assert!(k_lqr.windows(2).all(|w| w[0] != w[1]), "{k_lqr:?}");
@@ -489,6 +494,15 @@ fn an_n_link_truth_plant_with_more_modes_is_read_through_the_design_modes() {
     let same = parse(&format!("{short}\n[truth]\nn_modes = 2\n")).unwrap().run().unwrap();
     assert_eq!(plain.k_learned, same.k_learned);
     assert_eq!(plain.trajectory.theta, same.trajectory.theta);
+    // With the links' n_modes omitted (2 by default) too.
+    let omitted = short.replace("n_modes = 2\n", "");
+    assert!(!omitted.contains("n_modes"));
+    let same = parse(&format!("{omitted}\n[truth]\nn_modes = 2\n")).unwrap().run().unwrap();
+    assert_eq!(plain.trajectory.theta, same.trajectory.theta);
+    // All rigid links have no modes to simulate; 12 modes on each of two links exceed the model.
+    let rigid = "[[links]]\nrigid = true\n[[links]]\nrigid = true\n[controller.fast]\nlaw = \"none\"\n[truth]\nn_modes = 3\n";
+    assert!(parse(rigid).unwrap_err().contains("truth.n_modes"));
+    assert!(parse(&format!("{short}\n[truth]\nn_modes = 12\n")).unwrap_err().contains("truth.n_modes"));
     let three = parse(&format!("{short}\n[truth]\nn_modes = 3\n")).unwrap();
     assert_eq!(three.plant_link_modes(1), 3);
     let err = three.run().unwrap_err().to_string();

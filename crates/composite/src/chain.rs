@@ -395,7 +395,8 @@ impl ChainLearning {
             interval_s: 0.05,
             exploration: SumOfSines::seeded(n, 10, 0.003, 0.3, 3.0, 7),
             fast: ChainFastLaw::DEFAULT,
-            radp: RadpOptions::default(),
+            // One link's safeguards (rank tolerance 1e-3, the data-fit bound, 30 iterations).
+            radp: crate::LearningOptions::default().radp,
             sample_time_s: 1e-4,
             integrator: Integrator::Rk4 { substeps: 1 },
         }
@@ -465,7 +466,8 @@ pub fn chain_learn_on(
     let model = design;
     let n = model.n_links();
     let nc = plant.n_coords();
-    let differs = plant.n_coords() != design.n_coords();
+    // Any other simulated arm (mode counts, payload) is read through the design's modes.
+    let differs = plant.config() != design.config();
     check_len("setpoint", setpoint.len(), n)?;
     check_len("q", options.q.len(), 2 * n)?;
     check_len("r", options.r.len(), n)?;
@@ -815,11 +817,13 @@ impl ChainMeasurement {
     }
 }
 
-/// `config` with every flexible link at `modes` modes (`None`: as it is).
+/// `config` with every flexible link at `modes` modes (`None`: as it is); a link that already
+/// has that many (given or by default) is left as written, so that a truth with the design's
+/// own counts is the design's configuration itself.
 pub fn with_link_modes(config: &ChainConfig, modes: Option<usize>) -> ChainConfig {
     let mut c = config.clone();
     if let Some(m) = modes {
-        for l in c.links.iter_mut().filter(|l| !l.rigid) {
+        for l in c.links.iter_mut().filter(|l| !l.rigid && l.modes() != m) {
             l.n_modes = Some(m);
         }
     }
@@ -1074,19 +1078,22 @@ pub fn chain_linear_closed_loop_measured(
         },
         FastImpl::Lq(kf) => -(kf * &xf),
     };
-    let l = match reading {
-        Some(r) => (ls + lf) * r.state_map(),
+    let plant_ns = 2 * model.n_coords();
+    let map = reading.map(ChainMeasurement::state_map);
+    let (rows, cols) = map.as_ref().map_or((ns, ns), |m| (m.nrows(), m.ncols()));
+    if rows != ns || cols != plant_ns {
+        return Err(CompositeError::InvalidParameter {
+            name: "reading (simulated arm's coordinates)",
+            value: cols as f64,
+            expected: "a ChainMeasurement from this arm onto the controller's design arm (needed when their modes differ)",
+        });
+    }
+    let l = match map {
+        Some(m) => (ls + lf) * m,
         None => ls + lf,
     };
     let nc = model.n_coords();
     let ns = 2 * nc;
-    if l.ncols() != ns {
-        return Err(CompositeError::InvalidParameter {
-            name: "reading (simulated arm's coordinates)",
-            value: l.ncols() as f64,
-            expected: "a ChainMeasurement onto this arm when its modes differ from the controller's",
-        });
-    }
     let m = model.mass_matrix(&{
         let mut q = vec![0.0; nc];
         q[..n].copy_from_slice(dec.theta());

@@ -460,10 +460,20 @@ impl ChainSpec {
         let l = &self.learning;
         vector("learning.k0", &l.k0, 2 * n * n, &|x| x.is_finite(), "a finite gain")?;
         self.validate_learning()?;
-        if let Some(m) = self.truth.n_modes
-            && !(1..=20).contains(&m)
-        {
-            return Err(SpecError::new("truth.n_modes", m.to_string(), "1..=20 modes on every flexible link of the simulated arm"));
+        if let Some(m) = self.truth.n_modes {
+            if !(1..=20).contains(&m) {
+                return Err(SpecError::new("truth.n_modes", m.to_string(), "1..=20 modes on every flexible link of the simulated arm"));
+            }
+            if self.model_free_links() {
+                return Err(SpecError::new(
+                    "truth.n_modes",
+                    m.to_string(),
+                    "no [truth] on an arm whose links are all rigid (it has no modes)",
+                ));
+            }
+            if let Err(e) = ChainModel::new(&self.plant_arm()) {
+                return Err(SpecError::new("truth.n_modes", m.to_string(), format!("a simulated arm the model takes ({e})")));
+            }
         }
         sim.check_substeps(|| self.stiffest_omega_rad_s())?;
         if self.model_free_links() && !matches!(c.fast.law, ChainFastKind::None) {
@@ -788,6 +798,17 @@ impl ChainSpec {
         let mut tips = vec![];
         if let A::NotConverged { .. } = e {
             tips.push(crate::spec::derive::iteration_cap_tip(l.max_iterations, l.tolerance));
+        }
+        if let A::DataMismatch { relative_residual, bound } = e
+            && *relative_residual < 1e-2
+        {
+            // A misfit this small is the slow model's own O(ε) error, not bad data: the bound is
+            // the setting to change (the default 1.5e-2 lies above it).
+            tips.push(format!(
+                "learning.max_relative_residual = {}: the data's misfit {} is below the default bound 1.5e-2; raise it (inf: no check)",
+                sig(*bound),
+                sig(*relative_residual)
+            ));
         }
         // A K_0 that does not hold the design arm's linearised slow subsystem spoils whatever
         // the data then show (a diverging run leaves a rank-deficient [I_xx, I_xu], rank 17

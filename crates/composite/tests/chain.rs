@@ -504,6 +504,10 @@ fn three_rigid_links_learn_their_lqr_gain_and_three_flexible_ones_split_their_to
     // 20 s of 0.05 s rows; 12 small sines a joint for the 39 unknowns.
     opts.exploration = adp::radp::SumOfSines::seeded(3, 12, 0.001, 0.3, 3.0, 11);
     opts.duration_s = 20.0;
+    // Sines this small (chosen to keep the nonlinearity's bias small) leave the smallest scaled
+    // pivot of [I_xx, I_xu] below the default rank tolerance 1e-3 (rank 38 of 39 there); the
+    // data are exact, so a numerical tolerance is the right one here.
+    opts.radp.rank_tolerance = 1e-6;
     let res = chain_learn(&model, &sp, &opts).unwrap();
     let k = chain_lqr_gain(&model, &sp, &opts.q, &opts.r).unwrap();
     assert_eq!(res.k_learned.len(), 18);

@@ -195,6 +195,10 @@ fn cycle(g: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
 #[test]
 fn no_two_modules_of_composite_import_each_other() {
     let g = graph();
+    // The parser sees the imports that are there (a graph without edges has no cycle either).
+    for (from, to) in [("chain", "metrics"), ("scenario", "state"), ("spec", "varying"), ("chain_spec", "chain"), ("truth", "projection")] {
+        assert!(g[from].contains(to), "{from} → {to} not found: {g:?}");
+    }
     let listing: Vec<String> = g.iter().map(|(m, to)| format!("{m} → {}", to.iter().cloned().collect::<Vec<_>>().join(", "))).collect();
     if let Some(c) = cycle(&g) {
         panic!("an import cycle: {}\nthe graph:\n{}", c.join(" → "), listing.join("\n"));
