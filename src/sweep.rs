@@ -602,13 +602,14 @@ pub fn failed_row(point: &Point, error: &str) -> Vec<String> {
 /// Runs one point and returns its CSV row; a point whose run panics (a bug of flexarm) gets
 /// its row with the panic as its error, so that one point never takes the sweep down.
 pub fn run_point(point: &Point) -> Vec<String> {
-    std::panic::catch_unwind(|| run_point_unguarded(point, point.n_metrics)).unwrap_or_else(|p| {
+    std::panic::catch_unwind(|| run_point_unguarded(point)).unwrap_or_else(|p| {
         let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default();
         failed_row(point, &format!("internal error (a bug of flexarm, please report it): {what}"))
     })
 }
 
-fn run_point_unguarded(point: &Point, n_metrics: usize) -> Vec<String> {
+fn run_point_unguarded(point: &Point) -> Vec<String> {
+    let n_metrics = point.n_metrics;
     let mut row = vec![point.index.to_string(), point.seed.to_string()];
     row.extend(point.values.iter().map(cell));
     let result = match point.scenario.clone() {

@@ -45,12 +45,17 @@ pub fn assert_dls_link2(model: &flex_model::ArmModel) {
 #[track_caller]
 pub fn assert_docs_say(claim: &str) {
     let norm = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
-    assert!(norm(&docs_text()).contains(&norm(claim)), "neither README.md nor docs/*.md says what the code measures: «{claim}»");
+    assert!(norm(docs_text()).contains(&norm(claim)), "neither README.md nor docs/*.md says what the code measures: «{claim}»");
 }
 
 /// The project's own documentation: README.md and every `docs/*.md` (not `docs/figures/`, which
-/// `cargo xtask figures` writes), one after the other.
-pub fn docs_text() -> String {
+/// `cargo xtask figures` writes), one after the other; read once per test run.
+pub fn docs_text() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(read_docs)
+}
+
+fn read_docs() -> String {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut text = std::fs::read_to_string(root.join("README.md")).unwrap();
     let mut pages: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))

@@ -420,8 +420,8 @@ struct ChainIntegrand {
     n: usize,
     dec: ChainDecomposition,
     setpoint: Vec<f64>,
-    /// The reading of a plant whose modes differ from the design's, with its buffer.
-    reading: Option<(ChainMeasurement, std::cell::RefCell<Vec<f64>>)>,
+    /// The reading of a plant that is not the design arm.
+    reading: Option<ChainMeasurement>,
 }
 
 impl Integrand for ChainIntegrand {
@@ -434,10 +434,11 @@ impl Integrand for ChainIntegrand {
         // Lengths fixed at construction; the simulator hands states of the model's size.
         let ok = match &self.reading {
             None => self.dec.slow_state_into(x, &self.setpoint, xs).is_ok(),
-            Some((m, buf)) => {
-                let mut b = buf.borrow_mut();
-                m.read_into(x, &mut b);
-                self.dec.slow_state_into(&b, &self.setpoint, xs).is_ok()
+            Some(m) => {
+                let mut measured = [0.0; 2 * flex_model::chain::MAX_COORDS];
+                let measured = &mut measured[..2 * (self.n + self.dec.n_modes())];
+                m.read_into(x, measured);
+                self.dec.slow_state_into(measured, &self.setpoint, xs).is_ok()
             }
         };
         if !ok {
@@ -463,8 +464,7 @@ pub fn chain_learn_on(
     setpoint: &[f64],
     options: &ChainLearning,
 ) -> Result<ChainLearnResult, CompositeError> {
-    let model = design;
-    let n = model.n_links();
+    let n = design.n_links();
     let nc = plant.n_coords();
     // Any other simulated arm (mode counts, payload) is read through the design's modes.
     let differs = plant.config() != design.config();
@@ -478,7 +478,7 @@ pub fn chain_learn_on(
             expected: "sample_time_s <= interval_s <= duration_s",
         });
     }
-    let mut ctrl = ChainController::new(model, &options.k0, options.fast, setpoint, Some(options.exploration.clone()))?;
+    let mut ctrl = ChainController::new(design, &options.k0, options.fast, setpoint, Some(options.exploration.clone()))?;
     let per = (options.interval_s / options.sample_time_s).round() as usize;
     let sim = SimOptions {
         sample_time_s: options.sample_time_s,
@@ -488,16 +488,10 @@ pub fn chain_learn_on(
         ..Default::default()
     };
     let dec = ctrl.decomposition().clone();
-    let reading = if differs { Some(ChainMeasurement::new(design, plant)?) } else { None };
-    let integrand = ChainIntegrand {
-        n,
-        dec: dec.clone(),
-        setpoint: setpoint.to_vec(),
-        reading: reading.clone().map(|m| (m, std::cell::RefCell::new(vec![0.0; 2 * design.n_coords()]))),
-    };
+    let mut reading = if differs { Some(ChainMeasurement::new(design, plant)?) } else { None };
+    let integrand = ChainIntegrand { n, dec: dec.clone(), setpoint: setpoint.to_vec(), reading: reading.clone() };
     let mut x0 = vec![0.0; 2 * nc];
     x0[..n].copy_from_slice(setpoint);
-    let mut reading = reading;
     let traj = simulate_with_integrals(plant, &mut Measured { ctrl: &mut ctrl, reading: reading.as_mut() }, Some(&integrand), &x0, &sim);
     if let Some(e) = ctrl.take_failure() {
         return Err(e);
@@ -520,7 +514,7 @@ pub fn chain_learn_on(
     let k0 = faer::Mat::from_fn(n, 2 * n, |i, j| options.k0[i * 2 * n + j]);
     let res = radp(&data, diag(&options.q).as_ref(), diag(&options.r).as_ref(), k0.as_ref(), &options.radp)?;
     let k_learned: Vec<f64> = (0..2 * n * n).map(|k| res.K()[(k / (2 * n), k % (2 * n))]).collect();
-    let k_lqr = chain_lqr_gain(model, setpoint, &options.q, &options.r)?;
+    let k_lqr = chain_lqr_gain(design, setpoint, &options.q, &options.r)?;
     let relative_error = relative_gain_error_of(&k_learned, &k_lqr)?;
     tracing::info!(?k_learned, ?k_lqr, relative_error, "n-link RADP learned");
     Ok(ChainLearnResult { radp: res, k_learned, k_lqr, relative_error })
@@ -857,7 +851,8 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     // The controller's arm: `config` as given (its payload is the design's). The simulated arm
     // follows the payload schedule; the controller is never rebuilt on it (DESIGN.md §15).
     let design = ChainModel::new(config)?;
-    let mut model = ChainModel::new(&with_link_modes(config, control.truth_modes))?;
+    let mut cfg = with_link_modes(config, control.truth_modes);
+    let mut model = ChainModel::new(&cfg)?;
     let n = model.n_links();
     let nc = model.n_coords();
     check_schedules(control, n)?;
@@ -873,7 +868,6 @@ pub fn chain_run(config: &ChainConfig, control: &ChainControl) -> Result<(ChainM
     let mut x = vec![0.0; 2 * nc];
     let mut t0 = 0.0;
     let mut traj = ChainTrajectory::empty(n, nc - n);
-    let mut cfg = with_link_modes(config, control.truth_modes);
     // None while the simulated arm is the design arm.
     // (A truth with the design's own mode counts is the design arm: no reading, exactly.)
     let mut reading: Option<ChainMeasurement> = if cfg != *config { Some(ChainMeasurement::new(&design, &model)?) } else { None };
@@ -1078,7 +1072,9 @@ pub fn chain_linear_closed_loop_measured(
         },
         FastImpl::Lq(kf) => -(kf * &xf),
     };
-    let plant_ns = 2 * model.n_coords();
+    // From here on, the simulated arm's coordinates.
+    let plant_nc = model.n_coords();
+    let plant_ns = 2 * plant_nc;
     let map = reading.map(ChainMeasurement::state_map);
     let (rows, cols) = map.as_ref().map_or((ns, ns), |m| (m.nrows(), m.ncols()));
     if rows != ns || cols != plant_ns {
@@ -1092,8 +1088,7 @@ pub fn chain_linear_closed_loop_measured(
         Some(m) => (ls + lf) * m,
         None => ls + lf,
     };
-    let nc = model.n_coords();
-    let ns = 2 * nc;
+    let (nc, ns) = (plant_nc, plant_ns);
     let m = model.mass_matrix(&{
         let mut q = vec![0.0; nc];
         q[..n].copy_from_slice(dec.theta());

@@ -53,6 +53,13 @@ pub enum ChainKindSpec {
     SlowOnly,
 }
 
+impl ChainKindSpec {
+    /// Whether this controller has a learning phase.
+    pub fn learns(self) -> bool {
+        matches!(self, ChainKindSpec::Composite | ChainKindSpec::SlowOnly)
+    }
+}
+
 /// The fast laws of an n-link scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -614,7 +621,7 @@ impl ChainSpec {
         let model = ChainModel::new(&self.arm())?;
         let setpoints = self.setpoints();
         let k_lqr = chain_lqr_gain(&model, &setpoints[0].1, &self.q(), &self.r())?;
-        let learns = matches!(self.controller.kind, ChainKindSpec::Composite | ChainKindSpec::SlowOnly);
+        let learns = self.controller.kind.learns();
         let learned = if learns { Some(self.learn()?) } else { None };
         let gain: Vec<f64> = match self.controller.kind {
             ChainKindSpec::Composite | ChainKindSpec::SlowOnly => learned.as_ref().map(|l| l.k_learned.concat()).unwrap_or_default(),
@@ -812,10 +819,9 @@ impl ChainSpec {
         }
         // A K_0 that does not hold the design arm's linearised slow subsystem spoils whatever
         // the data then show (a diverging run leaves a rank-deficient [I_xx, I_xu], rank 17
-        // of 18 for K_0 = [−1, 0, …]): name it first. The design model is read for this advice
-        // only, never for the learning.
-        // (K_0 is named only when it fails the design arm: data that say otherwise point at
-        // the plant, e.g. a truth with modes the design does not damp.)
+        // of 18 for K_0 = [−1, 0, …]): name it first. Only then: data that refuse a K_0 that
+        // holds the design arm point at the plant (e.g. a truth with modes the design does not
+        // damp). The design model is read for this advice only, never for the learning.
         if self.k0_leaves_the_slow_loop_unstable() {
             tips.push("learning.k0: give a gain that holds the arm at the first setpoint (omitted: [I, I])".to_string());
         }
@@ -920,24 +926,26 @@ fn chain_warnings(m: &ChainMetrics, t: &ChainTrajectory, t_last_change: f64) -> 
 impl ChainSpec {
     /// What the learning phase alone (`flexarm learn`) will cost.
     pub fn learning_resources(&self) -> crate::budget::Resources {
-        let coords: usize =
-            self.links.len() + (0..self.links.len()).map(|i| self.plant_link_modes(i).max(self.links[i].modes())).sum::<usize>();
         let sim = &self.simulation;
-        crate::budget::Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, 2 * coords, None)
+        crate::budget::Resources::of_run(0.0, self.learning.duration_s, sim.sample_time_s, sim.record_every, self.budget_states(), None)
+    }
+
+    /// The state size the estimate counts: the larger of the design's and the simulated arm's.
+    fn budget_states(&self) -> usize {
+        let modes: usize = (0..self.links.len()).map(|i| self.plant_link_modes(i).max(self.links[i].modes())).sum();
+        2 * (self.links.len() + modes)
     }
 
     /// What this run will cost ([`crate::budget::Resources::of_run`]).
     pub fn resources(&self) -> crate::budget::Resources {
-        let coords: usize =
-            self.links.len() + (0..self.links.len()).map(|i| self.plant_link_modes(i).max(self.links[i].modes())).sum::<usize>();
-        let learns = matches!(self.controller.kind, ChainKindSpec::Composite | ChainKindSpec::SlowOnly);
+        let learns = self.controller.kind.learns();
         let sim = &self.simulation;
         crate::budget::Resources::of_run(
             sim.horizon_s,
             if learns { self.learning.duration_s } else { 0.0 },
             sim.sample_time_s,
             sim.record_every,
-            2 * coords,
+            self.budget_states(),
             None,
         )
     }
